@@ -1,0 +1,49 @@
+//! Command-line options that choose a game, shared by every subcommand that plays one.
+
+use clap::Args;
+use explorer_game::{Bodies, CollisionMode, GameConfig, Level, ObsSpec, RewardKind};
+
+/// Options that define the game.
+#[derive(Args, Clone, Debug)]
+pub struct GameArgs {
+    /// Difficulty level: 0 (τ = 1 s), 1 (0.5 s), 2 (0.2 s) or 3 (0.1 s).
+    #[arg(long, default_value = "0")]
+    pub level: Level,
+    /// Tracking reward: distance (R, Eq. 4), facing (R′, Eq. 9) or pure (R″, Eq. 10).
+    #[arg(long, default_value = "facing")]
+    pub reward: RewardKind,
+    /// Ramming test: swept (default) or discrete (the reference game's).
+    #[arg(long, default_value = "swept")]
+    pub collision: CollisionMode,
+    /// Body sizes: table1 (60 m cylinders) or reference (the released game's sprites).
+    #[arg(long, default_value = "table1", value_parser = parse_bodies)]
+    pub bodies: Bodies,
+    /// Also end an episode after this many cycles in radar range (the paper's 50-cycle
+    /// rule; off by default, see SPEC §11).
+    #[arg(long, value_name = "CYCLES")]
+    pub track_end_cycles: Option<u32>,
+}
+
+impl GameArgs {
+    /// The game configuration these options describe, with observation `obs`.
+    pub fn config(&self, obs: ObsSpec) -> GameConfig {
+        GameConfig {
+            level: self.level,
+            reward: self.reward,
+            collision: self.collision,
+            bodies: self.bodies,
+            track_end_cycles: self.track_end_cycles,
+            observation: obs,
+            ..GameConfig::default()
+        }
+    }
+
+    /// The body preset's name (or `custom`).
+    pub fn bodies_name(&self) -> &'static str {
+        self.bodies.preset_name().unwrap_or("custom")
+    }
+}
+
+fn parse_bodies(s: &str) -> Result<Bodies, String> {
+    Bodies::preset(s).map_err(|e| e.message)
+}

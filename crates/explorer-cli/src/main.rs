@@ -1,0 +1,46 @@
+//! `explorer`: the command line of the Explorer project. Thin glue over the library
+//! crates: every subcommand validates its options into resolved settings, then runs.
+//!
+//! Exit codes: 0 success, 1 a failure while running, 2 a bad command line or bad input
+//! (an option, an action file, an initial state).
+
+mod baseline;
+mod bench;
+mod game_args;
+mod rollout;
+mod usage;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Explorer: a 3D target-search game for deep reinforcement learning.
+#[derive(Parser, Debug)]
+#[command(name = "explorer", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Replay actions from an explicit initial state and print one JSON object per step.
+    Rollout(rollout::RolloutArgs),
+    /// Play the paper's Random agent (uniform actions in [−1, 1]²) and report WR, TR, MAR, BHA.
+    Baseline(baseline::BaselineArgs),
+    /// Measure throughput.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Rollout(args) => rollout::run(args),
+        Command::Baseline(args) => baseline::run(args),
+        Command::Bench(cmd) => bench::run(cmd),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => usage::report(err),
+    }
+}
