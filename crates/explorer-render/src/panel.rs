@@ -1,0 +1,452 @@
+//! The right 450 × 600 panel of Figure 1a: the game's status. Operating step, sample
+//! time and winner; for the attacker (UCAV) and the defender (radar station) their
+//! position `(x, y, z, h)`, velocity, speed, distance travelled, radar mode and target
+//! information; the behaviour angle (BHA, §3.3) and facing angle; and an altitude
+//! profile of the episode so far.
+
+use explorer_game::geometry::{H_MAX, H_MIN};
+use explorer_game::{Env, Outcome};
+use glam::DVec3;
+use tiny_skia::Pixmap;
+
+use crate::canvas::{Align, Canvas, Line, Rgba};
+use crate::style::{self, altitude_colour};
+use crate::text::Face;
+
+/// Width of the status panel, pixels.
+pub const PANEL_WIDTH: u32 = 450;
+/// Height of the status panel, pixels.
+pub const PANEL_HEIGHT: u32 = 600;
+
+const LEFT: f32 = 14.0;
+const VALUE: f32 = 128.0;
+const ROW: f32 = 16.0;
+const LABEL_SIZE: f32 = 12.0;
+const VALUE_SIZE: f32 = 12.0;
+
+/// What the status panel shows besides the game state.
+pub struct PanelScene<'a> {
+    /// UCAV map points since the episode began (for the altitude profile).
+    pub trail: &'a [crate::TrailPoint],
+    /// Extra lines at the bottom (a live window's controls and speed).
+    pub notes: &'a [String],
+}
+
+struct Writer<'a> {
+    c: &'a mut Canvas,
+    y: f32,
+}
+
+impl Writer<'_> {
+    fn row(&mut self, label: &str, value: &str, colour: Rgba) {
+        self.c.text(
+            LEFT + 8.0,
+            self.y,
+            label,
+            Face::Sans,
+            LABEL_SIZE,
+            style::TEXT_DIM,
+            Align::Left,
+        );
+        self.c.text(
+            VALUE,
+            self.y,
+            value,
+            Face::Mono,
+            VALUE_SIZE,
+            colour,
+            Align::Left,
+        );
+        self.y += ROW;
+    }
+
+    fn heading(&mut self, title: &str, subtitle: &str, colour: Rgba, rows: usize) {
+        let h = rows as f32 * ROW + 30.0;
+        let w = PANEL_WIDTH as f32 - 2.0 * LEFT + 8.0;
+        self.c
+            .fill_rect(LEFT - 4.0, self.y - 4.0, w, h, style::PANEL_BOX);
+        self.c.fill_rect(LEFT - 4.0, self.y - 4.0, 3.0, h, colour);
+        self.c.text(
+            LEFT + 8.0,
+            self.y + 13.0,
+            title,
+            Face::Bold,
+            14.0,
+            colour,
+            Align::Left,
+        );
+        self.c.text(
+            PANEL_WIDTH as f32 - LEFT,
+            self.y + 13.0,
+            subtitle,
+            Face::Sans,
+            11.0,
+            style::TEXT_DIM,
+            Align::Right,
+        );
+        self.y += 32.0;
+    }
+}
+
+fn vec3(v: DVec3, digits: usize) -> String {
+    format!(
+        "{:+.*} {:+.*} {:+.*}",
+        digits, v.x, digits, v.y, digits, v.z
+    )
+}
+
+/// Draw the status panel of `env`'s current state.
+pub fn draw(env: &Env, scene: &PanelScene<'_>) -> Canvas {
+    let mut pixmap = Pixmap::new(PANEL_WIDTH, PANEL_HEIGHT).expect("non-zero size");
+    pixmap.fill(tiny_skia::Color::from_rgba8(
+        style::PANEL_BG.0,
+        style::PANEL_BG.1,
+        style::PANEL_BG.2,
+        255,
+    ));
+    let mut c = Canvas::new(pixmap);
+    let s = env.state();
+    let info = env.info();
+    let settings = env.settings();
+    let config = &settings.config;
+
+    // Title.
+    c.text(
+        LEFT,
+        26.0,
+        "EXPLORER",
+        Face::Bold,
+        19.0,
+        style::TEXT,
+        Align::Left,
+    );
+    c.text(
+        PANEL_WIDTH as f32 - LEFT,
+        26.0,
+        &format!(
+            "level {} · τ = {} s · reward {}",
+            config.level,
+            settings.tau,
+            config.reward.name()
+        ),
+        Face::Sans,
+        11.5,
+        style::TEXT_DIM,
+        Align::Right,
+    );
+    c.line(
+        (LEFT, 36.5),
+        (PANEL_WIDTH as f32 - LEFT, 36.5),
+        Line::solid(Rgba(255, 255, 255, 40), 1.0),
+    );
+
+    let mut w = Writer { c: &mut c, y: 56.0 };
+    w.row(
+        "Operating step",
+        &format!("{} / {}", s.step, settings.max_steps),
+        style::TEXT,
+    );
+    w.row(
+        "Sample time",
+        &format!("{:.1} s", f64::from(s.step) * settings.tau),
+        style::TEXT,
+    );
+    let (winner, colour) = match s.outcome {
+        None => ("— (running)", style::TEXT_DIM),
+        Some(Outcome::Win) => ("Attacker (UCAV rammed the station)", style::WIN),
+        Some(Outcome::Track) => ("none (time up, station in range)", style::ESTIMATE),
+        Some(Outcome::Miss) => ("Defender (time up, station lost)", style::DEFENDER),
+    };
+    w.row("Winner", winner, colour);
+    w.y += 4.0;
+
+    // Attacker.
+    let u = &s.ucav;
+    let speed = u.velocity.length();
+    let mode = match (s.track, info.visible) {
+        (None, _) => "search",
+        (Some(_), true) => "track (hit)",
+        (Some(_), false) => "track (coasting)",
+    };
+    w.heading("Attacker · UCAV", mode, style::ATTACKER, 9);
+    w.row(
+        "Position x y z",
+        &vec3(u.position, 3).replace("+6", " 6"),
+        style::TEXT,
+    );
+    w.row(
+        "Height h",
+        &format!("{:.3} km", s.ucav_map.h),
+        altitude_colour(s.ucav_map.h),
+    );
+    w.row(
+        "Velocity",
+        &format!("{} km/s", vec3(u.velocity, 3)),
+        style::TEXT,
+    );
+    w.row(
+        "Speed",
+        &format!("{:.3} km/s  ({:.0} m/s)", speed, speed * 1000.0),
+        style::TEXT,
+    );
+    w.row(
+        "Distance flown",
+        &format!("{:.2} km", s.distance_travelled),
+        style::TEXT,
+    );
+    w.row(
+        "Radar",
+        &format!(
+            "{} · range {:.1} km",
+            if info.visible {
+                "station visible"
+            } else {
+                "no contact"
+            },
+            settings.ucav_radar_range
+        ),
+        if info.visible {
+            style::LOS_HIT
+        } else {
+            style::TEXT
+        },
+    );
+    w.row(
+        "Target dist",
+        &format!(
+            "{:.3} km{}",
+            info.dist,
+            if info.in_range { "  in range" } else { "" }
+        ),
+        if info.in_range {
+            style::LOS_HIT
+        } else {
+            style::TEXT
+        },
+    );
+    w.row(
+        "Track N / m / Q",
+        &if info.track {
+            format!(
+                "{} hits · {} misses · Q {:.3}",
+                info.hits, info.misses, info.q
+            )
+        } else {
+            "no track".to_owned()
+        },
+        if info.track {
+            style::ESTIMATE
+        } else {
+            style::TEXT_DIM
+        },
+    );
+    let est = s.estimate_map;
+    w.row(
+        "Estimate x y h",
+        &format!("{:+.2} {:+.2} {:.2} km", est.x, est.y, est.h),
+        style::TEXT,
+    );
+    w.y += 4.0;
+
+    // Defender.
+    w.heading(
+        "Defender · radar station",
+        if info.detected {
+            "UCAV detected"
+        } else {
+            "search"
+        },
+        style::DEFENDER,
+        5,
+    );
+    w.row(
+        "Position x y z",
+        &vec3(s.station, 3).replace("+6", " 6"),
+        style::TEXT,
+    );
+    w.row(
+        "Height h",
+        &format!("{:.3} km", s.station_map.h),
+        altitude_colour(s.station_map.h),
+    );
+    w.row("Velocity · speed", "0 · 0 km/s (static)", style::TEXT);
+    w.row(
+        "Radar",
+        &format!(
+            "{} · UCAV RCS {:.3}",
+            if info.detected {
+                "UCAV detected"
+            } else {
+                "no contact"
+            },
+            info.ucav_rcs
+        ),
+        if info.detected {
+            style::DEFENDER
+        } else {
+            style::TEXT
+        },
+    );
+    w.row("Target dist", &format!("{:.3} km", info.dist), style::TEXT);
+    w.y += 4.0;
+
+    // Angles.
+    let y = w.y;
+    angle_bar(&mut c, LEFT, y, "BHA ϑ/π", info.bha);
+    angle_bar(&mut c, LEFT + 214.0, y, "facing /π", info.facing);
+
+    // Altitude profile.
+    profile(&mut c, env, scene.trail, y + 30.0);
+
+    // Notes.
+    let mut ny = PANEL_HEIGHT as f32 - 8.0 - (scene.notes.len().saturating_sub(1)) as f32 * 14.0;
+    for note in scene.notes {
+        c.text(
+            LEFT,
+            ny,
+            note,
+            Face::Sans,
+            11.0,
+            style::TEXT_DIM,
+            Align::Left,
+        );
+        ny += 14.0;
+    }
+    c
+}
+
+/// A labelled bar for an angle in [0, 1] (0 = pointing at the station).
+fn angle_bar(c: &mut Canvas, x: f32, y: f32, label: &str, value: f64) {
+    let v = if value.is_finite() {
+        value.clamp(0.0, 1.0)
+    } else {
+        0.0
+    } as f32;
+    c.text(
+        x,
+        y + 10.0,
+        label,
+        Face::Sans,
+        LABEL_SIZE,
+        style::TEXT_DIM,
+        Align::Left,
+    );
+    c.text(
+        x + 196.0,
+        y + 10.0,
+        &format!("{v:.3}"),
+        Face::Mono,
+        VALUE_SIZE,
+        style::TEXT,
+        Align::Right,
+    );
+    let (bx, bw) = (x + 66.0, 84.0);
+    c.fill_rect(bx, y + 2.0, bw, 8.0, style::PANEL_BOX);
+    let colour = style::ramp(1.0 - v).alpha(255);
+    c.fill_rect(bx, y + 2.0, (bw * v).max(1.0), 8.0, colour);
+    c.stroke_rect(
+        bx + 0.5,
+        y + 2.5,
+        bw - 1.0,
+        7.0,
+        Line::solid(Rgba(255, 255, 255, 50), 1.0),
+    );
+}
+
+/// Altitude over time: the UCAV's trace coloured by height, the station's height dashed.
+fn profile(c: &mut Canvas, env: &Env, trail: &[crate::TrailPoint], top: f32) {
+    let settings = env.settings();
+    let (x0, w) = (LEFT + 30.0, PANEL_WIDTH as f32 - 2.0 * LEFT - 40.0);
+    let bottom_margin = 40.0;
+    let h = (PANEL_HEIGHT as f32 - bottom_margin - top - 14.0).max(30.0);
+    let y0 = top + 14.0;
+    c.text(
+        LEFT,
+        top + 6.0,
+        "Altitude profile",
+        Face::Bold,
+        12.0,
+        style::TEXT,
+        Align::Left,
+    );
+    c.text(
+        PANEL_WIDTH as f32 - LEFT,
+        top + 6.0,
+        "km over steps",
+        Face::Sans,
+        10.5,
+        style::TEXT_DIM,
+        Align::Right,
+    );
+    c.fill_rect(x0, y0, w, h, style::PANEL_BOX);
+    let to_y = |alt: f64| y0 + h - ((alt - H_MIN) / (H_MAX - H_MIN)).clamp(0.0, 1.0) as f32 * h;
+    for alt in [0.5, 2.0, 4.0, 6.0, 8.0] {
+        let y = to_y(alt).round() + 0.5;
+        c.line(
+            (x0, y),
+            (x0 + w, y),
+            Line::solid(Rgba(255, 255, 255, 22), 1.0),
+        );
+        c.text(
+            x0 - 4.0,
+            y + 4.0,
+            &format!("{alt}"),
+            Face::Sans,
+            10.0,
+            style::TEXT_DIM,
+            Align::Right,
+        );
+    }
+    // The altitude colour ramp as the y axis.
+    for i in 0..h as i32 {
+        let t = 1.0 - i as f32 / h;
+        c.fill_rect(x0 + w + 3.0, y0 + i as f32, 5.0, 1.0, style::ramp(t));
+    }
+    let t_max = f64::from(settings.max_steps.max(1));
+    let to_x = |step: u32| x0 + (f64::from(step) / t_max).min(1.0) as f32 * w;
+    let sy = to_y(env.state().station_map.h);
+    c.line(
+        (x0, sy),
+        (x0 + w, sy),
+        Line::dashed(style::DEFENDER.alpha(200), 1.2, 4.0, 3.0),
+    );
+    if trail.len() >= 2 {
+        // Consecutive points at ≤ 1 px apart are merged to keep long episodes cheap.
+        let mut last_x = f32::NEG_INFINITY;
+        let mut prev: Option<(f32, f32)> = None;
+        for (k, t) in trail.iter().enumerate() {
+            let p = t.point;
+            let (x, y) = (to_x(t.step), to_y(p.h));
+            if let Some(a) = prev {
+                if x - last_x < 1.0 && k + 1 < trail.len() {
+                    continue;
+                }
+                c.line(a, (x, y), Line::solid(altitude_colour(p.h), 1.6));
+            }
+            prev = Some((x, y));
+            last_x = x;
+        }
+    }
+    if let Some(t) = trail.last() {
+        let h = t.point.h;
+        c.fill_circle(to_x(t.step), to_y(h), 3.0, altitude_colour(h));
+    }
+    c.text(
+        x0,
+        y0 + h + 13.0,
+        "0",
+        Face::Sans,
+        10.0,
+        style::TEXT_DIM,
+        Align::Left,
+    );
+    c.text(
+        x0 + w,
+        y0 + h + 13.0,
+        &format!("{}", settings.max_steps),
+        Face::Sans,
+        10.0,
+        style::TEXT_DIM,
+        Align::Right,
+    );
+}
