@@ -1,0 +1,241 @@
+//! Machinery shared by the off-policy learners: their common settings (Table 2's memory,
+//! batch, γ, σ, learning rates), the [`Agent`] interface the training loop drives, seeded
+//! random-number helpers and the conversion of a replay batch into tensors.
+
+use crate::LearnError;
+use crate::checkpoint::TensorMap;
+use crate::nn::{Devices, matrix};
+use crate::replay::{Batch, PriorityConfig, ReplayMemory};
+use burn::tensor::Tensor;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Settings every replay-based learner has. Field docs give the `paper` preset's value
+/// (Table 2) where the paper states one.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct OffPolicyConfig {
+    /// Hidden layer widths of actor and critic (Table 2's "2FC-(·, 1024, ·)": `[1024]`).
+    pub hidden: Vec<usize>,
+    /// Actor learning rate (Adam).
+    pub actor_lr: f64,
+    /// Critic learning rate (Adam).
+    pub critic_lr: f64,
+    /// Discount factor γ.
+    pub gamma: f64,
+    /// Soft replacement factor σ of Eq. 14 (Table 2: 5×10⁻³).
+    pub sigma: f64,
+    /// Replay memory capacity in transitions.
+    pub memory_capacity: usize,
+    /// Minibatch size B (Table 2: 128).
+    pub batch_size: usize,
+    /// Environment steps with uniformly random actions before learning starts.
+    pub learning_starts: usize,
+    /// Run the updates every this many environment steps.
+    pub train_every: usize,
+    /// Gradient updates each time updates run.
+    pub gradient_steps: usize,
+    /// Clip each network's gradient to this global L2 norm (`None`: no clipping).
+    pub max_grad_norm: Option<f64>,
+    /// Prioritized replay (`None`: uniform replay).
+    pub prioritized: Option<PriorityConfig>,
+}
+
+impl OffPolicyConfig {
+    /// Checks every field; errors name the field as `{prefix}.{field}`.
+    pub fn validate(&self, prefix: &str) -> Result<(), LearnError> {
+        let bad =
+            |field: &str, msg: String| Err(LearnError::config(format!("{prefix}.{field}"), msg));
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad(
+                "hidden",
+                format!("needs at least one non-zero width, got {:?}", self.hidden),
+            );
+        }
+        for (f, v) in [("actor_lr", self.actor_lr), ("critic_lr", self.critic_lr)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(f, format!("must be a positive learning rate, got {v}"));
+            }
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return bad("gamma", format!("must lie in (0, 1], got {}", self.gamma));
+        }
+        if !(self.sigma > 0.0 && self.sigma <= 1.0) {
+            return bad("sigma", format!("must lie in (0, 1], got {}", self.sigma));
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", "must be at least 1".into());
+        }
+        if self.memory_capacity < self.batch_size {
+            return bad(
+                "memory_capacity",
+                format!(
+                    "must be at least batch_size ({}), got {}",
+                    self.batch_size, self.memory_capacity
+                ),
+            );
+        }
+        if self.train_every == 0 {
+            return bad("train_every", "must be at least 1".into());
+        }
+        if let Some(n) = self.max_grad_norm
+            && !(n.is_finite() && n > 0.0)
+        {
+            return bad("max_grad_norm", format!("must be positive, got {n}"));
+        }
+        if let Some(p) = self.prioritized
+            && !(p.alpha >= 0.0 && p.beta >= 0.0 && p.eps >= 0.0)
+        {
+            return bad(
+                "prioritized",
+                format!("alpha, beta and eps must be ≥ 0, got {p:?}"),
+            );
+        }
+        Ok(())
+    }
+
+    /// Layer sizes of a network from `input` through the hidden widths to `output`.
+    pub fn layers(&self, input: usize, output: usize) -> Vec<usize> {
+        let mut v = vec![input];
+        v.extend(&self.hidden);
+        v.push(output);
+        v
+    }
+
+    /// An empty replay memory with these settings.
+    pub fn memory(&self, obs_dim: usize, act_dim: usize) -> ReplayMemory {
+        ReplayMemory::new(self.memory_capacity, obs_dim, act_dim, self.prioritized)
+    }
+}
+
+/// Statistics of one round of updates (means over its gradient steps).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct UpdateStats {
+    /// Critic loss.
+    pub critic_loss: f64,
+    /// Actor loss.
+    pub actor_loss: f64,
+    /// SAC temperature δ (0 for DDPG).
+    pub alpha: f64,
+}
+
+/// A replay-based learner as the training loop sees it.
+pub trait Agent: Send {
+    /// Observation width.
+    fn obs_dim(&self) -> usize;
+    /// Action width.
+    fn act_dim(&self) -> usize;
+    /// The action for `obs`: with exploration (noise or sampling) when `explore`, else the
+    /// deterministic action.
+    fn act(&mut self, obs: &[f32], explore: bool) -> Vec<f32>;
+    /// A uniformly random action in `[−1, 1]^act` from the agent's generator (warm-up).
+    fn random_action(&mut self) -> Vec<f32>;
+    /// Called at every episode start (resets Ornstein–Uhlenbeck noise).
+    fn start_episode(&mut self) {}
+    /// One gradient update from a minibatch of `memory`.
+    fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats;
+    /// Gradient updates done so far.
+    fn updates(&self) -> u64;
+    /// Stores networks, optimiser moments and generator state.
+    fn save(&self, tensors: &mut TensorMap) -> serde_json::Value;
+    /// Restores what [`Agent::save`] stored.
+    fn load(
+        &mut self,
+        tensors: &mut TensorMap,
+        state: &serde_json::Value,
+    ) -> Result<(), LearnError>;
+}
+
+/// Standard-normal samples as a `[rows, cols]` tensor on `device`.
+pub fn normal_matrix(
+    rng: &mut ChaCha8Rng,
+    rows: usize,
+    cols: usize,
+    device: &burn::tensor::Device,
+) -> Tensor<2> {
+    let v: Vec<f32> = (0..rows * cols)
+        .map(|_| {
+            let x: f64 = StandardNormal.sample(rng);
+            x as f32
+        })
+        .collect();
+    matrix(v, rows, cols, device)
+}
+
+/// A batch as tensors on the autodiff device (constants: they do not require gradients).
+pub struct BatchTensors {
+    /// `[B, obs]`.
+    pub obs: Tensor<2>,
+    /// `[B, act]`.
+    pub actions: Tensor<2>,
+    /// `[B, obs]` on the plain device, for the no-gradient target computation.
+    pub next_obs: Tensor<2>,
+    /// Importance weights `[B, 1]`.
+    pub weights: Tensor<2>,
+}
+
+impl BatchTensors {
+    /// Moves `b`'s columns into tensors.
+    pub fn new(b: &Batch, obs_dim: usize, act_dim: usize, dev: &Devices) -> Self {
+        Self {
+            obs: matrix(b.obs.clone(), b.size, obs_dim, &dev.grad),
+            actions: matrix(b.actions.clone(), b.size, act_dim, &dev.grad),
+            next_obs: matrix(b.next_obs.clone(), b.size, obs_dim, &dev.plain),
+            weights: matrix(b.weights.clone(), b.size, 1, &dev.grad),
+        }
+    }
+}
+
+/// Generator state as JSON: ChaCha8's seed, stream and word position restore it exactly.
+pub fn rng_to_json(rng: &ChaCha8Rng) -> serde_json::Value {
+    serde_json::json!({
+        "seed": rng.get_seed().to_vec(),
+        "stream": rng.get_stream(),
+        "word_pos": rng.get_word_pos().to_string(),
+    })
+}
+
+/// Inverse of [`rng_to_json`].
+pub fn rng_from_json(v: &serde_json::Value) -> Result<ChaCha8Rng, LearnError> {
+    let err = || LearnError::Checkpoint(format!("bad generator state {v}"));
+    let seed: Vec<u8> = serde_json::from_value(v["seed"].clone()).map_err(|_| err())?;
+    let seed: [u8; 32] = seed.try_into().map_err(|_| err())?;
+    let mut rng = ChaCha8Rng::from_seed(seed);
+    rng.set_stream(v["stream"].as_u64().ok_or_else(err)?);
+    let pos: u128 = v["word_pos"]
+        .as_str()
+        .ok_or_else(err)?
+        .parse()
+        .map_err(|_| err())?;
+    rng.set_word_pos(pos);
+    Ok(rng)
+}
+
+/// A generator for purpose `stream` of the run seeded by `seed` (independent streams).
+pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    rng
+}
+
+/// SplitMix64 of `(seed, index)`: the per-episode environment seeds.
+pub fn derive_seed(seed: u64, index: u64) -> u64 {
+    let mut z = seed ^ index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn generator_state_round_trips() {
+        let mut a = stream_rng(5, 2);
+        let _: u64 = a.random();
+        let mut b = rng_from_json(&rng_to_json(&a)).unwrap();
+        assert_eq!(a.random::<u64>(), b.random::<u64>());
+    }
+}

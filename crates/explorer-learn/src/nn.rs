@@ -1,0 +1,237 @@
+//! Networks as plain parameter lists: the multilayer perceptron builder shared by every
+//! algorithm, the conversion between host vectors and tensors, and the seeded weight
+//! initialisation.
+//!
+//! A network here is a list of `(weight, bias)` pairs of burn tensors, not a burn `Module`.
+//! Keeping the parameters explicit makes the optimiser state (see [`crate::optim`]), the soft
+//! target update (Eq. 14) and the checkpoints (see [`crate::checkpoint`]) simple, ordered and
+//! bit-reproducible: every parameter has a stable name (`l0.w`, `l0.b`, …) instead of burn's
+//! random `ParamId`, and the initialisation draws from our own seeded generator.
+
+use burn::tensor::{Device, Tensor, TensorData, activation};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// The tensor devices one learner uses: `grad` records the autodiff tape, `plain` does not
+/// (acting, target networks, optimiser moments).
+#[derive(Clone, Debug)]
+pub struct Devices {
+    /// Device whose tensors record operations for backpropagation.
+    pub grad: Device,
+    /// The same device without autodiff.
+    pub plain: Device,
+}
+
+impl Devices {
+    /// The Flex CPU backend (pure Rust; multi-threaded through the current rayon pool).
+    pub fn flex() -> Self {
+        let plain = Device::flex();
+        Self {
+            grad: plain.clone().autodiff(),
+            plain,
+        }
+    }
+}
+
+impl Default for Devices {
+    fn default() -> Self {
+        Self::flex()
+    }
+}
+
+/// Builds a `[rows, cols]` tensor from row-major host data.
+pub fn matrix(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
+    debug_assert_eq!(data.len(), rows * cols);
+    Tensor::from_data(TensorData::new(data, [rows, cols]), device)
+}
+
+/// Reads a tensor back into a row-major host vector.
+pub fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data()
+        .try_into_vec::<f32>()
+        .expect("learner tensors are f32")
+}
+
+/// A multilayer perceptron with ReLU between layers and a linear output:
+/// `sizes = [in, h1, …, out]` gives `sizes.len() − 1` fully connected layers (Table 2's
+/// "2FC-(518, 1024, 2)" is `[518, 1024, 2]`).
+#[derive(Clone, Debug)]
+pub struct Mlp {
+    sizes: Vec<usize>,
+    /// Parameters in layer order: weight `[in, out]` then bias `[1, out]`, alternating.
+    params: Vec<Tensor<2>>,
+}
+
+impl Mlp {
+    /// A new network on `device`, initialised like PyTorch's `nn.Linear` (weights and biases
+    /// `U(−1/√fan_in, 1/√fan_in)`) from `rng`, so the same seed gives the same network.
+    /// If `device` records autodiff the parameters require gradients.
+    pub fn new(sizes: &[usize], rng: &mut ChaCha8Rng, device: &Device) -> Self {
+        assert!(sizes.len() >= 2, "an MLP needs an input and an output size");
+        let mut host = Vec::with_capacity(2 * (sizes.len() - 1));
+        for pair in sizes.windows(2) {
+            let (fan_in, fan_out) = (pair[0], pair[1]);
+            let bound = 1.0 / (fan_in as f32).sqrt();
+            let w: Vec<f32> = (0..fan_in * fan_out)
+                .map(|_| rng.random_range(-bound..bound))
+                .collect();
+            let b: Vec<f32> = (0..fan_out)
+                .map(|_| rng.random_range(-bound..bound))
+                .collect();
+            host.push(w);
+            host.push(b);
+        }
+        Self::from_host(sizes, host, device)
+    }
+
+    /// Rebuilds a network from host parameters in [`Mlp::to_host`] order.
+    pub fn from_host(sizes: &[usize], host: Vec<Vec<f32>>, device: &Device) -> Self {
+        let shapes = Self::shapes_of(sizes);
+        assert_eq!(host.len(), shapes.len(), "parameter count mismatch");
+        let params = host
+            .into_iter()
+            .zip(&shapes)
+            .map(|(data, &[r, c])| leaf(matrix(data, r, c, device)))
+            .collect();
+        Self {
+            sizes: sizes.to_vec(),
+            params,
+        }
+    }
+
+    /// The `[rows, cols]` shape of every parameter, in order.
+    pub fn shapes_of(sizes: &[usize]) -> Vec<[usize; 2]> {
+        sizes
+            .windows(2)
+            .flat_map(|p| [[p[0], p[1]], [1, p[1]]])
+            .collect()
+    }
+
+    /// Layer sizes `[in, …, out]`.
+    pub fn sizes(&self) -> &[usize] {
+        &self.sizes
+    }
+
+    /// Parameter names in order: `l0.w`, `l0.b`, `l1.w`, …
+    pub fn param_names(&self) -> Vec<String> {
+        (0..self.sizes.len() - 1)
+            .flat_map(|i| [format!("l{i}.w"), format!("l{i}.b")])
+            .collect()
+    }
+
+    /// The parameters in order.
+    pub fn params(&self) -> &[Tensor<2>] {
+        &self.params
+    }
+
+    /// Replaces the parameters (same order and shapes).
+    pub fn set_params(&mut self, params: Vec<Tensor<2>>) {
+        assert_eq!(params.len(), self.params.len());
+        self.params = params;
+    }
+
+    /// Number of scalar parameters.
+    pub fn num_params(&self) -> usize {
+        Self::shapes_of(&self.sizes)
+            .iter()
+            .map(|[r, c]| r * c)
+            .sum()
+    }
+
+    /// Multiply-accumulate operations of one forward pass for one input row.
+    pub fn macs_per_row(&self) -> usize {
+        self.sizes.windows(2).map(|p| p[0] * p[1]).sum()
+    }
+
+    /// `x [batch, in] → [batch, out]`.
+    pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        let layers = self.params.len() / 2;
+        let mut h = x;
+        for l in 0..layers {
+            h = h.matmul(self.params[2 * l].clone()) + self.params[2 * l + 1].clone();
+            if l + 1 < layers {
+                h = activation::relu(h);
+            }
+        }
+        h
+    }
+
+    /// A copy whose parameters do not record autodiff: for acting, for target networks and
+    /// for using a network as a constant inside another network's loss (the critic inside the
+    /// actor loss), where gradients still flow to the inputs but not to these weights.
+    pub fn frozen(&self) -> Mlp {
+        Mlp {
+            sizes: self.sizes.clone(),
+            params: self.params.iter().map(|p| p.clone().inner()).collect(),
+        }
+    }
+
+    /// A trainable copy of a (frozen) network on the autodiff device `device`.
+    pub fn trainable(&self, device: &Device) -> Mlp {
+        Mlp {
+            sizes: self.sizes.clone(),
+            params: self
+                .params
+                .iter()
+                .map(|p| new_leaf(p.clone().inner(), device))
+                .collect(),
+        }
+    }
+
+    /// The parameters as host vectors, in order.
+    pub fn to_host(&self) -> Vec<Vec<f32>> {
+        self.params.iter().map(|p| to_host(p.clone())).collect()
+    }
+}
+
+/// Makes `t` a fresh leaf that requires gradients when its device records autodiff.
+fn leaf(t: Tensor<2>) -> Tensor<2> {
+    if t.is_autodiff() {
+        t.detach().require_grad()
+    } else {
+        t
+    }
+}
+
+/// Re-creates a trainable leaf after an update: `value` is a plain (non-autodiff) tensor; on an
+/// autodiff `device` the result requires gradients.
+pub fn new_leaf(value: Tensor<2>, device: &Device) -> Tensor<2> {
+    let t = value.to_device(device);
+    if device.is_autodiff() {
+        t.autodiff().require_grad()
+    } else {
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn forward_matches_a_hand_computation() {
+        let d = Devices::flex();
+        // One hidden layer of 2 ReLU units, one output.
+        let host = vec![
+            vec![1.0, -1.0, 0.5, 2.0], // w0 [2,2]
+            vec![0.0, 0.1],            // b0
+            vec![1.0, 3.0],            // w1 [2,1]
+            vec![-0.5],                // b1
+        ];
+        let net = Mlp::from_host(&[2, 2, 1], host, &d.plain);
+        let y = to_host(net.forward(matrix(vec![1.0, 2.0], 1, 2, &d.plain)));
+        // h = relu([1*1 + 2*0.5 + 0, 1*-1 + 2*2 + 0.1]) = [2, 3.1]; y = 2 + 9.3 - 0.5.
+        assert!((y[0] - 10.8).abs() < 1e-5, "{y:?}");
+    }
+
+    #[test]
+    fn same_seed_same_weights() {
+        let d = Devices::flex();
+        let a = Mlp::new(&[3, 4, 2], &mut ChaCha8Rng::seed_from_u64(7), &d.grad);
+        let b = Mlp::new(&[3, 4, 2], &mut ChaCha8Rng::seed_from_u64(7), &d.grad);
+        assert_eq!(a.to_host(), b.to_host());
+        assert_eq!(a.num_params(), 3 * 4 + 4 + 4 * 2 + 2);
+        assert_eq!(a.param_names(), ["l0.w", "l0.b", "l1.w", "l1.b"]);
+    }
+}

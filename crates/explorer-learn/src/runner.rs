@@ -1,0 +1,429 @@
+//! The training loop every replay-based learner shares, per-episode metrics, checkpoints with
+//! resume, and the evaluation of a frozen policy.
+//!
+//! A run folder holds `metrics.csv` (one row per training episode) and `checkpoint/` (see
+//! [`crate::checkpoint`]); the caller adds the resolved configuration. Episode `e` of a run
+//! with seed `s` resets the environment with `derive_seed(s, e)`, and checkpoints fall between
+//! episodes, so a resumed run replays exactly what an uninterrupted one would have done: the
+//! CSV rows after the last checkpoint are dropped and re-run.
+
+use crate::LearnError;
+use crate::checkpoint::{self, TensorMap};
+use crate::common::{Agent, UpdateStats, derive_seed, stream_rng};
+use crate::env::{Environment, EpisodeReport, Outcome};
+use crate::replay::ReplayMemory;
+use rand::Rng;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The metrics file of a run.
+pub const METRICS_FILE: &str = "metrics.csv";
+/// The checkpoint folder of a run.
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+/// Header of `metrics.csv`. `wall_s` (seconds since the run started, summed over resumed
+/// sessions) is last, the only column that differs between identical runs.
+pub const CSV_HEADER: &str = "episode,steps,return,outcome,mar,bha,facing,total_steps,updates,critic_loss,actor_loss,alpha,wall_s";
+
+/// Salt of the evaluation episode seeds (so evaluation never replays training episodes).
+const EVAL_SALT: u64 = 0x5EED_E7A1_0000_0001;
+
+/// How a training run proceeds.
+#[derive(Clone, Debug)]
+pub struct TrainOptions {
+    /// Training episodes in total (a resumed run continues up to this count).
+    pub episodes: u64,
+    /// Run seed: network initialisation, sampling, noise and the episode seeds.
+    pub seed: u64,
+    /// Write a checkpoint every this many episodes (and at the end); 0: only at the end.
+    pub checkpoint_every: u64,
+    /// The run folder.
+    pub out: PathBuf,
+    /// Continue from the run folder's checkpoint instead of starting afresh.
+    pub resume: bool,
+    /// Stop after this many episodes of this session (for tests that simulate a kill).
+    pub stop_after: Option<u64>,
+}
+
+/// One row of `metrics.csv`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct EpisodeRow {
+    /// Episode index (0-based).
+    pub episode: u64,
+    /// The environment's report.
+    pub report: EpisodeReport,
+    /// Environment steps so far in the run.
+    pub total_steps: u64,
+    /// Gradient updates so far.
+    pub updates: u64,
+    /// Mean update statistics over the episode.
+    pub stats: UpdateStats,
+    /// Seconds since the run started.
+    pub wall_s: f64,
+}
+
+impl EpisodeRow {
+    /// The CSV line (without newline).
+    pub fn csv(&self) -> String {
+        let r = &self.report;
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            self.episode,
+            r.steps,
+            r.episode_return,
+            r.outcome.name(),
+            r.mean_accumulated_reward,
+            r.bha,
+            r.facing_angle,
+            self.total_steps,
+            self.updates,
+            self.stats.critic_loss,
+            self.stats.actor_loss,
+            self.stats.alpha,
+            self.wall_s
+        )
+    }
+}
+
+/// What a finished (or stopped) training session returns.
+#[derive(Clone, Debug)]
+pub struct TrainSummary {
+    /// Episodes completed in the run (all sessions).
+    pub episodes: u64,
+    /// Environment steps in the run.
+    pub total_steps: u64,
+    /// Gradient updates in the run.
+    pub updates: u64,
+    /// Wall-clock seconds of this session.
+    pub session_s: f64,
+}
+
+/// Trains `agent` on `env` with `memory`, writing metrics and checkpoints into `opts.out`.
+/// `on_episode` sees every finished episode (for progress bars).
+pub fn train<E: Environment>(
+    env: &mut E,
+    agent: &mut dyn Agent,
+    memory: &mut ReplayMemory,
+    common: &crate::common::OffPolicyConfig,
+    opts: &TrainOptions,
+    mut on_episode: impl FnMut(&EpisodeRow),
+) -> Result<TrainSummary, LearnError> {
+    std::fs::create_dir_all(&opts.out).map_err(|e| LearnError::io(&opts.out, e))?;
+    let csv_path = opts.out.join(METRICS_FILE);
+    let ckpt_dir = opts.out.join(CHECKPOINT_DIR);
+    let mut state = RunState::default();
+    if opts.resume {
+        let found = checkpoint::find_checkpoint(&ckpt_dir).ok_or_else(|| {
+            LearnError::Checkpoint(format!("no checkpoint in {}", opts.out.display()))
+        })?;
+        let (mut tensors, json) = checkpoint::load(&found)?;
+        state = RunState::from_json(&json)?;
+        agent.load(&mut tensors, &json["agent"])?;
+        restore_memory(memory, &mut tensors, &json["memory"])?;
+        truncate_csv(&csv_path, state.episode)?;
+    } else {
+        std::fs::write(&csv_path, format!("{CSV_HEADER}\n"))
+            .map_err(|e| LearnError::io(&csv_path, e))?;
+    }
+    let mut csv = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&csv_path)
+        .map_err(|e| LearnError::io(&csv_path, e))?;
+
+    let start = Instant::now();
+    let wall_offset = state.wall_s;
+    let mut session_episodes = 0;
+    while state.episode < opts.episodes {
+        if opts.stop_after.is_some_and(|n| session_episodes >= n) {
+            break;
+        }
+        env.reset(derive_seed(opts.seed, state.episode))?;
+        agent.start_episode();
+        let mut sum = UpdateStats::default();
+        let mut rounds = 0u64;
+        let report = loop {
+            let obs = env.observation().to_vec();
+            let action = if (state.total_steps as usize) < common.learning_starts {
+                agent.random_action()
+            } else {
+                agent.act(&obs, true)
+            };
+            let step = env.step(&action)?;
+            memory.push(
+                &obs,
+                &action,
+                step.reward as f32,
+                env.observation(),
+                step.terminated,
+            );
+            state.total_steps += 1;
+            if state.total_steps as usize >= common.learning_starts
+                && memory.len() >= common.batch_size
+                && state.total_steps % common.train_every as u64 == 0
+            {
+                for _ in 0..common.gradient_steps {
+                    let s = agent.update(memory);
+                    sum.critic_loss += s.critic_loss;
+                    sum.actor_loss += s.actor_loss;
+                    sum.alpha += s.alpha;
+                    rounds += 1;
+                }
+            }
+            if step.done() {
+                break step.episode.ok_or_else(|| {
+                    LearnError::Env(crate::env::EnvError(
+                        "episode ended without a report".into(),
+                    ))
+                })?;
+            }
+        };
+        if rounds > 0 {
+            let k = rounds as f64;
+            sum = UpdateStats {
+                critic_loss: sum.critic_loss / k,
+                actor_loss: sum.actor_loss / k,
+                alpha: sum.alpha / k,
+            };
+        }
+        let row = EpisodeRow {
+            episode: state.episode,
+            report,
+            total_steps: state.total_steps,
+            updates: agent.updates(),
+            stats: sum,
+            wall_s: wall_offset + start.elapsed().as_secs_f64(),
+        };
+        writeln!(csv, "{}", row.csv()).map_err(|e| LearnError::io(&csv_path, e))?;
+        on_episode(&row);
+        state.episode += 1;
+        session_episodes += 1;
+        let at_end = state.episode == opts.episodes;
+        if at_end || (opts.checkpoint_every > 0 && state.episode % opts.checkpoint_every == 0) {
+            csv.flush().map_err(|e| LearnError::io(&csv_path, e))?;
+            state.wall_s = wall_offset + start.elapsed().as_secs_f64();
+            save_checkpoint(&ckpt_dir, &state, agent, memory)?;
+        }
+    }
+    csv.flush().map_err(|e| LearnError::io(&csv_path, e))?;
+    Ok(TrainSummary {
+        episodes: state.episode,
+        total_steps: state.total_steps,
+        updates: agent.updates(),
+        session_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Counters of a run, stored in `state.json`.
+#[derive(Clone, Debug, Default)]
+struct RunState {
+    /// Next episode to run.
+    episode: u64,
+    total_steps: u64,
+    wall_s: f64,
+}
+
+impl RunState {
+    fn from_json(v: &serde_json::Value) -> Result<Self, LearnError> {
+        let bad = |k: &str| LearnError::Checkpoint(format!("state.json: bad `{k}`"));
+        Ok(Self {
+            episode: v["episode"].as_u64().ok_or_else(|| bad("episode"))?,
+            total_steps: v["total_steps"]
+                .as_u64()
+                .ok_or_else(|| bad("total_steps"))?,
+            wall_s: v["wall_s"].as_f64().ok_or_else(|| bad("wall_s"))?,
+        })
+    }
+}
+
+fn save_checkpoint(
+    dir: &Path,
+    state: &RunState,
+    agent: &dyn Agent,
+    memory: &ReplayMemory,
+) -> Result<(), LearnError> {
+    let mut tensors = TensorMap::default();
+    let agent_state = agent.save(&mut tensors);
+    let cols = memory.columns();
+    let n = cols.rewards.len();
+    let (o, a) = (memory.obs_dim(), memory.act_dim());
+    tensors.insert("replay.obs", vec![n, o], cols.obs.to_vec());
+    tensors.insert("replay.actions", vec![n, a], cols.actions.to_vec());
+    tensors.insert("replay.rewards", vec![n], cols.rewards.to_vec());
+    tensors.insert("replay.next_obs", vec![n, o], cols.next_obs.to_vec());
+    tensors.insert("replay.terminated", vec![n], cols.terminated.to_vec());
+    tensors.insert(
+        "replay.priorities",
+        vec![cols.priorities.len()],
+        cols.priorities.clone(),
+    );
+    let json = serde_json::json!({
+        "episode": state.episode,
+        "total_steps": state.total_steps,
+        "wall_s": state.wall_s,
+        "agent": agent_state,
+        "memory": { "pos": cols.pos, "max_priority": cols.max_priority },
+        "version": env!("CARGO_PKG_VERSION"),
+    });
+    checkpoint::save_atomic(dir, &tensors, &json)
+}
+
+fn restore_memory(
+    memory: &mut ReplayMemory,
+    t: &mut TensorMap,
+    json: &serde_json::Value,
+) -> Result<(), LearnError> {
+    let pos = json["pos"]
+        .as_u64()
+        .ok_or_else(|| LearnError::Checkpoint("memory.pos".into()))? as usize;
+    let max_priority = json["max_priority"].as_f64().unwrap_or(1.0);
+    memory.restore(
+        pos,
+        t.take("replay.obs")?,
+        t.take("replay.actions")?,
+        t.take("replay.rewards")?,
+        t.take("replay.next_obs")?,
+        t.take("replay.terminated")?,
+        t.take("replay.priorities")?,
+        max_priority,
+    );
+    Ok(())
+}
+
+/// Keeps the header and the rows of episodes `< episodes`.
+fn truncate_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
+    let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        if i == 0 {
+            out.push_str(line);
+            out.push('\n');
+            continue;
+        }
+        let ep: Option<u64> = line.split(',').next().and_then(|s| s.parse().ok());
+        if ep.is_some_and(|e| e < episodes) {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    std::fs::write(path, out).map_err(|e| LearnError::io(path, e))
+}
+
+/// Restores only the agent (networks) from a run's checkpoint, for evaluation.
+pub fn load_agent(run: &Path, agent: &mut dyn Agent) -> Result<u64, LearnError> {
+    let dir = run.join(CHECKPOINT_DIR);
+    let found = checkpoint::find_checkpoint(&dir)
+        .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", run.display())))?;
+    let (mut tensors, json) = checkpoint::load(&found)?;
+    agent.load(&mut tensors, &json["agent"])?;
+    Ok(json["episode"].as_u64().unwrap_or(0))
+}
+
+/// Aggregate test metrics (§5.3). Keys match the game's `Rates` / `explorer baseline --json`.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EvalSummary {
+    /// Episodes evaluated.
+    pub episodes: u64,
+    /// Win rate WR (share of wins).
+    pub wr: f64,
+    /// Tracking rate TR.
+    pub tr: f64,
+    /// Share of misses.
+    pub miss: f64,
+    /// Mean episode length.
+    pub mean_steps: f64,
+    /// Mean behaviour angle.
+    pub bha: f64,
+    /// Mean MAR (Eq. 23).
+    pub mar: f64,
+    /// Mean facing angle.
+    pub facing: f64,
+    /// Mean undiscounted return.
+    pub mean_return: f64,
+}
+
+impl EvalSummary {
+    /// Aggregates episode reports.
+    pub fn of(reports: &[EpisodeReport]) -> Self {
+        let n = reports.len().max(1) as f64;
+        let share = |o: Outcome| reports.iter().filter(|r| r.outcome == o).count() as f64 / n;
+        let mean = |f: fn(&EpisodeReport) -> f64| reports.iter().map(f).sum::<f64>() / n;
+        Self {
+            episodes: reports.len() as u64,
+            wr: share(Outcome::Win),
+            tr: share(Outcome::Track),
+            miss: share(Outcome::Miss),
+            mean_steps: mean(|r| r.steps as f64),
+            bha: mean(|r| r.bha),
+            mar: mean(|r| r.mean_accumulated_reward),
+            facing: mean(|r| r.facing_angle),
+            mean_return: mean(|r| r.episode_return),
+        }
+    }
+}
+
+/// Runs `episodes` test episodes with `policy` (observation → action). Episode `j` resets with
+/// a seed derived from `(seed, j)` only, so two policies evaluated with one seed meet the
+/// same episodes.
+pub fn evaluate<E: Environment>(
+    env: &mut E,
+    mut policy: impl FnMut(&[f32]) -> Vec<f32>,
+    episodes: u64,
+    seed: u64,
+) -> Result<Vec<EpisodeReport>, LearnError> {
+    let mut out = Vec::with_capacity(episodes as usize);
+    for j in 0..episodes {
+        env.reset(derive_seed(seed ^ EVAL_SALT, j))?;
+        loop {
+            let a = policy(env.observation());
+            let s = env.step(&a)?;
+            if s.done() {
+                out.push(s.episode.ok_or_else(|| {
+                    LearnError::Env(crate::env::EnvError(
+                        "episode ended without a report".into(),
+                    ))
+                })?);
+                break;
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Evaluates the trained agent's deterministic action.
+pub fn evaluate_agent<E: Environment>(
+    env: &mut E,
+    agent: &mut dyn Agent,
+    episodes: u64,
+    seed: u64,
+) -> Result<Vec<EpisodeReport>, LearnError> {
+    evaluate(env, |o| agent.act(o, false), episodes, seed)
+}
+
+/// Evaluates the Random agent (uniform actions in `[−1, 1]^act`, seeded by `seed`).
+pub fn evaluate_random<E: Environment>(
+    env: &mut E,
+    episodes: u64,
+    seed: u64,
+) -> Result<Vec<EpisodeReport>, LearnError> {
+    let act = env.action_dim();
+    let mut rng = stream_rng(seed, 7);
+    evaluate(
+        env,
+        |_| (0..act).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        episodes,
+        seed,
+    )
+}
+
+/// Runs `f` inside a rayon pool of `threads` threads (the tensor kernels use the current
+/// pool), leaving the global pool alone.
+pub fn with_threads<R: Send>(
+    threads: usize,
+    f: impl FnOnce() -> R + Send,
+) -> Result<R, LearnError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| LearnError::config("threads", e.to_string()))?;
+    Ok(pool.install(f))
+}
