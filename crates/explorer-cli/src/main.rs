@@ -7,8 +7,11 @@
 mod baseline;
 mod bench;
 mod game_args;
+mod policy_choice;
+mod render;
 mod rollout;
 mod usage;
+mod watch;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -30,6 +33,12 @@ enum Command {
     /// Measure throughput.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Draw an episode as an animated GIF (or one frame as a PNG), like the paper's Figure 1a.
+    Render(render::RenderArgs),
+    /// Watch a policy's episodes live in a window (space pause, . step, ↑/↓ speed, R restart).
+    Watch(watch::WatchArgs),
+    /// Fly the UCAV yourself: ←/→ set the heading, ↑/↓ the pitch.
+    Play(watch::PlayArgs),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +47,9 @@ fn main() -> ExitCode {
         Command::Rollout(args) => rollout::run(args),
         Command::Baseline(args) => baseline::run(args),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Render(args) => render::run(args),
+        Command::Watch(args) => watch::watch(args),
+        Command::Play(args) => watch::play(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -23,7 +23,7 @@ use crate::metrics::{EpisodeSummary, EpisodeTracker, Outcome};
 use crate::motion::{
     TrajectoryFrame, apply_walls, desired_direction, integrate, planned_acceleration,
 };
-use crate::observation::ObsBlock;
+use crate::observation::{Obs, ObsBlock};
 use crate::pdps::{self, Track};
 use crate::radar;
 use crate::reward::{WIN_BONUS, escape_penalty, tracking_reward};
@@ -205,9 +205,9 @@ pub struct StepInfo {
 
 /// The result of [`Env::step`], Gymnasium's `(obs, reward, terminated, truncated, info)`.
 #[derive(Clone, Copy, Debug)]
-pub struct Transition<'a> {
+pub struct Transition {
     /// The observation after the step.
-    pub obs: &'a [f32],
+    pub obs: Obs,
     /// The reward `escape + tracking + bonus` (§10).
     pub reward: f64,
     /// The episode ended inside the task (a win, or the optional track rule).
@@ -306,18 +306,18 @@ impl Env {
     }
 
     /// Start a new episode; returns the first observation and the reset info.
-    pub fn reset(&mut self, options: ResetOptions) -> Result<(&[f32], StepInfo), ResetError> {
+    pub fn reset(&mut self, options: ResetOptions) -> Result<(Obs, StepInfo), ResetError> {
         let info = self.reset_state(options)?;
         self.write_observation_into_self();
-        Ok((&self.obs, info))
+        Ok((Obs::from_slice(&self.obs), info))
     }
 
     /// Play one cycle with `action = (a0, a1)` (rotation, pitch, each in [−1, 1]).
-    pub fn step(&mut self, action: [f64; 2]) -> Result<Transition<'_>, StepError> {
+    pub fn step(&mut self, action: [f64; 2]) -> Result<Transition, StepError> {
         let out = self.advance(action)?;
         self.write_observation_into_self();
         Ok(Transition {
-            obs: &self.obs,
+            obs: Obs::from_slice(&self.obs),
             reward: out.reward,
             terminated: out.terminated,
             truncated: out.truncated,

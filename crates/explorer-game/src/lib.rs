@@ -100,7 +100,7 @@ pub use env::{
 };
 pub use geometry::MapPoint;
 pub use metrics::{EpisodeSummary, EpisodeTracker, Outcome, Rates};
-pub use observation::{ObsBlock, ObsSpec};
+pub use observation::{MAX_OBS_DIM, Obs, ObsBlock, ObsSpec};
 pub use pdps::Track;
 pub use play::{Policy, RandomAgent, play_episode, play_episodes};
 pub use vec_env::{BatchError, VecEnv};

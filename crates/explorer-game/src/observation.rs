@@ -71,6 +71,42 @@ impl ObsBlock {
     }
 }
 
+/// The most values the game's own blocks can produce (all five blocks).
+pub const MAX_OBS_DIM: usize = 12;
+
+/// An observation by value: up to [`MAX_OBS_DIM`] values without allocation. Derefs to
+/// `[f32]`.
+#[derive(Clone, Copy, PartialEq)]
+pub struct Obs {
+    len: usize,
+    values: [f32; MAX_OBS_DIM],
+}
+
+impl Obs {
+    /// A copy of `values` (at most [`MAX_OBS_DIM`] of them).
+    pub fn from_slice(values: &[f32]) -> Self {
+        let mut obs = Obs {
+            len: values.len().min(MAX_OBS_DIM),
+            values: [0.0; MAX_OBS_DIM],
+        };
+        obs.values[..obs.len].copy_from_slice(&values[..obs.len]);
+        obs
+    }
+}
+
+impl std::ops::Deref for Obs {
+    type Target = [f32];
+    fn deref(&self) -> &[f32] {
+        &self.values[..self.len]
+    }
+}
+
+impl fmt::Debug for Obs {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_list().entries(self.iter()).finish()
+    }
+}
+
 /// An ordered list of observation blocks.
 #[derive(Clone, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]

@@ -1,0 +1,94 @@
+//! `--policy`: which policy flies the UCAV in `render` and `watch`.
+//!
+//! Everything downstream takes a `Box<dyn explorer_game::Policy>`, so a trained agent
+//! from a run directory plugs in as one more arm of [`PolicyChoice::build`] once the
+//! learning crate exposes a loader.
+
+use anyhow::Result;
+use explorer_game::{Policy, RandomAgent, StepInfo};
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use crate::usage::usage;
+
+/// A policy named on the command line.
+#[derive(Clone, Debug)]
+pub enum PolicyChoice {
+    /// The paper's Random agent: uniform actions in [−1, 1]².
+    Random,
+    /// A scripted pursuer (not learnt): flies at the PDPS estimate, sweeps in circles
+    /// while it has no track.
+    Pursuit,
+    /// A trained agent's run directory from `explorer train`.
+    RunDir(PathBuf),
+}
+
+impl FromStr for PolicyChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        Ok(match s {
+            "random" => PolicyChoice::Random,
+            "pursuit" => PolicyChoice::Pursuit,
+            path => PolicyChoice::RunDir(PathBuf::from(path)),
+        })
+    }
+}
+
+impl PolicyChoice {
+    /// A short name for titles and logs.
+    pub fn name(&self) -> String {
+        match self {
+            PolicyChoice::Random => "random".into(),
+            PolicyChoice::Pursuit => "pursuit (scripted)".into(),
+            PolicyChoice::RunDir(p) => p.display().to_string(),
+        }
+    }
+
+    /// The policy for the episode seeded `seed` (its own generator, as in `baseline`).
+    pub fn build(&self, seed: u64) -> Result<Box<dyn Policy>> {
+        match self {
+            PolicyChoice::Random => Ok(Box::new(RandomAgent::new(
+                explorer_game::play::agent_rng(seed, 0),
+            ))),
+            PolicyChoice::Pursuit => Ok(Box::new(Pursuit::default())),
+            PolicyChoice::RunDir(dir) if dir.is_dir() => Err(usage(format!(
+                "{}: loading a trained policy from a run directory is not supported yet \
+                 (the learning crate has no public loader); use --policy random or --policy pursuit",
+                dir.display()
+            ))),
+            PolicyChoice::RunDir(dir) => Err(usage(format!(
+                "--policy {}: expected random, pursuit or a run directory of `explorer train`, \
+                 and no such directory exists",
+                dir.display()
+            ))),
+        }
+    }
+}
+
+/// A scripted pursuer on the paper's observation (`pos, vel, target`, §13): it steers
+/// at the PDPS estimate (`target`, values 6–8) and, without a track, turns its desired
+/// heading steadily so it sweeps the box in wide circles.
+#[derive(Clone, Debug, Default)]
+pub struct Pursuit {
+    sweep: f64,
+}
+
+impl Policy for Pursuit {
+    fn act(&mut self, obs: &[f32], info: &StepInfo) -> [f64; 2] {
+        if obs.len() < 9 {
+            return [0.0, 0.0];
+        }
+        if !info.track {
+            self.sweep = (self.sweep + 0.02 + 1.0).rem_euclid(2.0) - 1.0;
+            // Hold the middle of the height band while sweeping.
+            let h = f64::from(obs[2]) * 7.5 + 0.5;
+            return [self.sweep, ((4.25 - h) / 4.0).clamp(-0.3, 0.3)];
+        }
+        let dx = f64::from(obs[6]) * 15.0;
+        let dy = f64::from(obs[7]) * 15.0;
+        let dh = f64::from(obs[8]) * 7.5;
+        [dy.atan2(dx) / PI, dh.atan2(dx.hypot(dy)) / FRAC_PI_2]
+    }
+}

@@ -1,0 +1,300 @@
+//! End-to-end tests of the `explorer` binary: the interfaces of issue #2.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn explorer(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_explorer"))
+        .args(args)
+        .output()
+        .expect("the explorer binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8(o.stderr.clone()).unwrap()
+}
+
+fn action_file(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("explorer-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(name);
+    std::fs::File::create(&path)
+        .unwrap()
+        .write_all(text.as_bytes())
+        .unwrap();
+    path
+}
+
+fn rollout(level: &str, actions: &PathBuf, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "rollout",
+        "--level",
+        level,
+        "--reward",
+        "facing",
+        "--ucav=-2,0,4",
+        "--heading=0,0",
+        "--station=1,0.5,4.2",
+        "--actions",
+        actions.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    explorer(&args)
+}
+
+const KEYS: [&str; 19] = [
+    "step",
+    "x",
+    "y",
+    "h",
+    "vx",
+    "vy",
+    "vz",
+    "reward",
+    "escape",
+    "tracking",
+    "bha",
+    "facing",
+    "dist",
+    "in_range",
+    "visible",
+    "track",
+    "q",
+    "terminated",
+    "truncated",
+];
+
+#[test]
+fn rollout_prints_one_json_object_per_step_with_the_required_keys() {
+    let actions = action_file("turns.txt", "# a comment\n0.1,0\n\n-0.2, 0.3\n0.0,-1\n");
+    let o = rollout("1", &actions, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<serde_json::Value> = stdout(&o)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    for (i, line) in lines.iter().enumerate() {
+        for key in KEYS {
+            assert!(line.get(key).is_some(), "missing key {key} in {line}");
+        }
+        assert_eq!(line["step"], i + 1);
+    }
+    // Level 1: τ = 0.5 s, so the first step moves about 150 m.
+    let x = lines[0]["x"].as_f64().unwrap();
+    assert!((x - (-2.0 + 0.15)).abs() < 0.01, "x = {x}");
+}
+
+#[test]
+fn rollout_is_deterministic_and_stops_after_the_final_step() {
+    // Straight at the station from 3 km: rammed after about 10 steps; later actions are
+    // ignored.
+    let actions = action_file("straight.txt", &"0,0\n".repeat(50));
+    let a = explorer(&[
+        "rollout",
+        "--level",
+        "0",
+        "--reward",
+        "distance",
+        "--ucav=-3,0,4",
+        "--heading=0,0",
+        "--station=0,0,4",
+        "--actions",
+        actions.to_str().unwrap(),
+        "--seed",
+        "3",
+    ]);
+    let b = explorer(&[
+        "rollout",
+        "--level",
+        "0",
+        "--reward",
+        "distance",
+        "--ucav=-3,0,4",
+        "--heading=0,0",
+        "--station=0,0,4",
+        "--actions",
+        actions.to_str().unwrap(),
+        "--seed",
+        "3",
+    ]);
+    assert!(a.status.success(), "{}", stderr(&a));
+    assert_eq!(a.stdout, b.stdout, "same seed, same output, byte for byte");
+    let lines: Vec<serde_json::Value> = stdout(&a)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let last = lines.last().unwrap();
+    assert_eq!(last["terminated"], true);
+    assert_eq!(last["outcome"], "win");
+    assert!(
+        lines.len() == 10 || lines.len() == 11,
+        "{} steps",
+        lines.len()
+    );
+    assert!(
+        lines[..lines.len() - 1]
+            .iter()
+            .all(|l| l["terminated"] == false)
+    );
+}
+
+#[test]
+fn rollout_names_the_bad_line_of_an_action_file() {
+    let actions = action_file("bad.txt", "0,0\n# fine\n0.5\n");
+    let o = rollout("0", &actions, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("bad.txt:3"), "{}", stderr(&o));
+
+    let actions = action_file("nan.txt", "0,0\nNaN,0\n");
+    let o = rollout("0", &actions, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("nan.txt:2") && stderr(&o).contains("not finite"),
+        "{}",
+        stderr(&o)
+    );
+    // The step before the bad line was printed.
+    assert_eq!(stdout(&o).lines().count(), 1);
+}
+
+#[test]
+fn bad_command_lines_exit_with_code_2_and_say_why() {
+    let actions = action_file("ok.txt", "0,0\n");
+    let a = actions.to_str().unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec![
+                "rollout",
+                "--level",
+                "4",
+                "--reward",
+                "facing",
+                "--ucav=0,0,4",
+                "--heading=0,0",
+                "--station=1,1,4",
+                "--actions",
+                a,
+            ],
+            "level",
+        ),
+        (
+            vec![
+                "rollout",
+                "--level",
+                "0",
+                "--reward",
+                "fast",
+                "--ucav=0,0,4",
+                "--heading=0,0",
+                "--station=1,1,4",
+                "--actions",
+                a,
+            ],
+            "reward",
+        ),
+        (
+            vec![
+                "rollout",
+                "--level",
+                "0",
+                "--reward",
+                "pure",
+                "--ucav=9,0,4",
+                "--heading=0,0",
+                "--station=1,1,4",
+                "--actions",
+                a,
+            ],
+            "outside the mission box",
+        ),
+        (
+            vec![
+                "rollout",
+                "--level",
+                "0",
+                "--reward",
+                "pure",
+                "--ucav=0,0",
+                "--heading=0,0",
+                "--station=1,1,4",
+                "--actions",
+                a,
+            ],
+            "X,Y,H",
+        ),
+        (
+            vec![
+                "rollout",
+                "--level",
+                "0",
+                "--reward",
+                "pure",
+                "--ucav=0,0,4",
+                "--heading=0,0",
+                "--station=1,1,4",
+                "--actions",
+                "/nonexistent/actions.txt",
+            ],
+            "cannot read",
+        ),
+        (vec!["baseline", "--episodes", "0"], "episodes"),
+        (vec!["baseline", "--bodies", "huge"], "body preset"),
+        (vec!["bench", "env", "--envs", "0"], "envs"),
+        (vec!["frobnicate"], "unrecognized"),
+    ];
+    for (args, needle) in cases {
+        let o = explorer(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(needle),
+            "{args:?}: expected {needle:?} in {}",
+            stderr(&o)
+        );
+    }
+}
+
+#[test]
+fn baseline_json_has_the_documented_keys_and_is_thread_independent() {
+    let run = |threads: &str| {
+        let o = explorer(&[
+            "baseline",
+            "--level",
+            "0",
+            "--reward",
+            "pure",
+            "--episodes",
+            "60",
+            "--seed",
+            "4",
+            "--bodies",
+            "reference",
+            "--json",
+            "--threads",
+            threads,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str::<serde_json::Value>(&stdout(&o)).unwrap()
+    };
+    let one = run("1");
+    for key in ["wr", "tr", "miss", "mean_steps", "bha", "mar"] {
+        assert!(one[key].is_number(), "missing {key}");
+    }
+    let total =
+        one["wr"].as_f64().unwrap() + one["tr"].as_f64().unwrap() + one["miss"].as_f64().unwrap();
+    assert!((total - 1.0).abs() < 1e-12);
+    assert_eq!(one, run("2"));
+}
+
+#[test]
+fn bench_env_reports_steps_per_second() {
+    let o = explorer(&["bench", "env", "--envs", "16", "--seconds", "0.2", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v["steps_per_second"].as_f64().unwrap() > 0.0);
+}
