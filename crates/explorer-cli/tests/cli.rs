@@ -30,7 +30,7 @@ fn action_file(name: &str, text: &str) -> PathBuf {
     path
 }
 
-fn rollout(level: &str, actions: &PathBuf, extra: &[&str]) -> Output {
+fn rollout(level: &str, actions: &std::path::Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "rollout",
         "--level",
