@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# The Python part of CI (called from .ci/run): build and install explorer_gym into a fresh
+# virtual environment with one `pip install`, exactly as the README tells a user, and run
+# its pytest suite. Needs python3 (>= 3.9) with venv, a Rust toolchain, and PyPI.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+start=$SECONDS
+
+echo "== python: explorer binary for the rollout-parity test"
+cargo build --release --bin explorer
+
+venv="$(mktemp -d)/venv"
+echo "== python: fresh venv at $venv"
+python3 -m venv "$venv"
+export PIP_DISABLE_PIP_VERSION_CHECK=1
+"$venv/bin/python" -m pip install --quiet --upgrade pip
+
+echo "== python: pip install ./crates/explorer-py pytest"
+"$venv/bin/python" -m pip install --quiet ./crates/explorer-py pytest
+
+# RecordVideo needs moviepy; its test is skipped (with the reason) if it does not install
+# or if this build has no renderer.
+if "$venv/bin/python" -c 'import explorer_gym, sys; sys.exit(0 if explorer_gym.HAS_RENDERER else 1)'; then
+    echo "== python: moviepy (optional, for the RecordVideo test)"
+    "$venv/bin/python" -m pip install --quiet moviepy \
+        || echo "moviepy did not install; the RecordVideo test will be skipped"
+fi
+
+echo "== python: pytest"
+EXPLORER_BIN="${CARGO_TARGET_DIR:-$PWD/target}/release/explorer" "$venv/bin/python" -m pytest -q -p no:cacheprovider \
+    crates/explorer-py/tests
+echo "== python: done in $((SECONDS - start)) s"

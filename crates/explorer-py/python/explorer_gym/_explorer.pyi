@@ -1,0 +1,90 @@
+"""Type stubs of the native module ``explorer_gym._explorer`` (Rust, PyO3)."""
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+#: Name of the renderer built in, or None.
+RENDERER: str | None
+#: ``(height, width, channels)`` of a rendered frame.
+FRAME_SHAPE: tuple[int, int, int]
+
+_Triple = tuple[float, float, float]
+
+class Env:
+    """One Explorer game (Rust). Bad arguments raise ValueError."""
+
+    def __init__(
+        self,
+        level: int = 0,
+        reward: str = "facing",
+        obs: str = "paper",
+        bodies: str = "table1",
+        collision: str = "swept",
+        track_end_cycles: int | None = None,
+        spawn_distance: tuple[float, float] | None = None,
+        render: bool = False,
+    ) -> None: ...
+    def reset(
+        self,
+        seed: int | None = None,
+        initial: tuple[_Triple, tuple[float, float], _Triple, float | None] | None = None,
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
+    def step(
+        self, a0: float, a1: float
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]: ...
+    def render(self) -> npt.NDArray[np.uint8]: ...
+    def state(self) -> dict[str, Any]: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def obs_bounds(self) -> tuple[list[float], list[float]]: ...
+    @property
+    def max_steps(self) -> int: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def config(self) -> str: ...
+
+class VecEnv:
+    """A batch of Explorer games (Rust), same-step autoreset."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        seed: int = 0,
+        threads: int = 1,
+        level: int = 0,
+        reward: str = "facing",
+        obs: str = "paper",
+        bodies: str = "table1",
+        collision: str = "swept",
+        track_end_cycles: int | None = None,
+        spawn_distance: tuple[float, float] | None = None,
+    ) -> None: ...
+    def reset(
+        self, seed: int | None = None
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
+    def step(
+        self, actions: npt.NDArray[np.float64]
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        dict[str, Any],
+    ]: ...
+    @property
+    def num_envs(self) -> int: ...
+    @property
+    def threads(self) -> int: ...
+    @property
+    def obs_dim(self) -> int: ...
+    @property
+    def obs_bounds(self) -> tuple[list[float], list[float]]: ...
+    @property
+    def max_steps(self) -> int: ...
+    @property
+    def config(self) -> str: ...

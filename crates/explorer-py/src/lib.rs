@@ -1,0 +1,29 @@
+//! Python bindings of the Explorer game, the native half of the `explorer_gym` package.
+//!
+//! This extension module (`explorer_gym._explorer`) is deliberately thin: [`env::PyEnv`]
+//! wraps one [`explorer_game::Env`] and [`vec_env::PyVecEnv`] wraps the batched
+//! [`explorer_game::VecEnv`]. The Gymnasium classes (`explorer_gym.ExplorerEnv`,
+//! `explorer_gym.VectorEnv`), their spaces, the seeding contract and the registration of
+//! `Explorer-v0` live in the pure-Python half (`python/explorer_gym`).
+//!
+//! Errors: a bad setting, initial state or action raises `ValueError` with the game
+//! crate's message; stepping a finished episode raises `RuntimeError`.
+
+mod config;
+mod env;
+mod info;
+mod render;
+mod vec_env;
+
+use pyo3::prelude::*;
+
+/// The native module `explorer_gym._explorer`.
+#[pymodule]
+fn _explorer(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<env::PyEnv>()?;
+    m.add_class::<vec_env::PyVecEnv>()?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("RENDERER", render::RENDERER)?;
+    m.add("FRAME_SHAPE", render::FRAME_SHAPE)?;
+    Ok(())
+}

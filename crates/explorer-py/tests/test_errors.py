@@ -1,0 +1,112 @@
+"""Bad arguments raise ValueError with a message that says what to pass instead."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from explorer_gym import VectorEnv
+
+BAD_MAKE = [
+    (dict(level=4), r"`level`.*use 0, 1, 2 or 3"),
+    (dict(level=-1), r"`level`.*use 0, 1, 2 or 3"),
+    (dict(level="easy"), r"`level`"),
+    (dict(reward="fast"), r"`reward`.*distance, facing or pure"),
+    (dict(obs="pos,speed"), r"`obs`.*unknown block \"speed\""),
+    (dict(obs="pos,pos"), r"`obs`.*appears twice"),
+    (dict(obs="grid"), r"`obs`.*grid-cell"),
+    (dict(bodies="huge"), r"`bodies`.*table1 or reference"),
+    (dict(collision="maybe"), r"`collision`.*swept or discrete"),
+    (dict(track_end_cycles=0), r"`track_end_cycles`.*at least 1"),
+    (dict(track_end_cycles=-3), r"`track_end_cycles`"),
+    (dict(spawn_distance=(2.0, 1.0)), r"`spawn_distance`"),
+    (dict(spawn_distance=(1.0,)), r"spawn_distance"),
+    (dict(render_mode="ansi"), r"render_mode .ansi. is not supported"),
+]
+
+
+@pytest.mark.filterwarnings("ignore:.*render_mode")
+@pytest.mark.parametrize("kwargs, message", BAD_MAKE, ids=[str(k) for k, _ in BAD_MAKE])
+def test_bad_make_arguments(kwargs: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        gym.make("Explorer-v0", **kwargs)
+    if "render_mode" not in kwargs:
+        with pytest.raises(ValueError, match=message):
+            VectorEnv(2, **kwargs)
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf")])
+def test_non_finite_actions_raise_and_leave_the_state(bad: float) -> None:
+    env = gym.make("Explorer-v0")
+    env.reset(seed=0)
+    before = env.unwrapped.state
+    with pytest.raises(ValueError, match="not finite"):
+        env.step(np.array([0.0, bad], np.float32))
+    assert env.unwrapped.state == before
+    env.step(np.array([0.0, 0.0], np.float32))  # still usable
+
+
+def test_vector_nan_action_names_the_environment() -> None:
+    envs = VectorEnv(3)
+    obs, _ = envs.reset(seed=0)
+    actions = np.zeros((3, 2))
+    actions[2, 1] = np.nan
+    with pytest.raises(ValueError, match="environment 2.*not finite"):
+        envs.step(actions)
+    out = envs.step(np.zeros((3, 2)))  # nothing moved, still usable
+    assert (out[4]["step"] == 1).all()
+
+
+@pytest.mark.parametrize("shape", [(2, 2), (3,), (3, 3)])
+def test_vector_wrong_action_shape(shape) -> None:
+    envs = VectorEnv(3)
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(3, 2\)"):
+        envs.step(np.zeros(shape))
+
+
+def test_single_wrong_action_shape() -> None:
+    env = gym.make("Explorer-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"shape \(2,\)"):
+        env.step(np.zeros(3))
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"ucav": (9.0, 0.0, 4.0), "heading": (0, 0), "station": (0, 0, 4)}, "outside the mission box"),
+        ({"ucav": (0.0, 0.0, 0.1), "heading": (0, 0), "station": (0, 0, 4)}, "outside the mission box"),
+        ({"ucav": (0, 0, 4), "heading": (float("nan"), 0), "station": (1, 0, 4)}, "heading"),
+        ({"ucav": (0, 0, 4), "heading": (0, 0), "station": (1, 0, 4), "speed": 1.0}, "speed"),
+        ({"ucav": (0, 0, 4), "station": (1, 0, 4)}, "missing \\['heading'\\]"),
+        ({"ucav": (0, 0), "heading": (0, 0), "station": (1, 0, 4)}, "'ucav' must have 3 numbers"),
+        ({"ucav": (0, 0, 4), "heading": (0, 0), "station": (1, 0, 4), "wind": 3}, "unknown reset option"),
+    ],
+)
+def test_bad_initial_states(options: dict, message: str) -> None:
+    env = gym.make("Explorer-v0")
+    with pytest.raises(ValueError, match=message):
+        env.reset(seed=0, options=options)
+
+
+@pytest.mark.parametrize("seed", [-1, 2**64, 1.5, "7"])
+def test_bad_seeds(seed) -> None:
+    with pytest.raises(ValueError, match="seed"):
+        gym.make("Explorer-v0").reset(seed=seed)
+    with pytest.raises(ValueError, match="seed"):
+        VectorEnv(2).reset(seed=seed)
+
+
+@pytest.mark.parametrize("kwargs", [dict(num_envs=0), dict(num_envs=2, threads=0)])
+def test_bad_vector_arguments(kwargs: dict) -> None:
+    with pytest.raises(ValueError, match="num_envs|threads"):
+        VectorEnv(**kwargs)
+
+
+def test_vector_reset_options_are_refused() -> None:
+    with pytest.raises(ValueError, match="not supported"):
+        VectorEnv(2).reset(seed=0, options={"ucav": (0, 0, 4)})
+    with pytest.raises(ValueError, match="per-environment seed"):
+        VectorEnv(2).reset(seed=[1, 2])
