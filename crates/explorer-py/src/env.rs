@@ -23,6 +23,7 @@ use crate::render::Frames;
 ///     spawn_distance: curriculum spawn (min_km, max_km) from the station (None: uniform).
 ///     render: keep a renderer for `render()`.
 #[pyclass(module = "explorer_gym._explorer", name = "Env")]
+#[derive(Clone)]
 pub struct PyEnv {
     env: Env,
     frames: Option<Frames>,
@@ -171,6 +172,16 @@ impl PyEnv {
         d.set_item("finished", s.finished)?;
         d.set_item("outcome", s.outcome.map(|o| o.name()))?;
         Ok(d)
+    }
+
+    /// An independent copy: same state, same random stream, same trail.
+    fn __copy__(&self) -> Self {
+        self.clone()
+    }
+
+    /// See `__copy__` (the game holds no Python objects).
+    fn __deepcopy__(&self, _memo: &Bound<'_, PyAny>) -> Self {
+        self.clone()
     }
 
     /// Number of observation values.

@@ -15,6 +15,7 @@ pub const FRAME_SHAPE: (usize, usize, usize) = (FRAME_HEIGHT as usize, FRAME_WID
 
 /// The renderer of one environment, fed every reset and step so that the UCAV's trail
 /// is complete whichever frames are drawn.
+#[derive(Clone)]
 pub struct Frames {
     renderer: Renderer,
 }

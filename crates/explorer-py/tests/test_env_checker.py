@@ -116,3 +116,19 @@ def test_make_vec_uses_the_native_batch() -> None:
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (3, 9)
     envs.close()
+
+
+def test_deepcopy_continues_identically() -> None:
+    import copy
+
+    env = gym.make("Explorer-v0")
+    env.reset(seed=3)
+    for _ in range(20):
+        env.step(np.array([0.2, -0.1], np.float32))
+    twin = copy.deepcopy(env)
+    for _ in range(50):
+        a = np.array([0.5, 0.3], np.float32)
+        out, twin_out = env.step(a), twin.step(a)
+        np.testing.assert_array_equal(out[0], twin_out[0])
+        assert out[1] == twin_out[1]
+    assert env.unwrapped.state == twin.unwrapped.state
