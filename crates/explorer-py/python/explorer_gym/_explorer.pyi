@@ -11,8 +11,6 @@ RENDERER: str | None
 #: ``(height, width, channels)`` of a rendered frame.
 FRAME_SHAPE: tuple[int, int, int]
 
-_Triple = tuple[float, float, float]
-
 class Env:
     """One Explorer game (Rust). Bad arguments raise ValueError."""
 
@@ -30,7 +28,10 @@ class Env:
     def reset(
         self,
         seed: int | None = None,
-        initial: tuple[_Triple, tuple[float, float], _Triple, float | None] | None = None,
+        initial: tuple[
+            tuple[float, ...], tuple[float, ...], tuple[float, ...], float | None
+        ]
+        | None = None,
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
     def step(
         self, a0: float, a1: float

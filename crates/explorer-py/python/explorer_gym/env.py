@@ -81,7 +81,7 @@ same trajectory as ``explorer rollout`` bit for bit.
 
 from __future__ import annotations
 
-from typing import Any, SupportsFloat
+from typing import Any, SupportsFloat, Union
 
 import gymnasium as gym
 import numpy as np
@@ -108,7 +108,12 @@ def _numbers(value: Any, count: int, key: str) -> tuple[float, ...]:
     return numbers
 
 
-def parse_initial_state(options: dict[str, Any] | None) -> tuple | None:
+InitialState = tuple[
+    tuple[float, ...], tuple[float, ...], tuple[float, ...], Union[float, None]
+]
+
+
+def parse_initial_state(options: dict[str, Any] | None) -> InitialState | None:
     """The explicit initial state in ``options`` (or None), checked for shape.
 
     ``options`` may hold ``ucav=(x, y, h)``, ``heading=(phi, theta)`` and
@@ -241,7 +246,7 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         return self._game.step(float(a[0]), float(a[1]))
 
-    def render(self) -> np.ndarray | None:  # type: ignore[override]
+    def render(self) -> np.ndarray | None:
         """The current frame as a uint8 array (600, 1050, 3) with ``render_mode="rgb_array"``."""
         if self.render_mode is None:
             gym.logger.warn(
