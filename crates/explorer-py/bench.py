@@ -6,7 +6,8 @@ Measures, on level 0 with the `paper` observation:
 - `gymnasium.utils.performance.benchmark_step` on `gym.make("Explorer-v0")` (a Python loop
   with random actions through Gymnasium's default wrappers), beside the same function on
   CartPole-v1 and Pendulum-v1 as a yardstick;
-- a bare Python loop over the unwrapped env with a fixed action;
+- a Python loop with a fixed action, through the wrappers of `gym.make` and on the
+  unwrapped env (`benchmark_step` spends most of its time in `action_space.sample()`);
 - `explorer_gym.VectorEnv(num_envs)` with 1 and 2 threads (environment steps per second,
   random actions drawn once per batch by numpy), and Gymnasium's `SyncVectorEnv` over the
   same number of single environments for comparison.
@@ -28,8 +29,10 @@ import explorer_gym
 from explorer_gym import VectorEnv
 
 
-def bare_loop(seconds: float) -> float:
-    env = gym.make("Explorer-v0").unwrapped
+def bare_loop(seconds: float, unwrapped: bool) -> float:
+    env = gym.make("Explorer-v0")
+    if unwrapped:
+        env = env.unwrapped
     env.reset(seed=0)
     action = np.array([0.3, 0.1], np.float32)
     steps, start = 0, time.perf_counter()
@@ -63,7 +66,8 @@ def main() -> None:
         ("CartPole-v1, benchmark_step", benchmark_step(gym.make("CartPole-v1"), s, seed=0)),
         ("Pendulum-v1, benchmark_step", benchmark_step(gym.make("Pendulum-v1"), s, seed=0)),
         ("Explorer-v0, benchmark_step", benchmark_step(gym.make("Explorer-v0"), s, seed=0)),
-        ("Explorer-v0 unwrapped, bare Python loop", bare_loop(s)),
+        ("Explorer-v0, Python loop, fixed action", bare_loop(s, unwrapped=False)),
+        ("Explorer-v0 unwrapped, Python loop, fixed action", bare_loop(s, unwrapped=True)),
         (f"explorer_gym.VectorEnv({n}, threads=1)", vector(VectorEnv(n, threads=1), s)),
         (f"explorer_gym.VectorEnv({n}, threads=2)", vector(VectorEnv(n, threads=2), s)),
         (
