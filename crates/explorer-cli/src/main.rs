@@ -6,10 +6,12 @@
 
 mod baseline;
 mod bench;
+mod eval;
 mod game_args;
 mod policy_choice;
 mod render;
 mod rollout;
+mod train;
 mod usage;
 mod watch;
 
@@ -33,6 +35,10 @@ enum Command {
     /// Measure throughput.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Train DDPG or SAC (metrics, checkpoints, --resume).
+    Train(train::TrainArgs),
+    /// Evaluate a training run's frozen policy on fresh episodes.
+    Eval(eval::EvalArgs),
     /// Draw an episode as an animated GIF (or one frame as a PNG), like the paper's Figure 1a.
     Render(render::RenderArgs),
     /// Watch a policy's episodes live in a window (space pause, . step, ↑/↓ speed, R restart).
@@ -47,6 +53,8 @@ fn main() -> ExitCode {
         Command::Rollout(args) => rollout::run(args),
         Command::Baseline(args) => baseline::run(args),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Train(args) => train::run(args),
+        Command::Eval(args) => eval::run(args),
         Command::Render(args) => render::run(args),
         Command::Watch(args) => watch::watch(args),
         Command::Play(args) => watch::play(args),

@@ -1,0 +1,208 @@
+//! `explorer train`: train DDPG or SAC on the game, with a progress bar, per-episode metrics
+//! (`metrics.csv`), the resolved configuration (`config.json`) and atomic checkpoints in the
+//! run folder; `--resume` continues a killed run where its last checkpoint left it.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use explorer_game::{GameConfig, ObsSpec, SpawnRule};
+use explorer_learn::LearnError;
+use explorer_learn::common::stream_rng;
+use explorer_learn::game::GameEnv;
+use explorer_learn::nn::Devices;
+use explorer_learn::preset::{Algo, AlgoConfig, Preset};
+use explorer_learn::runner::{self, TrainOptions};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+
+use crate::game_args::GameArgs;
+use crate::usage::usage;
+
+/// The run folder's configuration file.
+pub const CONFIG_FILE: &str = "config.json";
+
+/// Options of `explorer train`.
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// Learning algorithm: ddpg or sac.
+    #[arg(long)]
+    algo: String,
+    #[command(flatten)]
+    game: GameArgs,
+    /// Observation blocks, e.g. `paper` (pos,vel,target) or `pos,vel,target,track`.
+    #[arg(long, default_value = "paper")]
+    obs: String,
+    /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores).
+    #[arg(long, default_value = "fast")]
+    preset: String,
+    /// Training episodes in total (the paper trains 7,500).
+    #[arg(long, default_value_t = 7500)]
+    episodes: u64,
+    /// Run seed (networks, sampling, noise and the episodes).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Run folder (created).
+    #[arg(long)]
+    out: PathBuf,
+    /// Threads for the tensor kernels (1 is fastest for these network sizes).
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Continue the run in --out from its last checkpoint (its config.json wins over the
+    /// game and learner options given here; --episodes may extend the run).
+    #[arg(long)]
+    resume: bool,
+    /// Write a checkpoint every this many episodes (and at the end).
+    #[arg(long, default_value_t = 100)]
+    checkpoint_every: u64,
+    /// Curriculum: spawn the UCAV at least this far from the station (km); needs
+    /// --spawn-max-km.
+    #[arg(long, requires = "spawn_max_km")]
+    spawn_min_km: Option<f64>,
+    /// Curriculum: spawn the UCAV at most this far from the station (km).
+    #[arg(long, requires = "spawn_min_km")]
+    spawn_max_km: Option<f64>,
+}
+
+/// Everything that defines a run, saved as `config.json`.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+pub struct RunConfig {
+    /// The game.
+    pub game: GameConfig,
+    /// The learner's resolved settings.
+    pub learn: AlgoConfig,
+    /// The preset the settings came from.
+    pub preset: Preset,
+    /// Run seed.
+    pub seed: u64,
+    /// Training episodes.
+    pub episodes: u64,
+    /// Checkpoint interval in episodes.
+    pub checkpoint_every: u64,
+    /// The `explorer` version that wrote the file.
+    pub version: String,
+}
+
+impl RunConfig {
+    /// Reads `DIR/config.json`.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let path = dir.join(CONFIG_FILE);
+        let text = std::fs::read_to_string(&path).with_context(|| {
+            format!(
+                "cannot read {} (is it a training run folder?)",
+                path.display()
+            )
+        })?;
+        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
+    }
+}
+
+/// A learner error as an input error (exit 2) when it is about a setting.
+pub fn learn_err(e: LearnError) -> anyhow::Error {
+    match e {
+        LearnError::Config { .. } => usage(e.to_string()),
+        other => anyhow::Error::new(other),
+    }
+}
+
+/// Run `explorer train`.
+pub fn run(args: TrainArgs) -> Result<()> {
+    if args.threads == 0 {
+        return Err(usage("--threads must be at least 1"));
+    }
+    if args.episodes == 0 {
+        return Err(usage("--episodes must be at least 1"));
+    }
+    let run = if args.resume {
+        let mut stored = RunConfig::load(&args.out)?;
+        stored.episodes = args.episodes;
+        stored
+    } else {
+        let algo: Algo = args.algo.parse().map_err(learn_err)?;
+        let preset: Preset = args.preset.parse().map_err(learn_err)?;
+        let mut game = args.game.config(ObsSpec::parse(&args.obs)?);
+        if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
+            game.spawn = SpawnRule::Distance { min_km, max_km };
+        }
+        RunConfig {
+            game,
+            learn: AlgoConfig::preset(algo, preset),
+            preset,
+            seed: args.seed,
+            episodes: args.episodes,
+            checkpoint_every: args.checkpoint_every,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+        }
+    };
+    run.learn.validate().map_err(learn_err)?;
+    let mut env = GameEnv::new(&run.game)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let config_path = args.out.join(CONFIG_FILE);
+    std::fs::write(&config_path, serde_json::to_string_pretty(&run)?)
+        .with_context(|| format!("cannot write {}", config_path.display()))?;
+
+    let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
+    let mut agent = run
+        .learn
+        .build(obs_dim, 2, stream_rng(run.seed, 0), Devices::flex())
+        .map_err(learn_err)?;
+    let mut memory = run.learn.common().memory(obs_dim, 2);
+    let opts = TrainOptions {
+        episodes: run.episodes,
+        seed: run.seed,
+        checkpoint_every: run.checkpoint_every,
+        out: args.out.clone(),
+        resume: args.resume,
+        stop_after: None,
+    };
+
+    let bar = ProgressBar::new(run.episodes);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} episodes, ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let mut recent: VecDeque<bool> = VecDeque::new();
+    let mut last = (0u64, 0.0f64);
+    let algo = run.learn.algo();
+    let summary = runner::with_threads(args.threads, || {
+        runner::train(
+            &mut env,
+            agent.as_mut(),
+            &mut memory,
+            run.learn.common(),
+            &opts,
+            |row| {
+                if bar.position() == 0 {
+                    bar.set_position(row.episode);
+                    last = (row.total_steps - row.report.steps as u64, row.wall_s);
+                }
+                recent.push_back(row.report.outcome == explorer_learn::env::Outcome::Win);
+                if recent.len() > 100 {
+                    recent.pop_front();
+                }
+                let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
+                let rate = (row.total_steps - last.0) as f64 / (row.wall_s - last.1).max(1e-9);
+                bar.set_message(format!(
+                    "{algo:?} WR(last {}) {:5.1}%  {:6.0} steps/s",
+                    recent.len(),
+                    100.0 * wins,
+                    rate
+                ));
+                bar.inc(1);
+            },
+        )
+    })
+    .map_err(learn_err)?
+    .map_err(learn_err)?;
+    bar.finish_and_clear();
+    eprintln!(
+        "trained {} episodes ({} steps, {} updates) in {:.1} s this session; run folder {}",
+        summary.episodes,
+        summary.total_steps,
+        summary.updates,
+        summary.session_s,
+        args.out.display()
+    );
+    Ok(())
+}
