@@ -21,11 +21,16 @@ fn homing() -> GameConfig {
     }
 }
 
-fn episodes() -> u64 {
+/// Training episodes: SAC 100, DDPG 200 (about 45 s each on one core), or `HOMING_EPISODES`.
+fn episodes(algo: Algo) -> u64 {
+    let default = match algo {
+        Algo::Sac => 100,
+        Algo::Ddpg => 200,
+    };
     std::env::var("HOMING_EPISODES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(60)
+        .unwrap_or(default)
 }
 
 fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
