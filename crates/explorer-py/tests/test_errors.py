@@ -108,5 +108,9 @@ def test_bad_vector_arguments(kwargs: dict) -> None:
 def test_vector_reset_options_are_refused() -> None:
     with pytest.raises(ValueError, match="not supported"):
         VectorEnv(2).reset(seed=0, options={"ucav": (0, 0, 4)})
-    with pytest.raises(ValueError, match="per-environment seed"):
-        VectorEnv(2).reset(seed=[1, 2])
+    with pytest.raises(ValueError, match="per-environment seeds"):
+        VectorEnv(2).reset(seed=[1, 5])
+    with pytest.raises(ValueError, match="3 seeds for 2"):
+        VectorEnv(2).reset(seed=[1, 2, 3])
+    # The list Gymnasium's own vector envs derive from one seed is accepted.
+    np.testing.assert_array_equal(VectorEnv(2).reset(seed=[4, 5])[0], VectorEnv(2).reset(seed=4)[0])

@@ -16,7 +16,9 @@ those of the new episode. This is exactly what
 for single ``Explorer-v0`` environments, which the tests check.
 
 Seeds: ``reset(seed=s)`` seeds environment ``i`` with ``s + i``, as Gymnasium's vector
-environments do; the first unseeded reset draws ``s`` from ``self.np_random``.
+environments do (a list ``[s, s+1, ...]`` is accepted too; other per-environment lists are
+not, the native batch has one seed); the first unseeded reset draws ``s`` from
+``self.np_random``.
 """
 
 from __future__ import annotations
@@ -33,6 +35,21 @@ from . import _explorer
 from .env import _numbers, _seed
 
 __all__ = ["VectorEnv"]
+
+
+def _consecutive(seeds: list[Any] | tuple[Any, ...], num_envs: int) -> int | None:
+    """The first seed of a per-environment seed list, which must be ``s, s+1, ...``."""
+    if len(seeds) != num_envs:
+        raise ValueError(f"got {len(seeds)} seeds for {num_envs} environments")
+    if all(s is None for s in seeds):
+        return None
+    first = seeds[0]
+    if not isinstance(first, (int, np.integer)) or list(seeds) != [first + i for i in range(num_envs)]:
+        raise ValueError(
+            f"per-environment seeds {list(seeds)!r} are not supported: the native batch seeds "
+            "environment i with seed + i, so pass one int (or the list s, s+1, ...)"
+        )
+    return int(first)
 
 
 class VectorEnv(gym.vector.VectorEnv):
@@ -120,10 +137,12 @@ class VectorEnv(gym.vector.VectorEnv):
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every environment; environment ``i`` gets seed ``seed + i``."""
+        if isinstance(seed, (list, tuple)):
+            seed = _consecutive(seed, self.num_envs)
         if seed is not None and not isinstance(seed, (int, np.integer)):
             raise ValueError(
                 f"seed must be an int or None, got {seed!r}; the native batch seeds "
-                "environment i with seed + i (per-environment seed lists are not supported)"
+                "environment i with seed + i"
             )
         if options:
             raise ValueError(
