@@ -6,6 +6,7 @@
 
 mod baseline;
 mod bench;
+mod bench_learn;
 mod eval;
 mod game_args;
 mod policy_choice;
@@ -35,6 +36,8 @@ enum Command {
     /// Measure throughput.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Measure the learners' throughput (updates/s, GFLOP/s, training steps/s).
+    BenchLearn(bench_learn::BenchLearnArgs),
     /// Train DDPG or SAC (metrics, checkpoints, --resume).
     Train(train::TrainArgs),
     /// Evaluate a training run's frozen policy on fresh episodes.
@@ -53,6 +56,7 @@ fn main() -> ExitCode {
         Command::Rollout(args) => rollout::run(args),
         Command::Baseline(args) => baseline::run(args),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::BenchLearn(args) => bench_learn::run(args),
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Render(args) => render::run(args),

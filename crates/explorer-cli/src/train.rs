@@ -54,6 +54,10 @@ pub struct TrainArgs {
     /// Write a checkpoint every this many episodes (and at the end).
     #[arg(long, default_value_t = 100)]
     checkpoint_every: u64,
+    /// Stop after this many minutes of training in this session (checkpointed; continue
+    /// with --resume).
+    #[arg(long)]
+    max_minutes: Option<f64>,
     /// Curriculum: spawn the UCAV at least this far from the station (km); needs
     /// --spawn-max-km.
     #[arg(long, requires = "spawn_max_km")]
@@ -154,6 +158,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         out: args.out.clone(),
         resume: args.resume,
         stop_after: None,
+        time_limit_s: args.max_minutes.map(|m| m * 60.0),
     };
 
     let bar = ProgressBar::new(run.episodes);

@@ -14,6 +14,7 @@
 //! [`runner`] (train / evaluate / resume), [`checkpoint`] (files), [`preset`] (named settings).
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod checkpoint;
 pub mod common;
 pub mod ddpg;

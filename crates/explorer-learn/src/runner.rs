@@ -43,6 +43,9 @@ pub struct TrainOptions {
     pub resume: bool,
     /// Stop after this many episodes of this session (for tests that simulate a kill).
     pub stop_after: Option<u64>,
+    /// Stop (after the running episode, with a checkpoint) once this session has trained
+    /// this many seconds; `--resume` continues later.
+    pub time_limit_s: Option<f64>,
 }
 
 /// One row of `metrics.csv`.
@@ -135,6 +138,15 @@ pub fn train<E: Environment>(
     let mut session_episodes = 0;
     while state.episode < opts.episodes {
         if opts.stop_after.is_some_and(|n| session_episodes >= n) {
+            break;
+        }
+        if opts
+            .time_limit_s
+            .is_some_and(|limit| start.elapsed().as_secs_f64() >= limit)
+        {
+            csv.flush().map_err(|e| LearnError::io(&csv_path, e))?;
+            state.wall_s = wall_offset + start.elapsed().as_secs_f64();
+            save_checkpoint(&ckpt_dir, &state, agent, memory)?;
             break;
         }
         env.reset(derive_seed(opts.seed, state.episode))?;

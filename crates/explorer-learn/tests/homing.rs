@@ -47,6 +47,7 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
         out: out.clone(),
         resume: false,
         stop_after: None,
+        time_limit_s: None,
     };
     let t = Instant::now();
     let s = runner::with_threads(1, || {

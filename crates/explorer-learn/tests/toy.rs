@@ -37,6 +37,7 @@ fn run(
         out: out.clone(),
         resume,
         stop_after,
+        time_limit_s: None,
     };
     runner::with_threads(1, || {
         runner::train(

@@ -1,0 +1,129 @@
+//! `explorer bench-learn`: throughput of the learners (updates/s, achieved GFLOP/s next to
+//! the backend's bare matrix-multiply rate, and training steps/s on a dummy environment).
+
+use anyhow::Result;
+use clap::Args;
+use explorer_learn::bench;
+use explorer_learn::preset::{Algo, AlgoConfig, Preset};
+use explorer_learn::runner;
+use serde_json::json;
+
+use crate::train::learn_err;
+use crate::usage::usage;
+
+/// Options of `explorer bench-learn`.
+#[derive(Args, Debug)]
+pub struct BenchLearnArgs {
+    /// Learning algorithm: ddpg or sac.
+    #[arg(long, default_value = "sac")]
+    algo: String,
+    /// Preset the settings start from: paper or fast.
+    #[arg(long, default_value = "paper")]
+    preset: String,
+    /// Observation width (518 = the paper's grid observation, 9 = `paper`).
+    #[arg(long, default_value_t = 518)]
+    obs_dim: usize,
+    /// Override the hidden widths, comma-separated (e.g. `256` or `64,64`).
+    #[arg(long)]
+    hidden: Option<String>,
+    /// Override the batch size.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Threads for the tensor kernels.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Gradient updates to time.
+    #[arg(long, default_value_t = 200)]
+    updates: usize,
+    /// Dummy-environment episodes (400 steps each) to time for steps/s; 0 skips it.
+    #[arg(long, default_value_t = 2)]
+    episodes: u64,
+    /// Print one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Run `explorer bench-learn`.
+pub fn run(args: BenchLearnArgs) -> Result<()> {
+    if args.threads == 0 || args.updates == 0 || args.obs_dim == 0 {
+        return Err(usage(
+            "--threads, --updates and --obs-dim must be at least 1",
+        ));
+    }
+    let algo: Algo = args.algo.parse().map_err(learn_err)?;
+    let preset: Preset = args.preset.parse().map_err(learn_err)?;
+    let mut cfg = AlgoConfig::preset(algo, preset);
+    if let Some(h) = &args.hidden {
+        cfg.common_mut().hidden = h
+            .split(',')
+            .map(|w| w.trim().parse::<usize>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| {
+                usage(format!(
+                    "--hidden: expected widths like `256` or `64,64`, got `{h}`"
+                ))
+            })?;
+    }
+    if let Some(b) = args.batch {
+        cfg.common_mut().batch_size = b;
+    }
+    cfg.validate().map_err(learn_err)?;
+    let hidden = cfg.common().hidden.clone();
+    let batch = cfg.common().batch_size;
+    let first = *hidden.first().expect("validated");
+    let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
+    let (upd, mm, train) = runner::with_threads(args.threads, || -> Result<_> {
+        let upd = bench::bench_updates(&cfg, args.obs_dim, args.updates).map_err(learn_err)?;
+        let mm = bench::bench_matmul(batch, args.obs_dim + 2, first, 50);
+        let train = if args.episodes > 0 {
+            Some(
+                bench::bench_training(&cfg, args.obs_dim, args.episodes, &dir)
+                    .map_err(learn_err)?,
+            )
+        } else {
+            None
+        };
+        Ok((upd, mm, train))
+    })
+    .map_err(learn_err)??;
+    let _ = std::fs::remove_dir_all(&dir);
+    let share = upd.gflops / mm;
+    if args.json {
+        println!(
+            "{}",
+            json!({
+                "algo": algo, "preset": preset, "obs_dim": args.obs_dim, "hidden": hidden,
+                "batch": batch, "threads": args.threads,
+                "updates_per_s": upd.updates_per_s, "update_gflops": upd.gflops,
+                "flops_per_update": upd.flops_per_update,
+                "matmul_gflops": mm, "share_of_matmul": share,
+                "train_steps_per_s": train.as_ref().map(|t| t.steps_per_s),
+            })
+        );
+    } else {
+        println!(
+            "{algo:?} ({preset:?} preset) obs {} hidden {hidden:?} batch {batch}, {} thread(s)",
+            args.obs_dim, args.threads
+        );
+        println!(
+            "  updates/s        {:8.1}   ({:.1} GFLOP/s, {:.3} GFLOP per update)",
+            upd.updates_per_s,
+            upd.gflops,
+            upd.flops_per_update / 1e9
+        );
+        println!(
+            "  matmul           {:8.1} GFLOP/s   ([{batch}, {}] × [{}, {first}]); update reaches {:.0} %",
+            mm,
+            args.obs_dim + 2,
+            args.obs_dim + 2,
+            100.0 * share
+        );
+        if let Some(t) = train {
+            println!(
+                "  training steps/s {:8.1}   (dummy env, one update per step)",
+                t.steps_per_s
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,234 @@
+//! Throughput measurements of the learners (docs/PERFORMANCE.md): gradient updates per second
+//! with the achieved matrix-multiply rate, the bare matrix-multiply rate of the same backend
+//! on the same threads, and whole training steps per second on a dummy environment (pure
+//! learner cost, as in the Stable-Baselines3 comparison).
+//!
+//! FLOP accounting (multiply-add = 2 FLOPs, `B` the batch, `M_a`, `M_c` the per-row
+//! multiply-adds of the actor and of one critic; a backward pass costs two forwards, one that
+//! only needs input gradients one forward):
+//! - SAC: target actor forward (1·M_a) + actor forward/backward (3·M_a); per critic: target
+//!   forward (1), forward/backward (3), frozen forward + input gradient in the actor loss (2)
+//!   → `2B(4·M_a + 12·M_c)`.
+//! - DDPG: target actor (1) + actor forward/backward (3); target critic (1), critic
+//!   forward/backward (3), frozen critic in the actor loss (2) → `2B(4·M_a + 6·M_c)`.
+
+use crate::LearnError;
+use crate::common::{Agent, stream_rng};
+use crate::env::{EnvError, Environment, EpisodeReport, Outcome, StepResult};
+use crate::nn::{Devices, matrix, to_host};
+use crate::preset::{Algo, AlgoConfig};
+use crate::runner::{self, TrainOptions};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// An environment that costs (almost) nothing: random observations, zero reward, 400-step
+/// episodes.
+#[derive(Clone, Debug)]
+pub struct DummyEnv {
+    obs: Vec<f32>,
+    rng: ChaCha8Rng,
+    steps: u32,
+}
+
+impl DummyEnv {
+    /// A dummy task with `obs_dim` observations.
+    pub fn new(obs_dim: usize) -> Self {
+        Self {
+            obs: vec![0.0; obs_dim],
+            rng: stream_rng(0, 99),
+            steps: 0,
+        }
+    }
+}
+
+impl Environment for DummyEnv {
+    fn obs_dim(&self) -> usize {
+        self.obs.len()
+    }
+
+    fn action_dim(&self) -> usize {
+        2
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
+        self.rng = stream_rng(seed, 99);
+        self.steps = 0;
+        for x in &mut self.obs {
+            *x = self.rng.random_range(-1.0..1.0);
+        }
+        Ok(())
+    }
+
+    fn observation(&self) -> &[f32] {
+        &self.obs
+    }
+
+    fn step(&mut self, _action: &[f32]) -> Result<StepResult, EnvError> {
+        self.steps += 1;
+        for x in &mut self.obs {
+            *x = self.rng.random_range(-1.0..1.0);
+        }
+        let truncated = self.steps >= 400;
+        Ok(StepResult {
+            reward: 0.0,
+            terminated: false,
+            truncated,
+            episode: truncated.then_some(EpisodeReport {
+                outcome: Outcome::Miss,
+                steps: self.steps,
+                episode_return: 0.0,
+                mean_accumulated_reward: 0.0,
+                bha: 0.0,
+                facing_angle: 0.0,
+            }),
+        })
+    }
+}
+
+/// Matrix-multiply FLOPs of one gradient update (see the module docs).
+pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
+    let c = cfg.common();
+    let macs = |sizes: Vec<usize>| sizes.windows(2).map(|p| p[0] * p[1]).sum::<usize>() as f64;
+    let b = c.batch_size as f64;
+    match cfg.algo() {
+        Algo::Sac => {
+            let ma = macs(c.layers(obs_dim, 2 * act_dim));
+            let mc = macs(c.layers(obs_dim + act_dim, 1));
+            2.0 * b * (4.0 * ma + 12.0 * mc)
+        }
+        Algo::Ddpg => {
+            let ma = macs(c.layers(obs_dim, act_dim));
+            let mc = macs(c.layers(obs_dim + act_dim, 1));
+            2.0 * b * (4.0 * ma + 6.0 * mc)
+        }
+    }
+}
+
+/// Result of [`bench_updates`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct UpdateBench {
+    /// Gradient updates per second.
+    pub updates_per_s: f64,
+    /// Achieved matrix-multiply rate, GFLOP/s.
+    pub gflops: f64,
+    /// FLOPs counted per update.
+    pub flops_per_update: f64,
+}
+
+/// Times `updates` gradient updates (after 5 warm-up updates) on a memory of random
+/// transitions. Call inside [`runner::with_threads`] to choose the thread count.
+pub fn bench_updates(
+    cfg: &AlgoConfig,
+    obs_dim: usize,
+    updates: usize,
+) -> Result<UpdateBench, LearnError> {
+    let mut agent = cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
+    let mut memory = cfg.common().memory(obs_dim, 2);
+    let mut rng = stream_rng(0, 5);
+    let mut row = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    for _ in 0..(4 * cfg.common().batch_size).min(cfg.common().memory_capacity) {
+        let (o, a, n) = (row(obs_dim), row(2), row(obs_dim));
+        memory.push(&o, &a, 0.5, &n, false);
+    }
+    for _ in 0..5 {
+        agent.update(&mut memory);
+    }
+    let t = Instant::now();
+    for _ in 0..updates {
+        agent.update(&mut memory);
+    }
+    let s = t.elapsed().as_secs_f64();
+    let flops = update_flops(cfg, obs_dim, 2);
+    Ok(UpdateBench {
+        updates_per_s: updates as f64 / s,
+        gflops: flops * updates as f64 / s / 1e9,
+        flops_per_update: flops,
+    })
+}
+
+/// The backend's rate for a `[m, k] × [k, n]` matrix product, GFLOP/s (best of 3 rounds of
+/// `reps` products, after a warm-up).
+pub fn bench_matmul(m: usize, k: usize, n: usize, reps: usize) -> f64 {
+    let dev = Devices::flex();
+    let mut rng = stream_rng(0, 6);
+    let mut rand =
+        |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
+    let a = matrix(rand(m * k), m, k, &dev.plain);
+    let b = matrix(rand(k * n), k, n, &dev.plain);
+    let _ = to_host(a.clone().matmul(b.clone()));
+    let mut best: f64 = 0.0;
+    for _ in 0..3 {
+        let t = Instant::now();
+        for _ in 0..reps {
+            let _ = to_host(a.clone().matmul(b.clone()));
+        }
+        let rate = 2.0 * (m * k * n * reps) as f64 / t.elapsed().as_secs_f64() / 1e9;
+        best = best.max(rate);
+    }
+    best
+}
+
+/// Result of [`bench_training`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct TrainBench {
+    /// Environment steps (with one update each) per second.
+    pub steps_per_s: f64,
+    /// Steps measured.
+    pub steps: u64,
+}
+
+/// Whole training steps per second (act, step the dummy environment, store, one update per
+/// step) over `episodes` 400-step episodes after one warm-up episode, `cfg` forced to
+/// `train_every = 1`, `gradient_steps = 1` and learning from the first full batch.
+pub fn bench_training(
+    cfg: &AlgoConfig,
+    obs_dim: usize,
+    episodes: u64,
+    out: &std::path::Path,
+) -> Result<TrainBench, LearnError> {
+    let mut cfg = cfg.clone();
+    {
+        let c = cfg.common_mut();
+        c.train_every = 1;
+        c.gradient_steps = 1;
+        c.learning_starts = c.batch_size;
+    }
+    let mut env = DummyEnv::new(obs_dim);
+    let mut agent: Box<dyn Agent> = cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
+    let mut memory = cfg.common().memory(obs_dim, 2);
+    let mut opts = TrainOptions {
+        episodes: 1,
+        seed: 0,
+        checkpoint_every: 0,
+        out: out.to_path_buf(),
+        resume: false,
+        stop_after: None,
+        time_limit_s: None,
+    };
+    runner::train(
+        &mut env,
+        agent.as_mut(),
+        &mut memory,
+        cfg.common(),
+        &opts,
+        |_| {},
+    )?;
+    opts.episodes = 1 + episodes;
+    opts.resume = true;
+    let t = Instant::now();
+    let s = runner::train(
+        &mut env,
+        agent.as_mut(),
+        &mut memory,
+        cfg.common(),
+        &opts,
+        |_| {},
+    )?;
+    let secs = t.elapsed().as_secs_f64();
+    let steps = s.total_steps - 400;
+    Ok(TrainBench {
+        steps_per_s: steps as f64 / secs,
+        steps,
+    })
+}
