@@ -39,6 +39,11 @@ pub struct OffPolicyConfig {
     pub max_grad_norm: Option<f64>,
     /// Prioritized replay (`None`: uniform replay).
     pub prioritized: Option<PriorityConfig>,
+    /// Normalise observations by their running mean and standard deviation (clipped to
+    /// ±10), applied when acting and when sampling, as Stable-Baselines3's `VecNormalize`.
+    /// Default off.
+    #[serde(default)]
+    pub normalize_obs: bool,
 }
 
 impl OffPolicyConfig {
@@ -108,6 +113,55 @@ impl OffPolicyConfig {
     }
 }
 
+/// Running mean and variance of observations (Welford's algorithm), for the optional
+/// observation normalisation.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ObsNorm {
+    count: f64,
+    mean: Vec<f64>,
+    m2: Vec<f64>,
+}
+
+impl ObsNorm {
+    /// Largest |normalised value|.
+    pub const CLIP: f64 = 10.0;
+
+    /// Empty statistics for `dim` observations.
+    pub fn new(dim: usize) -> Self {
+        Self {
+            count: 0.0,
+            mean: vec![0.0; dim],
+            m2: vec![0.0; dim],
+        }
+    }
+
+    /// Adds one observation to the statistics.
+    pub fn update(&mut self, obs: &[f32]) {
+        self.count += 1.0;
+        for (j, &x) in obs.iter().enumerate() {
+            let d = x as f64 - self.mean[j];
+            self.mean[j] += d / self.count;
+            self.m2[j] += d * (x as f64 - self.mean[j]);
+        }
+    }
+
+    /// Normalises rows of width `dim` in place: `clip((x − mean) / (std + 1e−8))`.
+    pub fn apply(&self, rows: &mut [f32]) {
+        let dim = self.mean.len();
+        for row in rows.chunks_mut(dim) {
+            for (j, x) in row.iter_mut().enumerate() {
+                let var = if self.count > 1.0 {
+                    self.m2[j] / self.count
+                } else {
+                    1.0
+                };
+                let z = (*x as f64 - self.mean[j]) / (var.sqrt() + 1e-8);
+                *x = z.clamp(-Self::CLIP, Self::CLIP) as f32;
+            }
+        }
+    }
+}
+
 /// Statistics of one round of updates (means over its gradient steps).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct UpdateStats {
@@ -132,6 +186,8 @@ pub trait Agent: Send {
     fn random_action(&mut self) -> Vec<f32>;
     /// Called at every episode start (resets Ornstein–Uhlenbeck noise).
     fn start_episode(&mut self) {}
+    /// Sees every observation the environment produces (feeds observation normalisation).
+    fn observe(&mut self, _obs: &[f32]) {}
     /// One gradient update from a minibatch of `memory`.
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats;
     /// Gradient updates done so far.
@@ -230,6 +286,22 @@ pub fn derive_seed(seed: u64, index: u64) -> u64 {
 mod tests {
     use super::*;
     use rand::Rng;
+
+    #[test]
+    fn obs_norm_standardises() {
+        let mut n = ObsNorm::new(2);
+        for x in [1.0f32, 2.0, 3.0, 4.0] {
+            n.update(&[x, 10.0 * x]);
+        }
+        // mean (2.5, 25), population std (√1.25, 10√1.25).
+        let mut rows = vec![4.0f32, 40.0];
+        n.apply(&mut rows);
+        let z = 1.5 / 1.25f64.sqrt();
+        assert!(
+            (rows[0] as f64 - z).abs() < 1e-5 && (rows[1] as f64 - z).abs() < 1e-5,
+            "{rows:?}"
+        );
+    }
 
     #[test]
     fn generator_state_round_trips() {

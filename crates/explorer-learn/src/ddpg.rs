@@ -12,7 +12,7 @@
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
-    Agent, BatchTensors, OffPolicyConfig, UpdateStats, rng_from_json, rng_to_json,
+    Agent, BatchTensors, ObsNorm, OffPolicyConfig, UpdateStats, rng_from_json, rng_to_json,
 };
 use crate::dist::tanh_head;
 use crate::nn::{Devices, Mlp, matrix, to_host};
@@ -63,6 +63,7 @@ impl DdpgConfig {
                 gradient_steps: 1,
                 max_grad_norm: None,
                 prioritized: None,
+                normalize_obs: false,
             },
             noise: NoiseConfig::Gaussian { sigma: 0.1 },
             policy_delay: 1,
@@ -85,6 +86,7 @@ impl DdpgConfig {
                 gradient_steps: 1,
                 max_grad_norm: Some(10.0),
                 prioritized: None,
+                normalize_obs: false,
             },
             noise: NoiseConfig::Gaussian { sigma: 0.2 },
             policy_delay: 1,
@@ -131,6 +133,7 @@ pub struct Ddpg {
     critic_opt: Adam,
     noise: Noise,
     updates: u64,
+    norm: Option<ObsNorm>,
 }
 
 impl Ddpg {
@@ -144,6 +147,7 @@ impl Ddpg {
         dev: Devices,
     ) -> Result<Self, LearnError> {
         cfg.validate()?;
+        let norm = cfg.common.normalize_obs.then(|| ObsNorm::new(obs_dim));
         let c = &cfg.common;
         let actor = Mlp::new(&c.layers(obs_dim, act_dim), &mut rng, &dev.grad);
         let critic = Mlp::new(&c.layers(obs_dim + act_dim, 1), &mut rng, &dev.grad);
@@ -161,6 +165,7 @@ impl Ddpg {
             act_dim,
             rng,
             updates: 0,
+            norm,
         })
     }
 
@@ -185,7 +190,11 @@ impl Agent for Ddpg {
     }
 
     fn act(&mut self, obs: &[f32], explore: bool) -> Vec<f32> {
-        let x = matrix(obs.to_vec(), 1, self.obs_dim, &self.dev.plain);
+        let mut obs = obs.to_vec();
+        if let Some(n) = &self.norm {
+            n.apply(&mut obs);
+        }
+        let x = matrix(obs, 1, self.obs_dim, &self.dev.plain);
         let mut a = to_host(tanh_head(self.actor.frozen().forward(x)));
         if explore {
             self.noise.perturb(&mut a, &mut self.rng);
@@ -205,7 +214,11 @@ impl Agent for Ddpg {
 
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats {
         let c = &self.cfg.common;
-        let b = memory.sample(c.batch_size, &mut self.rng);
+        let mut b = memory.sample(c.batch_size, &mut self.rng);
+        if let Some(norm) = &self.norm {
+            norm.apply(&mut b.obs);
+            norm.apply(&mut b.next_obs);
+        }
         let n = b.size;
         let t = BatchTensors::new(&b, self.obs_dim, self.act_dim, &self.dev);
 
@@ -261,6 +274,12 @@ impl Agent for Ddpg {
         }
     }
 
+    fn observe(&mut self, obs: &[f32]) {
+        if let Some(n) = &mut self.norm {
+            n.update(obs);
+        }
+    }
+
     fn updates(&self) -> u64 {
         self.updates
     }
@@ -273,6 +292,7 @@ impl Agent for Ddpg {
         serde_json::json!({
             "rng": rng_to_json(&self.rng),
             "updates": self.updates,
+            "obs_norm": self.norm,
             "adam_steps": [self.actor_opt.steps(), self.critic_opt.steps()],
         })
     }
@@ -295,6 +315,8 @@ impl Agent for Ddpg {
         load_net(t, "target_critic", &mut self.target_critic, None, &d)?;
         self.rng = rng_from_json(&state["rng"])?;
         self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
+        self.norm =
+            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
         // The noise process restarts at every episode and checkpoints fall between episodes.
         self.noise.reset();
         Ok(())

@@ -151,6 +151,7 @@ pub fn train<E: Environment>(
         }
         env.reset(derive_seed(opts.seed, state.episode))?;
         agent.start_episode();
+        agent.observe(env.observation());
         let mut sum = UpdateStats::default();
         let mut rounds = 0u64;
         let report = loop {

@@ -14,7 +14,8 @@
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
-    Agent, BatchTensors, OffPolicyConfig, UpdateStats, normal_matrix, rng_from_json, rng_to_json,
+    Agent, BatchTensors, ObsNorm, OffPolicyConfig, UpdateStats, normal_matrix, rng_from_json,
+    rng_to_json,
 };
 use crate::dist::{bounded_log_std, tanh_gaussian_sample};
 use crate::nn::{Devices, Mlp, matrix, to_host};
@@ -80,6 +81,7 @@ impl SacConfig {
                 gradient_steps: 1,
                 max_grad_norm: None,
                 prioritized: None,
+                normalize_obs: false,
             },
             temperature: Temperature::Auto {
                 initial: 1.0,
@@ -104,6 +106,7 @@ impl SacConfig {
                 gradient_steps: 1,
                 max_grad_norm: Some(10.0),
                 prioritized: None,
+                normalize_obs: false,
             },
             temperature: Temperature::Auto {
                 initial: 0.2,
@@ -146,6 +149,7 @@ pub struct Sac {
     log_alpha: f64,
     alpha_opt: Option<ScalarAdam>,
     updates: u64,
+    norm: Option<ObsNorm>,
 }
 
 impl Sac {
@@ -159,6 +163,7 @@ impl Sac {
         dev: Devices,
     ) -> Result<Self, LearnError> {
         cfg.validate()?;
+        let norm = cfg.common.normalize_obs.then(|| ObsNorm::new(obs_dim));
         let c = &cfg.common;
         let actor = Mlp::new(&c.layers(obs_dim, 2 * act_dim), &mut rng, &dev.grad);
         let critic_layers = c.layers(obs_dim + act_dim, 1);
@@ -192,6 +197,7 @@ impl Sac {
             log_alpha,
             alpha_opt,
             updates: 0,
+            norm,
         })
     }
 
@@ -233,7 +239,11 @@ impl Agent for Sac {
     }
 
     fn act(&mut self, obs: &[f32], explore: bool) -> Vec<f32> {
-        let x = matrix(obs.to_vec(), 1, self.obs_dim, &self.dev.plain);
+        let mut obs = obs.to_vec();
+        if let Some(n) = &self.norm {
+            n.apply(&mut obs);
+        }
+        let x = matrix(obs, 1, self.obs_dim, &self.dev.plain);
         let out = to_host(self.actor.frozen().forward(x));
         let a = self.act_dim;
         (0..a)
@@ -262,7 +272,11 @@ impl Agent for Sac {
 
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats {
         let c = &self.cfg.common;
-        let b = memory.sample(c.batch_size, &mut self.rng);
+        let mut b = memory.sample(c.batch_size, &mut self.rng);
+        if let Some(norm) = &self.norm {
+            norm.apply(&mut b.obs);
+            norm.apply(&mut b.next_obs);
+        }
         let n = b.size;
         let t = BatchTensors::new(&b, self.obs_dim, self.act_dim, &self.dev);
         let alpha = self.alpha();
@@ -334,6 +348,12 @@ impl Agent for Sac {
         }
     }
 
+    fn observe(&mut self, obs: &[f32]) {
+        if let Some(n) = &mut self.norm {
+            n.update(obs);
+        }
+    }
+
     fn updates(&self) -> u64 {
         self.updates
     }
@@ -358,6 +378,7 @@ impl Agent for Sac {
             "log_alpha": self.log_alpha,
             "alpha_opt": self.alpha_opt,
             "updates": self.updates,
+            "obs_norm": self.norm,
             "adam_steps": opt_steps,
         })
     }
@@ -398,6 +419,8 @@ impl Agent for Sac {
         self.alpha_opt =
             serde_json::from_value(state["alpha_opt"].clone()).map_err(|_| bad("alpha_opt"))?;
         self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
+        self.norm =
+            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
         Ok(())
     }
 }

@@ -15,8 +15,26 @@ fn toy_config(algo: Algo) -> AlgoConfig {
     c
 }
 
+/// The options off by default: prioritized replay, observation normalisation and (DDPG)
+/// Ornstein–Uhlenbeck noise.
+fn optional_config(algo: Algo) -> AlgoConfig {
+    let mut c = toy_config(algo);
+    let k = c.common_mut();
+    k.prioritized = Some(explorer_learn::replay::PriorityConfig::default());
+    k.normalize_obs = true;
+    if let AlgoConfig::Ddpg(d) = &mut c {
+        d.noise = explorer_learn::noise::NoiseConfig::OrnsteinUhlenbeck {
+            theta: 0.15,
+            sigma: 0.2,
+            dt: 1.0,
+        };
+    }
+    c
+}
+
 fn run(
     algo: Algo,
+    options: bool,
     episodes: u64,
     dir: &str,
     resume: bool,
@@ -26,7 +44,11 @@ fn run(
     if !resume {
         let _ = std::fs::remove_dir_all(&out);
     }
-    let cfg = toy_config(algo);
+    let cfg = if options {
+        optional_config(algo)
+    } else {
+        toy_config(algo)
+    };
     let mut env = ToyHoming::default();
     let mut agent = cfg.build(4, 1, stream_rng(1, 0), Devices::flex()).unwrap();
     let mut memory = cfg.common().memory(4, 1);
@@ -67,7 +89,7 @@ fn sac_and_ddpg_learn_the_toy_task() {
     let mut env = ToyHoming::default();
     let random = EvalSummary::of(&runner::evaluate_random(&mut env, 100, 9).unwrap());
     for algo in [Algo::Sac, Algo::Ddpg] {
-        let (s, _) = run(algo, 60, &format!("learn-{algo:?}"), false, None);
+        let (s, _) = run(algo, false, 60, &format!("learn-{algo:?}"), false, None);
         eprintln!("{algo:?}: {s:?} random {random:?}");
         assert!(
             s.wr > random.wr + 0.3,
@@ -78,14 +100,28 @@ fn sac_and_ddpg_learn_the_toy_task() {
 
 #[test]
 fn same_seed_same_csv_and_resume_matches() {
+    check_determinism(false);
+}
+
+#[test]
+fn determinism_and_resume_with_prioritized_replay_normalisation_and_ou_noise() {
+    check_determinism(true);
+}
+
+/// Two runs with one seed and one thread give the same CSV; a run stopped after 13 episodes
+/// (last checkpoint at 10) and resumed gives the same CSV as an uninterrupted one.
+fn check_determinism(options: bool) {
     for algo in [Algo::Sac, Algo::Ddpg] {
-        let (_, a) = run(algo, 25, &format!("det-a-{algo:?}"), false, None);
-        let (_, b) = run(algo, 25, &format!("det-b-{algo:?}"), false, None);
+        let tag = format!("{algo:?}-{options}");
+        let (_, a) = run(algo, options, 25, &format!("det-a-{tag}"), false, None);
+        let (_, b) = run(algo, options, 25, &format!("det-b-{tag}"), false, None);
         assert_eq!(csv_without_wall(&a), csv_without_wall(&b));
-        // A "killed" run: stops after 13 episodes (last checkpoint at 10), then resumes.
-        let (_, c) = run(algo, 25, &format!("det-c-{algo:?}"), false, Some(13));
-        let (_, c2) = run(algo, 25, &format!("det-c-{algo:?}"), true, None);
+        let (_, c) = run(algo, options, 25, &format!("det-c-{tag}"), false, Some(13));
+        let (_, c2) = run(algo, options, 25, &format!("det-c-{tag}"), true, None);
         assert_eq!(c, c2);
         assert_eq!(csv_without_wall(&a), csv_without_wall(&c));
+        for dir in [a, b, c] {
+            let _ = std::fs::remove_dir_all(dir);
+        }
     }
 }
