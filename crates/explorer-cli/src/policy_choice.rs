@@ -49,9 +49,9 @@ impl PolicyChoice {
     /// The policy for the episode seeded `seed` (its own generator, as in `baseline`).
     pub fn build(&self, seed: u64) -> Result<Box<dyn Policy>> {
         match self {
-            PolicyChoice::Random => Ok(Box::new(RandomAgent::new(
-                explorer_game::play::agent_rng(seed, 0),
-            ))),
+            PolicyChoice::Random => Ok(Box::new(RandomAgent::new(explorer_game::play::agent_rng(
+                seed, 0,
+            )))),
             PolicyChoice::Pursuit => Ok(Box::new(Pursuit::default())),
             PolicyChoice::RunDir(dir) if dir.is_dir() => Err(usage(format!(
                 "{}: loading a trained policy from a run directory is not supported yet \
@@ -67,9 +67,13 @@ impl PolicyChoice {
     }
 }
 
+/// The UCAV's tightest turn at `v_max` under 8 g, km (`v²/(g·sqrt(n_f² − 1))`).
+const TURN_RADIUS_KM: f64 = 1.16;
+
 /// A scripted pursuer on the paper's observation (`pos, vel, target`, §13): it steers
-/// at the PDPS estimate (`target`, values 6–8) and, without a track, turns its desired
-/// heading steadily so it sweeps the box in wide circles.
+/// at the PDPS estimate (`target`, values 6–8), flies straight on while the estimate is
+/// inside its turning circle, and without a track turns its desired heading steadily so
+/// that it sweeps the box in wide circles.
 #[derive(Clone, Debug, Default)]
 pub struct Pursuit {
     sweep: f64,
@@ -89,6 +93,15 @@ impl Policy for Pursuit {
         let dx = f64::from(obs[6]) * 15.0;
         let dy = f64::from(obs[7]) * 15.0;
         let dh = f64::from(obs[8]) * 7.5;
-        [dy.atan2(dx) / PI, dh.atan2(dx.hypot(dy)) / FRAC_PI_2]
+        let (vx, vy) = (f64::from(obs[3]), f64::from(obs[4]));
+        let heading = vy.atan2(vx);
+        let bearing = dy.atan2(dx);
+        let off = (bearing - heading + PI).rem_euclid(2.0 * PI) - PI;
+        let range = dx.hypot(dy);
+        // A target close behind is not reached by turning harder (it stays inside the
+        // turning circle): fly straight on until it is far enough to turn back onto.
+        let inside = range < 2.0 * TURN_RADIUS_KM && off.abs() > 1.75;
+        let phi = if inside { heading } else { bearing };
+        [phi / PI, dh.atan2(range) / FRAC_PI_2]
     }
 }

@@ -68,7 +68,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
         return Err(usage("--fps must be a number in (0, 50]"));
     }
     if args.step.is_some() && matches!(kind, Output::Gif) {
-        return Err(usage("--step chooses the frame of a .png; for a .gif use --every"));
+        return Err(usage(
+            "--step chooses the frame of a .png; for a .gif use --every",
+        ));
     }
     let mut policy = args.policy.build(args.seed)?;
     let mut env = Env::new(&args.game.config(ObsSpec::paper()))?;
@@ -88,8 +90,20 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let mut renderer = Renderer::new();
     let start = Instant::now();
     let (frames, render_s) = match kind {
-        Output::Gif => gif(&args, &mut env, policy.as_mut(), &mut renderer, acmi.as_mut())?,
-        Output::Png => png(&args, &mut env, policy.as_mut(), &mut renderer, acmi.as_mut())?,
+        Output::Gif => gif(
+            &args,
+            &mut env,
+            policy.as_mut(),
+            &mut renderer,
+            acmi.as_mut(),
+        )?,
+        Output::Png => png(
+            &args,
+            &mut env,
+            policy.as_mut(),
+            &mut renderer,
+            acmi.as_mut(),
+        )?,
     };
     let total_s = start.elapsed().as_secs_f64();
     if let (Some(rec), Some(path)) = (&acmi, &args.acmi) {
@@ -107,7 +121,9 @@ pub fn run(args: RenderArgs) -> Result<()> {
         size as f64 / 1024.0,
         s.step,
         env.settings().max_steps,
-        s.outcome.map(|o| format!(", outcome {o}")).unwrap_or_default(),
+        s.outcome
+            .map(|o| format!(", outcome {o}"))
+            .unwrap_or_default(),
         total_s,
         render_s * 1000.0 / frames.max(1) as f64,
     );
@@ -181,7 +197,7 @@ fn gif(
             draw(renderer, env, &mut writer, true)?;
             break;
         }
-        if env.state().step % args.every == 0 {
+        if env.state().step.is_multiple_of(args.every) {
             draw(renderer, env, &mut writer, false)?;
         }
     }

@@ -178,21 +178,25 @@ mod live {
         let mut env = Env::new(&live.game.config(ObsSpec::paper()))?;
         let mut seed = live.seed;
         let mut renderer = Renderer::new();
-        let mut acmi = live.acmi.as_ref().map(|_| AcmiRecorder::new(GeoReference::default(), live.title.clone()));
+        let mut acmi = live
+            .acmi
+            .as_ref()
+            .map(|_| AcmiRecorder::new(GeoReference::default(), live.title.clone()));
         let mut speed = live.fps;
         let mut paused = false;
         let mut buffer = Vec::with_capacity(w * h);
         let started = Instant::now();
 
-        let mut restart = |env: &mut Env, renderer: &mut Renderer, pilot: &mut Pilot, seed: u64| -> Result<()> {
-            env.reset(ResetOptions::seeded(seed))?;
-            renderer.reset();
-            match pilot {
-                Pilot::Policy(choice, policy) => *policy = choice.build(seed)?,
-                Pilot::Human(action) => *action = current_action(env),
-            }
-            Ok(())
-        };
+        let restart =
+            |env: &mut Env, renderer: &mut Renderer, pilot: &mut Pilot, seed: u64| -> Result<()> {
+                env.reset(ResetOptions::seeded(seed))?;
+                renderer.reset();
+                match pilot {
+                    Pilot::Policy(choice, policy) => *policy = choice.build(seed)?,
+                    Pilot::Human(action) => *action = current_action(env),
+                }
+                Ok(())
+            };
         restart(&mut env, &mut renderer, &mut pilot, seed)?;
         if let Some(rec) = acmi.as_mut() {
             rec.record(&env);
@@ -213,8 +217,12 @@ mod live {
                     Key::Period | Key::S => single_step = true,
                     Key::Equal | Key::NumPadPlus | Key::PageUp => speed = (speed * 1.5).min(500.0),
                     Key::Minus | Key::NumPadMinus | Key::PageDown => speed = (speed / 1.5).max(0.5),
-                    Key::Up if matches!(pilot, Pilot::Policy(..)) => speed = (speed * 1.5).min(500.0),
-                    Key::Down if matches!(pilot, Pilot::Policy(..)) => speed = (speed / 1.5).max(0.5),
+                    Key::Up if matches!(pilot, Pilot::Policy(..)) => {
+                        speed = (speed * 1.5).min(500.0)
+                    }
+                    Key::Down if matches!(pilot, Pilot::Policy(..)) => {
+                        speed = (speed / 1.5).max(0.5)
+                    }
                     Key::R => {
                         restart(&mut env, &mut renderer, &mut pilot, seed)?;
                         finished_at = None;
@@ -266,7 +274,11 @@ mod live {
                         Pilot::Policy(_, policy) => policy.act(env.observation(), env.info()),
                         Pilot::Human(a) => *a,
                     };
-                    let action = if action[0].is_finite() && action[1].is_finite() { action } else { [0.0, 0.0] };
+                    let action = if action[0].is_finite() && action[1].is_finite() {
+                        action
+                    } else {
+                        [0.0, 0.0]
+                    };
                     env.step(action)?;
                     renderer.observe(&env);
                     if let Some(rec) = acmi.as_mut() {
@@ -277,7 +289,10 @@ mod live {
                 if env.state().finished {
                     finished_at = Some(Instant::now());
                     if let (Some(rec), Some(path)) = (&acmi, &live.acmi) {
-                        rec.write(std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?)?;
+                        rec.write(
+                            std::fs::File::create(path)
+                                .with_context(|| format!("creating {}", path.display()))?,
+                        )?;
                     }
                 }
             } else if let Some(at) = finished_at
@@ -299,7 +314,10 @@ mod live {
             window
                 .update_with_buffer(&buffer, w, h)
                 .map_err(|e| anyhow!("window update failed: {e}"))?;
-            if live.exit_after.is_some_and(|s| started.elapsed().as_secs_f64() > s) {
+            if live
+                .exit_after
+                .is_some_and(|s| started.elapsed().as_secs_f64() > s)
+            {
                 return Ok(());
             }
         }
@@ -325,10 +343,8 @@ mod live {
                     a[0] * 180.0,
                     a[1] * 90.0
                 ));
-                notes.push(
-                    "←/→ heading · ↑/↓ pitch · C level · space pause · +/− speed · R restart · Q quit"
-                        .into(),
-                );
+                notes.push("←/→ heading · ↑/↓ pitch · C level flight".into());
+                notes.push("space pause · . step · +/− speed · R restart · N new · Q quit".into());
             }
         }
         notes

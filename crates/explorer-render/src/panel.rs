@@ -296,7 +296,7 @@ pub fn draw(env: &Env, scene: &PanelScene<'_>) -> Canvas {
     angle_bar(&mut c, LEFT + 214.0, y, "facing /π", info.facing);
 
     // Altitude profile.
-    profile(&mut c, env, scene.trail, y + 30.0);
+    profile(&mut c, env, scene.trail, y + 30.0, scene.notes.len());
 
     // Notes.
     let mut ny = PANEL_HEIGHT as f32 - 8.0 - (scene.notes.len().saturating_sub(1)) as f32 * 14.0;
@@ -354,10 +354,10 @@ fn angle_bar(c: &mut Canvas, x: f32, y: f32, label: &str, value: f64) {
 }
 
 /// Altitude over time: the UCAV's trace coloured by height, the station's height dashed.
-fn profile(c: &mut Canvas, env: &Env, trail: &[crate::TrailPoint], top: f32) {
+fn profile(c: &mut Canvas, env: &Env, trail: &[crate::TrailPoint], top: f32, notes: usize) {
     let settings = env.settings();
     let (x0, w) = (LEFT + 30.0, PANEL_WIDTH as f32 - 2.0 * LEFT - 40.0);
-    let bottom_margin = 40.0;
+    let bottom_margin = 22.0 + 14.0 * notes.max(1) as f32;
     let h = (PANEL_HEIGHT as f32 - bottom_margin - top - 14.0).max(30.0);
     let y0 = top + 14.0;
     c.text(

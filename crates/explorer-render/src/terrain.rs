@@ -90,19 +90,29 @@ pub fn background(width: u32, height: u32, km_per_px: f32) -> Pixmap {
     let mut pixmap = Pixmap::new(width, height).expect("non-zero size");
     let half_w = width as f32 / 2.0;
     let half_h = height as f32 / 2.0;
+    // Elevation on the pixel grid with a one-pixel border, then shading from neighbours.
+    let (gw, gh) = (width as usize + 2, height as usize + 2);
+    let mut grid = vec![0.0f32; gw * gh];
+    for gy in 0..gh {
+        for gx in 0..gw {
+            let x = (gx as f32 - 0.5 - half_w) * km_per_px;
+            let y = (half_h - gy as f32 + 0.5) * km_per_px;
+            grid[gy * gw + gx] = elevation(x, y);
+        }
+    }
     let pixels = pixmap.pixels_mut();
-    for py in 0..height {
-        for px in 0..width {
-            let x = (px as f32 + 0.5 - half_w) * km_per_px;
-            let y = (half_h - py as f32 - 0.5) * km_per_px;
-            let e = elevation(x, y);
-            // Hill shading: light from the north-west.
-            let d = km_per_px * 2.0;
-            let gx = elevation(x + d, y) - elevation(x - d, y);
-            let gy = elevation(x, y + d) - elevation(x, y - d);
-            let shade = (1.0 + (-gx + gy) * 9.0).clamp(0.7, 1.3);
+    for py in 0..height as usize {
+        for px in 0..width as usize {
+            let at = |dx: isize, dy: isize| {
+                grid[((py + 1) as isize + dy) as usize * gw + ((px + 1) as isize + dx) as usize]
+            };
+            let e = at(0, 0);
+            // Hill shading: light from the north-west (gradient over two pixels).
+            let gx = (at(1, 0) - at(-1, 0)) * 0.5;
+            let gy = (at(0, -1) - at(0, 1)) * 0.5;
+            let shade = (1.0 + (-gx + gy) * 36.0).clamp(0.7, 1.3);
             let c = colour(e, shade * 0.82);
-            pixels[(py * width + px) as usize] = ColorU8::from_rgba(
+            pixels[py * width as usize + px] = ColorU8::from_rgba(
                 c[0].clamp(0.0, 255.0) as u8,
                 c[1].clamp(0.0, 255.0) as u8,
                 c[2].clamp(0.0, 255.0) as u8,
