@@ -33,6 +33,10 @@ pub struct EvalArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
+    /// Play the Random agent (uniform actions) on the same test episodes instead of the
+    /// trained policy, for a like-for-like baseline.
+    #[arg(long)]
+    random: bool,
 }
 
 /// Run `explorer eval`.
@@ -52,7 +56,11 @@ pub fn run(args: EvalArgs) -> Result<()> {
         .map_err(learn_err)?;
     let trained_episodes = runner::load_agent(&args.run, agent.as_mut()).map_err(learn_err)?;
     let reports = runner::with_threads(args.threads, || {
-        runner::evaluate_agent(&mut env, agent.as_mut(), args.episodes, args.seed)
+        if args.random {
+            runner::evaluate_random(&mut env, args.episodes, args.seed)
+        } else {
+            runner::evaluate_agent(&mut env, agent.as_mut(), args.episodes, args.seed)
+        }
     })
     .map_err(learn_err)?
     .map_err(learn_err)?;
@@ -75,7 +83,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             "reward": game.reward.name(),
             "bodies": bodies,
             "collision": game.collision.to_string(),
-            "algo": cfg.learn.algo(),
+            "algo": if args.random { json!("random") } else { json!(cfg.learn.algo()) },
             "preset": cfg.preset,
             "trained_episodes": trained_episodes,
         });
@@ -84,9 +92,14 @@ pub fn run(args: EvalArgs) -> Result<()> {
         let n = r.episodes as f64;
         let (wl, wh) = wilson_interval(r.wr * n, n);
         let (tl, th) = wilson_interval(r.tr * n, n);
+        let who = if args.random {
+            "Random agent".to_string()
+        } else {
+            format!("{:?}", cfg.learn.algo())
+        };
         println!(
-            "{:?} ({:?} preset, {} training episodes): level {}, reward {}, bodies {}, {} test episodes from seed {}",
-            cfg.learn.algo(),
+            "{} ({:?} preset, {} training episodes): level {}, reward {}, bodies {}, {} test episodes from seed {}",
+            who,
             cfg.preset,
             trained_episodes,
             game.level,
