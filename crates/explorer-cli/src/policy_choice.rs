@@ -1,11 +1,14 @@
 //! `--policy`: which policy flies the UCAV in `render` and `watch`.
 //!
-//! Everything downstream takes a `Box<dyn explorer_game::Policy>`, so a trained agent
-//! from a run directory plugs in as one more arm of [`PolicyChoice::build`] once the
-//! learning crate exposes a loader.
+//! Everything downstream takes a `Box<dyn explorer_game::Policy>` and the game
+//! configuration to play it in ([`Resolved`]): the random and scripted policies play the
+//! game of the command line; a trained agent plays the game of its run (level, reward,
+//! observation layout and all), loaded as `explorer eval` loads it.
 
 use anyhow::Result;
-use explorer_game::{Policy, RandomAgent, StepInfo};
+use explorer_game::{GameConfig, ObsSpec, Policy, RandomAgent, StepInfo};
+use explorer_learn::common::{Agent, stream_rng};
+use explorer_learn::nn::Devices;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -46,24 +49,62 @@ impl PolicyChoice {
         }
     }
 
-    /// The policy for the episode seeded `seed` (its own generator, as in `baseline`).
-    pub fn build(&self, seed: u64) -> Result<Box<dyn Policy>> {
+    /// The game to play and the policy for the episode seeded `seed` (random and
+    /// scripted policies get their own generator, as in `baseline`). `game` is the
+    /// command line's game, used unless the policy is a trained run's.
+    pub fn resolve(&self, game: GameConfig, seed: u64) -> Result<Resolved> {
+        let game = GameConfig {
+            observation: ObsSpec::paper(),
+            ..game
+        };
         match self {
-            PolicyChoice::Random => Ok(Box::new(RandomAgent::new(explorer_game::play::agent_rng(
-                seed, 0,
-            )))),
-            PolicyChoice::Pursuit => Ok(Box::new(Pursuit::default())),
-            PolicyChoice::RunDir(dir) if dir.is_dir() => Err(usage(format!(
-                "{}: loading a trained policy from a run directory is not supported yet \
-                 (the learning crate has no public loader); use --policy random or --policy pursuit",
-                dir.display()
-            ))),
+            PolicyChoice::Random => Ok(Resolved {
+                game,
+                policy: Box::new(RandomAgent::new(explorer_game::play::agent_rng(seed, 0))),
+            }),
+            PolicyChoice::Pursuit => Ok(Resolved {
+                game,
+                policy: Box::new(Pursuit::default()),
+            }),
+            PolicyChoice::RunDir(dir) if dir.is_dir() => {
+                let cfg = crate::train::RunConfig::load(dir)?;
+                let env = explorer_learn::game::GameEnv::new(&cfg.game)?;
+                let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
+                let mut agent = cfg
+                    .learn
+                    .build(obs_dim, 2, stream_rng(cfg.seed, 0), Devices::flex())
+                    .map_err(crate::train::learn_err)?;
+                explorer_learn::runner::load_agent(dir, agent.as_mut())
+                    .map_err(crate::train::learn_err)?;
+                Ok(Resolved {
+                    game: cfg.game,
+                    policy: Box::new(Trained(agent)),
+                })
+            }
             PolicyChoice::RunDir(dir) => Err(usage(format!(
                 "--policy {}: expected random, pursuit or a run directory of `explorer train`, \
                  and no such directory exists",
                 dir.display()
             ))),
         }
+    }
+}
+
+/// A policy and the game it plays.
+pub struct Resolved {
+    /// The game configuration (observation layout included).
+    pub game: GameConfig,
+    /// The policy.
+    pub policy: Box<dyn Policy>,
+}
+
+/// A trained agent's deterministic action (as `explorer eval` plays it).
+struct Trained(Box<dyn Agent>);
+
+impl Policy for Trained {
+    fn act(&mut self, obs: &[f32], _info: &StepInfo) -> [f64; 2] {
+        let a = self.0.act(obs, false);
+        [f64::from(a[0]), f64::from(a[1])]
     }
 }
 

@@ -72,16 +72,19 @@ pub fn run(args: RenderArgs) -> Result<()> {
             "--step chooses the frame of a .png; for a .gif use --every",
         ));
     }
-    let mut policy = args.policy.build(args.seed)?;
-    let mut env = Env::new(&args.game.config(ObsSpec::paper()))?;
+    let resolved = args
+        .policy
+        .resolve(args.game.config(ObsSpec::paper()), args.seed)?;
+    let mut policy = resolved.policy;
+    let mut env = Env::new(&resolved.game)?;
     env.reset(ResetOptions::seeded(args.seed))?;
     let mut acmi = args.acmi.as_ref().map(|_| {
         AcmiRecorder::new(
             GeoReference::default(),
             format!(
                 "Explorer level {} · {} · seed {} · policy {}",
-                args.game.level,
-                args.game.reward,
+                resolved.game.level,
+                resolved.game.reward,
                 args.seed,
                 args.policy.name()
             ),

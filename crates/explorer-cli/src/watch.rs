@@ -88,14 +88,13 @@ fn no_window() -> anyhow::Error {
 #[cfg(feature = "window")]
 mod live {
     use anyhow::{Context, Result, anyhow};
-    use explorer_game::{Env, ObsSpec, Policy, ResetOptions};
+    use explorer_game::{Env, GameConfig, ObsSpec, Policy, ResetOptions};
     use explorer_render::{AcmiRecorder, FRAME_HEIGHT, FRAME_WIDTH, Frame, GeoReference, Renderer};
     use minifb::{Key, KeyRepeat, Window, WindowOptions};
     use std::f64::consts::PI;
     use std::time::{Duration, Instant};
 
     use super::{PlayArgs, WatchArgs};
-    use crate::game_args::GameArgs;
     use crate::policy_choice::PolicyChoice;
     use crate::usage::usage;
 
@@ -108,7 +107,7 @@ mod live {
 
     /// Settings of a live session.
     struct Live {
-        game: GameArgs,
+        game: GameConfig,
         seed: u64,
         fps: f64,
         acmi: Option<std::path::PathBuf>,
@@ -119,18 +118,20 @@ mod live {
     }
 
     pub fn watch(args: WatchArgs) -> Result<()> {
-        let policy = args.policy.build(args.seed)?;
+        let resolved = args
+            .policy
+            .resolve(args.game.config(ObsSpec::paper()), args.seed)?;
         run(
             Live {
                 title: format!("Explorer — watch ({})", args.policy.name()),
-                game: args.game,
+                game: resolved.game,
                 seed: args.seed,
                 fps: args.fps,
                 acmi: args.acmi,
                 exit_after: args.exit_after,
                 auto_next: true,
             },
-            Pilot::Policy(args.policy, policy),
+            Pilot::Policy(args.policy, resolved.policy),
         )
     }
 
@@ -138,7 +139,7 @@ mod live {
         run(
             Live {
                 title: "Explorer — play (arrow keys fly)".into(),
-                game: args.game,
+                game: args.game.config(ObsSpec::paper()),
                 seed: args.seed,
                 fps: args.fps,
                 acmi: None,
@@ -175,7 +176,7 @@ mod live {
             .map_err(|e| anyhow!("cannot open a window ({e}); `explorer watch` and `explorer play` need an X11 display (DISPLAY), e.g. a desktop or Xvfb"))?;
         window.set_target_fps(60);
 
-        let mut env = Env::new(&live.game.config(ObsSpec::paper()))?;
+        let mut env = Env::new(&live.game)?;
         let mut seed = live.seed;
         let mut renderer = Renderer::new();
         let mut acmi = live
@@ -192,7 +193,9 @@ mod live {
                 env.reset(ResetOptions::seeded(seed))?;
                 renderer.reset();
                 match pilot {
-                    Pilot::Policy(choice, policy) => *policy = choice.build(seed)?,
+                    Pilot::Policy(choice, policy) => {
+                        *policy = choice.resolve(live.game.clone(), seed)?.policy
+                    }
                     Pilot::Human(action) => *action = current_action(env),
                 }
                 Ok(())
