@@ -11,7 +11,7 @@
 //! dicts for nested dicts. Building it here keeps Python loops out of the vector step.
 
 use explorer_game::{EpisodeSummary, StepInfo};
-use numpy::{PyArray1, PyArray2};
+use numpy::{PyArray1, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString};
 
@@ -87,18 +87,16 @@ pub fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, P
     Ok(dict)
 }
 
-/// A column of `n` values with its mask: `value` is `None` where the environment lacks
-/// the key; absent values are zero, as in Gymnasium's `np.zeros`.
+/// A column of `n` values with its mask: `None` where the environment lacks the key;
+/// absent values are zero, as in Gymnasium's `np.zeros`.
 fn put_column<'py>(
     py: Python<'py>,
     dict: &Bound<'py, PyDict>,
     key: &str,
     mask: &[bool],
-    values: impl Iterator<Item = Option<Value>>,
+    values: &[Option<Value>],
 ) -> PyResult<()> {
-    let values: Vec<Option<Value>> = values.collect();
-    let kind = values.iter().flatten().next();
-    match kind {
+    match values.iter().flatten().next() {
         None => return Ok(()),
         Some(Value::Int(_)) => {
             let col: Vec<i64> = values
@@ -132,6 +130,34 @@ fn put_column<'py>(
     Ok(())
 }
 
+/// One column per field of `rows` (each row the `N` fields of one environment, or `None`),
+/// with `mask` telling which environments have them.
+fn put_columns<'py, const N: usize>(
+    py: Python<'py>,
+    dict: &Bound<'py, PyDict>,
+    mask: &[bool],
+    rows: Vec<Option<[(&'static str, Value); N]>>,
+) -> PyResult<()> {
+    let mut rows: Vec<_> = rows
+        .into_iter()
+        .map(|row| row.map(IntoIterator::into_iter))
+        .collect();
+    for _ in 0..N {
+        let mut key = "";
+        let values: Vec<Option<Value>> = rows
+            .iter_mut()
+            .map(|row| {
+                row.as_mut().and_then(Iterator::next).map(|(k, v)| {
+                    key = k;
+                    v
+                })
+            })
+            .collect();
+        put_column(py, dict, key, mask, &values)?;
+    }
+    Ok(())
+}
+
 /// A string column (object array, `None` where absent) with its mask.
 fn put_str_column<'py>(
     py: Python<'py>,
@@ -162,35 +188,18 @@ pub fn batch_infos<'py>(
     if !present.iter().any(|&p| p) {
         return Ok(dict);
     }
-    let mut rows: Vec<Option<std::array::IntoIter<(&str, Value), 16>>> = infos
-        .iter()
-        .map(|i| i.map(|i| scalar_fields(i).into_iter()))
-        .collect();
-    for _ in 0..16 {
-        let mut key = "";
-        let values: Vec<Option<Value>> = rows
-            .iter_mut()
-            .map(|row| {
-                row.as_mut().map(|fields| {
-                    let (k, v) = fields.next().expect("16 fields");
-                    key = k;
-                    v
-                })
-            })
-            .collect();
-        put_column(py, &dict, key, &present, values.into_iter())?;
-    }
-    let mut estimates = Vec::with_capacity(infos.len());
-    for i in infos {
-        estimates.push(match i {
-            Some(i) => vec![i.estimate.x, i.estimate.y, i.estimate.h],
-            None => vec![0.0; 3],
-        });
-    }
-    dict.set_item(
-        "estimate",
-        PyArray2::from_vec2(py, &estimates).expect("rows of 3"),
+    put_columns(
+        py,
+        &dict,
+        &present,
+        infos.iter().map(|i| i.map(scalar_fields)).collect(),
     )?;
+    let estimates: Vec<f64> = infos
+        .iter()
+        .flat_map(|i| i.map_or([0.0; 3], |i| [i.estimate.x, i.estimate.y, i.estimate.h]))
+        .collect();
+    let estimates = PyArray1::from_vec(py, estimates).reshape([infos.len(), 3])?;
+    dict.set_item("estimate", estimates)?;
     dict.set_item("_estimate", PyArray1::from_slice(py, &present))?;
 
     let summaries: Vec<Option<&EpisodeSummary>> = infos
@@ -203,24 +212,12 @@ pub fn batch_infos<'py>(
         put_str_column(py, &dict, "outcome", &ended, outcomes())?;
         let nested = PyDict::new(py);
         put_str_column(py, &nested, "outcome", &ended, outcomes())?;
-        let mut rows: Vec<Option<std::array::IntoIter<(&str, Value), 7>>> = summaries
-            .iter()
-            .map(|s| s.map(|s| summary_fields(s).into_iter()))
-            .collect();
-        for _ in 0..7 {
-            let mut key = "";
-            let values: Vec<Option<Value>> = rows
-                .iter_mut()
-                .map(|row| {
-                    row.as_mut().map(|fields| {
-                        let (k, v) = fields.next().expect("7 fields");
-                        key = k;
-                        v
-                    })
-                })
-                .collect();
-            put_column(py, &nested, key, &ended, values.into_iter())?;
-        }
+        put_columns(
+            py,
+            &nested,
+            &ended,
+            summaries.iter().map(|s| s.map(summary_fields)).collect(),
+        )?;
         dict.set_item("summary", nested)?;
         dict.set_item("_summary", PyArray1::from_slice(py, &ended))?;
     }
