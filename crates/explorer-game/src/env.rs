@@ -218,7 +218,7 @@ pub struct Transition {
     pub info: StepInfo,
 }
 
-/// Reward, flags and info of one step, without the observation.
+/// Reward and flags of one step (the info is [`Env::info`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepOutcome {
     /// See [`Transition::reward`].
@@ -227,8 +227,6 @@ pub struct StepOutcome {
     pub terminated: bool,
     /// See [`Transition::truncated`].
     pub truncated: bool,
-    /// See [`Transition::info`].
-    pub info: StepInfo,
 }
 
 /// One Explorer game.
@@ -321,7 +319,7 @@ impl Env {
             reward: out.reward,
             terminated: out.terminated,
             truncated: out.truncated,
-            info: out.info,
+            info: self.info,
         })
     }
 
@@ -372,7 +370,8 @@ impl Env {
         self.tracker.clear();
         let los = station - position;
         let dist = los.length();
-        let (visible, detected, ucav_rcs) = self.radar(dist);
+        let (visible, detected, ucav_rcs) =
+            radar_contacts(&self.settings, position, axis, station, los, dist);
         self.info = StepInfo {
             step: 0,
             dist,
@@ -450,11 +449,8 @@ impl Env {
         // §7: radar, both sides.
         let los = s.station - position;
         let dist = los.length();
-        let visible =
-            dist <= settings.ucav_radar_range && radar::line_of_sight_clear(position, s.station);
-        let alpha = angle_between(s.ucav.axis, -los).to_degrees();
-        let ucav_rcs = radar::ucav_rcs(alpha, params.xi_min);
-        let detected = radar::sees(s.station, position, params.rho_max, ucav_rcs);
+        let (visible, detected, ucav_rcs) =
+            radar_contacts(settings, position, s.ucav.axis, s.station, los, dist);
 
         // §8: the PDPS track and the estimate.
         s.track = pdps::update_track(s.track, visible, params, &mut self.rng);
@@ -506,46 +502,32 @@ impl Env {
             None
         };
 
-        // §12: per-step information.
+        // §12: per-step information, written field by field (no temporary copy).
         let (q, hits, misses) = s.track.map_or((0.0, 0, 0), |t| (t.q, t.hits, t.misses));
-        self.info = StepInfo {
-            step: s.step,
-            dist,
-            in_range,
-            visible,
-            detected,
-            ucav_rcs,
-            track: s.track.is_some(),
-            q,
-            hits,
-            misses,
-            bha: bha / PI,
-            facing: facing / PI,
-            escape,
-            tracking,
-            bonus,
-            collision,
-            estimate: s.estimate_map,
-            episode,
-        };
+        let info = &mut self.info;
+        info.step = s.step;
+        info.dist = dist;
+        info.in_range = in_range;
+        info.visible = visible;
+        info.detected = detected;
+        info.ucav_rcs = ucav_rcs;
+        info.track = s.track.is_some();
+        info.q = q;
+        info.hits = hits;
+        info.misses = misses;
+        info.bha = bha / PI;
+        info.facing = facing / PI;
+        info.escape = escape;
+        info.tracking = tracking;
+        info.bonus = bonus;
+        info.collision = collision;
+        info.estimate = s.estimate_map;
+        info.episode = episode;
         Ok(StepOutcome {
             reward,
             terminated,
             truncated,
-            info: self.info,
         })
-    }
-
-    /// Radar results at the current state: (UCAV sees station, station sees UCAV, UCAV RCS).
-    fn radar(&self, dist: f64) -> (bool, bool, f64) {
-        let s = &self.state;
-        let params = &self.settings.config.params;
-        let visible = dist <= self.settings.ucav_radar_range
-            && radar::line_of_sight_clear(s.ucav.position, s.station);
-        let alpha = angle_between(s.ucav.axis, s.ucav.position - s.station).to_degrees();
-        let rcs = radar::ucav_rcs(alpha, params.xi_min);
-        let detected = radar::sees(s.station, s.ucav.position, params.rho_max, rcs);
-        (visible, detected, rcs)
     }
 
     fn write_observation_into_self(&mut self) {
@@ -586,6 +568,31 @@ impl Env {
             }
         }
     }
+}
+
+/// Both radars (§7): (the UCAV sees the station, the station sees the UCAV, the UCAV's
+/// RCS). `los` is the line of sight from UCAV to station and `dist` its length.
+#[inline]
+fn radar_contacts(
+    settings: &Settings,
+    ucav: DVec3,
+    axis: DVec3,
+    station: DVec3,
+    los: DVec3,
+    dist: f64,
+) -> (bool, bool, f64) {
+    let params = &settings.config.params;
+    let clear = || radar::line_of_sight_clear(ucav, station);
+    let visible = dist <= settings.ucav_radar_range && clear();
+    // α: between the UCAV's velocity and the direction from the station to the UCAV.
+    let cos_alpha = if dist > 0.0 {
+        -axis.dot(los) / dist
+    } else {
+        1.0
+    };
+    let rcs = radar::ucav_rcs_from_cos(cos_alpha, params.xi_min);
+    let detected = dist <= radar::detection_range(params.rho_max, rcs) && clear();
+    (visible, detected, rcs)
 }
 
 /// The facing angle `angle(v, n_t)` ∈ [0, π]; at zero speed the body axis stands in for

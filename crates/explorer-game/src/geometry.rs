@@ -106,11 +106,29 @@ pub fn direction(phi: f64, theta: f64) -> DVec3 {
     DVec3::new(ct * cp, ct * sp, st)
 }
 
-/// The angle between two vectors in `[0, π]`, computed as `atan2(|a × b|, a · b)`,
-/// which is accurate near 0 and π. Zero vectors give 0.
+/// The angle between two vectors in `[0, π]`. Zero vectors give 0.
+///
+/// Computed with `acos` of the normalised dot product where that is well conditioned
+/// (`|cos| < 1/√2`) and with `asin` of the normalised cross product near 0 and π, which
+/// keeps full precision everywhere and is cheaper than `atan2` (the simulator computes
+/// two angles per step; see docs/PERFORMANCE.md).
 #[inline]
 pub fn angle_between(a: DVec3, b: DVec3) -> f64 {
-    a.cross(b).length().atan2(a.dot(b))
+    let norm = (a.length_squared() * b.length_squared()).sqrt();
+    if norm == 0.0 {
+        return 0.0;
+    }
+    let cos = a.dot(b) / norm;
+    if cos.abs() < std::f64::consts::FRAC_1_SQRT_2 {
+        cos.acos()
+    } else {
+        let sin = (a.cross(b).length() / norm).min(1.0).asin();
+        if cos > 0.0 {
+            sin
+        } else {
+            std::f64::consts::PI - sin
+        }
+    }
 }
 
 #[cfg(test)]
@@ -135,6 +153,18 @@ mod tests {
         assert!((angle_between(DVec3::X, DVec3::Y) - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
         assert!((angle_between(DVec3::X, -DVec3::X) - std::f64::consts::PI).abs() < 1e-15);
         assert_eq!(angle_between(DVec3::X, DVec3::X), 0.0);
+        assert_eq!(angle_between(DVec3::ZERO, DVec3::X), 0.0);
+        // Agrees with atan2(|a × b|, a · b) to a few ulps over the whole range, and
+        // resolves tiny angles.
+        for i in 0..=1000 {
+            let t = std::f64::consts::PI * f64::from(i) / 1000.0;
+            let a = DVec3::new(2.0, 0.0, 0.0);
+            let b = DVec3::new(t.cos(), t.sin(), 0.0) * 3.0;
+            let reference = a.cross(b).length().atan2(a.dot(b));
+            assert!((angle_between(a, b) - reference).abs() < 1e-14, "t = {t}");
+        }
+        let tiny = angle_between(DVec3::X, DVec3::new(1.0, 1e-12, 0.0));
+        assert!((tiny - 1e-12).abs() < 1e-24);
     }
 
     #[test]

@@ -77,6 +77,7 @@
 
 #![deny(missing_docs)]
 
+pub mod bench;
 pub mod collision;
 pub mod config;
 pub mod env;

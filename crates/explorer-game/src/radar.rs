@@ -39,6 +39,17 @@ pub fn ucav_rcs(alpha_deg: f64, xi_min: f64) -> f64 {
     }
 }
 
+/// [`ucav_rcs`] from `cos α` instead of `α`: the common case `α ≤ 90°` (`cos α ≥ 0`)
+/// needs no inverse trigonometry.
+#[inline]
+pub fn ucav_rcs_from_cos(cos_alpha: f64, xi_min: f64) -> f64 {
+    if cos_alpha >= 0.0 {
+        1.0
+    } else {
+        ucav_rcs(cos_alpha.max(-1.0).acos().to_degrees(), xi_min)
+    }
+}
+
 /// Whether a radar at `from` sees a target at `to` of cross-section `rcs`: within
 /// `ρ_max · σ^(1/4)` and not hidden by the Earth.
 #[inline]
@@ -87,5 +98,12 @@ mod tests {
         // Head-on: 1.804 − 1.8 = 0.004, and never below ξ_min.
         assert!((ucav_rcs(180.0, 0.004) - 0.004).abs() < 1e-12);
         assert_eq!(ucav_rcs(180.0, 0.01), 0.01);
+        for alpha in [0.0f64, 45.0, 90.0, 91.0, 120.0, 179.0, 180.0] {
+            let from_cos = ucav_rcs_from_cos(alpha.to_radians().cos(), 0.004);
+            assert!(
+                (from_cos - ucav_rcs(alpha, 0.004)).abs() < 1e-9,
+                "α = {alpha}"
+            );
+        }
     }
 }

@@ -196,13 +196,15 @@ impl VecEnv {
                 truncs[j] = out.truncated;
                 if out.terminated || out.truncated {
                     env.write_observation(&mut fobs[row.clone()]);
-                    finals[j] = Some(out.info);
+                    finals[j] = Some(*env.info());
                     infos[j] = env
                         .reset_state(ResetOptions::default())
                         .expect("a spawn drawn from the spawn rule is always valid");
                 } else {
-                    finals[j] = None;
-                    infos[j] = out.info;
+                    if finals[j].is_some() {
+                        finals[j] = None;
+                    }
+                    infos[j] = *env.info();
                 }
                 env.write_observation(&mut obs[row]);
             }
