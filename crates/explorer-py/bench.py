@@ -21,12 +21,11 @@ import os
 import platform
 import time
 
+import explorer_gym
 import gymnasium as gym
 import numpy as np
-from gymnasium.utils.performance import benchmark_step
-
-import explorer_gym
 from explorer_gym import VectorEnv
+from gymnasium.utils.performance import benchmark_step
 
 
 def bare_loop(seconds: float, unwrapped: bool) -> float:

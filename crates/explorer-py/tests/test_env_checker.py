@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import warnings
 
+import explorer_gym
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
-
-import explorer_gym
 
 REWARDS = ["distance", "facing", "pure"]
 LEVELS = [0, 1, 2, 3]
@@ -82,7 +81,9 @@ def test_explicit_initial_state() -> None:
     assert state["ucav"] == (1.0, -2.0, 4.0)
     assert state["station"] == (3.0, 2.0, 5.0)
     np.testing.assert_allclose(np.linalg.norm(state["velocity"]), 0.3)
-    np.testing.assert_allclose(obs[:3], [(1 + 7.5) / 15, (-2 + 7.5) / 15, (4 - 0.5) / 7.5], rtol=1e-6)
+    np.testing.assert_allclose(
+        obs[:3], [(1 + 7.5) / 15, (-2 + 7.5) / 15, (4 - 0.5) / 7.5], rtol=1e-6
+    )
     assert info["step"] == 0
     obs, info = env.reset(options={**options, "speed": 0.1})
     np.testing.assert_allclose(np.linalg.norm(env.unwrapped.state["velocity"]), 0.1)

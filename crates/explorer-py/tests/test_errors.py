@@ -5,14 +5,16 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-
 from explorer_gym import VectorEnv
 
 BAD_MAKE = [
     (dict(level=4), r"`level`.*use 0, 1, 2 or 3"),
     (dict(level=-1), r"`level`.*use 0, 1, 2 or 3"),
     (dict(level="easy"), r"`level`"),
+    (dict(level=1.0), r"`level`"),
     (dict(reward="fast"), r"`reward`.*distance, facing or pure"),
+    (dict(reward=3), r"`reward`.*must be a string"),
+    (dict(obs=None), r"`obs`.*must be a string"),
     (dict(obs="pos,speed"), r"`obs`.*unknown block \"speed\""),
     (dict(obs="pos,pos"), r"`obs`.*appears twice"),
     (dict(obs="grid"), r"`obs`.*grid-cell"),
@@ -20,6 +22,7 @@ BAD_MAKE = [
     (dict(collision="maybe"), r"`collision`.*swept or discrete"),
     (dict(track_end_cycles=0), r"`track_end_cycles`.*at least 1"),
     (dict(track_end_cycles=-3), r"`track_end_cycles`"),
+    (dict(track_end_cycles=2.5), r"`track_end_cycles`.*whole number"),
     (dict(spawn_distance=(2.0, 1.0)), r"`spawn_distance`"),
     (dict(spawn_distance=(1.0,)), r"spawn_distance"),
     (dict(render_mode="ansi"), r"render_mode .ansi. is not supported"),
@@ -76,13 +79,22 @@ def test_single_wrong_action_shape() -> None:
 @pytest.mark.parametrize(
     "options, message",
     [
-        ({"ucav": (9.0, 0.0, 4.0), "heading": (0, 0), "station": (0, 0, 4)}, "outside the mission box"),
-        ({"ucav": (0.0, 0.0, 0.1), "heading": (0, 0), "station": (0, 0, 4)}, "outside the mission box"),
+        (
+            {"ucav": (9.0, 0.0, 4.0), "heading": (0, 0), "station": (0, 0, 4)},
+            "outside the mission box",
+        ),
+        (
+            {"ucav": (0.0, 0.0, 0.1), "heading": (0, 0), "station": (0, 0, 4)},
+            "outside the mission box",
+        ),
         ({"ucav": (0, 0, 4), "heading": (float("nan"), 0), "station": (1, 0, 4)}, "heading"),
         ({"ucav": (0, 0, 4), "heading": (0, 0), "station": (1, 0, 4), "speed": 1.0}, "speed"),
         ({"ucav": (0, 0, 4), "station": (1, 0, 4)}, "missing \\['heading'\\]"),
         ({"ucav": (0, 0), "heading": (0, 0), "station": (1, 0, 4)}, "'ucav' must have 3 numbers"),
-        ({"ucav": (0, 0, 4), "heading": (0, 0), "station": (1, 0, 4), "wind": 3}, "unknown reset option"),
+        (
+            {"ucav": (0, 0, 4), "heading": (0, 0), "station": (1, 0, 4), "wind": 3},
+            "unknown reset option",
+        ),
     ],
 )
 def test_bad_initial_states(options: dict, message: str) -> None:

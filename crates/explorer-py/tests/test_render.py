@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import explorer_gym
 import gymnasium as gym
 import numpy as np
 import pytest
-
-import explorer_gym
 from explorer_gym import VectorEnv
 
 pytestmark = pytest.mark.skipif(
@@ -61,8 +60,9 @@ def test_record_video_writes_a_file(tmp_path) -> None:
     # .ci/run installs it when it can. Without it this test is skipped.
     pytest.importorskip("moviepy", reason="RecordVideo needs moviepy, which is not installed")
     env = gym.make("Explorer-v0", render_mode="rgb_array")
-    env = gym.wrappers.RecordVideo(env, str(tmp_path / "videos"), episode_trigger=lambda e: True,
-                                   disable_logger=True)
+    env = gym.wrappers.RecordVideo(
+        env, str(tmp_path / "videos"), episode_trigger=lambda e: True, disable_logger=True
+    )
     env.reset(seed=0, options=WIN)
     terminated = truncated = False
     steps = 0

@@ -2,20 +2,24 @@
 
 from __future__ import annotations
 
+import explorer_gym
 import gymnasium as gym
 import numpy as np
 import pytest
+from explorer_gym import ExplorerEnv, VectorEnv
 from gymnasium.utils.env_checker import data_equivalence
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
-
-import explorer_gym
-from explorer_gym import ExplorerEnv, VectorEnv
 
 CONFIGS = [
     dict(level=0, reward="facing"),
     # Close spawns and big bodies: many wins, so termination and truncation both autoreset.
-    dict(level=1, reward="distance", obs="pos,vel,target,track,time", bodies="reference",
-         spawn_distance=(0.2, 1.5)),
+    dict(
+        level=1,
+        reward="distance",
+        obs="pos,vel,target,track,time",
+        bodies="reference",
+        spawn_distance=(0.2, 1.5),
+    ),
     dict(level=0, reward="pure", collision="discrete", track_end_cycles=20),
 ]
 
@@ -111,7 +115,9 @@ def test_seeds_follow_the_vector_convention() -> None:
 
 
 def test_make_vec_and_wrappers() -> None:
-    envs = gym.make_vec("Explorer-v0", num_envs=4, vectorization_mode="vector_entry_point", level=2, threads=2)
+    envs = gym.make_vec(
+        "Explorer-v0", num_envs=4, vectorization_mode="vector_entry_point", level=2, threads=2
+    )
     assert isinstance(envs, explorer_gym.VectorEnv) and envs.threads == 2
     envs = gym.wrappers.vector.RecordEpisodeStatistics(envs)
     envs.reset(seed=0)

@@ -28,9 +28,7 @@ class Env:
     def reset(
         self,
         seed: int | None = None,
-        initial: tuple[
-            tuple[float, ...], tuple[float, ...], tuple[float, ...], float | None
-        ]
+        initial: tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], float | None]
         | None = None,
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
     def step(
@@ -67,9 +65,7 @@ class VecEnv:
         track_end_cycles: int | None = None,
         spawn_distance: tuple[float, float] | None = None,
     ) -> None: ...
-    def reset(
-        self, seed: int | None = None
-    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
+    def reset(self, seed: int | None = None) -> tuple[npt.NDArray[np.float32], dict[str, Any]]: ...
     def step(
         self, actions: npt.NDArray[np.float64]
     ) -> tuple[

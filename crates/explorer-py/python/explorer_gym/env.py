@@ -89,7 +89,7 @@ from gymnasium import spaces
 
 from . import _explorer
 
-__all__ = ["ExplorerEnv", "parse_initial_state"]
+__all__ = ["ExplorerEnv", "game_kwargs", "parse_initial_state"]
 
 _INITIAL_KEYS = ("ucav", "heading", "station")
 
@@ -108,9 +108,7 @@ def _numbers(value: Any, count: int, key: str) -> tuple[float, ...]:
     return numbers
 
 
-InitialState = tuple[
-    tuple[float, ...], tuple[float, ...], tuple[float, ...], Union[float, None]
-]
+InitialState = tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...], Union[float, None]]
 
 
 def parse_initial_state(options: dict[str, Any] | None) -> InitialState | None:
@@ -151,6 +149,46 @@ def _seed(seed: int) -> int:
     return seed
 
 
+def game_kwargs(
+    level: Any,
+    reward: Any,
+    obs: Any,
+    bodies: Any,
+    collision: Any,
+    track_end_cycles: Any,
+    spawn_distance: Any,
+) -> dict[str, Any]:
+    """The game arguments, checked for type (ValueError naming the argument); the game
+    checks the values."""
+
+    def whole(name: str, value: Any, what: str) -> int:
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"invalid argument `{name}`: {value!r} is not {what}")
+        return int(value)
+
+    for name, value in (
+        ("reward", reward),
+        ("obs", obs),
+        ("bodies", bodies),
+        ("collision", collision),
+    ):
+        if not isinstance(value, str):
+            raise ValueError(f"invalid argument `{name}`: {value!r} must be a string")
+    return dict(
+        level=whole("level", level, "a level; use 0, 1, 2 or 3"),
+        reward=reward,
+        obs=obs,
+        bodies=bodies,
+        collision=collision,
+        track_end_cycles=None
+        if track_end_cycles is None
+        else whole("track_end_cycles", track_end_cycles, "a whole number of cycles >= 1, or None"),
+        spawn_distance=None
+        if spawn_distance is None
+        else _numbers(spawn_distance, 2, "spawn_distance"),
+    )
+
+
 class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
     """The Explorer game (``Explorer-v0``); see the module docstring for the details."""
 
@@ -180,18 +218,8 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
                 'render_mode="rgb_array" needs the explorer-render crate, which this build '
                 "of explorer_gym does not include; use render_mode=None"
             )
-        if isinstance(level, bool) or not isinstance(level, (int, np.integer)):
-            raise ValueError(f"invalid argument `level`: {level!r} is not a level; use 0, 1, 2 or 3")
-        if spawn_distance is not None:
-            spawn_distance = _numbers(spawn_distance, 2, "spawn_distance")  # type: ignore[assignment]
         self._game = _explorer.Env(
-            level=int(level),
-            reward=reward,
-            obs=obs,
-            bodies=bodies,
-            collision=collision,
-            track_end_cycles=track_end_cycles,
-            spawn_distance=spawn_distance,
+            **game_kwargs(level, reward, obs, bodies, collision, track_end_cycles, spawn_distance),
             render=render_mode == "rgb_array",
         )
         self.render_mode = render_mode
@@ -241,9 +269,7 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
         """Play one cycle with ``action = (rotation, pitch)``."""
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
-            raise ValueError(
-                f"action must have shape (2,) (rotation, pitch), got shape {a.shape}"
-            )
+            raise ValueError(f"action must have shape (2,) (rotation, pitch), got shape {a.shape}")
         return self._game.step(float(a[0]), float(a[1]))
 
     def render(self) -> np.ndarray | None:

@@ -32,7 +32,7 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from . import _explorer
-from .env import _numbers, _seed
+from .env import _seed, game_kwargs
 
 __all__ = ["VectorEnv"]
 
@@ -44,7 +44,9 @@ def _consecutive(seeds: list[Any] | tuple[Any, ...], num_envs: int) -> int | Non
     if all(s is None for s in seeds):
         return None
     first = seeds[0]
-    if not isinstance(first, (int, np.integer)) or list(seeds) != [first + i for i in range(num_envs)]:
+    if not isinstance(first, (int, np.integer)) or list(seeds) != [
+        first + i for i in range(num_envs)
+    ]:
         raise ValueError(
             f"per-environment seeds {list(seeds)!r} are not supported: the native batch seeds "
             "environment i with seed + i, so pass one int (or the list s, s+1, ...)"
@@ -87,21 +89,11 @@ class VectorEnv(gym.vector.VectorEnv):
         for name, value, least in (("num_envs", num_envs, 1), ("threads", threads, 1)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < least:
                 raise ValueError(f"invalid argument `{name}`: {value!r}; use an int >= {least}")
-        if isinstance(level, bool) or not isinstance(level, (int, np.integer)):
-            raise ValueError(f"invalid argument `level`: {level!r} is not a level; use 0, 1, 2 or 3")
-        if spawn_distance is not None:
-            spawn_distance = _numbers(spawn_distance, 2, "spawn_distance")  # type: ignore[assignment]
         self._batch = _explorer.VecEnv(
             int(num_envs),
             seed=0,
             threads=int(threads),
-            level=int(level),
-            reward=reward,
-            obs=obs,
-            bodies=bodies,
-            collision=collision,
-            track_end_cycles=track_end_cycles,
-            spawn_distance=spawn_distance,
+            **game_kwargs(level, reward, obs, bodies, collision, track_end_cycles, spawn_distance),
         )
         self.num_envs = int(num_envs)
         self.render_mode = None
