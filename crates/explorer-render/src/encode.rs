@@ -19,7 +19,7 @@ pub fn write_png<W: Write>(out: W, frame: &Frame) -> Result<(), RenderError> {
     let mut encoder = png::Encoder::new(out, frame.width, frame.height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_compression(png::Compression::High);
+    encoder.set_compression(png::Compression::Balanced);
     let mut writer = encoder.write_header()?;
     writer.write_image_data(&frame.rgb)?;
     writer.finish()?;

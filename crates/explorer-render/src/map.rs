@@ -149,14 +149,14 @@ pub fn draw(env: &Env, scene: &MapScene<'_>) -> Canvas {
         Line::dashed(style::DEFENDER.alpha(190), 1.3, 4.0, 4.0),
     );
 
-    // The UCAV's radar range (3 km = 120 px).
+    // The UCAV's radar range (3 km = 120 px). A ring only: a tinted disc would change
+    // every pixel it sweeps over and double the size of GIFs.
     let radar_px = (settings.ucav_radar_range * PX_PER_KM) as f32;
-    c.fill_circle(ucav.0, ucav.1, radar_px, style::RADAR.alpha(22));
     c.stroke_circle(
         ucav.0,
         ucav.1,
         radar_px,
-        Line::dashed(style::RADAR.alpha(200), 1.5, 8.0, 5.0),
+        Line::dashed(style::RADAR.alpha(230), 1.8, 8.0, 5.0),
     );
 
     draw_trail(&mut c, scene.trail);

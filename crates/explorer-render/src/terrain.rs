@@ -1,7 +1,9 @@
 //! The map's background: a generated coastline (sea, beaches, lowland, hills) from
-//! fractal value noise with hill shading. It is decoration only — the game has no
-//! terrain — so it is drawn muted, fixed (the same picture for every episode) and computed
-//! once per process.
+//! fractal value noise, drawn as a topographic map: flat hypsometric tints in elevation
+//! bands with contour lines and a light coastline. It is decoration only — the game has
+//! no terrain — so it is muted, fixed (the same picture for every episode) and computed
+//! once per process. Flat tints also keep GIFs small: LZW compresses runs of one colour,
+//! and shaded texture would not.
 
 use tiny_skia::{ColorU8, Pixmap};
 
@@ -53,6 +55,8 @@ fn elevation(x: f32, y: f32) -> f32 {
 }
 
 const SEA_LEVEL: f32 = 0.48;
+/// Number of elevation bands over [0, 1].
+const BANDS: f32 = 25.0;
 
 fn lerp(a: [f32; 3], b: [f32; 3], t: f32) -> [f32; 3] {
     let t = t.clamp(0.0, 1.0);
@@ -100,6 +104,9 @@ pub fn background(width: u32, height: u32, km_per_px: f32) -> Pixmap {
             grid[gy * gw + gx] = elevation(x, y);
         }
     }
+    // Hypsometric tints: flat colour bands with darker contour lines where the band
+    // changes. Flat areas keep GIFs small (LZW compresses runs) and read as a map.
+    let band_of = |e: f32| (e * BANDS).floor() as i32;
     let pixels = pixmap.pixels_mut();
     for py in 0..height as usize {
         for px in 0..width as usize {
@@ -107,11 +114,19 @@ pub fn background(width: u32, height: u32, km_per_px: f32) -> Pixmap {
                 grid[((py + 1) as isize + dy) as usize * gw + ((px + 1) as isize + dx) as usize]
             };
             let e = at(0, 0);
-            // Hill shading: light from the north-west (gradient over two pixels).
-            let gx = (at(1, 0) - at(-1, 0)) * 0.5;
-            let gy = (at(0, -1) - at(0, 1)) * 0.5;
-            let shade = (1.0 + (-gx + gy) * 36.0).clamp(0.7, 1.3);
-            let c = colour(e, shade * 0.82);
+            let band = band_of(e);
+            let contour = band_of(at(1, 0)) > band || band_of(at(0, 1)) > band;
+            let flat = (band as f32 + 0.5) / BANDS;
+            let coast = e >= SEA_LEVEL
+                && (at(1, 0) < SEA_LEVEL
+                    || at(0, 1) < SEA_LEVEL
+                    || at(-1, 0) < SEA_LEVEL
+                    || at(0, -1) < SEA_LEVEL);
+            let c = colour(
+                flat.max(if e >= SEA_LEVEL { SEA_LEVEL } else { 0.0 }),
+                if contour { 0.86 } else { 1.0 },
+            );
+            let c = if coast { [150.0, 150.0, 120.0] } else { c };
             pixels[py * width as usize + px] = ColorU8::from_rgba(
                 c[0].clamp(0.0, 255.0) as u8,
                 c[1].clamp(0.0, 255.0) as u8,
