@@ -6,8 +6,16 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 start=$SECONDS
 
-echo "== python: explorer binary for the rollout-parity test"
-cargo build --release --bin explorer
+# The rollout-parity test runs the `explorer` binary. In CI the Rust tests above have just
+# built it (`cargo test --release` builds the binary for its integration tests); building it
+# again could recompile the learning crates with other features, so it is reused.
+bin="${CARGO_TARGET_DIR:-$PWD/target}/release/explorer"
+if [[ -n "${CI:-}" && -x "$bin" ]]; then
+    echo "== python: using $bin from the Rust tests"
+else
+    echo "== python: explorer binary for the rollout-parity test"
+    cargo build --release --bin explorer
+fi
 
 venv="$(mktemp -d)/venv"
 echo "== python: fresh venv at $venv"
@@ -27,6 +35,6 @@ if "$venv/bin/python" -c 'import explorer_gym, sys; sys.exit(0 if explorer_gym.H
 fi
 
 echo "== python: pytest"
-EXPLORER_BIN="${CARGO_TARGET_DIR:-$PWD/target}/release/explorer" "$venv/bin/python" -m pytest -q -p no:cacheprovider \
+EXPLORER_BIN="$bin" "$venv/bin/python" -m pytest -q -p no:cacheprovider \
     crates/explorer-py/tests
 echo "== python: done in $((SECONDS - start)) s"
