@@ -52,6 +52,13 @@ CASES = [
     ("level0-win", dict(level=0), (0.0, 0.0, 4.0), (0.0, 0.0), (1.2, 0.0, 4.0), 0, 50),
 ]
 
+# A last-digit difference usually means the binary and the extension were built from
+# different sources of the game crate.
+STALE = (
+    " (if only the last digits differ: is the explorer binary built from the same source as"
+    " explorer_gym? rerun `cargo build --release` and `pip install ./crates/explorer-py`)"
+)
+
 COMPARED = ["x", "y", "h", "vx", "vy", "vz", "reward"]
 INFO_KEYS = [
     "step",
@@ -141,9 +148,9 @@ def test_same_trajectory_as_explorer_rollout(case, explorer_bin: Path, tmp_path:
     assert len(got) == len(expected)
     for t, (g, e) in enumerate(zip(got, expected)):
         for key in COMPARED:
-            assert g[key] == e[key], f"step {t + 1}: {key} {g[key]!r} != {e[key]!r}"
+            assert g[key] == e[key], f"step {t + 1}: {key} {g[key]!r} != {e[key]!r}{STALE}"
         for key in INFO_KEYS:
-            assert g["info"][key] == e[key], f"step {t + 1}: info[{key!r}]"
+            assert g["info"][key] == e[key], f"step {t + 1}: info[{key!r}]{STALE}"
         assert tuple(g["info"]["estimate"]) == (e["est_x"], e["est_y"], e["est_h"])
         assert (g["terminated"], g["truncated"]) == (e["terminated"], e["truncated"])
         np.testing.assert_array_equal(
