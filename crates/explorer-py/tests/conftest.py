@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[3]
+# The repository root (crates/explorer-py/tests/conftest.py → ../../..).
+REPO = Path(__file__).resolve().parent.parent.parent.parent
 
 
 def explorer_binary() -> Path | None:
