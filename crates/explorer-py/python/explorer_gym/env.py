@@ -281,3 +281,7 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
             )
             return None
         return self._game.render()
+
+
+# help(ExplorerEnv) shows the environment's full documentation (Gymnasium's layout).
+ExplorerEnv.__doc__ = __doc__
