@@ -207,6 +207,7 @@ pub fn draw(env: &Env, scene: &MapScene<'_>) -> Canvas {
         ucav,
         s.ucav.axis.y.atan2(s.ucav.axis.x) as f32,
         s.ucav_map.h,
+        station,
     );
 
     if let Some(outcome) = s.outcome {
@@ -289,8 +290,9 @@ fn draw_station(c: &mut Canvas, at: (f32, f32), destroyed: bool) {
 }
 
 /// The UCAV icon: an aircraft outline pointing along heading `psi` (radians from +x,
-/// counter-clockwise), filled with its altitude colour, with an altitude label.
-fn draw_ucav(c: &mut Canvas, at: (f32, f32), psi: f32, h: f64) {
+/// counter-clockwise), filled with its altitude colour, with an altitude label on the
+/// side away from the station.
+fn draw_ucav(c: &mut Canvas, at: (f32, f32), psi: f32, h: f64, station: (f32, f32)) {
     const SHAPE: [(f32, f32); 9] = [
         (11.0, 0.0),
         (2.0, 1.8),
@@ -310,14 +312,20 @@ fn draw_ucav(c: &mut Canvas, at: (f32, f32), psi: f32, h: f64) {
     c.fill_polygon(&outline, altitude_colour(h));
     c.stroke_polygon(&outline, Line::solid(Rgba(255, 255, 255, 220), 0.8));
     let label = format!("{h:.2} km");
+    let (dx, align) = if station.0 >= at.0 {
+        (-14.0, Align::Right)
+    } else {
+        (14.0, Align::Left)
+    };
+    let dy = if station.1 >= at.1 { -14.0 } else { 22.0 };
     c.text_halo(
-        at.0 + 14.0,
-        at.1 + 22.0,
+        at.0 + dx,
+        at.1 + dy,
         &label,
         Face::Bold,
         11.0,
         altitude_colour(h),
         style::OUTLINE,
-        Align::Left,
+        align,
     );
 }
