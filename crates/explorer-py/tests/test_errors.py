@@ -24,7 +24,7 @@ BAD_MAKE = [
     (dict(track_end_cycles=-3), r"`track_end_cycles`"),
     (dict(track_end_cycles=2.5), r"`track_end_cycles`.*whole number"),
     (dict(spawn_distance=(2.0, 1.0)), r"`spawn_distance`"),
-    (dict(spawn_distance=(1.0,)), r"spawn_distance"),
+    (dict(spawn_distance=(1.0,)), r"`spawn_distance`: \(min_km, max_km\) must have 2 numbers"),
     (dict(render_mode="ansi"), r"render_mode .ansi. is not supported"),
 ]
 
@@ -91,6 +91,7 @@ def test_single_wrong_action_shape() -> None:
         ({"ucav": (0, 0, 4), "heading": (0, 0), "station": (1, 0, 4), "speed": 1.0}, "speed"),
         ({"ucav": (0, 0, 4), "station": (1, 0, 4)}, "missing \\['heading'\\]"),
         ({"ucav": (0, 0), "heading": (0, 0), "station": (1, 0, 4)}, "'ucav' must have 3 numbers"),
+        ({"ucav": (0, 0, 4), "heading": (0, 0), "station": (1, 0, 4), "speed": "x"}, "'speed'"),
         (
             {"ucav": (0, 0, 4), "heading": (0, 0), "station": (1, 0, 4), "wind": 3},
             "unknown reset option",

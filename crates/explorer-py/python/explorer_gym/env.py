@@ -94,17 +94,14 @@ __all__ = ["ExplorerEnv", "game_kwargs", "parse_initial_state"]
 _INITIAL_KEYS = ("ucav", "heading", "station")
 
 
-def _numbers(value: Any, count: int, key: str) -> tuple[float, ...]:
+def _numbers(value: Any, count: int, label: str) -> tuple[float, ...]:
+    """``value`` as ``count`` floats; ``label`` names it in the error."""
     try:
         numbers = tuple(float(v) for v in value)
     except (TypeError, ValueError):
-        raise ValueError(
-            f"reset option {key!r} must be a sequence of {count} numbers, got {value!r}"
-        ) from None
+        raise ValueError(f"{label} must be a sequence of {count} numbers, got {value!r}") from None
     if len(numbers) != count:
-        raise ValueError(
-            f"reset option {key!r} must have {count} numbers, got {len(numbers)}: {value!r}"
-        )
+        raise ValueError(f"{label} must have {count} numbers, got {len(numbers)}: {value!r}")
     return numbers
 
 
@@ -133,10 +130,10 @@ def parse_initial_state(options: dict[str, Any] | None) -> InitialState | None:
         )
     speed = options.get("speed")
     return (
-        _numbers(options["ucav"], 3, "ucav"),
-        _numbers(options["heading"], 2, "heading"),
-        _numbers(options["station"], 3, "station"),
-        None if speed is None else float(speed),
+        _numbers(options["ucav"], 3, "reset option 'ucav'"),
+        _numbers(options["heading"], 2, "reset option 'heading'"),
+        _numbers(options["station"], 3, "reset option 'station'"),
+        None if speed is None else _numbers([speed], 1, "reset option 'speed'")[0],
     )
 
 
@@ -185,7 +182,7 @@ def game_kwargs(
         else whole("track_end_cycles", track_end_cycles, "a whole number of cycles >= 1, or None"),
         spawn_distance=None
         if spawn_distance is None
-        else _numbers(spawn_distance, 2, "spawn_distance"),
+        else _numbers(spawn_distance, 2, "invalid argument `spawn_distance`: (min_km, max_km)"),
     )
 
 
