@@ -27,7 +27,8 @@ pub struct WatchArgs {
     /// Game steps per second (change live with ↑/↓ or +/−).
     #[arg(long, default_value_t = 10.0)]
     pub fps: f64,
-    /// Write a TacView ACMI 2.2 replay of each finished episode to this file.
+    /// Write a TacView ACMI 2.2 replay of the episode to this file when it ends (each later
+    /// episode overwrites it).
     #[arg(long, value_name = "FILE")]
     pub acmi: Option<PathBuf>,
     /// Close the window after this many seconds (for scripted checks).
@@ -210,6 +211,10 @@ mod live {
         let mut dirty = true;
 
         while window.is_open() {
+            // Also records the first state of an episode after a restart (once per step).
+            if let Some(rec) = acmi.as_mut() {
+                rec.record(&env);
+            }
             let dt = last.elapsed().as_secs_f64().min(0.25);
             last = Instant::now();
             let mut single_step = false;
