@@ -2,11 +2,9 @@
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
-use explorer_game::{GameConfig, ObsSpec, VecEnv};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use explorer_game::ObsSpec;
+use explorer_game::bench::measure_env;
 use serde_json::json;
-use std::time::{Duration, Instant};
 
 use crate::game_args::GameArgs;
 use crate::usage::usage;
@@ -38,9 +36,6 @@ pub struct EnvBenchArgs {
     json: bool,
 }
 
-/// Number of distinct random action sets cycled through (generated before timing).
-const ACTION_TABLE: usize = 64;
-
 /// Run an `explorer bench` subcommand.
 pub fn run(cmd: BenchCommand) -> Result<()> {
     match cmd {
@@ -55,38 +50,9 @@ fn env(args: EnvBenchArgs) -> Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         return Err(usage("--seconds must be a positive number"));
     }
-    let config: GameConfig = args.game.config(ObsSpec::paper());
-    let mut batch = VecEnv::new(&config, args.envs, 0, args.threads)?;
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let table: Vec<Vec<[f64; 2]>> = (0..ACTION_TABLE)
-        .map(|_| {
-            (0..args.envs)
-                .map(|_| [rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0)])
-                .collect()
-        })
-        .collect();
-    let mut k = 0usize;
-    let mut step_for = |batch: &mut VecEnv, time: Duration| -> Result<u64> {
-        let start = Instant::now();
-        let mut iterations = 0u64;
-        while start.elapsed() < time {
-            for _ in 0..16 {
-                batch.step(&table[k % ACTION_TABLE])?;
-                k += 1;
-                iterations += 1;
-            }
-        }
-        Ok(iterations)
-    };
-    step_for(
-        &mut batch,
-        Duration::from_secs_f64((args.seconds * 0.1).min(0.5)),
-    )?;
-    let start = Instant::now();
-    let iterations = step_for(&mut batch, Duration::from_secs_f64(args.seconds))?;
-    let elapsed = start.elapsed().as_secs_f64();
-    let steps = iterations * args.envs as u64;
-    let rate = steps as f64 / elapsed;
+    let config = args.game.config(ObsSpec::paper());
+    let r = measure_env(&config, args.envs, args.threads, args.seconds)?;
+    let (rate, steps, elapsed) = (r.steps_per_second, r.steps, r.seconds);
     if args.json {
         println!(
             "{}",
