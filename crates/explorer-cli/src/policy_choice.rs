@@ -76,6 +76,14 @@ impl PolicyChoice {
                     .map_err(crate::train::learn_err)?;
                 explorer_learn::runner::load_agent(dir, agent.as_mut())
                     .map_err(crate::train::learn_err)?;
+                if (cfg.game.level, cfg.game.reward) != (game.level, game.reward) {
+                    eprintln!(
+                        "note: {} was trained on level {} with reward {}; playing that game",
+                        dir.display(),
+                        cfg.game.level,
+                        cfg.game.reward
+                    );
+                }
                 Ok(Resolved {
                     game: cfg.game,
                     policy: Box::new(Trained(agent)),
