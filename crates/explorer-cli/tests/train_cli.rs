@@ -1,0 +1,137 @@
+//! End-to-end tests of `explorer train` / `explorer eval` (issue 3): both algorithms train,
+//! checkpoint, resume and evaluate through the binary; `eval --json` has the keys of
+//! `explorer baseline --json`.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn explorer(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_explorer"))
+        .args(args)
+        .output()
+        .expect("the explorer binary runs")
+}
+
+fn run_dir(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("explorer-train-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn train(algo: &str, out: &Path, episodes: &str, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "train",
+        "--algo",
+        algo,
+        "--level",
+        "0",
+        "--reward",
+        "facing",
+        "--preset",
+        "fast",
+        "--episodes",
+        episodes,
+        "--seed",
+        "4",
+        "--checkpoint-every",
+        "2",
+        "--spawn-min-km",
+        "1",
+        "--spawn-max-km",
+        "2.5",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    explorer(&args)
+}
+
+fn without_wall(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+#[test]
+fn train_resume_and_eval_for_both_algorithms() {
+    for algo in ["ddpg", "sac"] {
+        let full = run_dir(&format!("{algo}-full"));
+        let o = train(algo, &full, "6", &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(full.join("config.json").exists());
+        assert!(full.join("checkpoint/tensors.safetensors").exists());
+        assert!(full.join("checkpoint/state.json").exists());
+        let rows = without_wall(&full);
+        assert_eq!(rows.len(), 7, "header + 6 episodes");
+        assert!(rows[0].starts_with("episode,steps,return,outcome,mar,bha,facing"));
+
+        // A run that stops after 4 episodes, resumed to 6, equals the uninterrupted one.
+        let part = run_dir(&format!("{algo}-part"));
+        assert!(train(algo, &part, "4", &[]).status.success());
+        let o = explorer(&[
+            "train",
+            "--algo",
+            algo,
+            "--episodes",
+            "6",
+            "--resume",
+            "--out",
+            part.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(without_wall(&part), rows);
+
+        let o = explorer(&[
+            "eval",
+            "--run",
+            full.to_str().unwrap(),
+            "--episodes",
+            "5",
+            "--seed",
+            "2",
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for key in [
+            "wr",
+            "tr",
+            "miss",
+            "mean_steps",
+            "bha",
+            "mar",
+            "facing",
+            "mean_return",
+            "episodes",
+            "seed",
+            "level",
+            "reward",
+            "bodies",
+            "collision",
+        ] {
+            assert!(v.get(key).is_some(), "eval --json lacks `{key}`: {v}");
+        }
+        assert_eq!(v["episodes"], 5);
+        assert_eq!(v["algo"], algo);
+        for d in [full, part] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+#[test]
+fn bad_settings_are_usage_errors() {
+    let out = run_dir("bad");
+    let o = train("td3", &out, "2", &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("algo"));
+    let o = explorer(&["eval", "--run", out.to_str().unwrap(), "--episodes", "1"]);
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "no run folder: a failure, not a crash"
+    );
+}
