@@ -15,6 +15,13 @@ pub fn reach(body: Cylinder, axis: DVec3, d: DVec3) -> f64 {
     (body.radius / across).min(body.half_height / along.abs())
 }
 
+/// The farthest a cylinder reaches in any direction: the distance from its centre to its
+/// rim, `sqrt(r² + k²)`. Bodies farther apart than the sum of their bounds cannot touch.
+#[inline]
+pub fn reach_bound(body: Cylinder) -> f64 {
+    body.radius.hypot(body.half_height)
+}
+
 /// Whether a UCAV centred at `ucav` (axis `ucav_axis`) touches the station centred at
 /// `station` (axis `station_axis`): `D ≤ ρ_ucav(dir) + ρ_station(−dir)`.
 #[inline]
@@ -27,6 +34,10 @@ pub fn bodies_touch(
     station_body: Cylinder,
 ) -> bool {
     let delta = station - ucav;
+    let bound = reach_bound(ucav_body) + reach_bound(station_body);
+    if delta.length_squared() > bound * bound {
+        return false;
+    }
     let distance = delta.length();
     if distance == 0.0 {
         return true;
@@ -67,6 +78,19 @@ mod tests {
             half_height: 0.02,
         };
         assert!((reach(flat, DVec3::Z, d) - 0.02 * 2f64.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_reach_never_exceeds_its_bound() {
+        let body = Cylinder {
+            radius: 0.1,
+            half_height: 0.04,
+        };
+        for i in 0..200 {
+            let t = f64::from(i) * 0.05;
+            let d = DVec3::new(t.cos() * t.sin(), (2.0 * t).sin(), t.cos()).normalize();
+            assert!(reach(body, DVec3::Z, d) <= reach_bound(body) + 1e-15);
+        }
     }
 
     #[test]

@@ -345,7 +345,7 @@ impl Env {
         let axis = direction(initial.heading[0], initial.heading[1]);
         let position = initial.ucav.to_geocentric();
         let station = initial.station.to_geocentric();
-        let prior = pdps::PRIOR.to_geocentric();
+        let prior = pdps::PRIOR_GEOCENTRIC;
         self.state = GameState {
             ucav: UcavState {
                 position,
@@ -419,7 +419,7 @@ impl Env {
         let start = s.ucav.position;
         let k = integrate(start, s.ucav.velocity, planned, settings.tau, params.v_max);
         let (mut position, mut velocity) = (k.position, k.velocity);
-        apply_walls(&mut position, &mut velocity);
+        let (_, ucav_map) = apply_walls(&mut position, &mut velocity);
         let speed = velocity.length();
         if speed > 0.0 {
             s.ucav.axis = velocity / speed;
@@ -428,7 +428,7 @@ impl Env {
         s.ucav.velocity = velocity;
         s.ucav.acceleration = k.acceleration;
         s.planned = planned;
-        s.ucav_map = MapPoint::from_geocentric(position);
+        s.ucav_map = ucav_map;
         s.distance_travelled += position.distance(start);
         s.step += 1;
 
@@ -461,7 +461,7 @@ impl Env {
             }
             None => {
                 s.estimate_map = pdps::PRIOR;
-                s.estimate = pdps::PRIOR.to_geocentric();
+                s.estimate = pdps::PRIOR_GEOCENTRIC;
             }
         }
 

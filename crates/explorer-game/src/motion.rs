@@ -145,9 +145,10 @@ impl WallContact {
 
 /// The walls (§6): clip `x, y` to `[−7.5, 7.5]` and `h` to `[0.5, 8]`, recompute `z` from
 /// Eq. 1, and for each clipped wall remove the velocity component that points out of the
-/// box (the x or y component; the radial component at the floor and ceiling).
+/// box (the x or y component; the radial component at the floor and ceiling). Returns the
+/// walls touched and the (clipped) position's map coordinates.
 #[inline]
-pub fn apply_walls(position: &mut DVec3, velocity: &mut DVec3) -> WallContact {
+pub fn apply_walls(position: &mut DVec3, velocity: &mut DVec3) -> (WallContact, MapPoint) {
     let mut contact = WallContact::default();
     let radius = position.length();
     let h = radius - EARTH_RADIUS;
@@ -173,10 +174,11 @@ pub fn apply_walls(position: &mut DVec3, velocity: &mut DVec3) -> WallContact {
         hc = H_MIN;
         contact.h = -1;
     }
+    let map = MapPoint::new(x, y, hc);
     if !contact.any() {
-        return contact;
+        return (contact, map);
     }
-    *position = MapPoint::new(x, y, hc).to_geocentric();
+    *position = map.to_geocentric();
     if (contact.x > 0 && velocity.x > 0.0) || (contact.x < 0 && velocity.x < 0.0) {
         velocity.x = 0.0;
     }
@@ -190,7 +192,7 @@ pub fn apply_walls(position: &mut DVec3, velocity: &mut DVec3) -> WallContact {
             *velocity -= up * radial;
         }
     }
-    contact
+    (contact, map)
 }
 
 #[cfg(test)]
@@ -293,8 +295,10 @@ mod tests {
     fn hit_wall(map: MapPoint, v: DVec3) -> (MapPoint, DVec3, WallContact) {
         let mut p = map.to_geocentric();
         let mut vel = v;
-        let contact = apply_walls(&mut p, &mut vel);
-        (MapPoint::from_geocentric(p), vel, contact)
+        let (contact, m) = apply_walls(&mut p, &mut vel);
+        let exact = MapPoint::from_geocentric(p);
+        assert!((exact.h - m.h).abs() < 1e-9 && exact.x == m.x && exact.y == m.y);
+        (m, vel, contact)
     }
 
     #[test]
@@ -370,7 +374,7 @@ mod tests {
     fn inside_the_box_nothing_changes() {
         let p0 = MapPoint::new(1.0, 2.0, 3.0).to_geocentric();
         let (mut p, mut v) = (p0, DVec3::new(0.1, 0.2, 0.0));
-        assert!(!apply_walls(&mut p, &mut v).any());
+        assert!(!apply_walls(&mut p, &mut v).0.any());
         assert_eq!(p, p0);
     }
 }

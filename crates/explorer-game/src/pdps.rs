@@ -18,6 +18,9 @@ use crate::geometry::{EARTH_RADIUS, MapPoint};
 /// The estimate without a track: the centre of the station's spawn region.
 pub const PRIOR: MapPoint = MapPoint::new(0.0, 0.0, 4.25);
 
+/// [`PRIOR`] in geocentric coordinates (Eq. 1: on the z axis at `R_e + 4.25`).
+pub const PRIOR_GEOCENTRIC: DVec3 = DVec3::new(0.0, 0.0, crate::geometry::EARTH_RADIUS + 4.25);
+
 /// Misses in a row after which a track is dropped (dropped when `m > 3`).
 pub const MAX_MISSES: u32 = 3;
 
@@ -164,6 +167,11 @@ mod tests {
             assert_eq!(t.hits, 5, "a miss does not reset N");
         }
         assert_eq!(update_track(track, false, &params, &mut rng), None);
+    }
+
+    #[test]
+    fn the_geocentric_prior_is_the_prior() {
+        assert_eq!(PRIOR.to_geocentric(), PRIOR_GEOCENTRIC);
     }
 
     #[test]
