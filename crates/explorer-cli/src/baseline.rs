@@ -7,6 +7,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
 use crate::game_args::GameArgs;
+use crate::rates_report::{print_rates, rates_json};
 use crate::usage::usage;
 
 /// Options of `explorer baseline`.
@@ -26,19 +27,6 @@ pub struct BaselineArgs {
     /// Print one JSON object instead of a table.
     #[arg(long)]
     json: bool,
-}
-
-/// A 95 % Wilson score interval for a proportion.
-pub fn wilson_interval(successes: f64, n: f64) -> (f64, f64) {
-    if n == 0.0 {
-        return (0.0, 0.0);
-    }
-    let z = 1.96f64;
-    let p = successes / n;
-    let denom = 1.0 + z * z / n;
-    let centre = (p + z * z / (2.0 * n)) / denom;
-    let half = z * ((p * (1.0 - p) + z * z / (4.0 * n)) / n).sqrt() / denom;
-    ((centre - half).max(0.0), (centre + half).min(1.0))
 }
 
 /// Run `explorer baseline`.
@@ -71,27 +59,19 @@ pub fn run(args: BaselineArgs) -> Result<()> {
     bar.finish_and_clear();
     let r = Rates::of(&episodes);
     if args.json {
-        let out = json!({
-            "wr": r.wr,
-            "tr": r.tr,
-            "miss": r.miss,
-            "mean_steps": r.mean_steps,
-            "bha": r.bha,
-            "mar": r.mar,
-            "facing": r.facing,
-            "mean_return": r.mean_return,
-            "episodes": r.episodes,
-            "seed": args.seed,
-            "level": args.game.level.index(),
-            "reward": args.game.reward.name(),
-            "bodies": args.game.bodies_name(),
-            "collision": args.game.collision.to_string(),
-        });
+        let mut out = rates_json(&r);
+        for (key, value) in [
+            ("seed", json!(args.seed)),
+            ("level", json!(args.game.level.index())),
+            ("reward", json!(args.game.reward.name())),
+            ("bodies", json!(args.game.bodies_name())),
+            ("collision", json!(args.game.collision.to_string())),
+        ] {
+            out.insert(key.to_string(), value);
+        }
+        let out = serde_json::Value::Object(out);
         println!("{out}");
     } else {
-        let n = r.episodes as f64;
-        let (wl, wh) = wilson_interval(r.wr * n, n);
-        let (tl, th) = wilson_interval(r.tr * n, n);
         println!(
             "Random agent: level {}, reward {}, bodies {}, collision {}, {} episodes from seed {}",
             args.game.level,
@@ -101,22 +81,7 @@ pub fn run(args: BaselineArgs) -> Result<()> {
             r.episodes,
             args.seed
         );
-        println!(
-            "  WR          {:6.2} %   (95 % CI {:.2}–{:.2} %)",
-            100.0 * r.wr,
-            100.0 * wl,
-            100.0 * wh
-        );
-        println!(
-            "  TR          {:6.2} %   (95 % CI {:.2}–{:.2} %)",
-            100.0 * r.tr,
-            100.0 * tl,
-            100.0 * th
-        );
-        println!("  miss        {:6.2} %", 100.0 * r.miss);
-        println!("  mean steps  {:8.1}", r.mean_steps);
-        println!("  BHA         {:8.4}   (mean behaviour angle / π)", r.bha);
-        println!("  MAR         {:8.4}   (Eq. 23, ζ = T/40)", r.mar);
+        print_rates(&r);
     }
     Ok(())
 }

@@ -4,6 +4,7 @@
 
 use anyhow::Result;
 use clap::Args;
+use explorer_game::Rates;
 use explorer_learn::common::stream_rng;
 use explorer_learn::game::GameEnv;
 use explorer_learn::nn::Devices;
@@ -11,7 +12,7 @@ use explorer_learn::runner::{self, EvalSummary};
 use serde_json::json;
 use std::path::PathBuf;
 
-use crate::baseline::wilson_interval;
+use crate::rates_report::{print_rates, rates_json};
 use crate::train::{RunConfig, learn_err};
 use crate::usage::usage;
 
@@ -64,34 +65,33 @@ pub fn run(args: EvalArgs) -> Result<()> {
     })
     .map_err(learn_err)?
     .map_err(learn_err)?;
-    let r = EvalSummary::of(&reports);
+    let r = as_rates(&EvalSummary::of(&reports));
     let game = &cfg.game;
     let bodies = game.bodies.preset_name().unwrap_or("custom");
     if args.json {
-        let out = json!({
-            "wr": r.wr,
-            "tr": r.tr,
-            "miss": r.miss,
-            "mean_steps": r.mean_steps,
-            "bha": r.bha,
-            "mar": r.mar,
-            "facing": r.facing,
-            "mean_return": r.mean_return,
-            "episodes": r.episodes,
-            "seed": args.seed,
-            "level": game.level.index(),
-            "reward": game.reward.name(),
-            "bodies": bodies,
-            "collision": game.collision.to_string(),
-            "algo": if args.random { json!("random") } else { json!(cfg.learn.algo()) },
-            "preset": cfg.preset,
-            "trained_episodes": trained_episodes,
-        });
+        let mut out = rates_json(&r);
+        for (key, value) in [
+            ("seed", json!(args.seed)),
+            ("level", json!(game.level.index())),
+            ("reward", json!(game.reward.name())),
+            ("bodies", json!(bodies)),
+            ("collision", json!(game.collision.to_string())),
+            (
+                "algo",
+                if args.random {
+                    json!("random")
+                } else {
+                    json!(cfg.learn.algo())
+                },
+            ),
+            ("preset", json!(cfg.preset)),
+            ("trained_episodes", json!(trained_episodes)),
+        ] {
+            out.insert(key.to_string(), value);
+        }
+        let out = serde_json::Value::Object(out);
         println!("{out}");
     } else {
-        let n = r.episodes as f64;
-        let (wl, wh) = wilson_interval(r.wr * n, n);
-        let (tl, th) = wilson_interval(r.tr * n, n);
         let who = if args.random {
             "Random agent".to_string()
         } else {
@@ -108,22 +108,23 @@ pub fn run(args: EvalArgs) -> Result<()> {
             r.episodes,
             args.seed
         );
-        println!(
-            "  WR          {:6.2} %   (95 % CI {:.2}–{:.2} %)",
-            100.0 * r.wr,
-            100.0 * wl,
-            100.0 * wh
-        );
-        println!(
-            "  TR          {:6.2} %   (95 % CI {:.2}–{:.2} %)",
-            100.0 * r.tr,
-            100.0 * tl,
-            100.0 * th
-        );
-        println!("  miss        {:6.2} %", 100.0 * r.miss);
-        println!("  mean steps  {:8.1}", r.mean_steps);
-        println!("  BHA         {:8.4}   (mean behaviour angle / π)", r.bha);
-        println!("  MAR         {:8.4}   (Eq. 23, ζ = T/40)", r.mar);
+        print_rates(&r);
     }
     Ok(())
+}
+
+/// The learner's evaluation summary as the game's [`Rates`] (the same fields), so that both
+/// `eval` and `baseline` print through one report.
+fn as_rates(s: &EvalSummary) -> Rates {
+    Rates {
+        episodes: s.episodes,
+        wr: s.wr,
+        tr: s.tr,
+        miss: s.miss,
+        mean_steps: s.mean_steps,
+        bha: s.bha,
+        mar: s.mar,
+        facing: s.facing,
+        mean_return: s.mean_return,
+    }
 }

@@ -10,6 +10,7 @@ mod bench_learn;
 mod eval;
 mod game_args;
 mod policy_choice;
+mod rates_report;
 mod render;
 mod rollout;
 mod train;
