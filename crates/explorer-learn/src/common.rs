@@ -47,6 +47,26 @@ pub struct OffPolicyConfig {
 }
 
 impl OffPolicyConfig {
+    /// The replay settings of our `fast` preset, shared by DDPG and SAC (chosen by
+    /// measurement on 2 cores, docs/DECISIONS.md).
+    pub fn fast() -> Self {
+        Self {
+            hidden: vec![64, 64],
+            actor_lr: 1e-3,
+            critic_lr: 1e-3,
+            gamma: 0.97,
+            sigma: 0.01,
+            memory_capacity: 300_000,
+            batch_size: 128,
+            learning_starts: 2_000,
+            train_every: 2,
+            gradient_steps: 1,
+            max_grad_norm: Some(10.0),
+            prioritized: None,
+            normalize_obs: false,
+        }
+    }
+
     /// Checks every field; errors name the field as `{prefix}.{field}`.
     pub fn validate(&self, prefix: &str) -> Result<(), LearnError> {
         let bad =

@@ -73,21 +73,7 @@ impl DdpgConfig {
     /// Our `fast` preset, chosen by measurement on 2 cores (docs/DECISIONS.md).
     pub fn fast() -> Self {
         Self {
-            common: OffPolicyConfig {
-                hidden: vec![64, 64],
-                actor_lr: 1e-3,
-                critic_lr: 1e-3,
-                gamma: 0.97,
-                sigma: 0.01,
-                memory_capacity: 300_000,
-                batch_size: 128,
-                learning_starts: 2_000,
-                train_every: 2,
-                gradient_steps: 1,
-                max_grad_norm: Some(10.0),
-                prioritized: None,
-                normalize_obs: false,
-            },
+            common: OffPolicyConfig::fast(),
             noise: NoiseConfig::Gaussian { sigma: 0.2 },
             policy_delay: 1,
         }
