@@ -1,8 +1,8 @@
-//! `explorer baseline`: the paper's Random agent over many episodes.
+//! `explorer baseline`: the paper's Random agent (or the scripted Expert) over many episodes.
 
 use anyhow::Result;
 use clap::Args;
-use explorer_game::{ObsSpec, RandomAgent, Rates, play_episodes};
+use explorer_game::{Baseline, Expert, ObsSpec, RandomAgent, Rates, play_episodes};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
@@ -15,6 +15,9 @@ use crate::usage::usage;
 pub struct BaselineArgs {
     #[command(flatten)]
     game: GameArgs,
+    /// Who plays: `random` (the paper's Random agent) or `expert` (the scripted Expert).
+    #[arg(long, default_value = "random")]
+    policy: String,
     /// Number of episodes (the paper's test set has 2,500).
     #[arg(long, default_value_t = 2500)]
     episodes: u64,
@@ -41,19 +44,35 @@ pub fn run(args: BaselineArgs) -> Result<()> {
         return Err(usage("--threads must be at least 1"));
     }
     let config = args.game.config(ObsSpec::paper());
+    let settings = config.resolve()?;
+    let (name, expert) = match args.policy.as_str() {
+        "random" => ("Random agent", false),
+        "expert" => ("Expert", true),
+        other => {
+            return Err(usage(format!(
+                "--policy {other}: expected `random` or `expert` (trained agents: `explorer eval`)"
+            )));
+        }
+    };
     let bar = ProgressBar::new(args.episodes);
     bar.set_style(
         ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} episodes, {per_sec}, ETA {eta}")
             .expect("valid template")
             .progress_chars("=> "),
     );
-    bar.set_message("Random agent");
+    bar.set_message(name);
     let episodes = play_episodes(
         &config,
         args.episodes,
         args.seed,
         threads,
-        |_, rng| RandomAgent::new(rng),
+        |_, rng| {
+            if expert {
+                Baseline::Expert(Expert::new(&settings))
+            } else {
+                Baseline::Random(RandomAgent::new(rng))
+            }
+        },
         || bar.inc(1),
     )?;
     bar.finish_and_clear();
@@ -61,6 +80,7 @@ pub fn run(args: BaselineArgs) -> Result<()> {
     if args.json {
         let mut out = rates_json(&r);
         for (key, value) in [
+            ("policy", json!(args.policy)),
             ("seed", json!(args.seed)),
             ("level", json!(args.game.level.index())),
             ("reward", json!(args.game.reward.name())),
@@ -73,7 +93,7 @@ pub fn run(args: BaselineArgs) -> Result<()> {
         println!("{out}");
     } else {
         println!(
-            "Random agent: level {}, reward {}, bodies {}, collision {}, {} episodes from seed {}",
+            "{name}: level {}, reward {}, bodies {}, collision {}, {} episodes from seed {}",
             args.game.level,
             args.game.reward,
             args.game.bodies_name(),

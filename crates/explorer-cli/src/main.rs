@@ -8,10 +8,13 @@ mod baseline;
 mod bench;
 mod bench_learn;
 mod eval;
+mod experiment;
+mod files;
 mod game_args;
 mod policy_choice;
 mod rates_report;
 mod render;
+mod report;
 mod rollout;
 mod train;
 mod usage;
@@ -32,7 +35,7 @@ struct Cli {
 enum Command {
     /// Replay actions from an explicit initial state and print one JSON object per step.
     Rollout(rollout::RolloutArgs),
-    /// Play the paper's Random agent (uniform actions in [−1, 1]²) and report WR, TR, MAR, BHA.
+    /// Play the paper's Random agent (or the scripted Expert) and report WR, TR, MAR, BHA.
     Baseline(baseline::BaselineArgs),
     /// Measure throughput.
     #[command(subcommand)]
@@ -43,6 +46,10 @@ enum Command {
     Train(train::TrainArgs),
     /// Evaluate a training run's frozen policy on fresh episodes.
     Eval(eval::EvalArgs),
+    /// Run the paper's protocol (§5.3) over levels × rewards × algorithms × seeds.
+    Experiment(experiment::ExperimentArgs),
+    /// Write Table 3 and Figures 7–8 of an experiment folder.
+    Report(report::ReportArgs),
     /// Draw an episode as an animated GIF (or one frame as a PNG), like the paper's Figure 1a.
     Render(render::RenderArgs),
     /// Watch a policy's episodes live in a window (space pause, . step, ↑/↓ speed, R restart).
@@ -60,6 +67,8 @@ fn main() -> ExitCode {
         Command::BenchLearn(args) => bench_learn::run(args),
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Experiment(args) => experiment::run(args),
+        Command::Report(args) => report::run(args),
         Command::Render(args) => render::run(args),
         Command::Watch(args) => watch::watch(args),
         Command::Play(args) => watch::play(args),

@@ -9,7 +9,6 @@ use anyhow::Result;
 use explorer_game::{GameConfig, ObsSpec, Policy, RandomAgent, StepInfo};
 use explorer_learn::common::{Agent, stream_rng};
 use explorer_learn::nn::Devices;
-use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::PathBuf;
 use std::str::FromStr;
 
@@ -20,9 +19,9 @@ use crate::usage::usage;
 pub enum PolicyChoice {
     /// The paper's Random agent: uniform actions in [−1, 1]².
     Random,
-    /// A scripted pursuer (not learnt): flies at the PDPS estimate, sweeps in circles
-    /// while it has no track.
-    Pursuit,
+    /// The scripted Expert (not learnt): lawnmower search, then homing on the filtered
+    /// PDPS estimate ([`explorer_game::Expert`]).
+    Expert,
     /// A trained agent's run directory from `explorer train`.
     RunDir(PathBuf),
 }
@@ -33,7 +32,8 @@ impl FromStr for PolicyChoice {
     fn from_str(s: &str) -> Result<Self, String> {
         Ok(match s {
             "random" => PolicyChoice::Random,
-            "pursuit" => PolicyChoice::Pursuit,
+            // `pursuit` was the name of an earlier, weaker scripted policy.
+            "expert" | "pursuit" => PolicyChoice::Expert,
             path => PolicyChoice::RunDir(PathBuf::from(path)),
         })
     }
@@ -44,7 +44,7 @@ impl PolicyChoice {
     pub fn name(&self) -> String {
         match self {
             PolicyChoice::Random => "random".into(),
-            PolicyChoice::Pursuit => "pursuit (scripted)".into(),
+            PolicyChoice::Expert => "expert (scripted)".into(),
             PolicyChoice::RunDir(p) => p.display().to_string(),
         }
     }
@@ -62,10 +62,13 @@ impl PolicyChoice {
                 game,
                 policy: Box::new(RandomAgent::new(explorer_game::play::agent_rng(seed, 0))),
             }),
-            PolicyChoice::Pursuit => Ok(Resolved {
-                game,
-                policy: Box::new(Pursuit::default()),
-            }),
+            PolicyChoice::Expert => {
+                let settings = game.resolve()?;
+                Ok(Resolved {
+                    game,
+                    policy: Box::new(explorer_game::Expert::new(&settings)),
+                })
+            }
             PolicyChoice::RunDir(dir) if dir.is_dir() => {
                 let cfg = crate::train::RunConfig::load(dir)?;
                 let env = explorer_learn::game::GameEnv::new(&cfg.game)?;
@@ -90,7 +93,7 @@ impl PolicyChoice {
                 })
             }
             PolicyChoice::RunDir(dir) => Err(usage(format!(
-                "--policy {}: expected random, pursuit or a run directory of `explorer train`, \
+                "--policy {}: expected random, expert or a run directory of `explorer train`, \
                  and no such directory exists",
                 dir.display()
             ))),
@@ -113,44 +116,5 @@ impl Policy for Trained {
     fn act(&mut self, obs: &[f32], _info: &StepInfo) -> [f64; 2] {
         let a = self.0.act(obs, false);
         [f64::from(a[0]), f64::from(a[1])]
-    }
-}
-
-/// The UCAV's tightest turn at `v_max` under 8 g, km (`v²/(g·sqrt(n_f² − 1))`).
-const TURN_RADIUS_KM: f64 = 1.16;
-
-/// A scripted pursuer on the paper's observation (`pos, vel, target`, §13): it steers
-/// at the PDPS estimate (`target`, values 6–8), flies straight on while the estimate is
-/// inside its turning circle, and without a track turns its desired heading steadily so
-/// that it sweeps the box in wide circles.
-#[derive(Clone, Debug, Default)]
-pub struct Pursuit {
-    sweep: f64,
-}
-
-impl Policy for Pursuit {
-    fn act(&mut self, obs: &[f32], info: &StepInfo) -> [f64; 2] {
-        if obs.len() < 9 {
-            return [0.0, 0.0];
-        }
-        if !info.track {
-            self.sweep = (self.sweep + 0.02 + 1.0).rem_euclid(2.0) - 1.0;
-            // Hold the middle of the height band while sweeping.
-            let h = f64::from(obs[2]) * 7.5 + 0.5;
-            return [self.sweep, ((4.25 - h) / 4.0).clamp(-0.3, 0.3)];
-        }
-        let dx = f64::from(obs[6]) * 15.0;
-        let dy = f64::from(obs[7]) * 15.0;
-        let dh = f64::from(obs[8]) * 7.5;
-        let (vx, vy) = (f64::from(obs[3]), f64::from(obs[4]));
-        let heading = vy.atan2(vx);
-        let bearing = dy.atan2(dx);
-        let off = (bearing - heading + PI).rem_euclid(2.0 * PI) - PI;
-        let range = dx.hypot(dy);
-        // A target close behind is not reached by turning harder (it stays inside the
-        // turning circle): fly straight on until it is far enough to turn back onto.
-        let inside = range < 2.0 * TURN_RADIUS_KM && off.abs() > 1.75;
-        let phi = if inside { heading } else { bearing };
-        [phi / PI, dh.atan2(range) / FRAC_PI_2]
     }
 }

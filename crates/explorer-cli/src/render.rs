@@ -19,7 +19,7 @@ use crate::usage::usage;
 pub struct RenderArgs {
     #[command(flatten)]
     pub game: GameArgs,
-    /// Who flies: `random` (the paper's Random agent), `pursuit` (a scripted pursuer) or
+    /// Who flies: `random` (the paper's Random agent), `expert` (the scripted Expert) or
     /// a run directory of `explorer train`.
     #[arg(long, default_value = "random")]
     pub policy: PolicyChoice,
@@ -135,7 +135,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
 
 /// One step of `policy`; returns whether the episode ended.
 pub fn step(env: &mut Env, policy: &mut dyn Policy) -> Result<bool> {
-    let action = policy.act(env.observation(), env.info());
+    let action = policy.act_in(env);
     let action = if action[0].is_finite() && action[1].is_finite() {
         action
     } else {

@@ -18,7 +18,7 @@ use crate::policy_choice::PolicyChoice;
 pub struct WatchArgs {
     #[command(flatten)]
     pub game: GameArgs,
-    /// Who flies: `random`, `pursuit` (scripted) or a run directory of `explorer train`.
+    /// Who flies: `random`, `expert` (scripted) or a run directory of `explorer train`.
     #[arg(long, default_value = "random")]
     pub policy: PolicyChoice,
     /// Seed of the first episode; each next episode adds one.
@@ -279,7 +279,7 @@ mod live {
                     budget -= 1.0;
                     steps += 1;
                     let action = match &mut pilot {
-                        Pilot::Policy(_, policy) => policy.act(env.observation(), env.info()),
+                        Pilot::Policy(_, policy) => policy.act_in(&env),
                         Pilot::Human(a) => *a,
                     };
                     let action = if action[0].is_finite() && action[1].is_finite() {

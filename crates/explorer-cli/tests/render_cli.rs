@@ -24,7 +24,7 @@ fn render_writes_a_gif_and_an_acmi_replay() {
     let o = explorer(&[
         "render",
         "--policy",
-        "pursuit",
+        "expert",
         "--level",
         "0",
         "--seed",

@@ -81,6 +81,7 @@ pub mod bench;
 pub mod collision;
 pub mod config;
 pub mod env;
+pub mod expert;
 pub mod geometry;
 pub mod metrics;
 pub mod motion;
@@ -99,9 +100,10 @@ pub use env::{
     Env, GameRng, GameState, InitialState, ResetError, ResetOptions, StepError, StepInfo,
     StepOutcome, Transition, UcavState,
 };
+pub use expert::Expert;
 pub use geometry::MapPoint;
 pub use metrics::{EpisodeSummary, EpisodeTracker, Outcome, Rates};
 pub use observation::{MAX_OBS_DIM, Obs, ObsBlock, ObsSpec};
 pub use pdps::Track;
-pub use play::{Policy, RandomAgent, play_episode, play_episodes};
+pub use play::{Baseline, Policy, RandomAgent, play_episode, play_episodes};
 pub use vec_env::{BatchError, VecEnv};

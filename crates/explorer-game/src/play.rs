@@ -18,6 +18,13 @@ use crate::metrics::EpisodeSummary;
 pub trait Policy {
     /// The action for this observation.
     fn act(&mut self, obs: &[f32], info: &StepInfo) -> [f64; 2];
+
+    /// The action in `env`'s current situation. The default reads the observation and the
+    /// info; a scripted policy that uses the UCAV's own state beyond the observation (the
+    /// [`crate::Expert`]) overrides it. Callers that hold the game call this one.
+    fn act_in(&mut self, env: &Env) -> [f64; 2] {
+        self.act(env.observation(), env.info())
+    }
 }
 
 impl<F: FnMut(&[f32], &StepInfo) -> [f64; 2]> Policy for F {
@@ -58,9 +65,8 @@ pub fn agent_rng(seed: u64, episode: u64) -> ChaCha8Rng {
 
 /// Play one episode of `env` (already reset) with `policy` to its end.
 pub fn play_episode(env: &mut Env, policy: &mut impl Policy) -> EpisodeSummary {
-    let mut info = *env.info();
     loop {
-        let action = policy.act(env.observation(), &info);
+        let action = policy.act_in(env);
         let action = if action[0].is_finite() && action[1].is_finite() {
             action
         } else {
@@ -69,7 +75,6 @@ pub fn play_episode(env: &mut Env, policy: &mut impl Policy) -> EpisodeSummary {
         let t = env
             .step(action)
             .expect("finite action on a running episode");
-        info = t.info;
         if let Some(summary) = t.info.episode {
             return summary;
         }
@@ -109,4 +114,30 @@ where
         .build()
         .map_err(|e| ConfigError::new("threads", format!("cannot start threads: {e}")))?;
     Ok(pool.install(|| (0..episodes).into_par_iter().map(one).collect()))
+}
+
+/// The two policies every experiment plays beside the learners: the paper's Random agent
+/// and the scripted [`crate::Expert`].
+#[derive(Clone, Debug)]
+pub enum Baseline {
+    /// The Random agent.
+    Random(RandomAgent),
+    /// The scripted Expert.
+    Expert(crate::Expert),
+}
+
+impl Policy for Baseline {
+    fn act(&mut self, obs: &[f32], info: &StepInfo) -> [f64; 2] {
+        match self {
+            Baseline::Random(p) => p.act(obs, info),
+            Baseline::Expert(p) => p.act(obs, info),
+        }
+    }
+
+    fn act_in(&mut self, env: &Env) -> [f64; 2] {
+        match self {
+            Baseline::Random(p) => p.act_in(env),
+            Baseline::Expert(p) => p.act_in(env),
+        }
+    }
 }

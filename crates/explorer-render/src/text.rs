@@ -76,3 +76,9 @@ pub fn text_width(face: Face, text: &str, size: f32) -> f32 {
         .map(|c| glyph(face, c, size).metrics.advance_width)
         .sum()
 }
+
+/// The embedded DejaVu Sans TrueType file (for other drawing libraries, e.g. the experiment
+/// figures).
+pub fn sans_font_bytes() -> &'static [u8] {
+    SANS
+}

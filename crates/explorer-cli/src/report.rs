@@ -1,0 +1,664 @@
+//! `explorer report DIR`: Table 3 (ours, and ours beside the paper's) and Figures 7–8 from
+//! the finished cells of an experiment folder.
+//!
+//! - `table3.md`: test WR %, TR % and CT h per algorithm, rows per reward and level, laid out
+//!   like the paper's Table 3, mean ± standard deviation over seeds; then the same table with
+//!   the paper's value beside each of ours (the transcription in `data/paper_table3.csv`).
+//! - `summary.json`: the same numbers, machine-readable.
+//! - `fig7.png|svg`: the smoothed MAR (Eq. 23, moving mean over ζ_e = 40 episodes) over the
+//!   episodes, `fig8.png|svg`: the smoothed episode BHA; 3 × 4 panels (rows R, R′, R″,
+//!   columns levels 0–3), one line per algorithm (mean over seeds), a dashed line at the
+//!   train/test boundary.
+
+use anyhow::{Context, Result};
+use clap::Args;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use crate::experiment::{
+    CELL_FILE, Cell, CellSummary, EPISODES_FILE, ExperimentSpec, cell_dir, read_episodes,
+};
+use crate::files::{write_atomic, write_json_atomic};
+
+/// The paper's Table 3, transcribed (reward, level, algorithm, WR %, TR %, CT h).
+const PAPER_TABLE3: &str = include_str!("../../../data/paper_table3.csv");
+/// The smoothing window of Figures 7–8, episodes (ζ_e of §5.3).
+pub const SMOOTHING: usize = 40;
+/// The reward functions in the paper's row order.
+const REWARDS: [&str; 3] = ["distance", "facing", "pure"];
+
+/// Options of `explorer report`.
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// The experiment folder (`explorer experiment --out DIR`).
+    dir: PathBuf,
+}
+
+/// Run `explorer report`.
+pub fn run(args: ReportArgs) -> Result<()> {
+    let written = write_report(&args.dir)?;
+    for path in written {
+        println!("{}", path.display());
+    }
+    Ok(())
+}
+
+/// The paper's symbol for a reward function.
+fn reward_symbol(reward: &str) -> &'static str {
+    match reward {
+        "distance" => "R",
+        "facing" => "R′",
+        "pure" => "R″",
+        _ => "?",
+    }
+}
+
+/// The display name of an algorithm.
+fn display_name(algo: &str) -> String {
+    match algo {
+        "random" => "Random".into(),
+        "expert" => "Expert".into(),
+        "ddpg" => "DDPG".into(),
+        "sac" => "SAC".into(),
+        "a3c" => "A3C".into(),
+        "ppo-kl" => "PPO(KL)".into(),
+        "ppo-clip" => "PPO(CLIP)".into(),
+        other => other.to_uppercase(),
+    }
+}
+
+/// One number of the paper's Table 3.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PaperCell {
+    /// WR %.
+    pub wr: f64,
+    /// TR %.
+    pub tr: f64,
+    /// CT h.
+    pub ct: f64,
+}
+
+/// The paper's Table 3 by (reward, level, algorithm).
+pub fn paper_table3() -> BTreeMap<(String, u8, String), PaperCell> {
+    let mut out = BTreeMap::new();
+    for line in PAPER_TABLE3.lines() {
+        let f: Vec<&str> = line.split(',').collect();
+        if line.starts_with('#') || f.len() != 6 || f[0] == "reward" {
+            continue;
+        }
+        let (Ok(level), Ok(wr), Ok(tr), Ok(ct)) = (
+            f[1].parse::<u8>(),
+            f[3].parse::<f64>(),
+            f[4].parse::<f64>(),
+            f[5].parse::<f64>(),
+        ) else {
+            continue;
+        };
+        out.insert(
+            (f[0].to_string(), level, f[2].to_string()),
+            PaperCell { wr, tr, ct },
+        );
+    }
+    out
+}
+
+/// Mean and sample standard deviation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct MeanStd {
+    /// Mean.
+    pub mean: f64,
+    /// Sample standard deviation (0 for one value).
+    pub std: f64,
+}
+
+impl MeanStd {
+    fn of(values: &[f64]) -> Self {
+        let n = values.len() as f64;
+        if values.is_empty() {
+            return Self::default();
+        }
+        let mean = values.iter().sum::<f64>() / n;
+        let std = if values.len() > 1 {
+            (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+        } else {
+            0.0
+        };
+        Self { mean, std }
+    }
+
+    fn show(&self, seeds: usize, digits: usize) -> String {
+        if seeds > 1 {
+            format!("{:.digits$} ± {:.digits$}", self.mean, self.std)
+        } else {
+            format!("{:.digits$}", self.mean)
+        }
+    }
+}
+
+/// One (reward, level, algorithm) of the table.
+#[derive(Clone, Debug, Serialize)]
+pub struct TableEntry {
+    /// Reward name.
+    pub reward: String,
+    /// Level.
+    pub level: u8,
+    /// Algorithm.
+    pub algo: String,
+    /// Finished seeds.
+    pub seeds: Vec<u64>,
+    /// Test WR %.
+    pub wr: MeanStd,
+    /// Test TR %.
+    pub tr: MeanStd,
+    /// CT hours.
+    pub ct: MeanStd,
+    /// Mean test episode length, steps.
+    pub mean_steps: MeanStd,
+    /// The paper's numbers, where it has this cell.
+    pub paper: Option<PaperCell>,
+}
+
+/// Writes `table3.md`, `summary.json` and the figures into `dir`; returns the files.
+pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>> {
+    let spec = ExperimentSpec::load(dir)?;
+    let paper = paper_table3();
+    let mut finished: Vec<CellSummary> = Vec::new();
+    let mut unfinished: Vec<Cell> = Vec::new();
+    for cell in spec.cells() {
+        let path = cell_dir(dir, &cell).join(CELL_FILE);
+        match std::fs::read_to_string(&path) {
+            Ok(text) => finished.push(
+                serde_json::from_str(&text)
+                    .with_context(|| format!("malformed {}", path.display()))?,
+            ),
+            Err(_) => unfinished.push(cell),
+        }
+    }
+    let mut entries = Vec::new();
+    for reward in &spec.rewards {
+        for &level in &spec.levels {
+            for algo in &spec.algos {
+                let cells: Vec<&CellSummary> = finished
+                    .iter()
+                    .filter(|s| {
+                        s.cell.reward == *reward && s.cell.level == level && s.cell.algo == *algo
+                    })
+                    .collect();
+                if cells.is_empty() {
+                    continue;
+                }
+                let pick = |f: fn(&CellSummary) -> f64| {
+                    MeanStd::of(&cells.iter().map(|c| f(c)).collect::<Vec<_>>())
+                };
+                entries.push(TableEntry {
+                    reward: reward.clone(),
+                    level,
+                    algo: algo.clone(),
+                    seeds: cells.iter().map(|c| c.cell.seed).collect(),
+                    wr: pick(|c| 100.0 * c.test.wr),
+                    tr: pick(|c| 100.0 * c.test.tr),
+                    ct: pick(|c| c.ct_hours),
+                    mean_steps: pick(|c| c.test.mean_steps),
+                    paper: paper.get(&(reward.clone(), level, algo.clone())).copied(),
+                });
+            }
+        }
+    }
+
+    let mut written = Vec::new();
+    let table = table3_markdown(&spec, &entries, &unfinished);
+    let path = dir.join("table3.md");
+    write_atomic(&path, table.as_bytes())?;
+    written.push(path);
+    let path = dir.join("summary.json");
+    write_json_atomic(
+        &path,
+        &serde_json::json!({
+            "experiment": spec,
+            "entries": entries,
+            "unfinished": unfinished.iter().map(Cell::id).collect::<Vec<_>>(),
+        }),
+    )?;
+    written.push(path);
+
+    let curves = load_curves(dir, &spec, &finished)?;
+    for (name, metric, title) in [
+        (
+            "fig7",
+            Metric::Mar,
+            "Figure 7: MAR (Eq. 23), moving mean over 40 episodes",
+        ),
+        (
+            "fig8",
+            Metric::Bha,
+            "Figure 8: episode BHA, moving mean over 40 episodes",
+        ),
+    ] {
+        let fig = Figure {
+            spec: &spec,
+            curves: &curves,
+            metric,
+            title,
+        };
+        let png = dir.join(format!("{name}.png"));
+        fig.write_png(&png)?;
+        written.push(png);
+        let svg = dir.join(format!("{name}.svg"));
+        fig.write_svg(&svg)?;
+        written.push(svg);
+    }
+    Ok(written)
+}
+
+fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[Cell]) -> String {
+    let mut s = String::new();
+    let seeds = spec
+        .seeds
+        .iter()
+        .map(u64::to_string)
+        .collect::<Vec<_>>()
+        .join(", ");
+    s.push_str("# Table 3 — test WR %, TR %, CT h\n\n");
+    s.push_str(&format!(
+        "Bodies `{}`, collision `{}`, learner preset `{}`; {} episodes per cell, the first {} \
+         train and the last {} test (frozen, deterministic policy); seeds {seeds} (mean ± std \
+         over seeds where there are several). CT is the training wall time on this machine; \
+         for Random and the Expert the time they took to play the training episodes. \
+         Written by `explorer report` (version {}).\n\n",
+        spec.bodies,
+        spec.collision,
+        serde_json::to_value(spec.preset)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default(),
+        spec.episodes,
+        spec.train,
+        spec.episodes - spec.train,
+        env!("CARGO_PKG_VERSION"),
+    ));
+    let find = |reward: &str, level: u8, algo: &str| {
+        entries
+            .iter()
+            .find(|e| e.reward == reward && e.level == level && e.algo == algo)
+    };
+    let rewards: Vec<&str> = REWARDS
+        .iter()
+        .copied()
+        .filter(|r| spec.rewards.iter().any(|x| x == r))
+        .collect();
+    let header = |s: &mut String| {
+        s.push_str("| Reward | Level |");
+        for a in &spec.algos {
+            s.push_str(&format!(" {} WR | TR | CT |", display_name(a)));
+        }
+        s.push_str("\n|---|---|");
+        for _ in &spec.algos {
+            s.push_str("---:|---:|---:|");
+        }
+        s.push('\n');
+    };
+    header(&mut s);
+    for reward in &rewards {
+        for (i, &level) in spec.levels.iter().enumerate() {
+            let label = if i == 0 { reward_symbol(reward) } else { "" };
+            s.push_str(&format!("| {label} | {level} |"));
+            for a in &spec.algos {
+                match find(reward, level, a) {
+                    Some(e) => {
+                        let n = e.seeds.len();
+                        s.push_str(&format!(
+                            " {} | {} | {} |",
+                            e.wr.show(n, 2),
+                            e.tr.show(n, 2),
+                            e.ct.show(n, 3)
+                        ));
+                    }
+                    None => s.push_str(" — | — | — |"),
+                }
+            }
+            s.push('\n');
+        }
+    }
+
+    s.push_str("\n## Ours beside the paper's (ours / paper)\n\n");
+    s.push_str(
+        "The paper's values are its Table 3 (`data/paper_table3.csv`); it has no Expert. The \
+         paper's game used the released game's body sizes (`--bodies reference`).\n\n",
+    );
+    header(&mut s);
+    for reward in &rewards {
+        for (i, &level) in spec.levels.iter().enumerate() {
+            let label = if i == 0 { reward_symbol(reward) } else { "" };
+            s.push_str(&format!("| {label} | {level} |"));
+            for a in &spec.algos {
+                let e = find(reward, level, a);
+                let paper = paper_table3()
+                    .get(&(reward.to_string(), level, a.clone()))
+                    .copied();
+                let ours = |f: fn(&TableEntry) -> f64, d: usize| {
+                    e.map_or("—".to_string(), |e| format!("{:.d$}", f(e)))
+                };
+                let theirs = |f: fn(&PaperCell) -> f64, d: usize| {
+                    paper.map_or("—".to_string(), |p| format!("{:.d$}", f(&p)))
+                };
+                s.push_str(&format!(
+                    " {} / {} | {} / {} | {} / {} |",
+                    ours(|e| e.wr.mean, 2),
+                    theirs(|p| p.wr, 2),
+                    ours(|e| e.tr.mean, 2),
+                    theirs(|p| p.tr, 2),
+                    ours(|e| e.ct.mean, 3),
+                    theirs(|p| p.ct, 2),
+                ));
+            }
+            s.push('\n');
+        }
+    }
+    s.push_str("\n## Mean test episode length (steps; a win ends an episode early)\n\n");
+    s.push_str("| Reward | Level |");
+    for a in &spec.algos {
+        s.push_str(&format!(" {} |", display_name(a)));
+    }
+    s.push_str("\n|---|---|");
+    for _ in &spec.algos {
+        s.push_str("---:|");
+    }
+    s.push('\n');
+    for reward in &rewards {
+        for &level in &spec.levels {
+            s.push_str(&format!("| {} | {level} |", reward_symbol(reward)));
+            for a in &spec.algos {
+                s.push_str(&match find(reward, level, a) {
+                    Some(e) => format!(" {:.1} |", e.mean_steps.mean),
+                    None => " — |".into(),
+                });
+            }
+            s.push('\n');
+        }
+    }
+    if !unfinished.is_empty() {
+        s.push_str(&format!(
+            "\nNot finished ({}): {}. Continue with `explorer experiment --resume --out DIR`.\n",
+            unfinished.len(),
+            unfinished
+                .iter()
+                .map(Cell::id)
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    s
+}
+
+/// Which per-episode value a figure shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Metric {
+    Mar,
+    Bha,
+}
+
+/// Per-episode MAR and BHA of one (reward, level, algorithm), averaged over seeds.
+struct Curve {
+    mar: Vec<f64>,
+    bha: Vec<f64>,
+}
+
+type Curves = BTreeMap<(String, u8, String), Curve>;
+
+fn load_curves(dir: &Path, spec: &ExperimentSpec, finished: &[CellSummary]) -> Result<Curves> {
+    let mut sums: BTreeMap<(String, u8, String), (Vec<f64>, Vec<f64>, usize)> = BTreeMap::new();
+    for s in finished {
+        let lines = read_episodes(&cell_dir(dir, &s.cell).join(EPISODES_FILE))?;
+        let key = (s.cell.reward.clone(), s.cell.level, s.cell.algo.clone());
+        let n = spec.episodes as usize;
+        let entry = sums
+            .entry(key)
+            .or_insert_with(|| (vec![0.0; n], vec![0.0; n], 0));
+        for l in &lines {
+            let e = l.episode as usize;
+            if e < n {
+                entry.0[e] += l.report.mean_accumulated_reward;
+                entry.1[e] += l.report.bha;
+            }
+        }
+        entry.2 += 1;
+    }
+    Ok(sums
+        .into_iter()
+        .map(|(k, (mar, bha, n))| {
+            let k_f = n.max(1) as f64;
+            let mean = |v: Vec<f64>| smooth(&v.into_iter().map(|x| x / k_f).collect::<Vec<_>>());
+            (
+                k,
+                Curve {
+                    mar: mean(mar),
+                    bha: mean(bha),
+                },
+            )
+        })
+        .collect())
+}
+
+/// Trailing moving mean over [`SMOOTHING`] episodes (shorter at the start).
+pub fn smooth(v: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(v.len());
+    let mut sum = 0.0;
+    for i in 0..v.len() {
+        sum += v[i];
+        if i >= SMOOTHING {
+            sum -= v[i - SMOOTHING];
+        }
+        out.push(sum / (i + 1).min(SMOOTHING) as f64);
+    }
+    out
+}
+
+/// The colour of an algorithm's line.
+fn colour(algo: &str) -> RGBColor {
+    match algo {
+        "random" => RGBColor(140, 140, 140),
+        "expert" => RGBColor(20, 20, 20),
+        "ddpg" => RGBColor(31, 119, 180),
+        "sac" => RGBColor(255, 127, 14),
+        "a3c" => RGBColor(44, 160, 44),
+        "ppo-kl" => RGBColor(214, 39, 40),
+        "ppo-clip" => RGBColor(148, 103, 189),
+        _ => RGBColor(23, 190, 207),
+    }
+}
+
+struct Figure<'a> {
+    spec: &'a ExperimentSpec,
+    curves: &'a Curves,
+    metric: Metric,
+    title: &'a str,
+}
+
+const FIG_W: u32 = 1800;
+const FIG_H: u32 = 1150;
+/// At most this many points per line (SVG size).
+const MAX_POINTS: usize = 800;
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            FontStyle::Normal,
+            explorer_render::text::sans_font_bytes(),
+        );
+    });
+}
+
+impl Figure<'_> {
+    fn write_png(&self, path: &Path) -> Result<()> {
+        register_font();
+        let mut rgb = vec![255u8; (FIG_W * FIG_H * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, (FIG_W, FIG_H)).into_drawing_area();
+            self.draw(&root)
+                .map_err(|e| anyhow::anyhow!("drawing {}: {e}", path.display()))?;
+            root.present()
+                .map_err(|e| anyhow::anyhow!("drawing {}: {e}", path.display()))?;
+        }
+        let frame = explorer_render::Frame {
+            width: FIG_W,
+            height: FIG_H,
+            rgb,
+        };
+        let mut bytes = Vec::new();
+        explorer_render::write_png(&mut bytes, &frame)?;
+        write_atomic(path, &bytes)
+    }
+
+    fn write_svg(&self, path: &Path) -> Result<()> {
+        register_font();
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, (FIG_W, FIG_H)).into_drawing_area();
+            self.draw(&root)
+                .map_err(|e| anyhow::anyhow!("drawing {}: {e}", path.display()))?;
+            root.present()
+                .map_err(|e| anyhow::anyhow!("drawing {}: {e}", path.display()))?;
+        }
+        write_atomic(path, text.as_bytes())
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+        let (head, body) = root.split_vertically(90);
+        head.draw_text(
+            &format!(
+                "{} — bodies {}, {} episodes ({} train | test)",
+                self.title, self.spec.bodies, self.spec.episodes, self.spec.train
+            ),
+            &("sans-serif", 26).into_font().color(&BLACK),
+            (20, 12),
+        )?;
+        // The shared legend.
+        let mut x = 20;
+        for algo in &self.spec.algos {
+            let c = colour(algo);
+            head.draw(&PathElement::new(
+                vec![(x, 66), (x + 34, 66)],
+                c.stroke_width(4),
+            ))?;
+            head.draw_text(
+                &display_name(algo),
+                &("sans-serif", 20).into_font().color(&BLACK),
+                (x + 42, 55),
+            )?;
+            x += 60 + 12 * display_name(algo).len() as i32 + 20;
+        }
+        head.draw(&PathElement::new(
+            vec![(x, 66), (x + 34, 66)],
+            ShapeStyle::from(&RGBColor(90, 90, 90)).stroke_width(1),
+        ))?;
+        head.draw_text(
+            "train | test boundary",
+            &("sans-serif", 20).into_font().color(&BLACK),
+            (x + 42, 55),
+        )?;
+
+        let panels = body.split_evenly((3, 4));
+        for (i, panel) in panels.iter().enumerate() {
+            let reward = REWARDS[i / 4];
+            let level = (i % 4) as u8;
+            self.draw_panel(panel, reward, level)?;
+        }
+        Ok(())
+    }
+
+    fn draw_panel<DB: DrawingBackend>(
+        &self,
+        panel: &DrawingArea<DB, Shift>,
+        reward: &str,
+        level: u8,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let caption = format!("{}, level {level}", reward_symbol(reward));
+        let lines: Vec<(&String, &Vec<f64>)> = self
+            .spec
+            .algos
+            .iter()
+            .filter_map(|a| {
+                self.curves
+                    .get(&(reward.to_string(), level, a.clone()))
+                    .map(|c| {
+                        (
+                            a,
+                            match self.metric {
+                                Metric::Mar => &c.mar,
+                                Metric::Bha => &c.bha,
+                            },
+                        )
+                    })
+            })
+            .collect();
+        if lines.is_empty() {
+            panel.draw_text(
+                &format!("{caption}: not run"),
+                &("sans-serif", 18)
+                    .into_font()
+                    .color(&RGBColor(150, 150, 150)),
+                (20, 20),
+            )?;
+            return Ok(());
+        }
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (_, v) in &lines {
+            for &y in v.iter().filter(|y| y.is_finite()) {
+                lo = lo.min(y);
+                hi = hi.max(y);
+            }
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            (lo, hi) = (0.0, 1.0);
+        }
+        let pad = ((hi - lo) * 0.06).max(1e-3);
+        let (lo, hi) = (lo - pad, hi + pad);
+        let n = self.spec.episodes as f64;
+        let mut chart = ChartBuilder::on(panel)
+            .margin(10)
+            .caption(caption, ("sans-serif", 20))
+            .x_label_area_size(32)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..n, lo..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("episode")
+            .y_desc(match self.metric {
+                Metric::Mar => "MAR",
+                Metric::Bha => "BHA",
+            })
+            .x_labels(5)
+            .y_labels(5)
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.2}"))
+            .label_style(("sans-serif", 14))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()?;
+        for (algo, v) in &lines {
+            let step = (v.len() / MAX_POINTS).max(1);
+            let points = v
+                .iter()
+                .enumerate()
+                .filter(|(i, y)| (i % step == 0 || *i + 1 == v.len()) && y.is_finite())
+                .map(|(i, &y)| (i as f64, y));
+            chart.draw_series(LineSeries::new(points, colour(algo).stroke_width(2)))?;
+        }
+        let t = self.spec.train as f64;
+        chart.draw_series(DashedLineSeries::new(
+            vec![(t, lo), (t, hi)],
+            6,
+            4,
+            ShapeStyle::from(&RGBColor(90, 90, 90)).stroke_width(1),
+        ))?;
+        Ok(())
+    }
+}

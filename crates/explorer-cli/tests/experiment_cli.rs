@@ -1,0 +1,227 @@
+//! End-to-end tests of `explorer experiment` and `explorer report` (issue 6): the `--quick`
+//! pipeline writes every file with the right contents, a resumed experiment never reruns a
+//! finished cell and replays an interrupted one identically, and bad input exits with 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn explorer(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_explorer"))
+        .args(args)
+        .output()
+        .expect("the explorer binary runs")
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("explorer-exp-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn ok(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout: {}\nstderr: {}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// The CSV without its last column (wall time, the only one that differs between runs).
+fn without_wall(csv: &str) -> Vec<String> {
+    csv.lines()
+        .map(|l| l.rsplit_once(',').map_or(l, |(a, _)| a).to_string())
+        .collect()
+}
+
+#[test]
+fn quick_experiment_writes_every_file_and_resumes_without_rerunning() {
+    let dir = out_dir("quick");
+    let d = dir.to_str().unwrap();
+    ok(&explorer(&[
+        "experiment",
+        "--quick",
+        "--jobs",
+        "2",
+        "--out",
+        d,
+    ]));
+
+    let spec: serde_json::Value =
+        serde_json::from_str(&read(&dir.join("experiment.json"))).unwrap();
+    assert_eq!(spec["levels"], serde_json::json!([0, 1]));
+    assert_eq!(spec["episodes"], 40);
+    assert_eq!(spec["train"], 30);
+    let algos: Vec<String> = spec["algos"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a.as_str().unwrap().to_string())
+        .collect();
+    for must in ["random", "expert", "ddpg", "sac"] {
+        assert!(
+            algos.iter().any(|a| a == must),
+            "{must} missing from {algos:?}"
+        );
+    }
+
+    // Every cell: config, episodes (40 rows, phases split 30/10, valid values), summary.
+    for level in [0, 1] {
+        for algo in &algos {
+            let cell = dir.join("cells").join(format!("facing-l{level}-{algo}-s1"));
+            let csv = read(&cell.join("episodes.csv"));
+            let mut lines = csv.lines();
+            assert_eq!(
+                lines.next().unwrap(),
+                "episode,phase,outcome,steps,return,mar,bha,facing,wall_s"
+            );
+            let rows: Vec<Vec<String>> = lines
+                .map(|l| l.split(',').map(String::from).collect())
+                .collect();
+            assert_eq!(rows.len(), 40, "{}", cell.display());
+            let max_steps = if level == 0 { 400 } else { 800 };
+            for (e, r) in rows.iter().enumerate() {
+                assert_eq!(r[0], e.to_string());
+                assert_eq!(r[1], if e < 30 { "train" } else { "test" });
+                assert!(["win", "track", "miss"].contains(&r[2].as_str()));
+                let steps: u32 = r[3].parse().unwrap();
+                assert!((1..=max_steps).contains(&steps));
+                for k in 4..9 {
+                    assert!(r[k].parse::<f64>().unwrap().is_finite(), "{r:?}");
+                }
+                let bha: f64 = r[6].parse().unwrap();
+                assert!((0.0..=1.0).contains(&bha));
+            }
+            let summary: serde_json::Value =
+                serde_json::from_str(&read(&cell.join("cell.json"))).unwrap();
+            assert_eq!(summary["test"]["episodes"], 10);
+            assert_eq!(summary["train"]["episodes"], 30);
+            let wins = rows[30..].iter().filter(|r| r[2] == "win").count() as f64;
+            let wr = summary["test"]["wr"].as_f64().unwrap();
+            assert!((wr - wins / 10.0).abs() < 1e-12);
+            let config: serde_json::Value =
+                serde_json::from_str(&read(&cell.join("config.json"))).unwrap();
+            assert_eq!(config["game"]["level"], level);
+            if algo != "random" && algo != "expert" {
+                assert!(cell.join("run").join("metrics.csv").exists());
+                assert!(config["learn"].is_object());
+            }
+        }
+        // The Expert must beat the Random agent on the same test games.
+        let wr = |algo: &str| {
+            let p = dir
+                .join("cells")
+                .join(format!("facing-l{level}-{algo}-s1/cell.json"));
+            let v: serde_json::Value = serde_json::from_str(&read(&p)).unwrap();
+            v["test"]["wr"].as_f64().unwrap()
+        };
+        assert!(wr("expert") >= 0.8 && wr("expert") > wr("random"));
+    }
+
+    // table3.md: both tables, every algorithm, our values and the paper's.
+    let table = read(&dir.join("table3.md"));
+    for must in [
+        "# Table 3",
+        "Random WR",
+        "Expert WR",
+        "DDPG WR",
+        "SAC WR",
+        "R′",
+        "/ 99.96",
+        "/ 2.24",
+    ] {
+        assert!(table.contains(must), "table3.md lacks {must:?}:\n{table}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    assert_eq!(
+        summary["entries"].as_array().unwrap().len(),
+        2 * algos.len()
+    );
+    assert_eq!(summary["unfinished"].as_array().unwrap().len(), 0);
+    for fig in ["fig7", "fig8"] {
+        let png = std::fs::read(dir.join(format!("{fig}.png"))).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+        assert!(png.len() > 20_000, "{fig}.png is only {} bytes", png.len());
+        let svg = read(&dir.join(format!("{fig}.svg")));
+        assert!(svg.starts_with("<svg") && svg.contains("<polyline") && svg.contains("level 1"));
+    }
+
+    // Resume: nothing left to run, finished cells untouched.
+    let cell = dir.join("cells/facing-l0-ddpg-s1");
+    let before = read(&cell.join("cell.json"));
+    let episodes_before = read(&cell.join("episodes.csv"));
+    ok(&explorer(&["experiment", "--resume", "--out", d]));
+    assert_eq!(read(&cell.join("cell.json")), before);
+    assert_eq!(read(&cell.join("episodes.csv")), episodes_before);
+
+    // An interrupted cell (its summary lost) is finished from its checkpoint and replays
+    // the same episodes.
+    std::fs::remove_file(cell.join("cell.json")).unwrap();
+    std::fs::remove_file(cell.join("episodes.csv")).unwrap();
+    ok(&explorer(&["experiment", "--resume", "--out", d]));
+    assert_eq!(
+        without_wall(&read(&cell.join("episodes.csv"))),
+        without_wall(&episodes_before)
+    );
+
+    // `explorer report` alone rewrites the same table.
+    let o = explorer(&["report", d]);
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("table3.md"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_experiment_options_exit_2_with_a_clear_message() {
+    let dir = out_dir("bad");
+    let d = dir.to_str().unwrap();
+    for (args, needle) in [
+        (
+            vec!["--train", "10", "--episodes", "10"],
+            "no test episodes",
+        ),
+        (vec!["--algos", "random,dqn"], "unknown algorithm `dqn`"),
+        (vec!["--levels", "0,7"], "level"),
+        (vec!["--rewards", "speed"], "distance, facing, pure"),
+        (vec!["--jobs", "0"], "--jobs"),
+        (vec!["--bodies", "huge"], "--bodies"),
+    ] {
+        let mut all = vec!["experiment", "--out", d];
+        if !args.contains(&"--algos") {
+            all.extend(["--algos", "random"]);
+        }
+        all.extend(args.iter());
+        let o = explorer(&all);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+    // An existing experiment is not overwritten without --resume.
+    ok(&explorer(&[
+        "experiment",
+        "--out",
+        d,
+        "--algos",
+        "random",
+        "--levels",
+        "0",
+        "--rewards",
+        "facing",
+        "--episodes",
+        "3",
+        "--train",
+        "2",
+    ]));
+    let o = explorer(&["experiment", "--out", d, "--algos", "random"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    let o = explorer(&["report", "/nonexistent/explorer-experiment"]);
+    assert_eq!(o.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&dir);
+}
