@@ -54,7 +54,7 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
     let preset: Preset = args.preset.parse().map_err(learn_err)?;
     let mut cfg = AlgoConfig::preset(algo, preset);
     if let Some(h) = &args.hidden {
-        cfg.common_mut().hidden = h
+        *cfg.hidden_mut() = h
             .split(',')
             .map(|w| w.trim().parse::<usize>())
             .collect::<Result<_, _>>()
@@ -65,11 +65,13 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
             })?;
     }
     if let Some(b) = args.batch {
-        cfg.common_mut().batch_size = b;
+        cfg.off_policy_mut()
+            .ok_or_else(|| usage("--batch applies to ddpg and sac"))?
+            .batch_size = b;
     }
     cfg.validate().map_err(learn_err)?;
-    let hidden = cfg.common().hidden.clone();
-    let batch = cfg.common().batch_size;
+    let hidden = cfg.hidden_mut().clone();
+    let batch = cfg.off_policy().map_or(0, |c| c.batch_size);
     let first = *hidden.first().expect("validated");
     let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
     let (upd, mm, train) = runner::with_threads(args.threads, || -> Result<_> {

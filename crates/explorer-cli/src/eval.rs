@@ -5,10 +5,9 @@
 use anyhow::Result;
 use clap::Args;
 use explorer_game::Rates;
-use explorer_learn::common::stream_rng;
 use explorer_learn::game::GameEnv;
-use explorer_learn::nn::Devices;
 use explorer_learn::runner::{self, EvalSummary};
+use explorer_learn::session;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -51,11 +50,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let cfg = RunConfig::load(&args.run)?;
     let mut env = GameEnv::new(&cfg.game)?;
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
-    let mut agent = cfg
-        .learn
-        .build(obs_dim, 2, stream_rng(cfg.seed, 0), Devices::flex())
-        .map_err(learn_err)?;
-    let trained_episodes = runner::load_agent(&args.run, agent.as_mut()).map_err(learn_err)?;
+    let mut agent = session::load_agent(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
+    let trained_episodes = runner::trained_episodes(&args.run).map_err(learn_err)?;
     let reports = runner::with_threads(args.threads, || {
         if args.random {
             runner::evaluate_random(&mut env, args.episodes, args.seed)

@@ -7,8 +7,7 @@
 
 use anyhow::Result;
 use explorer_game::{GameConfig, ObsSpec, Policy, RandomAgent, StepInfo};
-use explorer_learn::common::{Agent, stream_rng};
-use explorer_learn::nn::Devices;
+use explorer_learn::common::Agent;
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -70,11 +69,7 @@ impl PolicyChoice {
                 let cfg = crate::train::RunConfig::load(dir)?;
                 let env = explorer_learn::game::GameEnv::new(&cfg.game)?;
                 let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
-                let mut agent = cfg
-                    .learn
-                    .build(obs_dim, 2, stream_rng(cfg.seed, 0), Devices::flex())
-                    .map_err(crate::train::learn_err)?;
-                explorer_learn::runner::load_agent(dir, agent.as_mut())
+                let agent = explorer_learn::session::load_agent(&cfg.learn, obs_dim, 2, dir)
                     .map_err(crate::train::learn_err)?;
                 if (cfg.game.level, cfg.game.reward) != (game.level, game.reward) {
                     eprintln!(

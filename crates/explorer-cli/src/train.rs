@@ -6,11 +6,10 @@ use anyhow::{Context, Result};
 use clap::Args;
 use explorer_game::{GameConfig, ObsSpec, SpawnRule};
 use explorer_learn::LearnError;
-use explorer_learn::common::stream_rng;
 use explorer_learn::game::GameEnv;
-use explorer_learn::nn::Devices;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, TrainOptions};
+use explorer_learn::session;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -138,19 +137,18 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
     };
     run.learn.validate().map_err(learn_err)?;
-    let mut env = GameEnv::new(&run.game)?;
+    // Fail on a bad game before writing anything.
+    GameEnv::new(&run.game)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);
     std::fs::write(&config_path, serde_json::to_string_pretty(&run)?)
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
-    let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
-    let mut agent = run
-        .learn
-        .build(obs_dim, 2, stream_rng(run.seed, 0), Devices::flex())
-        .map_err(learn_err)?;
-    let mut memory = run.learn.common().memory(obs_dim, 2);
+    let game = run.game.clone();
+    let make_env = move |_slot: usize| {
+        GameEnv::new(&game).map_err(|e| LearnError::config("game", e.to_string()))
+    };
     let opts = TrainOptions {
         episodes: run.episodes,
         seed: run.seed,
@@ -171,32 +169,25 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let mut last = (0u64, 0.0f64);
     let algo = run.learn.algo();
     let summary = runner::with_threads(args.threads, || {
-        runner::train(
-            &mut env,
-            agent.as_mut(),
-            &mut memory,
-            run.learn.common(),
-            &opts,
-            |row| {
-                if bar.position() == 0 {
-                    bar.set_position(row.episode);
-                    last = (row.total_steps - row.report.steps as u64, row.wall_s);
-                }
-                recent.push_back(row.report.outcome == explorer_learn::env::Outcome::Win);
-                if recent.len() > 100 {
-                    recent.pop_front();
-                }
-                let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
-                let rate = (row.total_steps - last.0) as f64 / (row.wall_s - last.1).max(1e-9);
-                bar.set_message(format!(
-                    "{algo:?} WR(last {}) {:5.1}%  {:6.0} steps/s",
-                    recent.len(),
-                    100.0 * wins,
-                    rate
-                ));
-                bar.inc(1);
-            },
-        )
+        session::train(&make_env, &run.learn, &opts, &mut |row| {
+            if bar.position() == 0 {
+                bar.set_position(row.episode);
+                last = (row.total_steps - row.report.steps as u64, row.wall_s);
+            }
+            recent.push_back(row.report.outcome == explorer_learn::env::Outcome::Win);
+            if recent.len() > 100 {
+                recent.pop_front();
+            }
+            let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
+            let rate = (row.total_steps - last.0) as f64 / (row.wall_s - last.1).max(1e-9);
+            bar.set_message(format!(
+                "{algo:?} WR(last {}) {:5.1}%  {:6.0} steps/s",
+                recent.len(),
+                100.0 * wins,
+                rate
+            ));
+            bar.inc(1);
+        })
     })
     .map_err(learn_err)?
     .map_err(learn_err)?;

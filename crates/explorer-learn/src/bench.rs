@@ -13,7 +13,7 @@
 //!   forward/backward (3), frozen critic in the actor loss (2) → `2B(4·M_a + 6·M_c)`.
 
 use crate::LearnError;
-use crate::common::{Agent, stream_rng};
+use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng};
 use crate::env::{EnvError, Environment, EpisodeReport, Outcome, StepResult};
 use crate::nn::{Devices, matrix, to_host};
 use crate::preset::{Algo, AlgoConfig};
@@ -88,7 +88,9 @@ impl Environment for DummyEnv {
 
 /// Matrix-multiply FLOPs of one gradient update (see the module docs).
 pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
-    let c = cfg.common();
+    let Some(c) = cfg.off_policy() else {
+        return 0.0;
+    };
     let macs = |sizes: Vec<usize>| sizes.windows(2).map(|p| p[0] * p[1]).sum::<usize>() as f64;
     let b = c.batch_size as f64;
     match cfg.algo() {
@@ -123,11 +125,12 @@ pub fn bench_updates(
     obs_dim: usize,
     updates: usize,
 ) -> Result<UpdateBench, LearnError> {
+    let c = off_policy(cfg)?;
     let mut agent = cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
-    let mut memory = cfg.common().memory(obs_dim, 2);
+    let mut memory = c.memory(obs_dim, 2);
     let mut rng = stream_rng(0, 5);
     let mut row = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
-    for _ in 0..(4 * cfg.common().batch_size).min(cfg.common().memory_capacity) {
+    for _ in 0..(4 * c.batch_size).min(c.memory_capacity) {
         let (o, a, n) = (row(obs_dim), row(2), row(obs_dim));
         memory.push(&o, &a, 0.5, &n, false);
     }
@@ -189,14 +192,18 @@ pub fn bench_training(
 ) -> Result<TrainBench, LearnError> {
     let mut cfg = cfg.clone();
     {
-        let c = cfg.common_mut();
+        let c = cfg
+            .off_policy_mut()
+            .ok_or_else(|| LearnError::config("algo", "not a replay-based algorithm"))?;
         c.train_every = 1;
         c.gradient_steps = 1;
         c.learning_starts = c.batch_size;
     }
     let mut env = DummyEnv::new(obs_dim);
-    let mut agent: Box<dyn Agent> = cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
-    let mut memory = cfg.common().memory(obs_dim, 2);
+    let c = off_policy(&cfg)?;
+    let mut agent: Box<dyn OffPolicyAgent> =
+        cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
+    let mut memory = c.memory(obs_dim, 2);
     let mut opts = TrainOptions {
         episodes: 1,
         seed: 0,
@@ -206,29 +213,20 @@ pub fn bench_training(
         stop_after: None,
         time_limit_s: None,
     };
-    runner::train(
-        &mut env,
-        agent.as_mut(),
-        &mut memory,
-        cfg.common(),
-        &opts,
-        |_| {},
-    )?;
+    runner::train(&mut env, agent.as_mut(), &mut memory, c, &opts, |_| {})?;
     opts.episodes = 1 + episodes;
     opts.resume = true;
     let t = Instant::now();
-    let s = runner::train(
-        &mut env,
-        agent.as_mut(),
-        &mut memory,
-        cfg.common(),
-        &opts,
-        |_| {},
-    )?;
+    let s = runner::train(&mut env, agent.as_mut(), &mut memory, c, &opts, |_| {})?;
     let secs = t.elapsed().as_secs_f64();
     let steps = s.total_steps - 400;
     Ok(TrainBench {
         steps_per_s: steps as f64 / secs,
         steps,
     })
+}
+
+fn off_policy(cfg: &AlgoConfig) -> Result<&OffPolicyConfig, LearnError> {
+    cfg.off_policy()
+        .ok_or_else(|| LearnError::config("algo", "not a replay-based algorithm"))
 }

@@ -1,5 +1,6 @@
-//! Machinery shared by the off-policy learners: their common settings (Table 2's memory,
-//! batch, γ, σ, learning rates), the [`Agent`] interface the training loop drives, seeded
+//! Machinery shared by the learners: the off-policy settings (Table 2's memory, batch, γ, σ,
+//! learning rates), the [`Agent`] interface every algorithm implements and the
+//! [`OffPolicyAgent`] interface the replay loop drives, observation normalisation, seeded
 //! random-number helpers and the conversion of a replay batch into tensors.
 
 use crate::LearnError;
@@ -189,11 +190,14 @@ pub struct UpdateStats {
     pub critic_loss: f64,
     /// Actor loss.
     pub actor_loss: f64,
-    /// SAC temperature δ (0 for DDPG).
+    /// The algorithm's adaptive coefficient: SAC's temperature δ, PPO (KL)'s penalty
+    /// coefficient β; 0 for DDPG, PPO (CLIP) and A3C.
     pub alpha: f64,
 }
 
-/// A replay-based learner as the training loop sees it.
+/// A trained or training policy as everything outside the learner sees it: acting,
+/// checkpointing and counters. Every algorithm implements it; [`crate::session::load_agent`]
+/// returns one for evaluation (`act(obs, false)`).
 pub trait Agent: Send {
     /// Observation width.
     fn obs_dim(&self) -> usize;
@@ -202,14 +206,10 @@ pub trait Agent: Send {
     /// The action for `obs`: with exploration (noise or sampling) when `explore`, else the
     /// deterministic action.
     fn act(&mut self, obs: &[f32], explore: bool) -> Vec<f32>;
-    /// A uniformly random action in `[−1, 1]^act` from the agent's generator (warm-up).
-    fn random_action(&mut self) -> Vec<f32>;
     /// Called at every episode start (resets Ornstein–Uhlenbeck noise).
     fn start_episode(&mut self) {}
     /// Sees every observation the environment produces (feeds observation normalisation).
     fn observe(&mut self, _obs: &[f32]) {}
-    /// One gradient update from a minibatch of `memory`.
-    fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats;
     /// Gradient updates done so far.
     fn updates(&self) -> u64;
     /// Stores networks, optimiser moments and generator state.
@@ -220,6 +220,14 @@ pub trait Agent: Send {
         tensors: &mut TensorMap,
         state: &serde_json::Value,
     ) -> Result<(), LearnError>;
+}
+
+/// A replay-based learner (DDPG, SAC) as [`crate::runner::train`] drives it.
+pub trait OffPolicyAgent: Agent {
+    /// A uniformly random action in `[−1, 1]^act` from the agent's generator (warm-up).
+    fn random_action(&mut self) -> Vec<f32>;
+    /// One gradient update from a minibatch of `memory`.
+    fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats;
 }
 
 /// Standard-normal samples as a `[rows, cols]` tensor on `device`.

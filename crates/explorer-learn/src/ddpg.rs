@@ -12,7 +12,8 @@
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
-    Agent, BatchTensors, ObsNorm, OffPolicyConfig, UpdateStats, rng_from_json, rng_to_json,
+    Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, rng_from_json,
+    rng_to_json,
 };
 use crate::dist::tanh_head;
 use crate::nn::{Devices, Mlp, matrix, to_host};
@@ -188,14 +189,64 @@ impl Agent for Ddpg {
         a
     }
 
+    fn start_episode(&mut self) {
+        self.noise.reset();
+    }
+
+    fn observe(&mut self, obs: &[f32]) {
+        if let Some(n) = &mut self.norm {
+            n.update(obs);
+        }
+    }
+
+    fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
+        save_net(t, "actor", &self.actor, Some(&self.actor_opt));
+        save_net(t, "critic", &self.critic, Some(&self.critic_opt));
+        save_net(t, "target_actor", &self.target_actor, None);
+        save_net(t, "target_critic", &self.target_critic, None);
+        serde_json::json!({
+            "rng": rng_to_json(&self.rng),
+            "updates": self.updates,
+            "obs_norm": self.norm,
+            "adam_steps": [self.actor_opt.steps(), self.critic_opt.steps()],
+        })
+    }
+
+    fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
+        let bad = |what: &str| LearnError::Checkpoint(format!("ddpg state: bad `{what}`"));
+        let steps: Vec<u64> =
+            serde_json::from_value(state["adam_steps"].clone()).map_err(|_| bad("adam_steps"))?;
+        let c = &self.cfg.common;
+        let d = self.dev.clone();
+        let (ac, cc) = (
+            AdamConfig::with_lr(c.actor_lr),
+            AdamConfig::with_lr(c.critic_lr),
+        );
+        self.actor_opt =
+            load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
+        self.critic_opt =
+            load_net(t, "critic", &mut self.critic, Some((cc, steps[1])), &d)?.expect("adam");
+        load_net(t, "target_actor", &mut self.target_actor, None, &d)?;
+        load_net(t, "target_critic", &mut self.target_critic, None, &d)?;
+        self.rng = rng_from_json(&state["rng"])?;
+        self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
+        self.norm =
+            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
+        // The noise process restarts at every episode and checkpoints fall between episodes.
+        self.noise.reset();
+        Ok(())
+    }
+}
+
+impl OffPolicyAgent for Ddpg {
     fn random_action(&mut self) -> Vec<f32> {
         (0..self.act_dim)
             .map(|_| self.rng.random_range(-1.0..1.0))
             .collect()
-    }
-
-    fn start_episode(&mut self) {
-        self.noise.reset();
     }
 
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats {
@@ -258,53 +309,5 @@ impl Agent for Ddpg {
             actor_loss: actor_loss_value,
             alpha: 0.0,
         }
-    }
-
-    fn observe(&mut self, obs: &[f32]) {
-        if let Some(n) = &mut self.norm {
-            n.update(obs);
-        }
-    }
-
-    fn updates(&self) -> u64 {
-        self.updates
-    }
-
-    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        save_net(t, "actor", &self.actor, Some(&self.actor_opt));
-        save_net(t, "critic", &self.critic, Some(&self.critic_opt));
-        save_net(t, "target_actor", &self.target_actor, None);
-        save_net(t, "target_critic", &self.target_critic, None);
-        serde_json::json!({
-            "rng": rng_to_json(&self.rng),
-            "updates": self.updates,
-            "obs_norm": self.norm,
-            "adam_steps": [self.actor_opt.steps(), self.critic_opt.steps()],
-        })
-    }
-
-    fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
-        let bad = |what: &str| LearnError::Checkpoint(format!("ddpg state: bad `{what}`"));
-        let steps: Vec<u64> =
-            serde_json::from_value(state["adam_steps"].clone()).map_err(|_| bad("adam_steps"))?;
-        let c = &self.cfg.common;
-        let d = self.dev.clone();
-        let (ac, cc) = (
-            AdamConfig::with_lr(c.actor_lr),
-            AdamConfig::with_lr(c.critic_lr),
-        );
-        self.actor_opt =
-            load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
-        self.critic_opt =
-            load_net(t, "critic", &mut self.critic, Some((cc, steps[1])), &d)?.expect("adam");
-        load_net(t, "target_actor", &mut self.target_actor, None, &d)?;
-        load_net(t, "target_critic", &mut self.target_critic, None, &d)?;
-        self.rng = rng_from_json(&state["rng"])?;
-        self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
-        self.norm =
-            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
-        // The noise process restarts at every episode and checkpoints fall between episodes.
-        self.noise.reset();
-        Ok(())
     }
 }

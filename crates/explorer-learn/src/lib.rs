@@ -28,6 +28,7 @@ pub mod preset;
 pub mod replay;
 pub mod runner;
 pub mod sac;
+pub mod session;
 
 use std::path::Path;
 

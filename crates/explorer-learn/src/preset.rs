@@ -1,7 +1,7 @@
 //! Named settings: which algorithm, and the `paper` (Table 2) or `fast` preset of it.
 
 use crate::LearnError;
-use crate::common::Agent;
+use crate::common::OffPolicyAgent;
 use crate::ddpg::{Ddpg, DdpgConfig};
 use crate::nn::Devices;
 use crate::sac::{Sac, SacConfig};
@@ -84,19 +84,27 @@ impl AlgoConfig {
         }
     }
 
-    /// The shared off-policy part.
-    pub fn common(&self) -> &crate::common::OffPolicyConfig {
+    /// The shared replay settings of an off-policy algorithm (`None` for the on-policy ones).
+    pub fn off_policy(&self) -> Option<&crate::common::OffPolicyConfig> {
         match self {
-            AlgoConfig::Ddpg(c) => &c.common,
-            AlgoConfig::Sac(c) => &c.common,
+            AlgoConfig::Ddpg(c) => Some(&c.common),
+            AlgoConfig::Sac(c) => Some(&c.common),
         }
     }
 
-    /// Mutable access to the shared off-policy part.
-    pub fn common_mut(&mut self) -> &mut crate::common::OffPolicyConfig {
+    /// Mutable access to the shared replay settings (`None` for the on-policy algorithms).
+    pub fn off_policy_mut(&mut self) -> Option<&mut crate::common::OffPolicyConfig> {
         match self {
-            AlgoConfig::Ddpg(c) => &mut c.common,
-            AlgoConfig::Sac(c) => &mut c.common,
+            AlgoConfig::Ddpg(c) => Some(&mut c.common),
+            AlgoConfig::Sac(c) => Some(&mut c.common),
+        }
+    }
+
+    /// The hidden layer widths of the actor and critic networks.
+    pub fn hidden_mut(&mut self) -> &mut Vec<usize> {
+        match self {
+            AlgoConfig::Ddpg(c) => &mut c.common.hidden,
+            AlgoConfig::Sac(c) => &mut c.common.hidden,
         }
     }
 
@@ -108,14 +116,15 @@ impl AlgoConfig {
         }
     }
 
-    /// A fresh learner for these settings.
+    /// A fresh replay-based learner for these settings (DDPG, SAC); the on-policy
+    /// algorithms are built by their own training loops ([`crate::session::train`]).
     pub fn build(
         &self,
         obs_dim: usize,
         act_dim: usize,
         rng: ChaCha8Rng,
         dev: Devices,
-    ) -> Result<Box<dyn Agent>, LearnError> {
+    ) -> Result<Box<dyn OffPolicyAgent>, LearnError> {
         Ok(match self {
             AlgoConfig::Ddpg(c) => Box::new(Ddpg::new(c.clone(), obs_dim, act_dim, rng, dev)?),
             AlgoConfig::Sac(c) => Box::new(Sac::new(c.clone(), obs_dim, act_dim, rng, dev)?),
@@ -166,22 +175,30 @@ mod tests {
             }
         };
         check(
-            |c| c.common_mut().actor_lr = -1.0,
+            |c| c.off_policy_mut().unwrap().actor_lr = -1.0,
             Algo::Sac,
             "sac.actor_lr",
         );
-        check(|c| c.common_mut().gamma = 1.5, Algo::Ddpg, "ddpg.gamma");
         check(
-            |c| c.common_mut().batch_size = 0,
+            |c| c.off_policy_mut().unwrap().gamma = 1.5,
+            Algo::Ddpg,
+            "ddpg.gamma",
+        );
+        check(
+            |c| c.off_policy_mut().unwrap().batch_size = 0,
             Algo::Sac,
             "sac.batch_size",
         );
         check(
-            |c| c.common_mut().memory_capacity = 3,
+            |c| c.off_policy_mut().unwrap().memory_capacity = 3,
             Algo::Sac,
             "sac.memory_capacity",
         );
-        check(|c| c.common_mut().hidden.clear(), Algo::Ddpg, "ddpg.hidden");
+        check(
+            |c| c.off_policy_mut().unwrap().hidden.clear(),
+            Algo::Ddpg,
+            "ddpg.hidden",
+        );
         check(
             |c| {
                 if let AlgoConfig::Ddpg(d) = c {

@@ -1,4 +1,4 @@
-//! The training loop every replay-based learner shares, per-episode metrics, checkpoints with
+//! The training loop of the replay-based learners, the run folder every training loop writes, per-episode metrics, checkpoints with
 //! resume, and the evaluation of a frozen policy.
 //!
 //! A run folder holds `metrics.csv` (one row per training episode) and `checkpoint/` (see
@@ -9,7 +9,7 @@
 
 use crate::LearnError;
 use crate::checkpoint::{self, TensorMap};
-use crate::common::{Agent, UpdateStats, derive_seed, stream_rng};
+use crate::common::{Agent, OffPolicyAgent, UpdateStats, derive_seed, stream_rng};
 use crate::env::{Environment, EpisodeReport, Outcome};
 use crate::replay::ReplayMemory;
 use rand::Rng;
@@ -101,62 +101,39 @@ pub struct TrainSummary {
     pub session_s: f64,
 }
 
-/// Trains `agent` on `env` with `memory`, writing metrics and checkpoints into `opts.out`.
-/// `on_episode` sees every finished episode (for progress bars).
+/// Trains the replay-based `agent` on `env` with `memory`, writing metrics and checkpoints
+/// into `opts.out`. `on_episode` sees every finished episode (for progress bars).
+/// [`crate::session::train`] is the entry point for every algorithm; this is its DDPG/SAC loop.
 pub fn train<E: Environment>(
     env: &mut E,
-    agent: &mut dyn Agent,
+    agent: &mut dyn OffPolicyAgent,
     memory: &mut ReplayMemory,
     common: &crate::common::OffPolicyConfig,
     opts: &TrainOptions,
     mut on_episode: impl FnMut(&EpisodeRow),
 ) -> Result<TrainSummary, LearnError> {
-    std::fs::create_dir_all(&opts.out).map_err(|e| LearnError::io(&opts.out, e))?;
-    let csv_path = opts.out.join(METRICS_FILE);
-    let ckpt_dir = opts.out.join(CHECKPOINT_DIR);
-    let mut state = RunState::default();
-    if opts.resume {
-        let found = checkpoint::find_checkpoint(&ckpt_dir).ok_or_else(|| {
-            LearnError::Checkpoint(format!("no checkpoint in {}", opts.out.display()))
-        })?;
-        let (mut tensors, json) = checkpoint::load(&found)?;
-        state = RunState::from_json(&json)?;
+    let (mut log, restored) = RunLog::open(opts)?;
+    if let Some((mut tensors, json)) = restored {
         agent.load(&mut tensors, &json["agent"])?;
         restore_memory(memory, &mut tensors, &json["memory"])?;
-        truncate_csv(&csv_path, state.episode)?;
-    } else {
-        std::fs::write(&csv_path, format!("{CSV_HEADER}\n"))
-            .map_err(|e| LearnError::io(&csv_path, e))?;
     }
-    let mut csv = std::fs::OpenOptions::new()
-        .append(true)
-        .open(&csv_path)
-        .map_err(|e| LearnError::io(&csv_path, e))?;
-
-    let start = Instant::now();
-    let wall_offset = state.wall_s;
     let mut session_episodes = 0;
-    while state.episode < opts.episodes {
+    while log.state.episode < opts.episodes {
         if opts.stop_after.is_some_and(|n| session_episodes >= n) {
             break;
         }
-        if opts
-            .time_limit_s
-            .is_some_and(|limit| start.elapsed().as_secs_f64() >= limit)
-        {
-            csv.flush().map_err(|e| LearnError::io(&csv_path, e))?;
-            state.wall_s = wall_offset + start.elapsed().as_secs_f64();
-            save_checkpoint(&ckpt_dir, &state, agent, memory)?;
+        if log.time_up(opts) {
+            save_checkpoint(&mut log, agent, memory)?;
             break;
         }
-        env.reset(derive_seed(opts.seed, state.episode))?;
+        env.reset(derive_seed(opts.seed, log.state.episode))?;
         agent.start_episode();
         agent.observe(env.observation());
         let mut sum = UpdateStats::default();
         let mut rounds = 0u64;
         let report = loop {
             let obs = env.observation().to_vec();
-            let action = if (state.total_steps as usize) < common.learning_starts {
+            let action = if (log.state.total_steps as usize) < common.learning_starts {
                 agent.random_action()
             } else {
                 agent.act(&obs, true)
@@ -169,10 +146,10 @@ pub fn train<E: Environment>(
                 env.observation(),
                 step.terminated,
             );
-            state.total_steps += 1;
-            if state.total_steps as usize >= common.learning_starts
+            log.state.total_steps += 1;
+            if log.state.total_steps as usize >= common.learning_starts
                 && memory.len() >= common.batch_size
-                && state.total_steps % common.train_every as u64 == 0
+                && log.state.total_steps % common.train_every as u64 == 0
             {
                 for _ in 0..common.gradient_steps {
                     let s = agent.update(memory);
@@ -183,11 +160,7 @@ pub fn train<E: Environment>(
                 }
             }
             if step.done() {
-                break step.episode.ok_or_else(|| {
-                    LearnError::Env(crate::env::EnvError(
-                        "episode ended without a report".into(),
-                    ))
-                })?;
+                break episode_report(&step)?;
             }
         };
         if rounds > 0 {
@@ -198,41 +171,35 @@ pub fn train<E: Environment>(
                 alpha: sum.alpha / k,
             };
         }
-        let row = EpisodeRow {
-            episode: state.episode,
-            report,
-            total_steps: state.total_steps,
-            updates: agent.updates(),
-            stats: sum,
-            wall_s: wall_offset + start.elapsed().as_secs_f64(),
-        };
-        writeln!(csv, "{}", row.csv()).map_err(|e| LearnError::io(&csv_path, e))?;
+        let row = log.row(report, agent.updates(), sum);
+        log.write(&row)?;
         on_episode(&row);
-        state.episode += 1;
         session_episodes += 1;
-        let at_end = state.episode == opts.episodes;
-        if at_end || (opts.checkpoint_every > 0 && state.episode % opts.checkpoint_every == 0) {
-            csv.flush().map_err(|e| LearnError::io(&csv_path, e))?;
-            state.wall_s = wall_offset + start.elapsed().as_secs_f64();
-            save_checkpoint(&ckpt_dir, &state, agent, memory)?;
+        if log.checkpoint_due(opts) {
+            save_checkpoint(&mut log, agent, memory)?;
         }
     }
-    csv.flush().map_err(|e| LearnError::io(&csv_path, e))?;
-    Ok(TrainSummary {
-        episodes: state.episode,
-        total_steps: state.total_steps,
-        updates: agent.updates(),
-        session_s: start.elapsed().as_secs_f64(),
+    log.finish(agent.updates())
+}
+
+/// The report of a step that ended an episode (an error when the environment gave none).
+pub(crate) fn episode_report(step: &crate::env::StepResult) -> Result<EpisodeReport, LearnError> {
+    step.episode.ok_or_else(|| {
+        LearnError::Env(crate::env::EnvError(
+            "episode ended without a report".into(),
+        ))
     })
 }
 
 /// Counters of a run, stored in `state.json`.
 #[derive(Clone, Debug, Default)]
-struct RunState {
-    /// Next episode to run.
-    episode: u64,
-    total_steps: u64,
-    wall_s: f64,
+pub(crate) struct RunState {
+    /// Next episode to run (= rows in `metrics.csv`).
+    pub episode: u64,
+    /// Environment steps of the run.
+    pub total_steps: u64,
+    /// Wall-clock seconds of the run at the last checkpoint.
+    pub wall_s: f64,
 }
 
 impl RunState {
@@ -248,9 +215,148 @@ impl RunState {
     }
 }
 
+/// The run folder every training loop writes: `metrics.csv` (rows in episode order) and the
+/// atomic `checkpoint/`, with the run's counters and its wall clock across sessions.
+pub(crate) struct RunLog {
+    csv_path: PathBuf,
+    csv: std::fs::File,
+    ckpt_dir: PathBuf,
+    /// The run's counters.
+    pub state: RunState,
+    start: Instant,
+    wall_offset: f64,
+    session_episodes: u64,
+}
+
+impl RunLog {
+    /// Creates the run folder (a fresh `metrics.csv`), or with `opts.resume` loads its
+    /// checkpoint, drops the CSV rows after it and returns its tensors and state.
+    #[allow(clippy::type_complexity)]
+    pub fn open(
+        opts: &TrainOptions,
+    ) -> Result<(Self, Option<(TensorMap, serde_json::Value)>), LearnError> {
+        std::fs::create_dir_all(&opts.out).map_err(|e| LearnError::io(&opts.out, e))?;
+        let csv_path = opts.out.join(METRICS_FILE);
+        let ckpt_dir = opts.out.join(CHECKPOINT_DIR);
+        let mut state = RunState::default();
+        let mut restored = None;
+        if opts.resume {
+            let found = checkpoint::find_checkpoint(&ckpt_dir).ok_or_else(|| {
+                LearnError::Checkpoint(format!("no checkpoint in {}", opts.out.display()))
+            })?;
+            let (tensors, json) = checkpoint::load(&found)?;
+            state = RunState::from_json(&json)?;
+            truncate_csv(&csv_path, state.episode)?;
+            restored = Some((tensors, json));
+        } else {
+            std::fs::write(&csv_path, format!("{CSV_HEADER}\n"))
+                .map_err(|e| LearnError::io(&csv_path, e))?;
+        }
+        let csv = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(|e| LearnError::io(&csv_path, e))?;
+        Ok((
+            Self {
+                csv_path,
+                csv,
+                ckpt_dir,
+                wall_offset: state.wall_s,
+                state,
+                start: Instant::now(),
+                session_episodes: 0,
+            },
+            restored,
+        ))
+    }
+
+    /// Seconds since the run started (all sessions).
+    pub fn wall_s(&self) -> f64 {
+        self.wall_offset + self.start.elapsed().as_secs_f64()
+    }
+
+    /// Whether this session has used up `opts.time_limit_s`.
+    pub fn time_up(&self, opts: &TrainOptions) -> bool {
+        opts.time_limit_s
+            .is_some_and(|limit| self.start.elapsed().as_secs_f64() >= limit)
+    }
+
+    /// Whether the session may start another episode: the run is not complete and neither
+    /// `stop_after` nor the time limit has been reached.
+    #[allow(dead_code)]
+    pub fn may_continue(&self, opts: &TrainOptions) -> bool {
+        self.state.episode < opts.episodes
+            && !opts.stop_after.is_some_and(|n| self.session_episodes >= n)
+            && !self.time_up(opts)
+    }
+
+    /// The row of the next episode, with the run's counters now.
+    pub fn row(&self, report: EpisodeReport, updates: u64, stats: UpdateStats) -> EpisodeRow {
+        EpisodeRow {
+            episode: self.state.episode,
+            report,
+            total_steps: self.state.total_steps,
+            updates,
+            stats,
+            wall_s: self.wall_s(),
+        }
+    }
+
+    /// Appends `row` (the next episode's) to `metrics.csv` and counts the episode.
+    pub fn write(&mut self, row: &EpisodeRow) -> Result<(), LearnError> {
+        debug_assert_eq!(row.episode, self.state.episode);
+        writeln!(self.csv, "{}", row.csv()).map_err(|e| LearnError::io(&self.csv_path, e))?;
+        self.state.episode += 1;
+        self.session_episodes += 1;
+        Ok(())
+    }
+
+    /// Whether a checkpoint is due after the episode just written: at the end of the run or
+    /// every `opts.checkpoint_every` episodes.
+    pub fn checkpoint_due(&self, opts: &TrainOptions) -> bool {
+        let e = self.state.episode;
+        e == opts.episodes || (opts.checkpoint_every > 0 && e % opts.checkpoint_every == 0)
+    }
+
+    /// Flushes the CSV and writes the checkpoint atomically: `tensors`, and `state.json` with
+    /// the run's counters plus the fields of `extra` (an object).
+    pub fn save(
+        &mut self,
+        tensors: &TensorMap,
+        extra: serde_json::Value,
+    ) -> Result<(), LearnError> {
+        self.csv
+            .flush()
+            .map_err(|e| LearnError::io(&self.csv_path, e))?;
+        self.state.wall_s = self.wall_s();
+        let mut json = serde_json::json!({
+            "episode": self.state.episode,
+            "total_steps": self.state.total_steps,
+            "wall_s": self.state.wall_s,
+            "version": env!("CARGO_PKG_VERSION"),
+        });
+        if let (Some(map), serde_json::Value::Object(more)) = (json.as_object_mut(), extra) {
+            map.extend(more);
+        }
+        checkpoint::save_atomic(&self.ckpt_dir, tensors, &json)
+    }
+
+    /// Flushes the CSV and summarises the session.
+    pub fn finish(mut self, updates: u64) -> Result<TrainSummary, LearnError> {
+        self.csv
+            .flush()
+            .map_err(|e| LearnError::io(&self.csv_path, e))?;
+        Ok(TrainSummary {
+            episodes: self.state.episode,
+            total_steps: self.state.total_steps,
+            updates,
+            session_s: self.start.elapsed().as_secs_f64(),
+        })
+    }
+}
+
 fn save_checkpoint(
-    dir: &Path,
-    state: &RunState,
+    log: &mut RunLog,
     agent: &dyn Agent,
     memory: &ReplayMemory,
 ) -> Result<(), LearnError> {
@@ -270,14 +376,10 @@ fn save_checkpoint(
         cols.priorities.clone(),
     );
     let json = serde_json::json!({
-        "episode": state.episode,
-        "total_steps": state.total_steps,
-        "wall_s": state.wall_s,
         "agent": agent_state,
         "memory": { "pos": cols.pos, "max_priority": cols.max_priority },
-        "version": env!("CARGO_PKG_VERSION"),
     });
-    checkpoint::save_atomic(dir, &tensors, &json)
+    log.save(&tensors, json)
 }
 
 fn restore_memory(
@@ -328,6 +430,17 @@ pub fn load_agent(run: &Path, agent: &mut dyn Agent) -> Result<u64, LearnError> 
         .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", run.display())))?;
     let (mut tensors, json) = checkpoint::load(&found)?;
     agent.load(&mut tensors, &json["agent"])?;
+    Ok(json["episode"].as_u64().unwrap_or(0))
+}
+
+/// Training episodes behind a run folder's checkpoint.
+pub fn trained_episodes(run: &Path) -> Result<u64, LearnError> {
+    let dir = checkpoint::find_checkpoint(&run.join(CHECKPOINT_DIR))
+        .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", run.display())))?;
+    let p = dir.join(checkpoint::STATE_FILE);
+    let text = std::fs::read_to_string(&p).map_err(|e| LearnError::io(&p, e))?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint(e.to_string()))?;
     Ok(json["episode"].as_u64().unwrap_or(0))
 }
 
@@ -390,11 +503,7 @@ pub fn evaluate<E: Environment>(
             let a = policy(env.observation());
             let s = env.step(&a)?;
             if s.done() {
-                out.push(s.episode.ok_or_else(|| {
-                    LearnError::Env(crate::env::EnvError(
-                        "episode ended without a report".into(),
-                    ))
-                })?);
+                out.push(episode_report(&s)?);
                 break;
             }
         }

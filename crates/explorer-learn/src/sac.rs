@@ -14,8 +14,8 @@
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
-    Agent, BatchTensors, ObsNorm, OffPolicyConfig, UpdateStats, normal_matrix, rng_from_json,
-    rng_to_json,
+    Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, normal_matrix,
+    rng_from_json, rng_to_json,
 };
 use crate::dist::{bounded_log_std, tanh_gaussian_sample};
 use crate::nn::{Devices, Mlp, matrix, to_host};
@@ -250,6 +250,84 @@ impl Agent for Sac {
             .collect()
     }
 
+    fn observe(&mut self, obs: &[f32]) {
+        if let Some(n) = &mut self.norm {
+            n.update(obs);
+        }
+    }
+
+    fn updates(&self) -> u64 {
+        self.updates
+    }
+
+    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
+        let mut opt_steps = Vec::new();
+        let nets: [(&str, &Mlp, Option<&Adam>); 5] = [
+            ("actor", &self.actor, Some(&self.actor_opt)),
+            ("critic1", &self.critics[0], Some(&self.critic_opts[0])),
+            ("critic2", &self.critics[1], Some(&self.critic_opts[1])),
+            ("target1", &self.targets[0], None),
+            ("target2", &self.targets[1], None),
+        ];
+        for (name, net, opt) in nets {
+            save_net(t, name, net, opt);
+            if let Some(o) = opt {
+                opt_steps.push(o.steps());
+            }
+        }
+        serde_json::json!({
+            "rng": rng_to_json(&self.rng),
+            "log_alpha": self.log_alpha,
+            "alpha_opt": self.alpha_opt,
+            "updates": self.updates,
+            "obs_norm": self.norm,
+            "adam_steps": opt_steps,
+        })
+    }
+
+    fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
+        let bad = |what: &str| LearnError::Checkpoint(format!("sac state: bad `{what}`"));
+        let steps: Vec<u64> =
+            serde_json::from_value(state["adam_steps"].clone()).map_err(|_| bad("adam_steps"))?;
+        let c = &self.cfg.common;
+        let (ac, cc) = (
+            AdamConfig::with_lr(c.actor_lr),
+            AdamConfig::with_lr(c.critic_lr),
+        );
+        let d = self.dev.clone();
+        self.actor_opt =
+            load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
+        for k in 0..2 {
+            self.critic_opts[k] = load_net(
+                t,
+                &format!("critic{}", k + 1),
+                &mut self.critics[k],
+                Some((cc, steps[k + 1])),
+                &d,
+            )?
+            .expect("adam");
+            load_net(
+                t,
+                &format!("target{}", k + 1),
+                &mut self.targets[k],
+                None,
+                &d,
+            )?;
+        }
+        self.rng = rng_from_json(&state["rng"])?;
+        self.log_alpha = state["log_alpha"]
+            .as_f64()
+            .ok_or_else(|| bad("log_alpha"))?;
+        self.alpha_opt =
+            serde_json::from_value(state["alpha_opt"].clone()).map_err(|_| bad("alpha_opt"))?;
+        self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
+        self.norm =
+            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
+        Ok(())
+    }
+}
+
+impl OffPolicyAgent for Sac {
     fn random_action(&mut self) -> Vec<f32> {
         (0..self.act_dim)
             .map(|_| self.rng.random_range(-1.0..1.0))
@@ -332,82 +410,6 @@ impl Agent for Sac {
             actor_loss: actor_loss_value,
             alpha,
         }
-    }
-
-    fn observe(&mut self, obs: &[f32]) {
-        if let Some(n) = &mut self.norm {
-            n.update(obs);
-        }
-    }
-
-    fn updates(&self) -> u64 {
-        self.updates
-    }
-
-    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        let mut opt_steps = Vec::new();
-        let nets: [(&str, &Mlp, Option<&Adam>); 5] = [
-            ("actor", &self.actor, Some(&self.actor_opt)),
-            ("critic1", &self.critics[0], Some(&self.critic_opts[0])),
-            ("critic2", &self.critics[1], Some(&self.critic_opts[1])),
-            ("target1", &self.targets[0], None),
-            ("target2", &self.targets[1], None),
-        ];
-        for (name, net, opt) in nets {
-            save_net(t, name, net, opt);
-            if let Some(o) = opt {
-                opt_steps.push(o.steps());
-            }
-        }
-        serde_json::json!({
-            "rng": rng_to_json(&self.rng),
-            "log_alpha": self.log_alpha,
-            "alpha_opt": self.alpha_opt,
-            "updates": self.updates,
-            "obs_norm": self.norm,
-            "adam_steps": opt_steps,
-        })
-    }
-
-    fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
-        let bad = |what: &str| LearnError::Checkpoint(format!("sac state: bad `{what}`"));
-        let steps: Vec<u64> =
-            serde_json::from_value(state["adam_steps"].clone()).map_err(|_| bad("adam_steps"))?;
-        let c = &self.cfg.common;
-        let (ac, cc) = (
-            AdamConfig::with_lr(c.actor_lr),
-            AdamConfig::with_lr(c.critic_lr),
-        );
-        let d = self.dev.clone();
-        self.actor_opt =
-            load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
-        for k in 0..2 {
-            self.critic_opts[k] = load_net(
-                t,
-                &format!("critic{}", k + 1),
-                &mut self.critics[k],
-                Some((cc, steps[k + 1])),
-                &d,
-            )?
-            .expect("adam");
-            load_net(
-                t,
-                &format!("target{}", k + 1),
-                &mut self.targets[k],
-                None,
-                &d,
-            )?;
-        }
-        self.rng = rng_from_json(&state["rng"])?;
-        self.log_alpha = state["log_alpha"]
-            .as_f64()
-            .ok_or_else(|| bad("log_alpha"))?;
-        self.alpha_opt =
-            serde_json::from_value(state["alpha_opt"].clone()).map_err(|_| bad("alpha_opt"))?;
-        self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
-        self.norm =
-            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
-        Ok(())
     }
 }
 

@@ -39,7 +39,7 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
     let random = EvalSummary::of(&runner::evaluate_random(&mut env, 200, 77).unwrap());
     let out = std::env::temp_dir().join(format!("explorer-homing-{}-{algo:?}", std::process::id()));
     let mut agent = cfg.build(9, 2, stream_rng(3, 0), Devices::flex()).unwrap();
-    let mut memory = cfg.common().memory(9, 2);
+    let mut memory = cfg.off_policy().unwrap().memory(9, 2);
     let opts = TrainOptions {
         episodes: episodes(algo),
         seed: 3,
@@ -55,7 +55,7 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
             &mut env,
             agent.as_mut(),
             &mut memory,
-            cfg.common(),
+            cfg.off_policy().unwrap(),
             &opts,
             |r| {
                 if r.episode % 10 == 9 {

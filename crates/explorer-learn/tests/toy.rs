@@ -9,7 +9,7 @@ use std::path::PathBuf;
 
 fn toy_config(algo: Algo) -> AlgoConfig {
     let mut c = AlgoConfig::preset(algo, Preset::Fast);
-    let k = c.common_mut();
+    let k = c.off_policy_mut().unwrap();
     k.learning_starts = 500;
     k.train_every = 1;
     c
@@ -19,7 +19,7 @@ fn toy_config(algo: Algo) -> AlgoConfig {
 /// Ornstein–Uhlenbeck noise.
 fn optional_config(algo: Algo) -> AlgoConfig {
     let mut c = toy_config(algo);
-    let k = c.common_mut();
+    let k = c.off_policy_mut().unwrap();
     k.prioritized = Some(explorer_learn::replay::PriorityConfig::default());
     k.normalize_obs = true;
     if let AlgoConfig::Ddpg(d) = &mut c {
@@ -51,7 +51,7 @@ fn run(
     };
     let mut env = ToyHoming::default();
     let mut agent = cfg.build(4, 1, stream_rng(1, 0), Devices::flex()).unwrap();
-    let mut memory = cfg.common().memory(4, 1);
+    let mut memory = cfg.off_policy().unwrap().memory(4, 1);
     let opts = TrainOptions {
         episodes,
         seed: 1,
@@ -66,7 +66,7 @@ fn run(
             &mut env,
             agent.as_mut(),
             &mut memory,
-            cfg.common(),
+            cfg.off_policy().unwrap(),
             &opts,
             |_| {},
         )
