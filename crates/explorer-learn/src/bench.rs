@@ -104,6 +104,7 @@ pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
             let mc = macs(c.layers(obs_dim + act_dim, 1));
             2.0 * b * (4.0 * ma + 6.0 * mc)
         }
+        Algo::PpoKl | Algo::PpoClip | Algo::A3c => 0.0,
     }
 }
 

@@ -14,6 +14,7 @@
 //! [`runner`] (train / evaluate / resume), [`checkpoint`] (files), [`preset`] (named settings).
 #![deny(missing_docs)]
 
+pub mod a3c;
 pub mod bench;
 pub mod checkpoint;
 pub mod common;
@@ -23,7 +24,9 @@ pub mod env;
 pub mod game;
 pub mod nn;
 pub mod noise;
+pub mod onpolicy;
 pub mod optim;
+pub mod ppo;
 pub mod preset;
 pub mod replay;
 pub mod runner;

@@ -145,15 +145,7 @@ impl Mlp {
 
     /// `x [batch, in] → [batch, out]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        let layers = self.params.len() / 2;
-        let mut h = x;
-        for l in 0..layers {
-            h = h.matmul(self.params[2 * l].clone()) + self.params[2 * l + 1].clone();
-            if l + 1 < layers {
-                h = activation::relu(h);
-            }
-        }
-        h
+        forward_layers(&self.params, x)
     }
 
     /// A copy whose parameters do not record autodiff: for acting, for target networks and
@@ -184,8 +176,64 @@ impl Mlp {
     }
 }
 
+/// The MLP forward pass over `(weight, bias)` pairs: ReLU between layers, linear output.
+pub fn forward_layers(params: &[Tensor<2>], x: Tensor<2>) -> Tensor<2> {
+    let layers = params.len() / 2;
+    let mut h = x;
+    for l in 0..layers {
+        h = h.matmul(params[2 * l].clone()) + params[2 * l + 1].clone();
+        if l + 1 < layers {
+            h = activation::relu(h);
+        }
+    }
+    h
+}
+
+/// Anything made of an ordered list of named 2-D parameters (an [`Mlp`], a Gaussian policy
+/// with its log-std row): what optimisers and checkpoints work on.
+pub trait Params {
+    /// The parameters in order.
+    fn params(&self) -> &[Tensor<2>];
+    /// Replaces the parameters (same order and shapes).
+    fn set_params(&mut self, params: Vec<Tensor<2>>);
+    /// Stable parameter names, in order.
+    fn param_names(&self) -> Vec<String>;
+}
+
+impl Params for Mlp {
+    fn params(&self) -> &[Tensor<2>] {
+        Mlp::params(self)
+    }
+    fn set_params(&mut self, params: Vec<Tensor<2>>) {
+        Mlp::set_params(self, params)
+    }
+    fn param_names(&self) -> Vec<String> {
+        Mlp::param_names(self)
+    }
+}
+
+/// The parameters of `net` as host vectors, in order.
+pub fn params_to_host(net: &impl Params) -> Vec<Vec<f32>> {
+    net.params().iter().map(|p| to_host(p.clone())).collect()
+}
+
+/// Replaces the parameters of `net` by host vectors of the same shapes, on `device`
+/// (trainable leaves when it records autodiff).
+pub fn set_params_from_host(net: &mut impl Params, host: Vec<Vec<f32>>, device: &Device) {
+    let params = net
+        .params()
+        .iter()
+        .zip(host)
+        .map(|(p, h)| {
+            let [r, c] = p.dims();
+            leaf(matrix(h, r, c, device))
+        })
+        .collect();
+    net.set_params(params);
+}
+
 /// Makes `t` a fresh leaf that requires gradients when its device records autodiff.
-fn leaf(t: Tensor<2>) -> Tensor<2> {
+pub fn leaf(t: Tensor<2>) -> Tensor<2> {
     if t.is_autodiff() {
         t.detach().require_grad()
     } else {

@@ -1,12 +1,13 @@
 //! Optimisation pieces shared by all learners: Adam over a network's parameter list, a scalar
-//! Adam (for SAC's temperature), gradient-norm clipping, and the soft target update (Eq. 14).
+//! Adam (for SAC's temperature), RMSProp with statistics shared by A3C's workers,
+//! gradient-norm clipping, and the soft target update (Eq. 14).
 //!
 //! Adam follows Kingma & Ba (2015) in PyTorch's form: `m ← β₁m + (1−β₁)g`,
 //! `v ← β₂v + (1−β₂)g²`, `θ ← θ − lr · m̂ / (√v̂ + ε)` with the bias corrections
 //! `m̂ = m/(1−β₁ᵗ)`, `v̂ = v/(1−β₂ᵗ)`. Its moments are plain tensors kept in parameter order,
 //! so a checkpoint stores and restores them exactly.
 
-use crate::nn::{Mlp, new_leaf, to_host};
+use crate::nn::{Mlp, Params, new_leaf, to_host};
 use burn::tensor::{Device, Tensor};
 
 use burn::tensor::Gradients;
@@ -48,7 +49,7 @@ pub struct Adam {
 
 impl Adam {
     /// Fresh state (zero moments) for `net`, whose moments live on `plain`.
-    pub fn new(config: AdamConfig, net: &Mlp, plain: &Device) -> Self {
+    pub fn new(config: AdamConfig, net: &impl Params, plain: &Device) -> Self {
         let zeros = |p: &Tensor<2>| Tensor::zeros(p.dims(), plain);
         Self {
             config,
@@ -68,7 +69,7 @@ impl Adam {
     /// Returns the gradient norm before clipping when clipping was asked for.
     pub fn step(
         &mut self,
-        net: &mut Mlp,
+        net: &mut impl Params,
         mut grads: Vec<Tensor<2>>,
         max_grad_norm: Option<f64>,
         grad_device: &Device,
@@ -111,7 +112,7 @@ impl Adam {
     /// Restores moments saved by [`Adam::to_host`] for a network of shapes `net`.
     pub fn from_host(
         config: AdamConfig,
-        net: &Mlp,
+        net: &impl Params,
         t: u64,
         m: Vec<Vec<f32>>,
         v: Vec<Vec<f32>>,
@@ -137,7 +138,7 @@ impl Adam {
 
 /// The gradients of `net`'s parameters from a backward pass, in parameter order.
 /// A parameter that did not take part in the loss gets a zero gradient.
-pub fn grads_of(net: &Mlp, grads: &Gradients) -> Vec<Tensor<2>> {
+pub fn grads_of(net: &impl Params, grads: &Gradients) -> Vec<Tensor<2>> {
     net.params()
         .iter()
         .map(|p| {
@@ -174,6 +175,71 @@ pub fn soft_update(online: &Mlp, target: &mut Mlp, sigma: f64) {
         .map(|(o, t)| o.clone().inner().mul_scalar(sigma) + t.clone().mul_scalar(1.0 - sigma))
         .collect();
     target.set_params(params);
+}
+
+/// RMSProp hyper-parameters (PyTorch's form, no momentum, not centred).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RmsPropConfig {
+    /// Learning rate η.
+    pub lr: f64,
+    /// Decay α of the running mean of squared gradients (default 0.99).
+    pub alpha: f64,
+    /// Denominator fuzz ε (default 1e−5).
+    pub eps: f64,
+}
+
+/// RMSProp on host parameter vectors, `v ← α v + (1 − α) g²`, `θ ← θ − η g / (√v + ε)`.
+/// A3C keeps one per global network and every worker's gradients go through it, so the
+/// statistics `v` are shared across workers ("shared RMSProp", Mnih et al. 2016, §4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RmsProp {
+    /// Hyper-parameters.
+    pub config: RmsPropConfig,
+    /// Running mean of squared gradients, in parameter order.
+    pub square_avg: Vec<Vec<f32>>,
+    /// Steps taken.
+    pub steps: u64,
+}
+
+impl RmsProp {
+    /// Zero statistics for parameters of the given lengths.
+    pub fn new(config: RmsPropConfig, lens: impl IntoIterator<Item = usize>) -> Self {
+        Self {
+            config,
+            square_avg: lens.into_iter().map(|n| vec![0.0; n]).collect(),
+            steps: 0,
+        }
+    }
+
+    /// One step of `params` along `grads` (same layout).
+    pub fn step(&mut self, params: &mut [Vec<f32>], grads: &[Vec<f32>]) {
+        let RmsPropConfig { lr, alpha, eps } = self.config;
+        for ((p, g), v) in params.iter_mut().zip(grads).zip(&mut self.square_avg) {
+            for ((p, &g), v) in p.iter_mut().zip(g).zip(v.iter_mut()) {
+                let g = g as f64;
+                let nv = alpha * *v as f64 + (1.0 - alpha) * g * g;
+                *v = nv as f32;
+                *p = (*p as f64 - lr * g / (nv.sqrt() + eps)) as f32;
+            }
+        }
+        self.steps += 1;
+    }
+}
+
+/// Scales host gradients in place to a global L2 norm of at most `max_norm`; returns the
+/// norm before scaling.
+pub fn clip_host_grad_norm(grads: &mut [Vec<f32>], max_norm: f64) -> f64 {
+    let total = grads
+        .iter()
+        .flatten()
+        .map(|&g| (g as f64) * (g as f64))
+        .sum::<f64>()
+        .sqrt();
+    if total > max_norm {
+        let scale = (max_norm / (total + 1e-6)) as f32;
+        grads.iter_mut().flatten().for_each(|g| *g *= scale);
+    }
+    total
 }
 
 /// Adam on one scalar parameter (SAC's log-temperature), in `f64` on the host.
@@ -266,6 +332,40 @@ mod tests {
         let a = to_host(g[0].clone())[0];
         let b = to_host(g[1].clone())[0];
         assert!((a - 0.6).abs() < 1e-5 && (b - 0.8).abs() < 1e-5, "{a} {b}");
+    }
+
+    #[test]
+    fn shared_rmsprop_accumulates_every_workers_gradients() {
+        // Two workers push gradients 2 and then −1 through one optimiser (η = 0.1,
+        // α = 0.9, ε = 0): v₁ = 0.1·4 = 0.4, θ₁ = 1 − 0.1·2/√0.4;
+        // v₂ = 0.9·0.4 + 0.1·1 = 0.46, θ₂ = θ₁ + 0.1/√0.46.
+        let cfg = RmsPropConfig {
+            lr: 0.1,
+            alpha: 0.9,
+            eps: 0.0,
+        };
+        let mut opt = RmsProp::new(cfg, [1]);
+        let mut theta = vec![vec![1.0f32]];
+        opt.step(&mut theta, &[vec![2.0]]);
+        let t1 = 1.0 - 0.2 / 0.4f64.sqrt();
+        assert!((theta[0][0] as f64 - t1).abs() < 1e-6, "{theta:?}");
+        opt.step(&mut theta, &[vec![-1.0]]);
+        let t2 = t1 + 0.1 / 0.46f64.sqrt();
+        assert!((theta[0][0] as f64 - t2).abs() < 1e-6, "{theta:?}");
+        assert!((opt.square_avg[0][0] as f64 - 0.46).abs() < 1e-7);
+        assert_eq!(opt.steps, 2);
+        // A worker with its own statistics would have stepped by 0.1/√0.1 instead.
+        let mut alone = RmsProp::new(cfg, [1]);
+        let mut t = vec![vec![t1 as f32]];
+        alone.step(&mut t, &[vec![-1.0]]);
+        assert!((t[0][0] as f64 - (t1 + 0.1 / 0.1f64.sqrt())).abs() < 1e-6);
+    }
+
+    #[test]
+    fn clip_host_grad_norm_scales_to_the_limit() {
+        let mut g = vec![vec![3.0f32], vec![4.0]];
+        assert!((clip_host_grad_norm(&mut g, 1.0) - 5.0).abs() < 1e-9);
+        assert!((g[0][0] - 0.6).abs() < 1e-5 && (g[1][0] - 0.8).abs() < 1e-5);
     }
 
     #[test]

@@ -1,33 +1,70 @@
 //! Named settings: which algorithm, and the `paper` (Table 2) or `fast` preset of it.
 
 use crate::LearnError;
+use crate::a3c::A3cConfig;
 use crate::common::OffPolicyAgent;
 use crate::ddpg::{Ddpg, DdpgConfig};
 use crate::nn::Devices;
+use crate::ppo::{PpoClipConfig, PpoKlConfig};
 use crate::sac::{Sac, SacConfig};
 use rand_chacha::ChaCha8Rng;
 
-/// The learning algorithms of this crate.
+/// The learning algorithms of this crate (the five of the paper's framework).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "kebab-case")]
 pub enum Algo {
     /// DDPG, §4.2.1.
     Ddpg,
+    /// PPO with the KL penalty, §4.2.2, Eq. 18.
+    PpoKl,
+    /// PPO with the clipped objective, §4.2.2, Eq. 19.
+    PpoClip,
+    /// A3C, §4.2.3.
+    A3c,
     /// SAC, §4.2.4.
     Sac,
+}
+
+impl Algo {
+    /// Every algorithm, in the paper's order.
+    pub const ALL: [Algo; 5] = [Algo::Ddpg, Algo::PpoKl, Algo::PpoClip, Algo::A3c, Algo::Sac];
+
+    /// The command-line name (`ddpg`, `ppo-kl`, `ppo-clip`, `a3c`, `sac`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::Ddpg => "ddpg",
+            Algo::PpoKl => "ppo-kl",
+            Algo::PpoClip => "ppo-clip",
+            Algo::A3c => "a3c",
+            Algo::Sac => "sac",
+        }
+    }
+
+    /// Whether the algorithm learns from a replay memory (DDPG, SAC).
+    pub fn is_off_policy(self) -> bool {
+        matches!(self, Algo::Ddpg | Algo::Sac)
+    }
+}
+
+impl std::fmt::Display for Algo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl std::str::FromStr for Algo {
     type Err = LearnError;
     fn from_str(s: &str) -> Result<Self, LearnError> {
-        match s {
-            "ddpg" => Ok(Algo::Ddpg),
-            "sac" => Ok(Algo::Sac),
-            _ => Err(LearnError::config(
-                "algo",
-                format!("unknown algorithm `{s}` (ddpg, sac)"),
-            )),
-        }
+        Algo::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
+                LearnError::config(
+                    "algo",
+                    format!("unknown algorithm `{s}` ({})", names.join(", ")),
+                )
+            })
     }
 }
 
@@ -57,10 +94,16 @@ impl std::str::FromStr for Preset {
 
 /// The settings of one algorithm.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(tag = "algo", rename_all = "snake_case")]
+#[serde(tag = "algo", rename_all = "kebab-case")]
 pub enum AlgoConfig {
     /// DDPG settings.
     Ddpg(DdpgConfig),
+    /// PPO (KL) settings.
+    PpoKl(PpoKlConfig),
+    /// PPO (CLIP) settings.
+    PpoClip(PpoClipConfig),
+    /// A3C settings.
+    A3c(A3cConfig),
     /// SAC settings.
     Sac(SacConfig),
 }
@@ -73,6 +116,12 @@ impl AlgoConfig {
             (Algo::Ddpg, Preset::Fast) => AlgoConfig::Ddpg(DdpgConfig::fast()),
             (Algo::Sac, Preset::Paper) => AlgoConfig::Sac(SacConfig::paper()),
             (Algo::Sac, Preset::Fast) => AlgoConfig::Sac(SacConfig::fast()),
+            (Algo::PpoKl, Preset::Paper) => AlgoConfig::PpoKl(PpoKlConfig::paper()),
+            (Algo::PpoKl, Preset::Fast) => AlgoConfig::PpoKl(PpoKlConfig::fast()),
+            (Algo::PpoClip, Preset::Paper) => AlgoConfig::PpoClip(PpoClipConfig::paper()),
+            (Algo::PpoClip, Preset::Fast) => AlgoConfig::PpoClip(PpoClipConfig::fast()),
+            (Algo::A3c, Preset::Paper) => AlgoConfig::A3c(A3cConfig::paper()),
+            (Algo::A3c, Preset::Fast) => AlgoConfig::A3c(A3cConfig::fast()),
         }
     }
 
@@ -81,6 +130,9 @@ impl AlgoConfig {
         match self {
             AlgoConfig::Ddpg(_) => Algo::Ddpg,
             AlgoConfig::Sac(_) => Algo::Sac,
+            AlgoConfig::PpoKl(_) => Algo::PpoKl,
+            AlgoConfig::PpoClip(_) => Algo::PpoClip,
+            AlgoConfig::A3c(_) => Algo::A3c,
         }
     }
 
@@ -89,6 +141,7 @@ impl AlgoConfig {
         match self {
             AlgoConfig::Ddpg(c) => Some(&c.common),
             AlgoConfig::Sac(c) => Some(&c.common),
+            _ => None,
         }
     }
 
@@ -97,6 +150,7 @@ impl AlgoConfig {
         match self {
             AlgoConfig::Ddpg(c) => Some(&mut c.common),
             AlgoConfig::Sac(c) => Some(&mut c.common),
+            _ => None,
         }
     }
 
@@ -105,6 +159,28 @@ impl AlgoConfig {
         match self {
             AlgoConfig::Ddpg(c) => &mut c.common.hidden,
             AlgoConfig::Sac(c) => &mut c.common.hidden,
+            AlgoConfig::PpoKl(c) => &mut c.ppo.common.hidden,
+            AlgoConfig::PpoClip(c) => &mut c.ppo.common.hidden,
+            AlgoConfig::A3c(c) => &mut c.common.hidden,
+        }
+    }
+
+    /// The shared on-policy settings (`None` for DDPG and SAC).
+    pub fn on_policy_mut(&mut self) -> Option<&mut crate::onpolicy::OnPolicyConfig> {
+        match self {
+            AlgoConfig::PpoKl(c) => Some(&mut c.ppo.common),
+            AlgoConfig::PpoClip(c) => Some(&mut c.ppo.common),
+            AlgoConfig::A3c(c) => Some(&mut c.common),
+            _ => None,
+        }
+    }
+
+    /// The PPO settings of either variant (`None` for the others).
+    pub fn ppo_mut(&mut self) -> Option<&mut crate::ppo::PpoConfig> {
+        match self {
+            AlgoConfig::PpoKl(c) => Some(&mut c.ppo),
+            AlgoConfig::PpoClip(c) => Some(&mut c.ppo),
+            _ => None,
         }
     }
 
@@ -113,6 +189,9 @@ impl AlgoConfig {
         match self {
             AlgoConfig::Ddpg(c) => c.validate(),
             AlgoConfig::Sac(c) => c.validate(),
+            AlgoConfig::PpoKl(c) => c.validate(),
+            AlgoConfig::PpoClip(c) => c.validate(),
+            AlgoConfig::A3c(c) => c.validate(),
         }
     }
 
@@ -128,6 +207,15 @@ impl AlgoConfig {
         Ok(match self {
             AlgoConfig::Ddpg(c) => Box::new(Ddpg::new(c.clone(), obs_dim, act_dim, rng, dev)?),
             AlgoConfig::Sac(c) => Box::new(Sac::new(c.clone(), obs_dim, act_dim, rng, dev)?),
+            other => {
+                return Err(LearnError::config(
+                    "algo",
+                    format!(
+                        "{} is on-policy: it trains through session::train",
+                        other.algo()
+                    ),
+                ));
+            }
         })
     }
 }
@@ -217,13 +305,51 @@ mod tests {
             Algo::Sac,
             "sac.temperature.alpha",
         );
-        assert!("td3".parse::<Algo>().is_err());
+        let err = "td3".parse::<Algo>().unwrap_err().to_string();
+        assert!(
+            err.contains("ddpg, ppo-kl, ppo-clip, a3c, sac"),
+            "the message lists all five: {err}"
+        );
+        check(
+            |c| c.ppo_mut().unwrap().actor_epochs = 0,
+            Algo::PpoClip,
+            "ppo-clip.actor_epochs",
+        );
+        check(
+            |c| c.on_policy_mut().unwrap().gae_lambda = 1.5,
+            Algo::PpoKl,
+            "ppo-kl.gae_lambda",
+        );
+        check(
+            |c| {
+                if let AlgoConfig::PpoClip(p) = c {
+                    p.clip_epsilon = 0.0
+                }
+            },
+            Algo::PpoClip,
+            "ppo-clip.clip_epsilon",
+        );
+        check(
+            |c| {
+                if let AlgoConfig::A3c(a) = c {
+                    a.n_steps = 0
+                }
+            },
+            Algo::A3c,
+            "a3c.n_steps",
+        );
     }
 
     #[test]
     fn configs_round_trip_through_json() {
-        for algo in [Algo::Ddpg, Algo::Sac] {
-            let c = AlgoConfig::preset(algo, Preset::Fast);
+        for (algo, preset) in Algo::ALL
+            .into_iter()
+            .flat_map(|a| [(a, Preset::Paper), (a, Preset::Fast)])
+        {
+            let c = AlgoConfig::preset(algo, preset);
+            c.validate().unwrap();
+            assert_eq!(c.algo(), algo);
+            assert_eq!(algo.name().parse::<Algo>().unwrap(), algo);
             let back: AlgoConfig =
                 serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
             assert_eq!(back, c);

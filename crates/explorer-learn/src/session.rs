@@ -12,9 +12,11 @@
 //!   the environments `make_env` builds (e.g. 9 for `paper`, 518 with grid-cell features).
 
 use crate::LearnError;
+use crate::a3c::{self, A3c};
 use crate::common::{Agent, stream_rng};
 use crate::env::Environment;
 use crate::nn::Devices;
+use crate::ppo::{self, Objective, Ppo};
 use crate::preset::AlgoConfig;
 use crate::runner::{self, EpisodeRow, TrainOptions, TrainSummary};
 use std::path::Path;
@@ -24,8 +26,10 @@ use std::path::Path;
 /// `opts.out`; `on_episode` sees every finished episode, in episode order, on the calling
 /// thread.
 ///
-/// DDPG and SAC use one environment (slot 0). The tensor kernels run on the current rayon
-/// pool: wrap the call in [`runner::with_threads`] to choose its size.
+/// DDPG and SAC use one environment (slot 0); PPO one per episode of a batch (slots
+/// `0..episodes_per_batch`); A3C one per worker (slots `0..W`). The tensor kernels run on the
+/// current rayon pool (wrap the call in [`runner::with_threads`] to choose its size), except
+/// A3C's workers, which each run in a pool of one thread.
 pub fn train<E: Environment + Send>(
     make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
     learn: &AlgoConfig,
@@ -33,10 +37,11 @@ pub fn train<E: Environment + Send>(
     on_episode: &mut dyn FnMut(&EpisodeRow),
 ) -> Result<TrainSummary, LearnError> {
     learn.validate()?;
-    let mut env = make_env(0)?;
-    let (obs_dim, act_dim) = (env.obs_dim(), env.action_dim());
-    match learn.off_policy() {
-        Some(common) => {
+    match learn {
+        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => {
+            let common = learn.off_policy().expect("DDPG and SAC are off-policy");
+            let mut env = make_env(0)?;
+            let (obs_dim, act_dim) = (env.obs_dim(), env.action_dim());
             let mut agent =
                 learn.build(obs_dim, act_dim, stream_rng(opts.seed, 0), Devices::flex())?;
             let mut memory = common.memory(obs_dim, act_dim);
@@ -49,10 +54,19 @@ pub fn train<E: Environment + Send>(
                 on_episode,
             )
         }
-        None => Err(LearnError::config(
-            "algo",
-            format!("{:?} has no training loop yet", learn.algo()),
-        )),
+        AlgoConfig::PpoKl(c) => {
+            ppo::train(make_env, &c.ppo, Objective::Kl(c.penalty), opts, on_episode)
+        }
+        AlgoConfig::PpoClip(c) => ppo::train(
+            make_env,
+            &c.ppo,
+            Objective::Clip {
+                epsilon: c.clip_epsilon,
+            },
+            opts,
+            on_episode,
+        ),
+        AlgoConfig::A3c(c) => a3c::train(make_env, c, opts, on_episode),
     }
 }
 
@@ -64,8 +78,29 @@ pub fn load_agent(
     run_dir: &Path,
 ) -> Result<Box<dyn Agent>, LearnError> {
     learn.validate()?;
-    let mut agent: Box<dyn Agent> =
-        learn.build(obs_dim, act_dim, stream_rng(0, 0), Devices::flex())?;
+    let (rng, dev) = (stream_rng(0, 0), Devices::flex());
+    let mut agent: Box<dyn Agent> = match learn {
+        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => learn.build(obs_dim, act_dim, rng, dev)?,
+        AlgoConfig::PpoKl(c) => Box::new(Ppo::new(
+            c.ppo.clone(),
+            Objective::Kl(c.penalty),
+            obs_dim,
+            act_dim,
+            rng,
+            dev,
+        )?),
+        AlgoConfig::PpoClip(c) => Box::new(Ppo::new(
+            c.ppo.clone(),
+            Objective::Clip {
+                epsilon: c.clip_epsilon,
+            },
+            obs_dim,
+            act_dim,
+            rng,
+            dev,
+        )?),
+        AlgoConfig::A3c(c) => Box::new(A3c::new(c.clone(), obs_dim, act_dim, rng, dev)?),
+    };
     runner::load_agent(run_dir, agent.as_mut())?;
     Ok(agent)
 }

@@ -1,14 +1,14 @@
-//! Learning tests on the game's homing task (issue 3): level 0, `facing` reward (R′, Eq. 9),
-//! the UCAV spawned 1–2.5 km from the station. Each learner, trained with a fixed seed on a
-//! budget of well under 2 minutes on 2 cores, must reach a test win rate at least 5 times
-//! the Random agent's on the same 200 episodes.
+//! Learning tests on the game's homing task (issues 3 and 4): level 0, `facing` reward (R′,
+//! Eq. 9), the UCAV spawned 1–2.5 km from the station. Each learner, trained through
+//! `session::train` with a fixed seed on a budget of well under 2 minutes on 2 cores, must
+//! reach a test win rate at least 5 times the Random agent's on the same 200 episodes.
 
 use explorer_game::{GameConfig, Level, RewardKind, SpawnRule};
-use explorer_learn::common::stream_rng;
+use explorer_learn::LearnError;
 use explorer_learn::game::GameEnv;
-use explorer_learn::nn::Devices;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, EvalSummary, TrainOptions};
+use explorer_learn::session;
 use std::time::Instant;
 
 fn homing() -> GameConfig {
@@ -21,11 +21,13 @@ fn homing() -> GameConfig {
     }
 }
 
-/// Training episodes: SAC 100, DDPG 200 (about 45 s each on one core), or `HOMING_EPISODES`.
+/// Training episodes (about 45–90 s each on one core), or `HOMING_EPISODES`.
 fn episodes(algo: Algo) -> u64 {
     let default = match algo {
         Algo::Sac => 100,
         Algo::Ddpg => 200,
+        Algo::PpoClip | Algo::PpoKl => 2000,
+        Algo::A3c => 1500,
     };
     std::env::var("HOMING_EPISODES")
         .ok()
@@ -34,12 +36,13 @@ fn episodes(algo: Algo) -> u64 {
 }
 
 fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
-    let cfg = AlgoConfig::preset(algo, Preset::Fast);
+    let mut cfg = AlgoConfig::preset(algo, Preset::Fast);
+    if let AlgoConfig::A3c(a) = &mut cfg {
+        a.workers = 1;
+    }
     let mut env = GameEnv::new(&homing()).unwrap();
     let random = EvalSummary::of(&runner::evaluate_random(&mut env, 200, 77).unwrap());
-    let out = std::env::temp_dir().join(format!("explorer-homing-{}-{algo:?}", std::process::id()));
-    let mut agent = cfg.build(9, 2, stream_rng(3, 0), Devices::flex()).unwrap();
-    let mut memory = cfg.off_policy().unwrap().memory(9, 2);
+    let out = std::env::temp_dir().join(format!("explorer-homing-{}-{algo}", std::process::id()));
     let opts = TrainOptions {
         episodes: episodes(algo),
         seed: 3,
@@ -49,31 +52,28 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
         stop_after: None,
         time_limit_s: None,
     };
+    let make_env = |_slot: usize| {
+        GameEnv::new(&homing()).map_err(|e| LearnError::config("game", e.to_string()))
+    };
     let t = Instant::now();
     let s = runner::with_threads(1, || {
-        runner::train(
-            &mut env,
-            agent.as_mut(),
-            &mut memory,
-            cfg.off_policy().unwrap(),
-            &opts,
-            |r| {
-                if r.episode % 10 == 9 {
-                    eprintln!(
-                        "{algo:?} ep {} steps {} {:?} {:.1}s",
-                        r.episode, r.total_steps, r.report.outcome, r.wall_s
-                    )
-                }
-            },
-        )
+        session::train(&make_env, &cfg, &opts, &mut |r| {
+            if r.episode % 20 == 19 {
+                eprintln!(
+                    "{algo} ep {} steps {} {:?} {:.1}s",
+                    r.episode, r.total_steps, r.report.outcome, r.wall_s
+                )
+            }
+        })
         .unwrap()
     })
     .unwrap();
     let train_s = t.elapsed().as_secs_f64();
+    let mut agent = session::load_agent(&cfg, 9, 2, &out).unwrap();
     let trained =
         EvalSummary::of(&runner::evaluate_agent(&mut env, agent.as_mut(), 200, 77).unwrap());
     eprintln!(
-        "{algo:?}: {} episodes, {} steps, {} updates in {train_s:.1}s (eval {:.1}s); trained {trained:?}; random {random:?}",
+        "{algo}: {} episodes, {} steps, {} updates in {train_s:.1}s (eval {:.1}s); trained {trained:?}; random {random:?}",
         s.episodes,
         s.total_steps,
         s.updates,
@@ -83,20 +83,35 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
     (trained, random)
 }
 
-#[test]
-fn sac_learns_homing() {
-    let (trained, random) = learn(Algo::Sac);
+fn check(algo: Algo) {
+    let (trained, random) = learn(algo);
     assert!(
         trained.wr >= 5.0 * random.wr.max(0.005),
-        "SAC {trained:?} vs Random {random:?}"
+        "{algo} {trained:?} vs Random {random:?}"
     );
 }
 
 #[test]
+fn sac_learns_homing() {
+    check(Algo::Sac);
+}
+
+#[test]
 fn ddpg_learns_homing() {
-    let (trained, random) = learn(Algo::Ddpg);
-    assert!(
-        trained.wr >= 5.0 * random.wr.max(0.005),
-        "DDPG {trained:?} vs Random {random:?}"
-    );
+    check(Algo::Ddpg);
+}
+
+#[test]
+fn ppo_clip_learns_homing() {
+    check(Algo::PpoClip);
+}
+
+#[test]
+fn ppo_kl_learns_homing() {
+    check(Algo::PpoKl);
+}
+
+#[test]
+fn a3c_learns_homing() {
+    check(Algo::A3c);
 }

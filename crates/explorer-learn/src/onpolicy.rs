@@ -1,0 +1,299 @@
+//! Machinery shared by the on-policy learners (PPO, §4.2.2, and A3C, §4.2.3): their common
+//! settings, the Gaussian policy with a learned, state-independent log standard deviation,
+//! the storage of whole episodes and generalised advantage estimation.
+//!
+//! Exploration noise of training episode `e` comes from its own generator
+//! ([`episode_rng`]), so an episode depends only on the policy that plays it and on its
+//! index, never on which other episodes run beside it: that is what lets PPO play a batch of
+//! episodes side by side in several environments and still resume a killed run exactly.
+
+use crate::LearnError;
+use crate::common::{derive_seed, stream_rng};
+use crate::env::EpisodeReport;
+use crate::nn::{Mlp, Params, forward_layers, leaf, matrix, to_host};
+use burn::tensor::{Device, Tensor};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Settings every on-policy learner has. Field docs give the `paper` preset's value
+/// (Table 2) where the paper states one.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct OnPolicyConfig {
+    /// Hidden layer widths of actor and critic (Table 2's "2FC-(518, 1024, ·)": `[1024]`).
+    pub hidden: Vec<usize>,
+    /// Actor learning rate (Table 2: 2×10⁻⁵).
+    pub actor_lr: f64,
+    /// Critic learning rate (Table 2: 10⁻⁴).
+    pub critic_lr: f64,
+    /// Discount factor γ (Table 2: 0.9).
+    pub gamma: f64,
+    /// GAE λ ∈ [0, 1]; λ = 1 gives the plain advantage of Eq. 15 (discounted return minus
+    /// `V(S_t)`), i.e. A3C's n-step returns. `paper`: 1.
+    pub gae_lambda: f64,
+    /// Initial log standard deviation of the Gaussian policy (the same for every action
+    /// dimension; learned afterwards). `paper`: 0 (σ = 1).
+    pub log_std_init: f64,
+    /// Entropy bonus coefficient (added to the policy objective). `paper`: PPO 0, A3C 0.01.
+    pub entropy_coef: f64,
+    /// Scale of the value loss `(R − V)²` (the critic has its own network and optimiser, so
+    /// this only matters together with gradient clipping). Default 1 (Eq. 21 as written).
+    pub value_coef: f64,
+    /// Clip each network's gradient to this global L2 norm (`None`: no clipping).
+    pub max_grad_norm: Option<f64>,
+    /// Normalise observations by running mean and standard deviation (clipped to ±10).
+    /// PPO only: the statistics are frozen while a batch is played and updated from its
+    /// observations after the update. Default off.
+    pub normalize_obs: bool,
+}
+
+impl OnPolicyConfig {
+    /// Checks every field; errors name the field as `{prefix}.{field}`.
+    pub fn validate(&self, prefix: &str) -> Result<(), LearnError> {
+        let bad =
+            |field: &str, msg: String| Err(LearnError::config(format!("{prefix}.{field}"), msg));
+        if self.hidden.is_empty() || self.hidden.contains(&0) {
+            return bad(
+                "hidden",
+                format!("needs at least one non-zero width, got {:?}", self.hidden),
+            );
+        }
+        for (f, v) in [("actor_lr", self.actor_lr), ("critic_lr", self.critic_lr)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(f, format!("must be a positive learning rate, got {v}"));
+            }
+        }
+        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
+            return bad("gamma", format!("must lie in (0, 1], got {}", self.gamma));
+        }
+        if !(0.0..=1.0).contains(&self.gae_lambda) {
+            return bad(
+                "gae_lambda",
+                format!("must lie in [0, 1], got {}", self.gae_lambda),
+            );
+        }
+        if !(self.log_std_init.is_finite() && self.log_std_init.abs() <= 5.0) {
+            return bad(
+                "log_std_init",
+                format!("must lie in [−5, 5], got {}", self.log_std_init),
+            );
+        }
+        for (f, v) in [
+            ("entropy_coef", self.entropy_coef),
+            ("value_coef", self.value_coef),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(f, format!("must be ≥ 0, got {v}"));
+            }
+        }
+        if let Some(n) = self.max_grad_norm
+            && !(n.is_finite() && n > 0.0)
+        {
+            return bad("max_grad_norm", format!("must be positive, got {n}"));
+        }
+        Ok(())
+    }
+
+    /// Layer sizes of a network from `input` through the hidden widths to `output`.
+    pub fn layers(&self, input: usize, output: usize) -> Vec<usize> {
+        let mut v = vec![input];
+        v.extend(&self.hidden);
+        v.push(output);
+        v
+    }
+}
+
+/// The Gaussian policy `π(·|s) = N(μ(s), diag σ²)`: an MLP for the mean and one learned
+/// log-std row `[1, act]` shared by all states (Schulman et al. 2017's continuous-control
+/// setting). Parameters: the MLP's `l0.w, l0.b, …`, then `log_std`.
+#[derive(Clone, Debug)]
+pub struct GaussianActor {
+    params: Vec<Tensor<2>>,
+}
+
+impl GaussianActor {
+    /// A new policy: mean network `sizes` initialised from `rng` (as [`Mlp::new`]), every
+    /// log-std entry `log_std_init`.
+    pub fn new(sizes: &[usize], log_std_init: f64, rng: &mut ChaCha8Rng, device: &Device) -> Self {
+        let mean = Mlp::new(sizes, rng, device);
+        let act = *sizes.last().expect("an MLP has an output size");
+        let mut params = mean.params().to_vec();
+        params.push(leaf(matrix(vec![log_std_init as f32; act], 1, act, device)));
+        Self { params }
+    }
+
+    /// The mean `μ(x)`, `[batch, act]`.
+    pub fn mean(&self, x: Tensor<2>) -> Tensor<2> {
+        forward_layers(&self.params[..self.params.len() - 1], x)
+    }
+
+    /// The log standard deviation, `[1, act]` (broadcasts over a batch).
+    pub fn log_std(&self) -> Tensor<2> {
+        self.params[self.params.len() - 1].clone()
+    }
+
+    /// A copy whose parameters record no autodiff (for acting and for the old policy).
+    pub fn frozen(&self) -> Self {
+        Self {
+            params: self.params.iter().map(|p| p.clone().inner()).collect(),
+        }
+    }
+}
+
+impl Params for GaussianActor {
+    fn params(&self) -> &[Tensor<2>] {
+        &self.params
+    }
+
+    fn set_params(&mut self, params: Vec<Tensor<2>>) {
+        assert_eq!(params.len(), self.params.len());
+        self.params = params;
+    }
+
+    fn param_names(&self) -> Vec<String> {
+        let layers = (self.params.len() - 1) / 2;
+        (0..layers)
+            .flat_map(|i| [format!("l{i}.w"), format!("l{i}.b")])
+            .chain(["log_std".to_string()])
+            .collect()
+    }
+}
+
+/// Samples a raw (unclipped) action `μ + σ ε`, `ε ~ N(0, I)` from `rng`, for one state.
+pub fn sample_action(mean: &[f32], log_std: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
+    mean.iter()
+        .zip(log_std)
+        .map(|(&m, &ls)| {
+            let eps: f64 = StandardNormal.sample(rng);
+            (m as f64 + (ls as f64).exp() * eps) as f32
+        })
+        .collect()
+}
+
+/// Table 2's "action clipping": the action sent to the game is the sample clipped to
+/// `[−1, 1]`; the learner keeps the raw sample for its log-probability.
+pub fn clip_action(raw: &[f32]) -> Vec<f32> {
+    raw.iter().map(|a| a.clamp(-1.0, 1.0)).collect()
+}
+
+/// The exploration generator of training episode `episode` of the run seeded `seed`
+/// (stream 11 of the episode's seed; the game draws from stream 0 of the same seed).
+pub fn episode_rng(seed: u64, episode: u64) -> ChaCha8Rng {
+    stream_rng(derive_seed(seed, episode), 11)
+}
+
+/// The deterministic action of a Gaussian policy: its mean, clipped to the action box.
+pub fn deterministic_action(actor: &GaussianActor, obs: Vec<f32>, obs_dim: usize) -> Vec<f32> {
+    let x = matrix(obs, 1, obs_dim, &actor.params[0].device());
+    clip_action(&to_host(actor.mean(x)))
+}
+
+/// Generalised advantage estimation (Schulman et al. 2016) over a flat run of steps, as
+/// Stable-Baselines3's `RolloutBuffer.compute_returns_and_advantage`:
+/// `δ_t = r_t + γ (1 − terminated_t) V'_t − V_t`, `Â_t = δ_t + γλ (1 − end_t) Â_{t+1}`.
+///
+/// `values[t] = V(S_t)`; `next_values[t] = V(S_{t+1})`, which at a truncation (time limit) or
+/// at the cut of a rollout is the value of the final observation (bootstrapped) and at a
+/// termination is ignored (a win has no future). `end[t]` marks the last step of an episode
+/// or of a rollout. λ = 1 gives `Â_t = Σ γᵏ r_{t+k} + γⁿ V(S_{t+n}) − V(S_t)`, the plain
+/// advantage of Eq. 15 (A3C's n-step return minus the baseline). Returns `(Â, Â + V)`.
+pub fn gae(
+    rewards: &[f64],
+    values: &[f64],
+    next_values: &[f64],
+    terminated: &[bool],
+    end: &[bool],
+    gamma: f64,
+    lambda: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let n = rewards.len();
+    assert!(values.len() == n && next_values.len() == n && terminated.len() == n && end.len() == n);
+    let mut adv = vec![0.0; n];
+    let mut next_adv = 0.0;
+    for t in (0..n).rev() {
+        let boot = if terminated[t] { 0.0 } else { next_values[t] };
+        let delta = rewards[t] + gamma * boot - values[t];
+        let carry = if end[t] { 0.0 } else { next_adv };
+        adv[t] = delta + gamma * lambda * carry;
+        next_adv = adv[t];
+    }
+    let returns = adv.iter().zip(values).map(|(a, v)| a + v).collect();
+    (adv, returns)
+}
+
+/// One finished training episode: what the learner needs to compute its advantages.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    /// Episode index in the run.
+    pub episode: u64,
+    /// Observations `S_0 … S_{T−1}`, row-major `[T, obs]` (not normalised).
+    pub obs: Vec<f32>,
+    /// Raw (unclipped) actions `[T, act]`.
+    pub actions: Vec<f32>,
+    /// Rewards `R_0 … R_{T−1}`.
+    pub rewards: Vec<f32>,
+    /// The episode ended inside the task (a win): its last step is not bootstrapped.
+    pub terminated: bool,
+    /// The final observation `S_T` (bootstrapped after a truncation).
+    pub final_obs: Vec<f32>,
+    /// The environment's episode report.
+    pub report: EpisodeReport,
+}
+
+impl Trajectory {
+    /// Steps in the episode.
+    pub fn len(&self) -> usize {
+        self.rewards.len()
+    }
+
+    /// Whether the episode has no step (never true of a finished episode).
+    pub fn is_empty(&self) -> bool {
+        self.rewards.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Devices, to_host};
+    use rand::SeedableRng;
+
+    /// Hand computation, γ = 0.5, λ = 0.5, two episodes in one batch: steps 0–1 end in a
+    /// truncation (bootstrapped from V(S_final) = 4), steps 2–3 in a termination.
+    #[test]
+    fn gae_matches_a_hand_computation_with_a_truncation_and_a_termination() {
+        let r = [1.0, 2.0, 3.0, 10.0];
+        let v = [0.5, 1.0, 2.0, 1.0];
+        // next values: V(S_1) = 1, V(S_final) = 4, V(S_3) = 1, ignored (terminated).
+        let nv = [1.0, 4.0, 1.0, 99.0];
+        let term = [false, false, false, true];
+        let end = [false, true, false, true];
+        let (adv, ret) = gae(&r, &v, &nv, &term, &end, 0.5, 0.5);
+        // δ₁ = 2 + 0.5·4 − 1 = 3;   Â₁ = 3.
+        // δ₀ = 1 + 0.5·1 − 0.5 = 1; Â₀ = 1 + 0.25·3 = 1.75.
+        // δ₃ = 10 − 1 = 9;          Â₃ = 9.
+        // δ₂ = 3 + 0.5·1 − 2 = 1.5; Â₂ = 1.5 + 0.25·9 = 3.75.
+        assert_eq!(adv, vec![1.75, 3.0, 3.75, 9.0]);
+        assert_eq!(ret, vec![2.25, 4.0, 5.75, 10.0]);
+        // λ = 1: the discounted return to the end plus the bootstrap, minus V (Eq. 15).
+        let (adv, _) = gae(&r, &v, &nv, &term, &end, 0.5, 1.0);
+        assert_eq!(adv[0], 1.0 + 0.5 * 2.0 + 0.25 * 4.0 - 0.5);
+        assert_eq!(adv[2], 3.0 + 0.5 * 10.0 - 2.0);
+    }
+
+    #[test]
+    fn gaussian_actor_has_a_learned_log_std_row() {
+        let d = Devices::flex();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let a = GaussianActor::new(&[4, 8, 2], -0.5, &mut rng, &d.grad);
+        assert_eq!(a.param_names(), ["l0.w", "l0.b", "l1.w", "l1.b", "log_std"]);
+        assert_eq!(to_host(a.log_std()), vec![-0.5, -0.5]);
+        let m = a.mean(matrix(vec![0.1; 12], 3, 4, &d.grad));
+        assert_eq!(m.dims(), [3, 2]);
+        // The mean network is exactly an MLP drawn from the same generator.
+        let mlp = Mlp::new(&[4, 8, 2], &mut ChaCha8Rng::seed_from_u64(3), &d.plain);
+        assert_eq!(
+            to_host(a.frozen().mean(matrix(vec![0.1; 4], 1, 4, &d.plain))),
+            to_host(mlp.forward(matrix(vec![0.1; 4], 1, 4, &d.plain)))
+        );
+    }
+}
