@@ -91,7 +91,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         let who = if args.random {
             "Random agent".to_string()
         } else {
-            format!("{:?}", cfg.learn.algo())
+            cfg.learn.algo().to_string()
         };
         println!(
             "{} ({:?} preset, {} training episodes): level {}, reward {}, bodies {}, {} test episodes from seed {}",

@@ -39,7 +39,7 @@ enum Command {
     Bench(bench::BenchCommand),
     /// Measure the learners' throughput (updates/s, GFLOP/s, training steps/s).
     BenchLearn(bench_learn::BenchLearnArgs),
-    /// Train DDPG or SAC (metrics, checkpoints, --resume).
+    /// Train DDPG, PPO (KL), PPO (CLIP), A3C or SAC (metrics, checkpoints, --resume).
     Train(train::TrainArgs),
     /// Evaluate a training run's frozen policy on fresh episodes.
     Eval(eval::EvalArgs),

@@ -1,4 +1,5 @@
-//! `explorer train`: train DDPG or SAC on the game, with a progress bar, per-episode metrics
+//! `explorer train`: train any of the five learners (DDPG, PPO (KL), PPO (CLIP), A3C, SAC)
+//! on the game, with a progress bar, per-episode metrics
 //! (`metrics.csv`), the resolved configuration (`config.json`) and atomic checkpoints in the
 //! run folder; `--resume` continues a killed run where its last checkpoint left it.
 
@@ -23,7 +24,7 @@ pub const CONFIG_FILE: &str = "config.json";
 /// Options of `explorer train`.
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    /// Learning algorithm: ddpg or sac.
+    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c or sac.
     #[arg(long)]
     algo: String,
     #[command(flatten)]
@@ -43,9 +44,14 @@ pub struct TrainArgs {
     /// Run folder (created).
     #[arg(long)]
     out: PathBuf,
-    /// Threads for the tensor kernels (1 is fastest for these network sizes).
+    /// Threads for the tensor kernels (1 is fastest for these network sizes; A3C's workers
+    /// use one each).
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// A3C worker threads (default: the preset's, i.e. one per core). Only one worker is
+    /// reproducible.
+    #[arg(long)]
+    workers: Option<usize>,
     /// Continue the run in --out from its last checkpoint (its config.json wins over the
     /// game and learner options given here; --episodes may extend the run).
     #[arg(long)]
@@ -115,7 +121,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if args.episodes == 0 {
         return Err(usage("--episodes must be at least 1"));
     }
-    let run = if args.resume {
+    let mut run = if args.resume {
         let mut stored = RunConfig::load(&args.out)?;
         stored.episodes = args.episodes;
         stored
@@ -136,6 +142,18 @@ pub fn run(args: TrainArgs) -> Result<()> {
             version: env!("CARGO_PKG_VERSION").to_string(),
         }
     };
+    if let Some(w) = args.workers {
+        match &mut run.learn {
+            AlgoConfig::A3c(a) if w > 0 => a.workers = w,
+            AlgoConfig::A3c(_) => return Err(usage("--workers must be at least 1")),
+            other => {
+                return Err(usage(format!(
+                    "--workers applies to a3c only, not {}",
+                    other.algo()
+                )));
+            }
+        }
+    }
     run.learn.validate().map_err(learn_err)?;
     // Fail on a bad game before writing anything.
     GameEnv::new(&run.game)?;
@@ -181,7 +199,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
             let rate = (row.total_steps - last.0) as f64 / (row.wall_s - last.1).max(1e-9);
             bar.set_message(format!(
-                "{algo:?} WR(last {}) {:5.1}%  {:6.0} steps/s",
+                "{algo} WR(last {}) {:5.1}%  {:6.0} steps/s",
                 recent.len(),
                 100.0 * wins,
                 rate

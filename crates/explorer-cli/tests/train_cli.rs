@@ -1,5 +1,5 @@
-//! End-to-end tests of `explorer train` / `explorer eval` (issue 3): both algorithms train,
-//! checkpoint, resume and evaluate through the binary; `eval --json` has the keys of
+//! End-to-end tests of `explorer train` / `explorer eval` (issues 3 and 4): all five
+//! algorithms train, checkpoint, resume and evaluate through the binary; `eval --json` has the keys of
 //! `explorer baseline --json`.
 
 use std::path::{Path, PathBuf};
@@ -56,10 +56,16 @@ fn without_wall(dir: &Path) -> Vec<String> {
 }
 
 #[test]
-fn train_resume_and_eval_for_both_algorithms() {
-    for algo in ["ddpg", "sac"] {
+fn train_resume_and_eval_for_every_algorithm() {
+    for algo in ["ddpg", "sac", "ppo-kl", "ppo-clip", "a3c"] {
+        // One A3C worker: the only reproducible setting.
+        let extra: &[&str] = if algo == "a3c" {
+            &["--workers", "1"]
+        } else {
+            &[]
+        };
         let full = run_dir(&format!("{algo}-full"));
-        let o = train(algo, &full, "6", &[]);
+        let o = train(algo, &full, "6", extra);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert!(full.join("config.json").exists());
         assert!(full.join("checkpoint/tensors.safetensors").exists());
@@ -70,7 +76,7 @@ fn train_resume_and_eval_for_both_algorithms() {
 
         // A run that stops after 4 episodes, resumed to 6, equals the uninterrupted one.
         let part = run_dir(&format!("{algo}-part"));
-        assert!(train(algo, &part, "4", &[]).status.success());
+        assert!(train(algo, &part, "4", extra).status.success());
         let o = explorer(&[
             "train",
             "--algo",
@@ -127,7 +133,14 @@ fn bad_settings_are_usage_errors() {
     let out = run_dir("bad");
     let o = train("td3", &out, "2", &[]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("algo"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("algo"), "{err}");
+    assert!(
+        err.contains("ddpg, ppo-kl, ppo-clip, a3c, sac"),
+        "the message lists all five algorithms: {err}"
+    );
+    let o = train("sac", &out, "2", &["--workers", "2"]);
+    assert_eq!(o.status.code(), Some(2), "--workers is for a3c only");
     let o = explorer(&["eval", "--run", out.to_str().unwrap(), "--episodes", "1"]);
     assert_eq!(
         o.status.code(),

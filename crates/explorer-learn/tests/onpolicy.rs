@@ -1,0 +1,177 @@
+//! The on-policy learners (issue 4) on the toy task: one seed and one thread give the same
+//! CSV; a run killed after some episodes (or by its time limit, mid-batch) and resumed gives
+//! the same CSV as an uninterrupted one; any observation width works.
+
+use explorer_learn::LearnError;
+use explorer_learn::bench::DummyEnv;
+use explorer_learn::env::ToyHoming;
+use explorer_learn::preset::{Algo, AlgoConfig, Preset};
+use explorer_learn::runner::{self, EvalSummary, TrainOptions};
+use explorer_learn::session;
+use std::path::{Path, PathBuf};
+
+const ON_POLICY: [Algo; 3] = [Algo::PpoKl, Algo::PpoClip, Algo::A3c];
+
+fn config(algo: Algo, workers: usize) -> AlgoConfig {
+    let mut c = AlgoConfig::preset(algo, Preset::Fast);
+    if let AlgoConfig::A3c(a) = &mut c {
+        a.workers = workers;
+    }
+    c
+}
+
+fn dir(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("explorer-onpolicy-{}-{name}", std::process::id()))
+}
+
+fn toy(_slot: usize) -> Result<ToyHoming, LearnError> {
+    Ok(ToyHoming::default())
+}
+
+fn options(out: &Path, episodes: u64) -> TrainOptions {
+    TrainOptions {
+        episodes,
+        seed: 1,
+        checkpoint_every: 10,
+        out: out.to_path_buf(),
+        resume: false,
+        stop_after: None,
+        time_limit_s: None,
+    }
+}
+
+fn train(cfg: &AlgoConfig, opts: &TrainOptions) -> u64 {
+    runner::with_threads(1, || session::train(&toy, cfg, opts, &mut |_| {}).unwrap())
+        .unwrap()
+        .episodes
+}
+
+fn csv_without_wall(dir: &Path) -> String {
+    let text = std::fs::read_to_string(dir.join(runner::METRICS_FILE)).unwrap();
+    text.lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
+        .collect()
+}
+
+fn evaluate(cfg: &AlgoConfig, dir: &Path) -> EvalSummary {
+    let mut agent = session::load_agent(cfg, 4, 1, dir).unwrap();
+    let mut env = ToyHoming::default();
+    EvalSummary::of(&runner::evaluate_agent(&mut env, agent.as_mut(), 50, 9).unwrap())
+}
+
+/// Same seed, same CSV; stopped after 13 episodes (last checkpoint at 10, in the middle of
+/// PPO's second batch of 8) and resumed to 30, the same CSV and the same policy.
+#[test]
+fn same_seed_same_csv_and_resume_matches() {
+    for algo in ON_POLICY {
+        let cfg = config(algo, 1);
+        let (a, b, c) = (
+            dir(&format!("{algo}-a")),
+            dir(&format!("{algo}-b")),
+            dir(&format!("{algo}-c")),
+        );
+        for d in [&a, &b, &c] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+        train(&cfg, &options(&a, 30));
+        train(&cfg, &options(&b, 30));
+        assert_eq!(
+            csv_without_wall(&a),
+            csv_without_wall(&b),
+            "{algo}: same seed"
+        );
+        let stopped = TrainOptions {
+            stop_after: Some(13),
+            ..options(&c, 30)
+        };
+        assert_eq!(train(&cfg, &stopped), 13);
+        let resumed = TrainOptions {
+            resume: true,
+            ..options(&c, 30)
+        };
+        assert_eq!(train(&cfg, &resumed), 30);
+        assert_eq!(
+            csv_without_wall(&a),
+            csv_without_wall(&c),
+            "{algo}: resumed"
+        );
+        assert_eq!(
+            evaluate(&cfg, &a),
+            evaluate(&cfg, &c),
+            "{algo}: same policy"
+        );
+        for d in [a, b, c] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+/// A run cut by its time limit over and over (episodes in flight are dropped and replayed)
+/// ends with the CSV of an uninterrupted run.
+#[test]
+fn time_limited_sessions_resume_exactly() {
+    for algo in [Algo::PpoClip, Algo::A3c] {
+        let cfg = config(algo, 1);
+        let (a, c) = (dir(&format!("{algo}-tl-a")), dir(&format!("{algo}-tl-c")));
+        for d in [&a, &c] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+        train(&cfg, &options(&a, 40));
+        let mut sessions = 0;
+        let mut done = 0;
+        while done < 40 {
+            let opts = TrainOptions {
+                resume: sessions > 0,
+                time_limit_s: Some(0.05),
+                ..options(&c, 40)
+            };
+            done = train(&cfg, &opts);
+            sessions += 1;
+            assert!(sessions < 400, "{algo}: no progress");
+        }
+        assert!(sessions > 1, "{algo}: the time limit never hit");
+        assert_eq!(csv_without_wall(&a), csv_without_wall(&c), "{algo}");
+        for d in [a, c] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+/// Two A3C workers: not reproducible, but every episode is written once, in order.
+#[test]
+fn a3c_with_two_workers_writes_every_episode_in_order() {
+    let cfg = config(Algo::A3c, 2);
+    let d = dir("a3c-2");
+    let _ = std::fs::remove_dir_all(&d);
+    assert_eq!(train(&cfg, &options(&d, 25)), 25);
+    let csv = csv_without_wall(&d);
+    let episodes: Vec<u64> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(episodes, (0..25).collect::<Vec<_>>());
+    let _ = std::fs::remove_dir_all(d);
+}
+
+/// Nothing assumes the game's observation width (518 = the grid-cell observation).
+#[test]
+fn any_observation_width_trains_and_loads() {
+    for algo in ON_POLICY {
+        let cfg = config(algo, 1);
+        let d = dir(&format!("{algo}-wide"));
+        let _ = std::fs::remove_dir_all(&d);
+        let opts = TrainOptions {
+            checkpoint_every: 0,
+            ..options(&d, 2)
+        };
+        let make = |_slot: usize| Ok(DummyEnv::new(518));
+        runner::with_threads(1, || {
+            session::train(&make, &cfg, &opts, &mut |_| {}).unwrap()
+        })
+        .unwrap();
+        let mut agent = session::load_agent(&cfg, 518, 2, &d).unwrap();
+        assert_eq!(agent.act(&vec![0.5; 518], false).len(), 2);
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
