@@ -14,7 +14,7 @@ use crate::usage::usage;
 /// Options of `explorer bench-learn`.
 #[derive(Args, Debug)]
 pub struct BenchLearnArgs {
-    /// Learning algorithm: ddpg or sac.
+    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c or sac.
     #[arg(long, default_value = "sac")]
     algo: String,
     /// Preset the settings start from: paper or fast.
@@ -26,16 +26,20 @@ pub struct BenchLearnArgs {
     /// Override the hidden widths, comma-separated (e.g. `256` or `64,64`).
     #[arg(long)]
     hidden: Option<String>,
-    /// Override the batch size.
+    /// Override the batch size (PPO: the minibatch size).
     #[arg(long)]
     batch: Option<usize>,
+    /// A3C worker threads (default: the preset's, one per core).
+    #[arg(long)]
+    workers: Option<usize>,
     /// Threads for the tensor kernels.
     #[arg(long, default_value_t = 1)]
     threads: usize,
     /// Gradient updates to time.
     #[arg(long, default_value_t = 200)]
     updates: usize,
-    /// Dummy-environment episodes (400 steps each) to time for steps/s; 0 skips it.
+    /// Dummy-environment episodes (400 steps each) to time for steps/s; 0 skips it. PPO:
+    /// batches of `episodes_per_batch` episodes; A3C: episodes of a whole run.
     #[arg(long, default_value_t = 2)]
     episodes: u64,
     /// Print one JSON object.
@@ -65,11 +69,23 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
             })?;
     }
     if let Some(b) = args.batch {
-        cfg.off_policy_mut()
-            .ok_or_else(|| usage("--batch applies to ddpg and sac"))?
-            .batch_size = b;
+        if let Some(p) = cfg.ppo_mut() {
+            p.minibatch_size = Some(b);
+        } else {
+            cfg.off_policy_mut()
+                .ok_or_else(|| usage("--batch applies to ddpg, sac, ppo-kl and ppo-clip"))?
+                .batch_size = b;
+        }
+    }
+    match (&mut cfg, args.workers) {
+        (AlgoConfig::A3c(a), Some(w)) => a.workers = w,
+        (_, None) => {}
+        _ => return Err(usage("--workers applies to a3c only")),
     }
     cfg.validate().map_err(learn_err)?;
+    if !algo.is_off_policy() {
+        return on_policy(&args, &mut cfg);
+    }
     let hidden = cfg.hidden_mut().clone();
     let batch = cfg.off_policy().map_or(0, |c| c.batch_size);
     let first = *hidden.first().expect("validated");
@@ -126,6 +142,50 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
                 t.steps_per_s
             );
         }
+    }
+    Ok(())
+}
+
+/// `bench-learn` for PPO and A3C: samples per second on dummy environments.
+fn on_policy(args: &BenchLearnArgs, cfg: &mut AlgoConfig) -> Result<()> {
+    let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
+    let rounds = args.episodes.max(1);
+    let r = runner::with_threads(args.threads, || {
+        bench::bench_on_policy(cfg, args.obs_dim, rounds, &dir)
+    })
+    .map_err(learn_err)?
+    .map_err(learn_err)?;
+    let _ = std::fs::remove_dir_all(&dir);
+    let algo = cfg.algo();
+    let hidden = cfg.hidden_mut().clone();
+    let (minibatch, envs, workers) = match cfg {
+        AlgoConfig::PpoKl(c) => (c.ppo.minibatch_size, Some(c.ppo.episodes_per_batch), None),
+        AlgoConfig::PpoClip(c) => (c.ppo.minibatch_size, Some(c.ppo.episodes_per_batch), None),
+        AlgoConfig::A3c(c) => (None, None, Some(c.resolved_workers())),
+        _ => (None, None, None),
+    };
+    if args.json {
+        println!(
+            "{}",
+            json!({
+                "algo": algo, "obs_dim": args.obs_dim, "hidden": hidden,
+                "minibatch": minibatch, "envs": envs, "workers": workers,
+                "threads": args.threads, "samples": r.samples,
+                "collect_steps_per_s": r.collect_steps_per_s,
+                "update_samples_per_s": r.update_samples_per_s,
+                "train_steps_per_s": r.steps_per_s,
+            })
+        );
+    } else {
+        println!(
+            "{algo} obs {} hidden {hidden:?} minibatch {minibatch:?} envs {envs:?} workers {workers:?}, {} thread(s), {} samples",
+            args.obs_dim, args.threads, r.samples
+        );
+        if let (Some(c), Some(u)) = (r.collect_steps_per_s, r.update_samples_per_s) {
+            println!("  collection       {c:10.0} samples/s");
+            println!("  update           {u:10.0} samples/s");
+        }
+        println!("  training         {:10.0} samples/s", r.steps_per_s);
     }
     Ok(())
 }

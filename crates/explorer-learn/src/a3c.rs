@@ -114,7 +114,7 @@ impl A3cConfig {
                 format!("must lie in (0, 1), got {}", self.rmsprop_alpha),
             ));
         }
-        if !(self.rmsprop_eps > 0.0) {
+        if self.rmsprop_eps.is_nan() || self.rmsprop_eps <= 0.0 {
             return Err(LearnError::config(
                 "a3c.rmsprop_eps",
                 format!("must be > 0, got {}", self.rmsprop_eps),
@@ -561,11 +561,7 @@ pub fn train<E: Environment + Send>(
     });
     let next_stop = |from: u64| -> u64 {
         let every = opts.checkpoint_every;
-        let ckpt = if every > 0 {
-            (from / every + 1) * every
-        } else {
-            u64::MAX
-        };
+        let ckpt = from.checked_div(every).map_or(u64::MAX, |q| (q + 1) * every);
         ckpt.min(session_end)
     };
     let sched = Scheduler {

@@ -1,7 +1,8 @@
 //! Throughput measurements of the learners (docs/PERFORMANCE.md): gradient updates per second
 //! with the achieved matrix-multiply rate, the bare matrix-multiply rate of the same backend
 //! on the same threads, and whole training steps per second on a dummy environment (pure
-//! learner cost, as in the Stable-Baselines3 comparison).
+//! learner cost, as in the Stable-Baselines3 comparison); for PPO the samples per second
+//! of collection and of the update apart, for A3C those of a whole run with its workers.
 //!
 //! FLOP accounting (multiply-add = 2 FLOPs, `B` the batch, `M_a`, `M_c` the per-row
 //! multiply-adds of the actor and of one critic; a backward pass costs two forwards, one that
@@ -230,4 +231,72 @@ pub fn bench_training(
 fn off_policy(cfg: &AlgoConfig) -> Result<&OffPolicyConfig, LearnError> {
     cfg.off_policy()
         .ok_or_else(|| LearnError::config("algo", "not a replay-based algorithm"))
+}
+
+/// Result of [`bench_on_policy`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct OnPolicyBench {
+    /// PPO: samples per second of collecting a batch (acting and stepping the dummy
+    /// environments, one batched forward pass per step).
+    pub collect_steps_per_s: Option<f64>,
+    /// PPO: samples per second of the update (all actor and critic epochs).
+    pub update_samples_per_s: Option<f64>,
+    /// Whole training: samples per second of collection and update together (A3C: of its
+    /// workers together, updates included).
+    pub steps_per_s: f64,
+    /// Samples measured.
+    pub samples: u64,
+}
+
+/// Throughput of an on-policy learner on dummy environments of width `obs_dim`: PPO over
+/// `rounds` batches (after one warm-up batch), collection and update timed apart; A3C over
+/// `rounds` episodes of a whole training run in `out` (its workers as configured).
+pub fn bench_on_policy(
+    cfg: &AlgoConfig,
+    obs_dim: usize,
+    rounds: u64,
+    out: &std::path::Path,
+) -> Result<OnPolicyBench, LearnError> {
+    let ppo = |c: &crate::ppo::PpoConfig, objective| -> Result<OnPolicyBench, LearnError> {
+        let mut envs: Vec<DummyEnv> = (0..c.episodes_per_batch)
+            .map(|_| DummyEnv::new(obs_dim))
+            .collect();
+        let (collect, update, samples) =
+            crate::ppo::bench(&mut envs, c, objective, rounds.max(1) as usize)?;
+        Ok(OnPolicyBench {
+            collect_steps_per_s: Some(collect),
+            update_samples_per_s: Some(update),
+            steps_per_s: 1.0 / (1.0 / collect + 1.0 / update),
+            samples,
+        })
+    };
+    match cfg {
+        AlgoConfig::PpoKl(c) => ppo(&c.ppo, crate::ppo::Objective::Kl(c.penalty)),
+        AlgoConfig::PpoClip(c) => ppo(
+            &c.ppo,
+            crate::ppo::Objective::Clip {
+                epsilon: c.clip_epsilon,
+            },
+        ),
+        AlgoConfig::A3c(_) => {
+            let opts = TrainOptions {
+                episodes: rounds.max(1),
+                seed: 0,
+                checkpoint_every: 0,
+                out: out.to_path_buf(),
+                resume: false,
+                stop_after: None,
+                time_limit_s: None,
+            };
+            let make = |_slot: usize| Ok(DummyEnv::new(obs_dim));
+            let s = crate::session::train(&make, cfg, &opts, &mut |_| {})?;
+            Ok(OnPolicyBench {
+                collect_steps_per_s: None,
+                update_samples_per_s: None,
+                steps_per_s: s.total_steps as f64 / s.session_s,
+                samples: s.total_steps,
+            })
+        }
+        _ => Err(LearnError::config("algo", "not an on-policy algorithm")),
+    }
 }

@@ -696,26 +696,7 @@ pub fn train<E: Environment + Send>(
         let mut slots: Vec<Option<Playing>> = (0..k).map(|_| None).collect();
         for e in log.state.episode..play_end {
             let s = (e - batch_start) as usize;
-            envs[s].reset(derive_seed(opts.seed, e))?;
-            slots[s] = Some(Playing {
-                rng: episode_rng(opts.seed, e),
-                traj: Trajectory {
-                    episode: e,
-                    obs: Vec::new(),
-                    actions: Vec::new(),
-                    rewards: Vec::new(),
-                    terminated: false,
-                    final_obs: Vec::new(),
-                    report: EpisodeReport {
-                        outcome: crate::env::Outcome::Miss,
-                        steps: 0,
-                        episode_return: 0.0,
-                        mean_accumulated_reward: 0.0,
-                        bha: 0.0,
-                        facing_angle: 0.0,
-                    },
-                },
-            });
+            slots[s] = Some(start_episode(&mut envs[s], opts.seed, e)?);
         }
         let mut done: BTreeMap<u64, Trajectory> = BTreeMap::new();
         let mut x = vec![0.0f32; k * obs_dim];
@@ -724,29 +705,8 @@ pub fn train<E: Environment + Send>(
                 stopped = true;
                 break;
             }
-            for (s, slot) in slots.iter().enumerate() {
-                let row = &mut x[s * obs_dim..(s + 1) * obs_dim];
-                match slot {
-                    Some(_) => row.copy_from_slice(envs[s].observation()),
-                    None => row.fill(0.0),
-                }
-            }
-            let (means, log_std) = ppo.policy(x.clone(), k);
-            for (s, slot) in slots.iter_mut().enumerate() {
-                let Some(p) = slot else { continue };
-                let raw =
-                    sample_action(&means[s * act_dim..(s + 1) * act_dim], &log_std, &mut p.rng);
-                p.traj.obs.extend_from_slice(envs[s].observation());
-                let step = envs[s].step(&clip_action(&raw))?;
-                p.traj.actions.extend_from_slice(&raw);
-                p.traj.rewards.push(step.reward as f32);
-                if step.done() {
-                    let mut p = slot.take().expect("playing");
-                    p.traj.terminated = step.terminated;
-                    p.traj.final_obs = envs[s].observation().to_vec();
-                    p.traj.report = episode_report(&step)?;
-                    done.insert(p.traj.episode, p.traj);
-                }
+            for t in step_slots(&mut envs, &mut slots, &ppo, &mut x)? {
+                done.insert(t.episode, t);
             }
             while let Some(t) = done.remove(&log.state.episode) {
                 log.state.total_steps += t.len() as u64;
@@ -768,6 +728,117 @@ pub fn train<E: Environment + Send>(
         save_checkpoint(&mut log, &ppo, &pending)?;
     }
     log.finish(ppo.updates)
+}
+
+/// One step of every playing slot with one batched policy evaluation (`x` is the `[K, obs]`
+/// scratch matrix, idle slots zero rows); returns the episodes that ended.
+fn step_slots<E: Environment>(
+    envs: &mut [E],
+    slots: &mut [Option<Playing>],
+    ppo: &Ppo,
+    x: &mut [f32],
+) -> Result<Vec<Trajectory>, LearnError> {
+    let (k, od, ad) = (slots.len(), ppo.obs_dim, ppo.act_dim);
+    for (s, slot) in slots.iter().enumerate() {
+        let row = &mut x[s * od..(s + 1) * od];
+        match slot {
+            Some(_) => row.copy_from_slice(envs[s].observation()),
+            None => row.fill(0.0),
+        }
+    }
+    let (means, log_std) = ppo.policy(x.to_vec(), k);
+    let mut finished = Vec::new();
+    for (s, slot) in slots.iter_mut().enumerate() {
+        let Some(p) = slot else { continue };
+        let raw = sample_action(&means[s * ad..(s + 1) * ad], &log_std, &mut p.rng);
+        p.traj.obs.extend_from_slice(envs[s].observation());
+        let step = envs[s].step(&clip_action(&raw))?;
+        p.traj.actions.extend_from_slice(&raw);
+        p.traj.rewards.push(step.reward as f32);
+        if step.done() {
+            let mut p = slot.take().expect("playing");
+            p.traj.terminated = step.terminated;
+            p.traj.final_obs = envs[s].observation().to_vec();
+            p.traj.report = episode_report(&step)?;
+            finished.push(p.traj);
+        }
+    }
+    Ok(finished)
+}
+
+/// A new episode `episode` of the run seeded `seed` in `env`: reset, with its own
+/// exploration generator.
+fn start_episode<E: Environment>(
+    env: &mut E,
+    seed: u64,
+    episode: u64,
+) -> Result<Playing, LearnError> {
+    env.reset(derive_seed(seed, episode))?;
+    Ok(Playing {
+        rng: episode_rng(seed, episode),
+        traj: Trajectory {
+            episode,
+            obs: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            terminated: false,
+            final_obs: Vec::new(),
+            report: EpisodeReport {
+                outcome: crate::env::Outcome::Miss,
+                steps: 0,
+                episode_return: 0.0,
+                mean_accumulated_reward: 0.0,
+                bha: 0.0,
+                facing_angle: 0.0,
+            },
+        },
+    })
+}
+
+/// Throughput of PPO on `envs` (one per slot): samples per second of collecting one batch of
+/// whole episodes, and of the update on it, over `batches` batches (after one warm-up).
+pub fn bench<E: Environment>(
+    envs: &mut [E],
+    cfg: &PpoConfig,
+    objective: Objective,
+    batches: usize,
+) -> Result<(f64, f64, u64), LearnError> {
+    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
+    let mut ppo = Ppo::new(
+        cfg.clone(),
+        objective,
+        obs_dim,
+        act_dim,
+        crate::common::stream_rng(0, 0),
+        Devices::flex(),
+    )?;
+    let k = envs.len();
+    let mut x = vec![0.0f32; k * obs_dim];
+    let (mut collect_s, mut update_s, mut samples) = (0.0, 0.0, 0u64);
+    for b in 0..=batches {
+        let t = std::time::Instant::now();
+        let mut slots = Vec::with_capacity(k);
+        for (s, env) in envs.iter_mut().enumerate() {
+            slots.push(Some(start_episode(env, 0, (b * k + s) as u64)?));
+        }
+        let mut batch = Vec::new();
+        while slots.iter().any(Option::is_some) {
+            batch.extend(step_slots(envs, &mut slots, &ppo, &mut x)?);
+        }
+        let collected = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        ppo.update(&batch);
+        if b > 0 {
+            collect_s += collected;
+            update_s += t.elapsed().as_secs_f64();
+            samples += batch.iter().map(|t| t.len() as u64).sum::<u64>();
+        }
+    }
+    Ok((
+        samples as f64 / collect_s,
+        samples as f64 / update_s,
+        samples,
+    ))
 }
 
 fn save_checkpoint(log: &mut RunLog, ppo: &Ppo, pending: &[Trajectory]) -> Result<(), LearnError> {

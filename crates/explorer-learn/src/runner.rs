@@ -281,15 +281,6 @@ impl RunLog {
             .is_some_and(|limit| self.start.elapsed().as_secs_f64() >= limit)
     }
 
-    /// Whether the session may start another episode: the run is not complete and neither
-    /// `stop_after` nor the time limit has been reached.
-    #[allow(dead_code)]
-    pub fn may_continue(&self, opts: &TrainOptions) -> bool {
-        self.state.episode < opts.episodes
-            && !opts.stop_after.is_some_and(|n| self.session_episodes >= n)
-            && !self.time_up(opts)
-    }
-
     /// The row of the next episode, with the run's counters now.
     pub fn row(&self, report: EpisodeReport, updates: u64, stats: UpdateStats) -> EpisodeRow {
         EpisodeRow {
@@ -315,7 +306,7 @@ impl RunLog {
     /// every `opts.checkpoint_every` episodes.
     pub fn checkpoint_due(&self, opts: &TrainOptions) -> bool {
         let e = self.state.episode;
-        e == opts.episodes || (opts.checkpoint_every > 0 && e % opts.checkpoint_every == 0)
+        e == opts.episodes || (opts.checkpoint_every > 0 && e.is_multiple_of(opts.checkpoint_every))
     }
 
     /// Flushes the CSV and writes the checkpoint atomically: `tensors`, and `state.json` with
