@@ -22,12 +22,13 @@ use clap::Args;
 use explorer_game::{
     Bodies, CollisionMode, Expert, GameConfig, Level, ObsSpec, Policy, RandomAgent, RewardKind,
 };
-use explorer_learn::common::{derive_seed, stream_rng};
+use explorer_learn::LearnError;
+use explorer_learn::common::derive_seed;
 use explorer_learn::env::{Environment, EpisodeReport, Outcome};
 use explorer_learn::game::GameEnv;
-use explorer_learn::nn::Devices;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, EpisodeRow, TrainOptions};
+use explorer_learn::session;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -734,10 +735,7 @@ fn train_and_test(
     // The frozen policy on the rest of the stream.
     let mut env = GameEnv::new(game)?;
     let obs_dim = env.obs_dim();
-    let mut agent = learn
-        .build(obs_dim, 2, stream_rng(seed, 0), Devices::flex())
-        .map_err(learn_err)?;
-    runner::load_agent(&run_dir, agent.as_mut()).map_err(learn_err)?;
+    let mut agent = session::load_agent(learn, obs_dim, 2, &run_dir).map_err(learn_err)?;
     let start = Instant::now();
     runner::with_threads(1, || -> Result<()> {
         for e in spec.train..spec.episodes {
@@ -763,31 +761,19 @@ fn train_and_test(
     Ok(Some(lines))
 }
 
-/// Trains `learn` on `game` (the learners' one entry point).
+/// Trains `learn` on `game` through the learners' one entry point.
 fn train_learner(
     game: &GameConfig,
     learn: &AlgoConfig,
     opts: &TrainOptions,
     on_episode: &mut (dyn FnMut(&EpisodeRow) + Send),
 ) -> Result<runner::TrainSummary> {
-    let mut env = GameEnv::new(game)?;
-    let obs_dim = env.obs_dim();
-    let mut agent = learn
-        .build(obs_dim, 2, stream_rng(opts.seed, 0), Devices::flex())
-        .map_err(learn_err)?;
-    let mut memory = learn.common().memory(obs_dim, 2);
-    runner::with_threads(1, || {
-        runner::train(
-            &mut env,
-            agent.as_mut(),
-            &mut memory,
-            learn.common(),
-            opts,
-            on_episode,
-        )
-    })
-    .map_err(learn_err)?
-    .map_err(learn_err)
+    let make_env = |_slot: usize| {
+        GameEnv::new(game).map_err(|e| LearnError::config(e.field.clone(), e.message.clone()))
+    };
+    runner::with_threads(1, || session::train(&make_env, learn, opts, on_episode))
+        .map_err(learn_err)?
+        .map_err(learn_err)
 }
 
 /// The training rows of a run's `metrics.csv` as episode lines.

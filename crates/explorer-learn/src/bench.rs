@@ -1,7 +1,8 @@
 //! Throughput measurements of the learners (docs/PERFORMANCE.md): gradient updates per second
 //! with the achieved matrix-multiply rate, the bare matrix-multiply rate of the same backend
 //! on the same threads, and whole training steps per second on a dummy environment (pure
-//! learner cost, as in the Stable-Baselines3 comparison).
+//! learner cost, as in the Stable-Baselines3 comparison); for PPO the samples per second
+//! of collection and of the update apart, for A3C those of a whole run with its workers.
 //!
 //! FLOP accounting (multiply-add = 2 FLOPs, `B` the batch, `M_a`, `M_c` the per-row
 //! multiply-adds of the actor and of one critic; a backward pass costs two forwards, one that
@@ -13,7 +14,7 @@
 //!   forward/backward (3), frozen critic in the actor loss (2) → `2B(4·M_a + 6·M_c)`.
 
 use crate::LearnError;
-use crate::common::{Agent, stream_rng};
+use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng};
 use crate::env::{EnvError, Environment, EpisodeReport, Outcome, StepResult};
 use crate::nn::{Devices, matrix, to_host};
 use crate::preset::{Algo, AlgoConfig};
@@ -88,7 +89,9 @@ impl Environment for DummyEnv {
 
 /// Matrix-multiply FLOPs of one gradient update (see the module docs).
 pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
-    let c = cfg.common();
+    let Some(c) = cfg.off_policy() else {
+        return 0.0;
+    };
     let macs = |sizes: Vec<usize>| sizes.windows(2).map(|p| p[0] * p[1]).sum::<usize>() as f64;
     let b = c.batch_size as f64;
     match cfg.algo() {
@@ -102,6 +105,7 @@ pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
             let mc = macs(c.layers(obs_dim + act_dim, 1));
             2.0 * b * (4.0 * ma + 6.0 * mc)
         }
+        Algo::PpoKl | Algo::PpoClip | Algo::A3c => 0.0,
     }
 }
 
@@ -123,11 +127,12 @@ pub fn bench_updates(
     obs_dim: usize,
     updates: usize,
 ) -> Result<UpdateBench, LearnError> {
+    let c = off_policy(cfg)?;
     let mut agent = cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
-    let mut memory = cfg.common().memory(obs_dim, 2);
+    let mut memory = c.memory(obs_dim, 2);
     let mut rng = stream_rng(0, 5);
     let mut row = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
-    for _ in 0..(4 * cfg.common().batch_size).min(cfg.common().memory_capacity) {
+    for _ in 0..(4 * c.batch_size).min(c.memory_capacity) {
         let (o, a, n) = (row(obs_dim), row(2), row(obs_dim));
         memory.push(&o, &a, 0.5, &n, false);
     }
@@ -189,14 +194,18 @@ pub fn bench_training(
 ) -> Result<TrainBench, LearnError> {
     let mut cfg = cfg.clone();
     {
-        let c = cfg.common_mut();
+        let c = cfg
+            .off_policy_mut()
+            .ok_or_else(|| LearnError::config("algo", "not a replay-based algorithm"))?;
         c.train_every = 1;
         c.gradient_steps = 1;
         c.learning_starts = c.batch_size;
     }
     let mut env = DummyEnv::new(obs_dim);
-    let mut agent: Box<dyn Agent> = cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
-    let mut memory = cfg.common().memory(obs_dim, 2);
+    let c = off_policy(&cfg)?;
+    let mut agent: Box<dyn OffPolicyAgent> =
+        cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
+    let mut memory = c.memory(obs_dim, 2);
     let mut opts = TrainOptions {
         episodes: 1,
         seed: 0,
@@ -206,29 +215,88 @@ pub fn bench_training(
         stop_after: None,
         time_limit_s: None,
     };
-    runner::train(
-        &mut env,
-        agent.as_mut(),
-        &mut memory,
-        cfg.common(),
-        &opts,
-        |_| {},
-    )?;
+    runner::train(&mut env, agent.as_mut(), &mut memory, c, &opts, |_| {})?;
     opts.episodes = 1 + episodes;
     opts.resume = true;
     let t = Instant::now();
-    let s = runner::train(
-        &mut env,
-        agent.as_mut(),
-        &mut memory,
-        cfg.common(),
-        &opts,
-        |_| {},
-    )?;
+    let s = runner::train(&mut env, agent.as_mut(), &mut memory, c, &opts, |_| {})?;
     let secs = t.elapsed().as_secs_f64();
     let steps = s.total_steps - 400;
     Ok(TrainBench {
         steps_per_s: steps as f64 / secs,
         steps,
     })
+}
+
+fn off_policy(cfg: &AlgoConfig) -> Result<&OffPolicyConfig, LearnError> {
+    cfg.off_policy()
+        .ok_or_else(|| LearnError::config("algo", "not a replay-based algorithm"))
+}
+
+/// Result of [`bench_on_policy`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct OnPolicyBench {
+    /// PPO: samples per second of collecting a batch (acting and stepping the dummy
+    /// environments, one batched forward pass per step).
+    pub collect_steps_per_s: Option<f64>,
+    /// PPO: samples per second of the update (all actor and critic epochs).
+    pub update_samples_per_s: Option<f64>,
+    /// Whole training: samples per second of collection and update together (A3C: of its
+    /// workers together, updates included).
+    pub steps_per_s: f64,
+    /// Samples measured.
+    pub samples: u64,
+}
+
+/// Throughput of an on-policy learner on dummy environments of width `obs_dim`: PPO over
+/// `rounds` batches (after one warm-up batch), collection and update timed apart; A3C over
+/// `rounds` episodes of a whole training run in `out` (its workers as configured).
+pub fn bench_on_policy(
+    cfg: &AlgoConfig,
+    obs_dim: usize,
+    rounds: u64,
+    out: &std::path::Path,
+) -> Result<OnPolicyBench, LearnError> {
+    let ppo = |c: &crate::ppo::PpoConfig, objective| -> Result<OnPolicyBench, LearnError> {
+        let mut envs: Vec<DummyEnv> = (0..c.episodes_per_batch)
+            .map(|_| DummyEnv::new(obs_dim))
+            .collect();
+        let (collect, update, samples) =
+            crate::ppo::bench(&mut envs, c, objective, rounds.max(1) as usize)?;
+        Ok(OnPolicyBench {
+            collect_steps_per_s: Some(collect),
+            update_samples_per_s: Some(update),
+            steps_per_s: 1.0 / (1.0 / collect + 1.0 / update),
+            samples,
+        })
+    };
+    match cfg {
+        AlgoConfig::PpoKl(c) => ppo(&c.ppo, crate::ppo::Objective::Kl(c.penalty)),
+        AlgoConfig::PpoClip(c) => ppo(
+            &c.ppo,
+            crate::ppo::Objective::Clip {
+                epsilon: c.clip_epsilon,
+            },
+        ),
+        AlgoConfig::A3c(_) => {
+            let opts = TrainOptions {
+                episodes: rounds.max(1),
+                seed: 0,
+                checkpoint_every: 0,
+                out: out.to_path_buf(),
+                resume: false,
+                stop_after: None,
+                time_limit_s: None,
+            };
+            let make = |_slot: usize| Ok(DummyEnv::new(obs_dim));
+            let s = crate::session::train(&make, cfg, &opts, &mut |_| {})?;
+            Ok(OnPolicyBench {
+                collect_steps_per_s: None,
+                update_samples_per_s: None,
+                steps_per_s: s.total_steps as f64 / s.session_s,
+                samples: s.total_steps,
+            })
+        }
+        _ => Err(LearnError::config("algo", "not an on-policy algorithm")),
+    }
 }
