@@ -469,7 +469,7 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     if jobs == 0 {
         return Err(usage("--jobs must be at least 1"));
     }
-    if args.max_minutes.is_some_and(|m| !(m > 0.0)) {
+    if args.max_minutes.is_some_and(|m| m.is_nan() || m <= 0.0) {
         return Err(usage("--max-minutes must be positive"));
     }
     let spec_path = args.out.join(EXPERIMENT_FILE);

@@ -406,10 +406,13 @@ struct Curve {
     bha: Vec<f64>,
 }
 
-type Curves = BTreeMap<(String, u8, String), Curve>;
+/// (reward, level, algorithm).
+type Key = (String, u8, String);
+type Curves = BTreeMap<Key, Curve>;
 
 fn load_curves(dir: &Path, spec: &ExperimentSpec, finished: &[CellSummary]) -> Result<Curves> {
-    let mut sums: BTreeMap<(String, u8, String), (Vec<f64>, Vec<f64>, usize)> = BTreeMap::new();
+    // Per key: sums of MAR and BHA per episode, and the number of seeds.
+    let mut sums: BTreeMap<Key, (Vec<f64>, Vec<f64>, usize)> = BTreeMap::new();
     for s in finished {
         let lines = read_episodes(&cell_dir(dir, &s.cell).join(EPISODES_FILE))?;
         let key = (s.cell.reward.clone(), s.cell.level, s.cell.algo.clone());

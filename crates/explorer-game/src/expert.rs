@@ -19,7 +19,7 @@
 //! 3. **Homing.** Pure pursuit of that fix (for a static target, proportional navigation and
 //!    pure pursuit coincide), with the game's own one-step motion model inverted: the action
 //!    is the desired direction whose step leaves the velocity on the line of sight (see
-//!    [`Expert::steer_onto`]; commanding the line of sight itself turns only a fifth of the
+//!    `OneStep::steer_onto`; commanding the line of sight itself turns only a fifth of the
 //!    angle per step). A point inside the UCAV's turning circle cannot be reached by turning
 //!    harder, so when the fix lies inside it the Expert flies straight on until it can turn
 //!    onto it.
@@ -30,7 +30,7 @@ use std::f64::consts::{FRAC_PI_2, PI};
 use crate::config::{Settings, Table1};
 use crate::env::{Env, StepInfo};
 use crate::geometry::MapPoint;
-use crate::motion::{Kinematics, TrajectoryFrame, integrate, planned_acceleration};
+use crate::motion::{TrajectoryFrame, planned_acceleration};
 use crate::play::Policy;
 
 /// Search height: the middle of the station's spawn band `U[2.375, 6.125]` km (§4).
@@ -192,13 +192,14 @@ impl Expert {
         if d < 2.0 * self.turn_radius * sin_a && cos_a < 0.5 {
             return action_of(e_v);
         }
-        // Aim from where the step ends: a few fixed-point rounds of "steer onto the line of
-        // sight from the next position".
+        // Aim from where the step ends: two rounds of "steer onto the line of sight from
+        // the next position".
+        let step = OneStep::new(self, vel);
         let mut want = los / d;
         let mut u = want;
-        for _ in 0..3 {
-            u = self.steer_onto(p, vel, want);
-            let next = self.step(p, vel, u).position;
+        for _ in 0..2 {
+            u = step.steer_onto(want);
+            let next = p + self.tau * vel + 0.5 * self.tau * self.tau * step.executed(u);
             let to_goal = goal - next;
             if to_goal.length_squared() == 0.0 {
                 break;
@@ -207,31 +208,62 @@ impl Expert {
         }
         action_of(u)
     }
+}
 
-    /// One step of the game's motion model (§5–6) with desired direction `u` (walls aside).
-    fn step(&self, p: DVec3, v: DVec3, u: DVec3) -> Kinematics {
-        let frame = TrajectoryFrame::of(v.normalize());
-        let limits = frame.limits(&self.params, self.lateral_limit);
-        integrate(
-            p,
+/// The game's one-step motion model (§5–6) for one velocity `v`: planned acceleration along
+/// a desired direction, then the speed cap (walls aside).
+struct OneStep {
+    v: DVec3,
+    e_v: DVec3,
+    frame: TrajectoryFrame,
+    limits: [f64; 3],
+    tau: f64,
+    v_max: f64,
+}
+
+impl OneStep {
+    fn new(expert: &Expert, v: DVec3) -> Self {
+        let e_v = v.normalize();
+        let frame = TrajectoryFrame::of(e_v);
+        let limits = frame.limits(&expert.params, expert.lateral_limit);
+        Self {
             v,
-            planned_acceleration(u, &frame, limits),
-            self.tau,
-            self.params.v_max,
-        )
+            e_v,
+            frame,
+            limits,
+            tau: expert.tau,
+            v_max: expert.params.v_max,
+        }
     }
 
-    /// The desired direction `u` whose step turns the velocity `v` as close to the unit
+    /// The velocity after the step with desired direction `u`.
+    fn velocity(&self, u: DVec3) -> DVec3 {
+        let v = self.v + self.tau * planned_acceleration(u, &self.frame, self.limits);
+        let speed2 = v.length_squared();
+        if speed2 > self.v_max * self.v_max {
+            v * (self.v_max / speed2.sqrt())
+        } else {
+            v
+        }
+    }
+
+    /// The executed acceleration `â` of the step with desired direction `u`.
+    fn executed(&self, u: DVec3) -> DVec3 {
+        (self.velocity(u) - self.v) / self.tau
+    }
+
+    /// The desired direction `u` whose step turns the velocity as close to the unit
     /// direction `want` as the overload limits allow.
     ///
     /// The planned acceleration is always the largest one along `u` (§5), so commanding `u =
     /// want` wastes most of it on the tangential axis (the speed cap then removes it) and
     /// turns only a fraction of the angle per step. Instead `u` is searched in the plane of
     /// `v` and `want` at angle `β` from `v`: the turn it produces rises with `β` to a maximum
-    /// and falls again, so a golden-section search finds the largest turn and a bisection
-    /// below it the exact one.
-    fn steer_onto(&self, p: DVec3, v: DVec3, want: DVec3) -> DVec3 {
-        let e_v = v.normalize();
+    /// beyond 90° and falls again. If `β = 90°` already turns far enough, a bisection on
+    /// `[0, 90°]` finds the exact `β`; otherwise a golden-section search finds the largest
+    /// turn (and a bisection below it the exact one, if reachable).
+    fn steer_onto(&self, want: DVec3) -> DVec3 {
+        let e_v = self.e_v;
         let off = want - want.dot(e_v) * e_v;
         if off.length_squared() < 1e-24 {
             return if want.dot(e_v) >= 0.0 {
@@ -244,13 +276,26 @@ impl Expert {
         let alpha = want.dot(perp).atan2(want.dot(e_v));
         let u_of = |beta: f64| beta.cos() * e_v + beta.sin() * perp;
         let turn = |beta: f64| {
-            let w = self.step(p, v, u_of(beta)).velocity;
+            let w = self.velocity(u_of(beta));
             w.dot(perp).atan2(w.dot(e_v))
         };
-        // Largest turn: golden-section search on [0, π].
+        let bisect = |mut lo: f64, mut hi: f64| {
+            for _ in 0..BISECTIONS {
+                let mid = 0.5 * (lo + hi);
+                if turn(mid) < alpha {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            u_of(0.5 * (lo + hi))
+        };
+        if turn(FRAC_PI_2) >= alpha {
+            return bisect(0.0, FRAC_PI_2);
+        }
         let g = 0.5 * (5f64.sqrt() - 1.0);
-        let (mut lo, mut hi) = (0.0, PI);
-        for _ in 0..40 {
+        let (mut lo, mut hi) = (FRAC_PI_2, PI);
+        for _ in 0..BISECTIONS {
             let (a, b) = (hi - g * (hi - lo), lo + g * (hi - lo));
             if turn(a) < turn(b) {
                 lo = a;
@@ -260,20 +305,15 @@ impl Expert {
         }
         let peak = 0.5 * (lo + hi);
         if turn(peak) <= alpha {
-            return u_of(peak);
+            u_of(peak)
+        } else {
+            bisect(FRAC_PI_2, peak)
         }
-        let (mut lo, mut hi) = (0.0, peak);
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if turn(mid) < alpha {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        u_of(0.5 * (lo + hi))
     }
 }
+
+/// Iterations of the bisection and golden-section searches (≈ 1e-6 rad).
+const BISECTIONS: usize = 22;
 
 /// The action `(φ/π, θ/(π/2))` of the desired direction `u` (§5).
 fn action_of(u: DVec3) -> [f64; 2] {
