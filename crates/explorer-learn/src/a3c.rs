@@ -561,7 +561,9 @@ pub fn train<E: Environment + Send>(
     });
     let next_stop = |from: u64| -> u64 {
         let every = opts.checkpoint_every;
-        let ckpt = from.checked_div(every).map_or(u64::MAX, |q| (q + 1) * every);
+        let ckpt = from
+            .checked_div(every)
+            .map_or(u64::MAX, |q| (q + 1) * every);
         ckpt.min(session_end)
     };
     let sched = Scheduler {

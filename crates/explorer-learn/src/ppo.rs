@@ -18,7 +18,8 @@
 //!    `R_t = Â_t + V_old(S_t)`.
 //!
 //! Each pass runs over the batch in shuffled minibatches, or as one full-batch step when
-//! `minibatch_size` is `None`.
+//! `minibatch_size` is `None`; with `target_kl` the policy passes stop once the batch's
+//! KL from `π_old` exceeds it.
 
 use crate::LearnError;
 use crate::checkpoint::{TensorMap, load_net, save_net};
@@ -94,6 +95,11 @@ pub struct PpoConfig {
     pub minibatch_size: Option<usize>,
     /// Normalise the advantages over each batch to mean 0 and standard deviation 1.
     pub normalize_advantage: bool,
+    /// Stop the policy passes over a batch early once `KL[π_old ‖ π_θ]` (its mean over the
+    /// batch, checked after each pass) exceeds this (`None`: always run `actor_epochs`;
+    /// CleanRL's `target_kl`).
+    #[serde(default)]
+    pub target_kl: Option<f64>,
 }
 
 impl PpoConfig {
@@ -121,17 +127,19 @@ impl PpoConfig {
             critic_epochs: 10,
             minibatch_size: None,
             normalize_advantage: false,
+            target_kl: None,
         }
     }
 
     /// Our `fast` preset (docs/DECISIONS.md): two hidden layers of 64, Adam 3×10⁻⁴ / 10⁻³,
     /// γ = 0.97, λ = 0.95, 8 episodes per batch, minibatches of 256, 10 + 10 epochs,
-    /// σ starting at e^−0.5, gradient clip 0.5, normalised advantages.
+    /// σ starting at e^−0.5, gradient clip 0.5, normalised observations and advantages,
+    /// policy passes stopped early at a KL of 0.02.
     pub fn fast() -> Self {
         Self {
             common: OnPolicyConfig {
                 hidden: vec![64, 64],
-                actor_lr: 3e-4,
+                actor_lr: 1e-4,
                 critic_lr: 1e-3,
                 gamma: 0.97,
                 gae_lambda: 0.95,
@@ -146,6 +154,7 @@ impl PpoConfig {
             critic_epochs: 10,
             minibatch_size: Some(256),
             normalize_advantage: true,
+            target_kl: Some(0.02),
         }
     }
 
@@ -162,6 +171,11 @@ impl PpoConfig {
         }
         if self.critic_epochs == 0 {
             return bad("critic_epochs", "must be at least 1");
+        }
+        if let Some(kl) = self.target_kl
+            && !(kl.is_finite() && kl > 0.0)
+        {
+            return bad("target_kl", "must be positive (or null: no early stop)");
         }
         if self.minibatch_size == Some(0) {
             return bad("minibatch_size", "must be at least 1 (or null: full batch)");
@@ -488,6 +502,19 @@ impl Ppo {
         let g = &grad_device;
 
         // policy loss, Eq. 18 or Eq. 19 (maximised: its negative is minimised).
+        let old_mean_t = matrix(old_mean.clone(), n, ad, &self.dev.plain);
+        let old_log_std_t = matrix(old_log_std_host.clone(), 1, ad, &self.dev.plain);
+        let batch_kl = |actor: &GaussianActor| -> f64 {
+            let new = actor.frozen();
+            gaussian_kl(
+                old_mean_t.clone(),
+                old_log_std_t.clone(),
+                new.mean(x_all.clone()),
+                new.log_std(),
+            )
+            .mean()
+            .into_scalar::<f32>() as f64
+        };
         let mut actor_loss_sum = 0.0;
         let mut actor_steps = 0u64;
         for _ in 0..self.cfg.actor_epochs {
@@ -521,18 +548,16 @@ impl Ppo {
                     .step(&mut self.actor, grads, c.max_grad_norm, g);
                 actor_steps += 1;
             }
+            if self
+                .cfg
+                .target_kl
+                .is_some_and(|t| batch_kl(&self.actor) > t)
+            {
+                break;
+            }
         }
         if let Objective::Kl(KlPenalty::Adaptive { target, .. }) = self.objective {
-            let new = self.actor.frozen();
-            let kl = gaussian_kl(
-                matrix(old_mean, n, ad, &self.dev.plain),
-                matrix(old_log_std_host, 1, ad, &self.dev.plain),
-                new.mean(x_all),
-                new.log_std(),
-            )
-            .mean()
-            .into_scalar::<f32>() as f64;
-            self.beta = adapt_beta(self.beta, kl, target);
+            self.beta = adapt_beta(self.beta, batch_kl(&self.actor), target);
         }
 
         // value loss, Eq. 21's (R − V)² with R = Â + V_old.
