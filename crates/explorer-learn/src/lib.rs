@@ -1,17 +1,20 @@
-//! Deep reinforcement learning for the Explorer game (§4 of You, Diao & Gao 2019): the
-//! off-policy learners DDPG (§4.2.1, Eqs. 16–17) and SAC (§4.2.4, Eq. 22), the pieces every
-//! learner shares (MLP builder, policy heads, replay memory, soft update Eq. 14, Adam,
-//! gradient clipping), the training loop with metrics, checkpoints and resume, and the
-//! evaluation of a frozen policy.
+//! Deep reinforcement learning for the Explorer game (§4 of You, Diao & Gao 2019): the five
+//! learners of the paper's framework — DDPG (§4.2.1, Eqs. 16–17), PPO with the KL penalty or
+//! the clipped objective (§4.2.2, Eqs. 18–19), A3C (§4.2.3, Eqs. 20–21) and SAC (§4.2.4,
+//! Eq. 22) — the pieces they share, the training loops with metrics, checkpoints and resume,
+//! and the evaluation of a frozen policy. [`session::train`] and [`session::load_agent`] are
+//! the one entry point for every algorithm.
 //!
 //! Tensors and reverse-mode autograd come from burn 0.22 on its Flex CPU backend
 //! (docs/DECISIONS.md). The learners see the game only through [`env::Environment`]; the
 //! adapter lives in [`game`].
 //!
-//! Code map: [`nn`] (networks), [`optim`] (Adam, clipping, soft update), [`dist`] (tanh and
-//! Gaussian heads), [`replay`] (memory, bootstrapping rule), [`noise`] (DDPG exploration),
-//! [`common`] (shared settings and the [`common::Agent`] trait), [`ddpg`], [`sac`],
-//! [`runner`] (train / evaluate / resume), [`checkpoint`] (files), [`preset`] (named settings).
+//! Code map: [`session`] (train / load any algorithm), [`nn`] (networks), [`optim`] (Adam,
+//! shared RMSProp, clipping, soft update), [`dist`] (tanh and Gaussian heads), [`replay`]
+//! (memory, bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings,
+//! the [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian
+//! policy, GAE, trajectories), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`runner`] (the replay
+//! loop, the run folder, evaluation), [`checkpoint`] (files), [`preset`] (named settings).
 #![deny(missing_docs)]
 
 pub mod a3c;
