@@ -27,7 +27,7 @@ use explorer_learn::common::derive_seed;
 use explorer_learn::env::{Environment, EpisodeReport, Outcome};
 use explorer_learn::game::GameEnv;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::runner::{self, EpisodeRow, TrainOptions};
+use explorer_learn::runner::{self, EpisodeRow, EvalSummary, TrainOptions};
 use explorer_learn::session;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
@@ -189,38 +189,15 @@ impl Cell {
     }
 }
 
-/// Test-phase statistics of a cell (`cell.json`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PhaseStats {
-    /// Episodes.
-    pub episodes: u64,
-    /// Win rate (share).
-    pub wr: f64,
-    /// Track rate (share).
-    pub tr: f64,
-    /// Miss rate (share).
-    pub miss: f64,
-    /// Mean episode length in steps.
-    pub mean_steps: f64,
-    /// Mean MAR (Eq. 23).
-    pub mar: f64,
-    /// Mean BHA.
-    pub bha: f64,
-    /// Mean facing angle.
-    pub facing: f64,
-    /// Mean return.
-    pub mean_return: f64,
-}
-
 /// A finished cell's summary (`cell.json`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CellSummary {
     /// The cell.
     pub cell: Cell,
     /// The training episodes' statistics.
-    pub train: PhaseStats,
+    pub train: EvalSummary,
     /// The test episodes' statistics.
-    pub test: PhaseStats,
+    pub test: EvalSummary,
     /// Training time CT in hours (the learner's training wall time; for Random and the
     /// Expert the time they took to play the training episodes).
     pub ct_hours: f64,
@@ -295,27 +272,9 @@ fn parse_outcome(s: &str) -> Option<Outcome> {
     })
 }
 
-/// Statistics of some episodes.
-pub fn stats<'a>(lines: impl IntoIterator<Item = &'a EpisodeReport>) -> PhaseStats {
-    let reports: Vec<&EpisodeReport> = lines.into_iter().collect();
-    let n = reports.len();
-    if n == 0 {
-        return PhaseStats::default();
-    }
-    let k = n as f64;
-    let share = |o: Outcome| reports.iter().filter(|r| r.outcome == o).count() as f64 / k;
-    let mean = |f: fn(&EpisodeReport) -> f64| reports.iter().map(|r| f(r)).sum::<f64>() / k;
-    PhaseStats {
-        episodes: n as u64,
-        wr: share(Outcome::Win),
-        tr: share(Outcome::Track),
-        miss: share(Outcome::Miss),
-        mean_steps: mean(|r| f64::from(r.steps)),
-        mar: mean(|r| r.mean_accumulated_reward),
-        bha: mean(|r| r.bha),
-        facing: mean(|r| r.facing_angle),
-        mean_return: mean(|r| r.episode_return),
-    }
+/// Statistics of some episodes (WR, TR, … as `explorer eval` reports them).
+fn stats<'a>(reports: impl IntoIterator<Item = &'a EpisodeReport>) -> EvalSummary {
+    EvalSummary::of(&reports.into_iter().copied().collect::<Vec<_>>())
 }
 
 fn list<T>(s: &str, what: &str, parse: impl Fn(&str) -> Result<T>) -> Result<Vec<T>> {

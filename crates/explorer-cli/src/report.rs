@@ -300,63 +300,54 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
         }
         s.push('\n');
     };
-    header(&mut s);
-    for reward in &rewards {
-        for (i, &level) in spec.levels.iter().enumerate() {
-            let label = if i == 0 { reward_symbol(reward) } else { "" };
-            s.push_str(&format!("| {label} | {level} |"));
-            for a in &spec.algos {
-                match find(reward, level, a) {
-                    Some(e) => {
-                        let n = e.seeds.len();
-                        s.push_str(&format!(
-                            " {} | {} | {} |",
-                            e.wr.show(n, 2),
-                            e.tr.show(n, 2),
-                            e.ct.show(n, 3)
-                        ));
-                    }
-                    None => s.push_str(" — | — | — |"),
+    // One row per reward and level, three columns per algorithm.
+    let rows = |s: &mut String, cell: &dyn Fn(&str, u8, &str) -> String| {
+        header(s);
+        for reward in &rewards {
+            for (i, &level) in spec.levels.iter().enumerate() {
+                let label = if i == 0 { reward_symbol(reward) } else { "" };
+                s.push_str(&format!("| {label} | {level} |"));
+                for a in &spec.algos {
+                    s.push_str(&cell(reward, level, a));
                 }
+                s.push('\n');
             }
-            s.push('\n');
         }
-    }
-
+    };
+    rows(&mut s, &|reward, level, a| match find(reward, level, a) {
+        Some(e) => {
+            let n = e.seeds.len();
+            format!(
+                " {} | {} | {} |",
+                e.wr.show(n, 2),
+                e.tr.show(n, 2),
+                e.ct.show(n, 3)
+            )
+        }
+        None => " — | — | — |".into(),
+    });
     s.push_str("\n## Ours beside the paper's (ours / paper)\n\n");
     s.push_str(
         "The paper's values are its Table 3 (`data/paper_table3.csv`); it has no Expert. The \
          paper's game used the released game's body sizes (`--bodies reference`).\n\n",
     );
-    header(&mut s);
-    for reward in &rewards {
-        for (i, &level) in spec.levels.iter().enumerate() {
-            let label = if i == 0 { reward_symbol(reward) } else { "" };
-            s.push_str(&format!("| {label} | {level} |"));
-            for a in &spec.algos {
-                let e = find(reward, level, a);
-                let paper = paper_table3()
-                    .get(&(reward.to_string(), level, a.clone()))
-                    .copied();
-                let ours = |f: fn(&TableEntry) -> f64, d: usize| {
-                    e.map_or("—".to_string(), |e| format!("{:.d$}", f(e)))
-                };
-                let theirs = |f: fn(&PaperCell) -> f64, d: usize| {
-                    paper.map_or("—".to_string(), |p| format!("{:.d$}", f(&p)))
-                };
-                s.push_str(&format!(
-                    " {} / {} | {} / {} | {} / {} |",
-                    ours(|e| e.wr.mean, 2),
-                    theirs(|p| p.wr, 2),
-                    ours(|e| e.tr.mean, 2),
-                    theirs(|p| p.tr, 2),
-                    ours(|e| e.ct.mean, 3),
-                    theirs(|p| p.ct, 2),
-                ));
-            }
-            s.push('\n');
-        }
-    }
+    let paper = paper_table3();
+    rows(&mut s, &|reward, level, a| {
+        let e = find(reward, level, a);
+        let p = paper
+            .get(&(reward.to_string(), level, a.to_string()))
+            .copied();
+        let pair = |ours: Option<f64>, theirs: Option<f64>, d: usize| {
+            let show = |v: Option<f64>| v.map_or("—".to_string(), |v| format!("{v:.d$}"));
+            format!("{} / {}", show(ours), show(theirs))
+        };
+        format!(
+            " {} | {} | {} |",
+            pair(e.map(|e| e.wr.mean), p.map(|p| p.wr), 2),
+            pair(e.map(|e| e.tr.mean), p.map(|p| p.tr), 2),
+            pair(e.map(|e| e.ct.mean), p.map(|p| p.ct), 3),
+        )
+    });
     s.push_str("\n## Mean test episode length (steps; a win ends an episode early)\n\n");
     s.push_str("| Reward | Level |");
     for a in &spec.algos {
