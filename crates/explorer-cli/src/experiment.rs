@@ -100,6 +100,11 @@ pub struct ExperimentArgs {
     /// continue with --resume).
     #[arg(long)]
     max_minutes: Option<f64>,
+    /// A training budget per learner cell, minutes of training wall time: a learner trains
+    /// for `--train` episodes or this long, whichever ends first, and is then tested on the
+    /// same test episodes (`cell.json` records how many episodes it trained).
+    #[arg(long)]
+    train_minutes: Option<f64>,
 }
 
 /// What plays a cell.
@@ -162,6 +167,9 @@ pub struct ExperimentSpec {
     pub collision: CollisionMode,
     /// Seeds.
     pub seeds: Vec<u64>,
+    /// Training budget per learner cell, minutes (none: train all `train` episodes).
+    #[serde(default)]
+    pub train_minutes: Option<f64>,
     /// The `explorer` version that created the experiment.
     pub version: String,
 }
@@ -370,6 +378,7 @@ impl ExperimentSpec {
             bodies: args.bodies.clone(),
             collision: args.collision,
             seeds,
+            train_minutes: args.train_minutes,
             version: env!("CARGO_PKG_VERSION").to_string(),
         })
     }
@@ -430,6 +439,9 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     }
     if args.max_minutes.is_some_and(|m| m.is_nan() || m <= 0.0) {
         return Err(usage("--max-minutes must be positive"));
+    }
+    if args.train_minutes.is_some_and(|m| m.is_nan() || m <= 0.0) {
+        return Err(usage("--train-minutes must be positive"));
     }
     let spec_path = args.out.join(EXPERIMENT_FILE);
     let spec = if args.resume {
@@ -655,11 +667,22 @@ fn train_and_test(
     let run_dir = dir.join("run");
     let resume = explorer_learn::checkpoint::find_checkpoint(&run_dir.join(runner::CHECKPOINT_DIR))
         .is_some();
-    let time_limit_s = deadline.map(|d| {
-        d.saturating_duration_since(Instant::now())
-            .as_secs_f64()
-            .max(0.0)
+    // Two limits on this session's training: the experiment's deadline (a stop leaves the
+    // cell unfinished) and the cell's training budget (a stop ends training: test next).
+    let to_deadline = deadline.map(|d| d.saturating_duration_since(Instant::now()).as_secs_f64());
+    let budget_left = spec.train_minutes.map(|m| {
+        let trained_s = if resume {
+            last_wall_s(&run_dir.join(runner::METRICS_FILE))
+        } else {
+            0.0
+        };
+        (m * 60.0 - trained_s).max(0.0)
     });
+    let time_limit_s = match (to_deadline, budget_left) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    };
+    let budget_binds = budget_left.is_some_and(|b| to_deadline.is_none_or(|a| b <= a));
     let opts = TrainOptions {
         episodes: spec.train,
         seed,
@@ -683,10 +706,10 @@ fn train_and_test(
         bar.inc(1);
     };
     let summary = train_learner(game, learn, &opts, &mut on_episode)?;
-    if summary.episodes < spec.train {
+    if summary.episodes < spec.train && !budget_binds {
         return Ok(None);
     }
-    let mut lines = read_training_rows(&run_dir.join(runner::METRICS_FILE), spec.train)?;
+    let mut lines = read_training_rows(&run_dir.join(runner::METRICS_FILE), summary.episodes)?;
     let ct = lines.last().map_or(0.0, |l| l.wall_s);
     bar.set_position(spec.train);
     bar.set_message("test");
@@ -787,6 +810,19 @@ fn read_training_rows(path: &Path, train: u64) -> Result<Vec<EpisodeLine>> {
         );
     }
     Ok(out)
+}
+
+/// The wall time of a run's last training episode (0 without one).
+fn last_wall_s(metrics: &Path) -> f64 {
+    std::fs::read_to_string(metrics)
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .skip(1)
+                .last()
+                .and_then(|l| l.rsplit(',').next().and_then(|w| w.parse().ok()))
+        })
+        .unwrap_or(0.0)
 }
 
 /// Reads a cell's `episodes.csv`.

@@ -157,6 +157,9 @@ pub struct TableEntry {
     pub ct: MeanStd,
     /// Mean test episode length, steps.
     pub mean_steps: MeanStd,
+    /// Training episodes played (fewer than the experiment's `train` when a
+    /// `--train-minutes` budget ended training first).
+    pub train_episodes: MeanStd,
     /// The paper's numbers, where it has this cell.
     pub paper: Option<PaperCell>,
 }
@@ -202,6 +205,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>> {
                     tr: pick(|c| 100.0 * c.test.tr),
                     ct: pick(|c| c.ct_hours),
                     mean_steps: pick(|c| c.test.mean_steps),
+                    train_episodes: pick(|c| c.train.episodes as f64),
                     paper: paper.get(&(reward.clone(), level, algo.clone())).copied(),
                 });
             }
@@ -267,7 +271,7 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
          train and the last {} test (frozen, deterministic policy); seeds {seeds} (mean ± std \
          over seeds where there are several). CT is the training wall time on this machine; \
          for Random and the Expert the time they took to play the training episodes. \
-         Written by `explorer report` (version {}).\n\n",
+         {}Written by `explorer report` (version {}).\n\n",
         spec.bodies,
         spec.collision,
         serde_json::to_value(spec.preset)
@@ -277,6 +281,10 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
         spec.episodes,
         spec.train,
         spec.episodes - spec.train,
+        spec.train_minutes.map_or(String::new(), |m| format!(
+            "Each learner trained for {} episodes or {m} minutes, whichever ended first. ",
+            spec.train
+        )),
         env!("CARGO_PKG_VERSION"),
     ));
     let find = |reward: &str, level: u8, algo: &str| {
@@ -348,6 +356,32 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             pair(e.map(|e| e.ct.mean), p.map(|p| p.ct), 3),
         )
     });
+    if let Some(m) = spec.train_minutes {
+        s.push_str(&format!(
+            "\n## Training episodes played (budget: {m} minutes of training per learner cell)\n\n"
+        ));
+        s.push_str("| Reward | Level |");
+        for a in &spec.algos {
+            s.push_str(&format!(" {} |", display_name(a)));
+        }
+        s.push_str("\n|---|---|");
+        for _ in &spec.algos {
+            s.push_str("---:|");
+        }
+        s.push('\n');
+        for reward in &rewards {
+            for &level in &spec.levels {
+                s.push_str(&format!("| {} | {level} |", reward_symbol(reward)));
+                for a in &spec.algos {
+                    s.push_str(&match find(reward, level, a) {
+                        Some(e) => format!(" {:.0} |", e.train_episodes.mean),
+                        None => " — |".into(),
+                    });
+                }
+                s.push('\n');
+            }
+        }
+    }
     s.push_str("\n## Mean test episode length (steps; a win ends an episode early)\n\n");
     s.push_str("| Reward | Level |");
     for a in &spec.algos {
