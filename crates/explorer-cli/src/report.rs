@@ -356,11 +356,9 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             pair(e.map(|e| e.ct.mean), p.map(|p| p.ct), 3),
         )
     });
-    if let Some(m) = spec.train_minutes {
-        s.push_str(&format!(
-            "\n## Training episodes played (budget: {m} minutes of training per learner cell)\n\n"
-        ));
-        s.push_str("| Reward | Level |");
+    // Tables with one value per algorithm.
+    let one_value = |s: &mut String, title: &str, value: &dyn Fn(&TableEntry) -> String| {
+        s.push_str(&format!("\n## {title}\n\n| Reward | Level |"));
         for a in &spec.algos {
             s.push_str(&format!(" {} |", display_name(a)));
         }
@@ -373,37 +371,25 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             for &level in &spec.levels {
                 s.push_str(&format!("| {} | {level} |", reward_symbol(reward)));
                 for a in &spec.algos {
-                    s.push_str(&match find(reward, level, a) {
-                        Some(e) => format!(" {:.0} |", e.train_episodes.mean),
-                        None => " — |".into(),
-                    });
+                    let v = find(reward, level, a).map_or("—".to_string(), value);
+                    s.push_str(&format!(" {v} |"));
                 }
                 s.push('\n');
             }
         }
+    };
+    if let Some(m) = spec.train_minutes {
+        one_value(
+            &mut s,
+            &format!("Training episodes played (budget: {m} minutes of training per learner cell)"),
+            &|e| format!("{:.0}", e.train_episodes.mean),
+        );
     }
-    s.push_str("\n## Mean test episode length (steps; a win ends an episode early)\n\n");
-    s.push_str("| Reward | Level |");
-    for a in &spec.algos {
-        s.push_str(&format!(" {} |", display_name(a)));
-    }
-    s.push_str("\n|---|---|");
-    for _ in &spec.algos {
-        s.push_str("---:|");
-    }
-    s.push('\n');
-    for reward in &rewards {
-        for &level in &spec.levels {
-            s.push_str(&format!("| {} | {level} |", reward_symbol(reward)));
-            for a in &spec.algos {
-                s.push_str(&match find(reward, level, a) {
-                    Some(e) => format!(" {:.1} |", e.mean_steps.mean),
-                    None => " — |".into(),
-                });
-            }
-            s.push('\n');
-        }
-    }
+    one_value(
+        &mut s,
+        "Mean test episode length (steps; a win ends an episode early)",
+        &|e| format!("{:.1}", e.mean_steps.mean),
+    );
     if !unfinished.is_empty() {
         s.push_str(&format!(
             "\nNot finished ({}): {}. Continue with `explorer experiment --resume --out DIR`.\n",
