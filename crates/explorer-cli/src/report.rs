@@ -241,7 +241,8 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>> {
             "Figure 8: episode BHA, moving mean over 40 episodes",
         ),
     ] {
-        let fig = Figure {
+        let mut fig = Figure {
+            separate_segments: true,
             spec: &spec,
             curves: &curves,
             metric,
@@ -250,6 +251,7 @@ pub fn write_report(dir: &Path) -> Result<Vec<PathBuf>> {
         let png = dir.join(format!("{name}.png"));
         fig.write_png(&png)?;
         written.push(png);
+        fig.separate_segments = false;
         let svg = dir.join(format!("{name}.svg"));
         fig.write_svg(&svg)?;
         written.push(svg);
@@ -485,6 +487,8 @@ fn colour(algo: &str) -> RGBColor {
 }
 
 struct Figure<'a> {
+    /// Draw lines segment by segment (for the bitmap backend, see `draw_panel`).
+    separate_segments: bool,
     spec: &'a ExperimentSpec,
     curves: &'a Curves,
     metric: Metric,
@@ -639,6 +643,7 @@ impl Figure<'_> {
         let n = self.spec.episodes as f64;
         let mut chart = ChartBuilder::on(panel)
             .margin(10)
+            .margin_right(30)
             .caption(caption, ("sans-serif", 20))
             .x_label_area_size(32)
             .y_label_area_size(56)
@@ -663,8 +668,21 @@ impl Figure<'_> {
                 .iter()
                 .enumerate()
                 .filter(|(i, y)| (i % step == 0 || *i + 1 == v.len()) && y.is_finite())
-                .map(|(i, &y)| (i as f64, y));
-            chart.draw_series(LineSeries::new(points, colour(algo).stroke_width(2)))?;
+                .map(|(i, &y)| (i as f64, y))
+                .collect::<Vec<_>>();
+            let style = colour(algo).stroke_width(2);
+            if self.separate_segments {
+                // The bitmap backend joins thick polylines with unbounded miters, which
+                // shoot far out of the panel at the sharp one-episode spikes (a spawn next
+                // to the station, won on step 1): draw the segments one by one instead.
+                chart.draw_series(
+                    points
+                        .windows(2)
+                        .map(|w| PathElement::new(vec![w[0], w[1]], style)),
+                )?;
+            } else {
+                chart.draw_series(LineSeries::new(points, style))?;
+            }
         }
         let t = self.spec.train as f64;
         chart.draw_series(DashedLineSeries::new(
