@@ -9,6 +9,7 @@ mod bench;
 mod bench_learn;
 mod eval;
 mod game_args;
+mod grid;
 mod policy_choice;
 mod rates_report;
 mod render;
@@ -49,6 +50,9 @@ enum Command {
     Watch(watch::WatchArgs),
     /// Fly the UCAV yourself: ←/→ set the heading, ↑/↓ the pitch.
     Play(watch::PlayArgs),
+    /// The grid-cell network (§3.2): train, evaluate, draw rate maps.
+    #[command(subcommand)]
+    Grid(grid::GridCommand),
 }
 
 fn main() -> ExitCode {
@@ -63,6 +67,7 @@ fn main() -> ExitCode {
         Command::Render(args) => render::run(args),
         Command::Watch(args) => watch::watch(args),
         Command::Play(args) => watch::play(args),
+        Command::Grid(cmd) => grid::run(cmd),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -49,12 +49,18 @@ pub struct Adam {
 impl Adam {
     /// Fresh state (zero moments) for `net`, whose moments live on `plain`.
     pub fn new(config: AdamConfig, net: &Mlp, plain: &Device) -> Self {
+        Self::for_params(config, net.params(), plain)
+    }
+
+    /// Fresh state for any ordered parameter list (networks that are not an [`Mlp`], such
+    /// as the grid-cell LSTM).
+    pub fn for_params(config: AdamConfig, params: &[Tensor<2>], plain: &Device) -> Self {
         let zeros = |p: &Tensor<2>| Tensor::zeros(p.dims(), plain);
         Self {
             config,
             t: 0,
-            m: net.params().iter().map(zeros).collect(),
-            v: net.params().iter().map(zeros).collect(),
+            m: params.iter().map(zeros).collect(),
+            v: params.iter().map(zeros).collect(),
         }
     }
 
@@ -69,10 +75,24 @@ impl Adam {
     pub fn step(
         &mut self,
         net: &mut Mlp,
-        mut grads: Vec<Tensor<2>>,
+        grads: Vec<Tensor<2>>,
         max_grad_norm: Option<f64>,
         grad_device: &Device,
     ) -> Option<f64> {
+        let (params, norm) = self.step_params(net.params(), grads, max_grad_norm, grad_device);
+        net.set_params(params);
+        norm
+    }
+
+    /// [`Adam::step`] for an ordered parameter list: returns the updated parameters (fresh
+    /// leaves on `grad_device`) and the gradient norm before clipping, if clipping was asked.
+    pub fn step_params(
+        &mut self,
+        params: &[Tensor<2>],
+        mut grads: Vec<Tensor<2>>,
+        max_grad_norm: Option<f64>,
+        grad_device: &Device,
+    ) -> (Vec<Tensor<2>>, Option<f64>) {
         let norm = max_grad_norm.map(|max| clip_grad_norm(&mut grads, max));
         self.t += 1;
         let AdamConfig {
@@ -85,7 +105,7 @@ impl Adam {
         let bc2 = 1.0 - beta2.powf(self.t as f64);
         let step_size = lr / bc1;
         let mut updated = Vec::with_capacity(grads.len());
-        for (i, (p, g)) in net.params().iter().zip(grads).enumerate() {
+        for (i, (p, g)) in params.iter().zip(grads).enumerate() {
             let g = g.inner();
             let m = self.m[i].clone().mul_scalar(beta1) + g.clone().mul_scalar(1.0 - beta1);
             let v = self.v[i].clone().mul_scalar(beta2) + g.square().mul_scalar(1.0 - beta2);
@@ -95,8 +115,7 @@ impl Adam {
             self.v[i] = v;
             updated.push(new_leaf(value, grad_device));
         }
-        net.set_params(updated);
-        norm
+        (updated, norm)
     }
 
     /// The moments as host vectors: `(t, m, v)` in parameter order.
@@ -117,9 +136,21 @@ impl Adam {
         v: Vec<Vec<f32>>,
         plain: &Device,
     ) -> Self {
+        Self::from_host_params(config, net.params(), t, m, v, plain)
+    }
+
+    /// [`Adam::from_host`] for an ordered parameter list.
+    pub fn from_host_params(
+        config: AdamConfig,
+        params: &[Tensor<2>],
+        t: u64,
+        m: Vec<Vec<f32>>,
+        v: Vec<Vec<f32>>,
+        plain: &Device,
+    ) -> Self {
         let build = |host: Vec<Vec<f32>>| -> Vec<Tensor<2>> {
             host.into_iter()
-                .zip(net.params())
+                .zip(params)
                 .map(|(h, p)| {
                     let [r, c] = p.dims();
                     crate::nn::matrix(h, r, c, plain)

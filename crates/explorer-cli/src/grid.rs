@@ -1,0 +1,293 @@
+//! `explorer grid`: the grid-cell network of the paper's §3.2. `train` fits the LSTM to
+//! place- and head-direction-cell targets on generated trajectories (progress bar, periodic
+//! evaluation, atomic model files, `--resume`); `eval` reports the decoding error against
+//! the box-centre and dead-reckoning baselines; `maps` draws rate maps, grid scores and a
+//! decoded path.
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use explorer_game::Level;
+use explorer_grid::eval::{EvalReport, REPORT_STEPS, evaluate};
+use explorer_grid::train::{TrainOptions, train};
+use explorer_grid::{GridConfig, GridError, GridModel, InputMode};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+use crate::usage::usage;
+
+/// `explorer grid` subcommands.
+#[derive(Subcommand, Debug)]
+pub enum GridCommand {
+    /// Train a grid-cell network (writes a .safetensors model file).
+    Train(TrainArgs),
+    /// Decoding error of a model on held-out trajectories, next to two baselines.
+    Eval(EvalArgs),
+    /// Rate maps of the 16 units with the highest grid score, the score histogram and a
+    /// decoded path, as PNG files.
+    Maps(MapsArgs),
+}
+
+/// Options of `explorer grid train`.
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// Level whose cycle τ the trajectories use (0–3).
+    #[arg(long, default_value_t = 0)]
+    level: u8,
+    /// LSTM inputs: paper (pos+vel, §3.2.3) or velocity (velocity only, initial state from
+    /// the start's place and head-direction cells).
+    #[arg(long, default_value = "paper")]
+    inputs: String,
+    /// Optimiser steps (minibatches) in total.
+    #[arg(long)]
+    steps: u64,
+    /// Model seed (cell centres, weights, trajectories, dropout).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Model file to write.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue training the model in --out (its stored settings win; --steps may extend).
+    #[arg(long)]
+    resume: bool,
+    /// Trajectories per minibatch.
+    #[arg(long)]
+    batch: Option<usize>,
+    /// Number of place cells N.
+    #[arg(long)]
+    place_cells: Option<usize>,
+    /// Place-cell scale σ in normalised box units.
+    #[arg(long)]
+    place_scale: Option<f64>,
+    /// Adam learning rate.
+    #[arg(long)]
+    lr: Option<f64>,
+    /// Evaluate on held-out paths every this many steps (0: never).
+    #[arg(long, default_value_t = 100)]
+    eval_every: u64,
+    /// Write the model file every this many steps (and at the end).
+    #[arg(long, default_value_t = 50)]
+    checkpoint_every: u64,
+    /// Stop (with a saved model) after this many minutes; continue with --resume.
+    #[arg(long)]
+    max_minutes: Option<f64>,
+    /// Threads for the tensor kernels.
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+}
+
+/// Options of `explorer grid eval`.
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Model file (written by `explorer grid train`).
+    #[arg(long)]
+    model: PathBuf,
+    /// Held-out trajectories.
+    #[arg(long, default_value_t = 500)]
+    trajectories: usize,
+    /// Seed of the held-out trajectories.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Options of `explorer grid maps`.
+#[derive(Args, Debug)]
+pub struct MapsArgs {
+    /// Model file (written by `explorer grid train`).
+    #[arg(long)]
+    model: PathBuf,
+    /// Folder for the PNG files (created).
+    #[arg(long)]
+    out: PathBuf,
+    /// Held-out trajectories the rate maps average over.
+    #[arg(long, default_value_t = 1000)]
+    trajectories: usize,
+    /// Seed of the held-out trajectories.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+/// Run `explorer grid …`.
+pub fn run(cmd: GridCommand) -> Result<()> {
+    match cmd {
+        GridCommand::Train(args) => run_train(args),
+        GridCommand::Eval(args) => run_eval(args),
+        GridCommand::Maps(args) => run_maps(args),
+    }
+}
+
+/// A grid error as an input error (exit 2) when it is about a setting or a model file.
+fn grid_err(e: GridError) -> anyhow::Error {
+    match e {
+        GridError::Config { .. } | GridError::Model(_) => usage(e.to_string()),
+        other => anyhow::Error::new(other),
+    }
+}
+
+/// Loads a model file; a missing or malformed file is an input error (exit 2).
+pub fn load_model(path: &Path) -> Result<GridModel> {
+    if !path.is_file() {
+        return Err(usage(format!(
+            "grid model {} does not exist (train one with `explorer grid train --out FILE`)",
+            path.display()
+        )));
+    }
+    GridModel::load(path).map_err(grid_err)
+}
+
+fn run_train(args: TrainArgs) -> Result<()> {
+    if args.steps == 0 {
+        return Err(usage("--steps must be at least 1"));
+    }
+    if args.threads == 0 {
+        return Err(usage("--threads must be at least 1"));
+    }
+    let mut model = if args.resume {
+        load_model(&args.out)?
+    } else {
+        let mut config = GridConfig {
+            level: Level::from_index(args.level)?,
+            inputs: args.inputs.parse::<InputMode>().map_err(grid_err)?,
+            ..GridConfig::default()
+        };
+        if let Some(b) = args.batch {
+            config.batch = b;
+        }
+        if let Some(n) = args.place_cells {
+            config.place_cells = n;
+        }
+        if let Some(s) = args.place_scale {
+            config.place_scale = s;
+        }
+        if let Some(lr) = args.lr {
+            config.lr = lr;
+        }
+        GridModel::new(config, args.seed).map_err(grid_err)?
+    };
+    let opts = TrainOptions {
+        steps: args.steps,
+        eval_every: args.eval_every,
+        checkpoint_every: args.checkpoint_every,
+        out: args.out.clone(),
+        time_limit_s: args.max_minutes.map(|m| m * 60.0),
+    };
+    let c = &model.config;
+    eprintln!(
+        "grid network: inputs {}, level {}, N = {} place cells (σ = {}), M = {} head-direction cells (κ = {}), LSTM {} → {} features, batch {}, Adam lr {}",
+        c.inputs,
+        c.level.index(),
+        c.place_cells,
+        c.place_scale,
+        c.hd_cells,
+        c.hd_concentration,
+        c.lstm_units,
+        c.bottleneck,
+        c.batch,
+        c.lr
+    );
+    let bar = ProgressBar::new(args.steps);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_position(model.training.steps);
+    let mut smooth: Option<(f64, f64)> = None;
+    let summary = explorer_learn::runner::with_threads(args.threads, || {
+        train(&mut model, &opts, |p| {
+            let (l, e) = smooth.map_or((p.loss, p.train_error_km), |(l, e)| {
+                (0.95 * l + 0.05 * p.loss, 0.95 * e + 0.05 * p.train_error_km)
+            });
+            smooth = Some((l, e));
+            bar.set_message(format!("loss {l:6.3}  decoding error {e:5.2} km"));
+            bar.set_position(p.step);
+            if let Some(r) = &p.eval {
+                let at = |s: usize| {
+                    r.steps
+                        .iter()
+                        .find(|x| x.step == s)
+                        .map_or(f64::NAN, |x| x.model.mean_km)
+                };
+                bar.println(format!(
+                    "step {:6} ({:6.0} s): held-out error {:.2} / {:.2} / {:.2} / {:.2} km at steps 1 / 50 / 100 / 200",
+                    p.step,
+                    p.session_s,
+                    at(1),
+                    at(50),
+                    at(100),
+                    at(200)
+                ));
+            }
+        })
+    })
+    .map_err(|e| anyhow::anyhow!(e.to_string()))?
+    .map_err(grid_err)?;
+    bar.finish_and_clear();
+    eprintln!(
+        "trained to step {} ({:.2} steps/s, {:.0} s this session); loss {:.3} → {:.3}; model {}",
+        summary.steps,
+        summary.steps_per_s,
+        summary.session_s,
+        summary.loss_first_last.0,
+        summary.loss_first_last.1,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn run_eval(args: EvalArgs) -> Result<()> {
+    if args.trajectories == 0 {
+        return Err(usage("--trajectories must be at least 1"));
+    }
+    let model = load_model(&args.model)?;
+    let report = evaluate(&model, args.trajectories, &REPORT_STEPS, args.seed);
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+    } else {
+        print_report(&model, &report);
+    }
+    Ok(())
+}
+
+fn print_report(model: &GridModel, r: &EvalReport) {
+    println!(
+        "grid model ({} inputs, level {}, {} training steps, {:.0} s): {} held-out trajectories",
+        r.inputs, r.level, r.trained_steps, model.training.wall_s, r.trajectories
+    );
+    println!(
+        "{:>5}  {:>17}  {:>17}  {:>17}",
+        "step", "model mean/p95", "box centre", "dead reckoning"
+    );
+    for s in &r.steps {
+        println!(
+            "{:>5}  {:>7.2} / {:>5.2} km  {:>7.2} / {:>5.2} km  {:>7.2} / {:>5.2} km",
+            s.step,
+            s.model.mean_km,
+            s.model.p95_km,
+            s.box_centre.mean_km,
+            s.box_centre.p95_km,
+            s.dead_reckoning.mean_km,
+            s.dead_reckoning.p95_km
+        );
+    }
+    println!(
+        "mean decoding error over steps 1–{}: {:.2} km",
+        model.config.block_steps, r.mean_km_over_block
+    );
+}
+
+fn run_maps(args: MapsArgs) -> Result<()> {
+    if args.trajectories == 0 {
+        return Err(usage("--trajectories must be at least 1"));
+    }
+    let model = load_model(&args.model)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let summary =
+        explorer_grid::pictures::write_all(&model, args.trajectories, args.seed, &args.out)
+            .map_err(grid_err)?;
+    println!("{summary}");
+    Ok(())
+}
