@@ -6,7 +6,6 @@ use anyhow::Result;
 use clap::Args;
 use explorer_game::Rates;
 use explorer_learn::common::stream_rng;
-use explorer_learn::game::GameEnv;
 use explorer_learn::nn::Devices;
 use explorer_learn::runner::{self, EvalSummary};
 use serde_json::json;
@@ -49,7 +48,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
         return Err(usage("--threads must be at least 1"));
     }
     let cfg = RunConfig::load(&args.run)?;
-    let mut env = GameEnv::new(&cfg.game)?;
+    let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
+    let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref())?;
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
     let mut agent = cfg
         .learn

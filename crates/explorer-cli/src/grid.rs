@@ -6,14 +6,104 @@
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
-use explorer_game::Level;
+use explorer_game::{GameConfig, Level};
+use explorer_grid::GridEnv;
 use explorer_grid::eval::{EvalReport, REPORT_STEPS, evaluate};
 use explorer_grid::train::{TrainOptions, train};
 use explorer_grid::{GridConfig, GridError, GridModel, InputMode};
+use explorer_learn::env::{EnvError, Environment, StepResult};
+use explorer_learn::game::GameEnv;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
 use crate::usage::usage;
+
+/// The file name of the grid model copied into a training run's folder.
+pub const RUN_GRID_MODEL: &str = "grid-model.safetensors";
+
+/// A learning environment with either the game's own observation or the `grid` block
+/// (`--obs grid --grid-model FILE`: the game's `pos,vel` plus 512 grid features).
+#[derive(Clone, Debug)]
+pub enum TrainEnv {
+    /// The game's observation blocks.
+    Game(GameEnv),
+    /// `pos,vel,grid` (518 values).
+    Grid(Box<GridEnv<GameEnv>>),
+}
+
+impl TrainEnv {
+    /// The game of `game`, with the grid block of `grid_model` if given.
+    pub fn new(game: &GameConfig, grid_model: Option<&GridModel>) -> Result<Self> {
+        Ok(match grid_model {
+            Some(model) => TrainEnv::Grid(Box::new(GridEnv::game(game, model)?)),
+            None => TrainEnv::Game(GameEnv::new(game)?),
+        })
+    }
+}
+
+impl Environment for TrainEnv {
+    fn obs_dim(&self) -> usize {
+        match self {
+            TrainEnv::Game(e) => e.obs_dim(),
+            TrainEnv::Grid(e) => e.obs_dim(),
+        }
+    }
+    fn action_dim(&self) -> usize {
+        2
+    }
+    fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
+        match self {
+            TrainEnv::Game(e) => e.reset(seed),
+            TrainEnv::Grid(e) => e.reset(seed),
+        }
+    }
+    fn observation(&self) -> &[f32] {
+        match self {
+            TrainEnv::Game(e) => e.observation(),
+            TrainEnv::Grid(e) => e.observation(),
+        }
+    }
+    fn step(&mut self, action: &[f32]) -> Result<StepResult, EnvError> {
+        match self {
+            TrainEnv::Game(e) => e.step(action),
+            TrainEnv::Grid(e) => e.step(action),
+        }
+    }
+}
+
+/// Resolves `--obs` for `explorer train`: `grid` needs `--grid-model`, which is copied into
+/// the run folder; the game then provides `pos,vel`. Returns the game's observation blocks
+/// and the model (if any).
+pub fn resolve_obs(
+    obs: &str,
+    grid_model: Option<&Path>,
+    run_dir: &Path,
+) -> Result<(explorer_game::ObsSpec, Option<GridModel>)> {
+    if obs.trim() != "grid" {
+        if grid_model.is_some() {
+            return Err(usage("--grid-model is only used with --obs grid"));
+        }
+        return Ok((explorer_game::ObsSpec::parse(obs)?, None));
+    }
+    let path = grid_model.ok_or_else(|| {
+        usage("--obs grid needs --grid-model FILE (a model of `explorer grid train`)")
+    })?;
+    let model = load_model(path)?;
+    std::fs::create_dir_all(run_dir)
+        .with_context(|| format!("cannot create {}", run_dir.display()))?;
+    let copy = run_dir.join(RUN_GRID_MODEL);
+    std::fs::copy(path, &copy)
+        .with_context(|| format!("cannot copy {} to {}", path.display(), copy.display()))?;
+    Ok((explorer_game::ObsSpec::kinematics(), Some(model)))
+}
+
+/// The grid model of a training run folder, if its observation has the grid block.
+pub fn run_grid_model(run_dir: &Path, uses_grid: bool) -> Result<Option<GridModel>> {
+    if !uses_grid {
+        return Ok(None);
+    }
+    load_model(&run_dir.join(RUN_GRID_MODEL)).map(Some)
+}
 
 /// `explorer grid` subcommands.
 #[derive(Subcommand, Debug)]
@@ -25,6 +115,19 @@ pub enum GridCommand {
     /// Rate maps of the 16 units with the highest grid score, the score histogram and a
     /// decoded path, as PNG files.
     Maps(MapsArgs),
+    /// Cost of the `grid` observation per environment step (game alone vs game + grid).
+    Bench(BenchArgs),
+}
+
+/// Options of `explorer grid bench`.
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Model file (written by `explorer grid train`).
+    #[arg(long)]
+    model: PathBuf,
+    /// Environment steps to time.
+    #[arg(long, default_value_t = 40_000)]
+    steps: u64,
 }
 
 /// Options of `explorer grid train`.
@@ -115,6 +218,7 @@ pub fn run(cmd: GridCommand) -> Result<()> {
         GridCommand::Train(args) => run_train(args),
         GridCommand::Eval(args) => run_eval(args),
         GridCommand::Maps(args) => run_maps(args),
+        GridCommand::Bench(args) => run_bench(args),
     }
 }
 
@@ -210,15 +314,21 @@ fn run_train(args: TrainArgs) -> Result<()> {
                         .find(|x| x.step == s)
                         .map_or(f64::NAN, |x| x.model.mean_km)
                 };
-                bar.println(format!(
-                    "step {:6} ({:6.0} s): held-out error {:.2} / {:.2} / {:.2} / {:.2} km at steps 1 / 50 / 100 / 200",
+                let line = format!(
+                    "step {:6} ({:6.0} s): loss {:.3}, held-out error {:.2} / {:.2} / {:.2} / {:.2} km at steps 1 / 50 / 100 / 200",
                     p.step,
                     p.session_s,
+                    l,
                     at(1),
                     at(50),
                     at(100),
                     at(200)
-                ));
+                );
+                if bar.is_hidden() {
+                    eprintln!("{line}");
+                } else {
+                    bar.println(line);
+                }
             }
         })
     })
@@ -289,5 +399,43 @@ fn run_maps(args: MapsArgs) -> Result<()> {
         explorer_grid::pictures::write_all(&model, args.trajectories, args.seed, &args.out)
             .map_err(grid_err)?;
     println!("{summary}");
+    Ok(())
+}
+
+fn run_bench(args: BenchArgs) -> Result<()> {
+    if args.steps == 0 {
+        return Err(usage("--steps must be at least 1"));
+    }
+    let model = load_model(&args.model)?;
+    let game = GameConfig::default();
+    let time = |env: &mut TrainEnv| -> Result<f64> {
+        let start = std::time::Instant::now();
+        let mut episode = 0;
+        env.reset(episode)?;
+        for k in 0..args.steps {
+            let a = [((k as f32) * 0.37).sin(), 0.1];
+            if env.step(&a)?.done() {
+                episode += 1;
+                env.reset(episode)?;
+            }
+        }
+        Ok(start.elapsed().as_secs_f64() * 1e6 / args.steps as f64)
+    };
+    let plain = time(&mut TrainEnv::new(
+        &GameConfig {
+            observation: explorer_game::ObsSpec::kinematics(),
+            ..game.clone()
+        },
+        None,
+    )?)?;
+    let grid = time(&mut TrainEnv::new(&game, Some(&model))?)?;
+    let engine = model.engine();
+    println!(
+        "{} steps, level 0, 1 thread: game (pos,vel) {plain:.2} µs/step; game + grid block {grid:.2} µs/step; grid block {:.2} µs/step ({} MAC/step, {:.2} GFLOP/s)",
+        args.steps,
+        grid - plain,
+        engine.macs_per_step(),
+        2.0 * engine.macs_per_step() as f64 / ((grid - plain).max(1e-9) * 1e3)
+    );
     Ok(())
 }

@@ -68,6 +68,13 @@ impl PolicyChoice {
             }),
             PolicyChoice::RunDir(dir) if dir.is_dir() => {
                 let cfg = crate::train::RunConfig::load(dir)?;
+                if cfg.grid {
+                    return Err(usage(format!(
+                        "--policy {}: runs with the grid observation cannot be replayed here yet \
+                         (use `explorer eval --run`)",
+                        dir.display()
+                    )));
+                }
                 let env = explorer_learn::game::GameEnv::new(&cfg.game)?;
                 let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
                 let mut agent = cfg

@@ -4,10 +4,9 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use explorer_game::{GameConfig, ObsSpec, SpawnRule};
+use explorer_game::{GameConfig, SpawnRule};
 use explorer_learn::LearnError;
 use explorer_learn::common::stream_rng;
-use explorer_learn::game::GameEnv;
 use explorer_learn::nn::Devices;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, TrainOptions};
@@ -29,9 +28,14 @@ pub struct TrainArgs {
     algo: String,
     #[command(flatten)]
     game: GameArgs,
-    /// Observation blocks, e.g. `paper` (pos,vel,target) or `pos,vel,target,track`.
+    /// Observation blocks, e.g. `paper` (pos,vel,target) or `pos,vel,target,track`, or
+    /// `grid` (pos,vel + 512 grid-cell features, Eq. 8; needs --grid-model).
     #[arg(long, default_value = "paper")]
     obs: String,
+    /// Grid-cell model for `--obs grid` (a file of `explorer grid train`; copied into the
+    /// run folder).
+    #[arg(long)]
+    grid_model: Option<PathBuf>,
     /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores).
     #[arg(long, default_value = "fast")]
     preset: String,
@@ -84,6 +88,10 @@ pub struct RunConfig {
     pub checkpoint_every: u64,
     /// The `explorer` version that wrote the file.
     pub version: String,
+    /// Whether the observation has the `grid` block (the model is the run folder's
+    /// `grid-model.safetensors`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub grid: bool,
 }
 
 impl RunConfig {
@@ -123,7 +131,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
     } else {
         let algo: Algo = args.algo.parse().map_err(learn_err)?;
         let preset: Preset = args.preset.parse().map_err(learn_err)?;
-        let mut game = args.game.config(ObsSpec::parse(&args.obs)?);
+        let (obs, grid_model) =
+            crate::grid::resolve_obs(&args.obs, args.grid_model.as_deref(), &args.out)?;
+        let mut game = args.game.config(obs);
         if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
             game.spawn = SpawnRule::Distance { min_km, max_km };
         }
@@ -135,10 +145,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
             episodes: args.episodes,
             checkpoint_every: args.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
+            grid: grid_model.is_some(),
         }
     };
     run.learn.validate().map_err(learn_err)?;
-    let mut env = GameEnv::new(&run.game)?;
+    let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
+    let mut env = crate::grid::TrainEnv::new(&run.game, grid_model.as_ref())?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);

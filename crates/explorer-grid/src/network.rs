@@ -195,9 +195,10 @@ pub fn loss(
     let (b, len, h) = (batch.batch, batch.len, dims.hidden);
     let rows = b * len;
     let p = |i: usize| params[i].clone();
+    // The inputs are constants: slicing them per step costs nothing in the backward pass
+    // (slicing a step out of a projected `[len·B, 4H]` tensor would, once per step).
     let x = matrix(batch.inputs.clone(), rows, dims.input, device);
-    // The input projection of every step at once; only the recurrence is sequential.
-    let xw = x.matmul(p(idx::W_IH)) + p(idx::B);
+    let (w_ih, bias) = (p(idx::W_IH), p(idx::B));
     let (mut hid, mut cell) = if dims.learned_init {
         let init = matrix(batch.init.clone(), b, dims.place + dims.hd, device);
         (
@@ -210,7 +211,8 @@ pub fn loss(
     let w_hh = p(idx::W_HH);
     let mut outputs = Vec::with_capacity(len);
     for t in 0..len {
-        let gates = xw.clone().narrow(0, t * b, b) + hid.matmul(w_hh.clone());
+        let x_t = x.clone().narrow(0, t * b, b);
+        let gates = x_t.matmul(w_ih.clone()) + bias.clone() + hid.matmul(w_hh.clone());
         let sig = activation::sigmoid(gates.clone());
         let i = sig.clone().narrow(1, 0, h);
         let f = sig.clone().narrow(1, h, h);

@@ -1,0 +1,175 @@
+//! End-to-end tests of `explorer grid` and `--obs grid` (issue 5): a tiny model trains,
+//! evaluates, draws its maps and feeds a short SAC run; bad input exits with code 2 and a
+//! message that names the problem.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn explorer(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_explorer"))
+        .args(args)
+        .output()
+        .expect("the explorer binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("explorer-grid-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn assert_usage(o: &Output, needle: &str) {
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(o));
+    assert!(stderr(o).contains(needle), "{}", stderr(o));
+}
+
+#[test]
+fn grid_errors_exit_2_with_a_message() {
+    let model = tmp("none.safetensors");
+    let m = model.to_str().unwrap();
+    assert_usage(
+        &explorer(&[
+            "grid", "train", "--inputs", "speed", "--steps", "1", "--out", m,
+        ]),
+        "unknown input mode",
+    );
+    assert_usage(
+        &explorer(&["grid", "train", "--steps", "0", "--out", m]),
+        "--steps",
+    );
+    assert_usage(
+        &explorer(&["grid", "train", "--level", "7", "--steps", "1", "--out", m]),
+        "level",
+    );
+    assert_usage(&explorer(&["grid", "eval", "--model", m]), "does not exist");
+    assert_usage(
+        &explorer(&["grid", "maps", "--model", m, "--out", "x"]),
+        "does not exist",
+    );
+    let junk = tmp("junk.safetensors");
+    std::fs::write(&junk, b"not a model").unwrap();
+    assert_usage(
+        &explorer(&["grid", "eval", "--model", junk.to_str().unwrap()]),
+        "safetensors",
+    );
+    let run = tmp("run-no-model");
+    let r = run.to_str().unwrap();
+    assert_usage(
+        &explorer(&[
+            "train",
+            "--algo",
+            "sac",
+            "--obs",
+            "grid",
+            "--episodes",
+            "1",
+            "--out",
+            r,
+        ]),
+        "--grid-model",
+    );
+    assert_usage(
+        &explorer(&[
+            "train",
+            "--algo",
+            "sac",
+            "--obs",
+            "paper",
+            "--grid-model",
+            m,
+            "--episodes",
+            "1",
+            "--out",
+            r,
+        ]),
+        "only used with --obs grid",
+    );
+}
+
+#[test]
+fn grid_train_eval_maps_and_a_grid_observation_run() {
+    let model = tmp("tiny.safetensors");
+    let m = model.to_str().unwrap();
+    let o = explorer(&[
+        "grid",
+        "train",
+        "--inputs",
+        "velocity",
+        "--steps",
+        "2",
+        "--batch",
+        "2",
+        "--place-cells",
+        "32",
+        "--eval-every",
+        "1",
+        "--seed",
+        "3",
+        "--out",
+        m,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("held-out error"), "{}", stderr(&o));
+    // --resume continues to a larger step count.
+    let o = explorer(&["grid", "train", "--steps", "3", "--resume", "--out", m]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("trained to step 3"), "{}", stderr(&o));
+    let o = explorer(&[
+        "grid",
+        "eval",
+        "--model",
+        m,
+        "--trajectories",
+        "5",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["trained_steps"], 3);
+    assert_eq!(v["steps"].as_array().unwrap().len(), 5);
+    assert!(v["steps"][0]["box_centre"]["mean_km"].as_f64().unwrap() > 1.0);
+    let maps = tmp("maps");
+    let o = explorer(&[
+        "grid",
+        "maps",
+        "--model",
+        m,
+        "--out",
+        maps.to_str().unwrap(),
+        "--trajectories",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "rates_slice0.png",
+        "rates_slice2.png",
+        "grid_scores.png",
+        "trajectory.png",
+    ] {
+        assert!(maps.join(f).is_file(), "{f}");
+    }
+    // SAC on the 518-value grid observation, then its evaluation.
+    let run = tmp("grid-run");
+    let r = run.to_str().unwrap();
+    let o = explorer(&[
+        "train",
+        "--algo",
+        "sac",
+        "--obs",
+        "grid",
+        "--grid-model",
+        m,
+        "--episodes",
+        "1",
+        "--out",
+        r,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(run.join("grid-model.safetensors").is_file());
+    let o = explorer(&["eval", "--run", r, "--episodes", "2", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
