@@ -367,19 +367,21 @@ fn print_report(model: &GridModel, r: &EvalReport) {
         r.inputs, r.level, r.trained_steps, model.training.wall_s, r.trajectories
     );
     println!(
-        "{:>5}  {:>17}  {:>17}  {:>17}",
-        "step", "model mean/p95", "box centre", "dead reckoning"
+        "{:>5}  {:>17}  {:>17}  {:>17}  {:>17}",
+        "step", "model mean/p95", "box centre", "dead reckoning", "target decoding"
     );
     for s in &r.steps {
         println!(
-            "{:>5}  {:>7.2} / {:>5.2} km  {:>7.2} / {:>5.2} km  {:>7.2} / {:>5.2} km",
+            "{:>5}  {:>7.2} / {:>5.2} km  {:>7.2} / {:>5.2} km  {:>7.2} / {:>5.2} km  {:>7.2} / {:>5.2} km",
             s.step,
             s.model.mean_km,
             s.model.p95_km,
             s.box_centre.mean_km,
             s.box_centre.p95_km,
             s.dead_reckoning.mean_km,
-            s.dead_reckoning.p95_km
+            s.dead_reckoning.p95_km,
+            s.target_decoding.mean_km,
+            s.target_decoding.p95_km
         );
     }
     println!(

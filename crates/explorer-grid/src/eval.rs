@@ -2,7 +2,8 @@
 //! decoded from the predicted place cells (the probability-weighted mean of the top-3
 //! centres), at chosen steps, next to two baselines: always the box centre, and dead
 //! reckoning with the true velocity from the known start (what path integration should
-//! approach).
+//! approach); and the decoding of the true targets, the resolution floor of the cells and
+//! the decoder.
 //!
 //! Held-out trajectories come from seeds salted apart from the training seeds, so no test
 //! path is ever trained on.
@@ -57,6 +58,9 @@ pub struct StepErrors {
     pub box_centre: ErrorStat,
     /// Dead reckoning with the true velocity from the known start.
     pub dead_reckoning: ErrorStat,
+    /// Decoding the true place-cell targets (Eq. 5): the resolution floor of the cells and
+    /// the decoder, what a perfect network would reach.
+    pub target_decoding: ErrorStat,
 }
 
 /// An evaluation.
@@ -157,7 +161,8 @@ pub fn evaluate(
     let tau = model.config.tau();
     let v_max = explorer_game::Table1::default().v_max;
     let centre = MapPoint::new(0.0, 0.0, 0.5 * (H_MIN + H_MAX));
-    let mut per_step: Vec<[Vec<f64>; 3]> = vec![Default::default(); report_steps.len()];
+    let mut per_step: Vec<[Vec<f64>; 4]> = vec![Default::default(); report_steps.len()];
+    let mut targets = vec![0.0; model.place.len()];
     let mut block_sum = 0.0;
     let mut block_n = 0usize;
     for i in 0..trajectories {
@@ -173,16 +178,20 @@ pub fn evaluate(
             per_step[k][0].push(distance_km(decoded[s], truth));
             per_step[k][1].push(distance_km(centre, truth));
             per_step[k][2].push(distance_km(reckoned[s], truth));
+            model.place.activations(block.pos(s), &mut targets);
+            let floor = denormalise(model.place.decode(&targets));
+            per_step[k][3].push(distance_km(floor, truth));
         }
     }
     let steps = report_steps
         .iter()
         .zip(&mut per_step)
-        .map(|(&step, [m, c, d])| StepErrors {
+        .map(|(&step, [m, c, d, f])| StepErrors {
             step,
             model: ErrorStat::of(m),
             box_centre: ErrorStat::of(c),
             dead_reckoning: ErrorStat::of(d),
+            target_decoding: ErrorStat::of(f),
         })
         .collect();
     EvalReport {

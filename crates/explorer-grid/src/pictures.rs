@@ -88,19 +88,27 @@ fn colour_bar(
         );
     }
     c.stroke_rect(x, y, w, h, Line::solid(INK, 1.0));
-    c.text(x, y + h + 14.0, low, Face::Sans, 12.0, INK, Align::Left);
     c.text(
-        x + w,
-        y + h + 14.0,
-        high,
+        x - 6.0,
+        y + h - 1.0,
+        low,
         Face::Sans,
         12.0,
         INK,
         Align::Right,
     );
     c.text(
+        x + w + 6.0,
+        y + h - 1.0,
+        high,
+        Face::Sans,
+        12.0,
+        INK,
+        Align::Left,
+    );
+    c.text(
         x + w / 2.0,
-        y + h + 14.0,
+        y + h + 16.0,
         caption,
         Face::Sans,
         12.0,
@@ -148,7 +156,7 @@ fn rate_map_picture(
     slice: usize,
     path: &Path,
 ) -> Result<(), GridError> {
-    let px = 6.0;
+    let px = 7.0;
     let cell = BINS as f32 * px;
     let (cols, rows) = (4usize, TOP_UNITS.div_ceil(4));
     let (pad, head) = (18.0, 34.0);
@@ -160,7 +168,7 @@ fn rate_map_picture(
         w as f32 / 2.0,
         24.0,
         &format!(
-            "Grid network ({} inputs): top-{TOP_UNITS} units by grid score, altitude {lo:.1}–{hi:.1} km",
+            "Top-{TOP_UNITS} units by grid score ({} inputs), altitude {lo:.1}–{hi:.1} km",
             model.config.inputs
         ),
         Face::Bold,
@@ -172,7 +180,7 @@ fn rate_map_picture(
         w as f32 / 2.0,
         44.0,
         &format!(
-            "mean activation g over {BINS}×{BINS} bins of x, y ∈ [−7.5, 7.5] km (north up); {} samples in this slice",
+            "mean of g over {BINS}×{BINS} x–y bins of the 15 × 15 km box, north up; {} samples",
             maps.samples[slice]
         ),
         Face::Sans,
@@ -204,7 +212,7 @@ fn rate_map_picture(
             Align::Left,
         );
     }
-    let bar_w = 300.0;
+    let bar_w = 260.0;
     colour_bar(
         &mut c,
         (w as f32 - bar_w) / 2.0,
