@@ -24,18 +24,19 @@ pub const RUN_GRID_MODEL: &str = "grid-model.safetensors";
 /// A learning environment with either the game's own observation or the `grid` block
 /// (`--obs grid --grid-model FILE`: the game's `pos,vel` plus 512 grid features).
 #[derive(Clone, Debug)]
+#[allow(clippy::large_enum_variant)] // One per run; boxing would only add an indirection.
 pub enum TrainEnv {
     /// The game's observation blocks.
     Game(GameEnv),
     /// `pos,vel,grid` (518 values).
-    Grid(Box<GridEnv<GameEnv>>),
+    Grid(GridEnv<GameEnv>),
 }
 
 impl TrainEnv {
     /// The game of `game`, with the grid block of `grid_model` if given.
     pub fn new(game: &GameConfig, grid_model: Option<&GridModel>) -> Result<Self> {
         Ok(match grid_model {
-            Some(model) => TrainEnv::Grid(Box::new(GridEnv::game(game, model)?)),
+            Some(model) => TrainEnv::Grid(GridEnv::game(game, model)?),
             None => TrainEnv::Game(GameEnv::new(game)?),
         })
     }

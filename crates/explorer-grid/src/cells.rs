@@ -66,8 +66,8 @@ impl PlaceCells {
         let mut weight = 0.0;
         for &(p, i) in top.iter().filter(|(p, _)| p.is_finite()) {
             let w = (p as f64).max(1e-12);
-            for k in 0..3 {
-                sum[k] += w * self.centres[i][k];
+            for (s, c) in sum.iter_mut().zip(self.centres[i]) {
+                *s += w * c;
             }
             weight += w;
         }

@@ -169,8 +169,9 @@ pub fn evaluate(
         let block = generator.block(derive_seed(seed ^ EVAL_SALT, i as u64));
         let decoded = decode_block(model, &engine, &block);
         let reckoned = dead_reckoning(&block, tau, v_max);
-        for t in 1..=model.config.block_steps.min(block.len() - 1) {
-            block_sum += distance_km(decoded[t], block.map[t]);
+        let last = model.config.block_steps.min(block.len() - 1);
+        for (d, truth) in decoded[1..=last].iter().zip(&block.map[1..=last]) {
+            block_sum += distance_km(*d, *truth);
             block_n += 1;
         }
         for (k, &s) in report_steps.iter().enumerate() {

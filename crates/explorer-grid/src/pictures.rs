@@ -66,6 +66,7 @@ fn save(c: &Canvas, path: &Path) -> Result<(), GridError> {
         .map_err(|e| GridError::Picture(format!("{}: {e}", path.display())))
 }
 
+#[allow(clippy::too_many_arguments)]
 /// A horizontal colour bar at `(x, y)` of size `w × h` labelled `low` and `high`.
 fn colour_bar(
     c: &mut Canvas,

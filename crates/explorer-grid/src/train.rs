@@ -186,7 +186,7 @@ pub fn train(
 
         let train_error_km = batch_error_km(model, &batch, to_host(log_pc));
         let step = model.training.steps;
-        let eval = (opts.eval_every > 0 && step % opts.eval_every == 0).then(|| {
+        let eval = (opts.eval_every > 0 && step.is_multiple_of(opts.eval_every)).then(|| {
             model.params = crate::network::Params::from_tensors(dims, &params);
             eval::evaluate(
                 model,
@@ -196,7 +196,10 @@ pub fn train(
             )
         });
         let session_s = start.elapsed().as_secs_f64();
-        if opts.checkpoint_every > 0 && step % opts.checkpoint_every == 0 && step < opts.steps {
+        if opts.checkpoint_every > 0
+            && step.is_multiple_of(opts.checkpoint_every)
+            && step < opts.steps
+        {
             store(model, &params, &adam, wall_offset + session_s)?;
         }
         on_progress(&Progress {
