@@ -1,4 +1,5 @@
-//! `explorer train`: train DDPG or SAC on the game, with a progress bar, per-episode metrics
+//! `explorer train`: train any of the five learners (DDPG, PPO (KL), PPO (CLIP), A3C, SAC)
+//! on the game, with a progress bar, per-episode metrics
 //! (`metrics.csv`), the resolved configuration (`config.json`) and atomic checkpoints in the
 //! run folder; `--resume` continues a killed run where its last checkpoint left it.
 
@@ -6,10 +7,9 @@ use anyhow::{Context, Result};
 use clap::Args;
 use explorer_game::{GameConfig, SpawnRule};
 use explorer_learn::LearnError;
-use explorer_learn::common::stream_rng;
-use explorer_learn::nn::Devices;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, TrainOptions};
+use explorer_learn::session;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -23,7 +23,7 @@ pub const CONFIG_FILE: &str = "config.json";
 /// Options of `explorer train`.
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    /// Learning algorithm: ddpg or sac.
+    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c or sac.
     #[arg(long)]
     algo: String,
     #[command(flatten)]
@@ -48,9 +48,14 @@ pub struct TrainArgs {
     /// Run folder (created).
     #[arg(long)]
     out: PathBuf,
-    /// Threads for the tensor kernels (1 is fastest for these network sizes).
+    /// Threads for the tensor kernels (1 is fastest for these network sizes; A3C's workers
+    /// use one each).
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// A3C worker threads (default: the preset's, i.e. one per core). Only one worker is
+    /// reproducible.
+    #[arg(long)]
+    workers: Option<usize>,
     /// Continue the run in --out from its last checkpoint (its config.json wins over the
     /// game and learner options given here; --episodes may extend the run).
     #[arg(long)]
@@ -124,7 +129,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if args.episodes == 0 {
         return Err(usage("--episodes must be at least 1"));
     }
-    let run = if args.resume {
+    let mut run = if args.resume {
         let mut stored = RunConfig::load(&args.out)?;
         stored.episodes = args.episodes;
         stored
@@ -148,21 +153,33 @@ pub fn run(args: TrainArgs) -> Result<()> {
             grid: grid_model.is_some(),
         }
     };
+    if let Some(w) = args.workers {
+        match &mut run.learn {
+            AlgoConfig::A3c(a) if w > 0 => a.workers = w,
+            AlgoConfig::A3c(_) => return Err(usage("--workers must be at least 1")),
+            other => {
+                return Err(usage(format!(
+                    "--workers applies to a3c only, not {}",
+                    other.algo()
+                )));
+            }
+        }
+    }
     run.learn.validate().map_err(learn_err)?;
     let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
-    let mut env = crate::grid::TrainEnv::new(&run.game, grid_model.as_ref())?;
+    // Fail on a bad game before writing anything.
+    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref())?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);
     std::fs::write(&config_path, serde_json::to_string_pretty(&run)?)
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
-    let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
-    let mut agent = run
-        .learn
-        .build(obs_dim, 2, stream_rng(run.seed, 0), Devices::flex())
-        .map_err(learn_err)?;
-    let mut memory = run.learn.common().memory(obs_dim, 2);
+    let game = run.game.clone();
+    let make_env = move |_slot: usize| {
+        crate::grid::TrainEnv::new(&game, grid_model.as_ref())
+            .map_err(|e| LearnError::config("game", e.to_string()))
+    };
     let opts = TrainOptions {
         episodes: run.episodes,
         seed: run.seed,
@@ -183,32 +200,25 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let mut last = (0u64, 0.0f64);
     let algo = run.learn.algo();
     let summary = runner::with_threads(args.threads, || {
-        runner::train(
-            &mut env,
-            agent.as_mut(),
-            &mut memory,
-            run.learn.common(),
-            &opts,
-            |row| {
-                if bar.position() == 0 {
-                    bar.set_position(row.episode);
-                    last = (row.total_steps - row.report.steps as u64, row.wall_s);
-                }
-                recent.push_back(row.report.outcome == explorer_learn::env::Outcome::Win);
-                if recent.len() > 100 {
-                    recent.pop_front();
-                }
-                let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
-                let rate = (row.total_steps - last.0) as f64 / (row.wall_s - last.1).max(1e-9);
-                bar.set_message(format!(
-                    "{algo:?} WR(last {}) {:5.1}%  {:6.0} steps/s",
-                    recent.len(),
-                    100.0 * wins,
-                    rate
-                ));
-                bar.inc(1);
-            },
-        )
+        session::train(&make_env, &run.learn, &opts, &mut |row| {
+            if bar.position() == 0 {
+                bar.set_position(row.episode);
+                last = (row.total_steps - row.report.steps as u64, row.wall_s);
+            }
+            recent.push_back(row.report.outcome == explorer_learn::env::Outcome::Win);
+            if recent.len() > 100 {
+                recent.pop_front();
+            }
+            let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
+            let rate = (row.total_steps - last.0) as f64 / (row.wall_s - last.1).max(1e-9);
+            bar.set_message(format!(
+                "{algo} WR(last {}) {:5.1}%  {:6.0} steps/s",
+                recent.len(),
+                100.0 * wins,
+                rate
+            ));
+            bar.inc(1);
+        })
     })
     .map_err(learn_err)?
     .map_err(learn_err)?;

@@ -10,7 +10,7 @@
 use burn::tensor::Tensor;
 use explorer_learn::common::{derive_seed, stream_rng};
 use explorer_learn::nn::{Devices, matrix, to_host};
-use explorer_learn::optim::{Adam, AdamConfig};
+use explorer_learn::optim::{Adam, AdamConfig, grads_of};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -67,6 +67,29 @@ pub struct TrainSummary {
     pub steps_per_s: f64,
     /// Mean loss over the first and the last 10 % of this session's steps.
     pub loss_first_last: (f64, f64),
+}
+
+/// The network's parameters as trainable tensors, in [`Dims::layout`] order (what the
+/// learners' Adam updates).
+struct Trainable {
+    tensors: Vec<Tensor<2>>,
+    dims: Dims,
+}
+
+impl explorer_learn::nn::Params for Trainable {
+    fn params(&self) -> &[Tensor<2>] {
+        &self.tensors
+    }
+    fn set_params(&mut self, params: Vec<Tensor<2>>) {
+        self.tensors = params;
+    }
+    fn param_names(&self) -> Vec<String> {
+        self.dims
+            .layout()
+            .iter()
+            .map(|(n, _)| n.to_string())
+            .collect()
+    }
 }
 
 /// The minibatch of step `k`.
@@ -134,17 +157,20 @@ pub fn train(
     let dims = Dims::of(&model.config);
     let generator = Generator::new(&model.config);
     let adam_config = AdamConfig::with_lr(model.config.lr);
-    let mut params = model.params.to_tensors(&devices.grad);
+    let mut params = Trainable {
+        tensors: model.params.to_tensors(&devices.grad),
+        dims,
+    };
     let mut adam = match model.adam.take() {
-        Some((t, m, v)) => Adam::from_host_params(adam_config, &params, t, m, v, &devices.plain),
-        None => Adam::for_params(adam_config, &params, &devices.plain),
+        Some((t, m, v)) => Adam::from_host(adam_config, &params, t, m, v, &devices.plain),
+        None => Adam::new(adam_config, &params, &devices.plain),
     };
     let start = Instant::now();
     let wall_offset = model.training.wall_s;
     let first_step = model.training.steps;
     let mut losses = Vec::new();
-    let store = |model: &mut GridModel, params: &[Tensor<2>], adam: &Adam, wall: f64| {
-        model.params = crate::network::Params::from_tensors(dims, params);
+    let store = |model: &mut GridModel, params: &Trainable, adam: &Adam, wall: f64| {
+        model.params = crate::network::Params::from_tensors(dims, &params.tensors);
         let (t, m, v) = adam.to_host();
         model.adam = Some((t, m, v));
         model.training.wall_s = wall;
@@ -167,19 +193,16 @@ pub fn train(
             let m = dropout_mask(rows, dims.bottleneck, model.config.dropout, &mut rng);
             matrix(m, rows, dims.bottleneck, &devices.grad)
         });
-        let (l, log_pc) = loss(dims, &params, &batch, mask, &devices.grad);
+        let (l, log_pc) = loss(dims, &params.tensors, &batch, mask, &devices.grad);
         let loss_value = l.clone().into_scalar::<f32>() as f64;
         let grads = l.backward();
-        let g: Vec<Tensor<2>> = params
-            .iter()
-            .map(|p| {
-                p.grad(&grads)
-                    .unwrap_or_else(|| Tensor::zeros(p.dims(), &devices.plain))
-            })
-            .collect();
-        let (updated, _) =
-            adam.step_params(&params, g, Some(model.config.max_grad_norm), &devices.grad);
-        params = updated;
+        let g = grads_of(&params, &grads);
+        adam.step(
+            &mut params,
+            g,
+            Some(model.config.max_grad_norm),
+            &devices.grad,
+        );
         model.training.steps += 1;
         model.training.last_loss = Some(loss_value);
         losses.push(loss_value);
@@ -187,7 +210,7 @@ pub fn train(
         let train_error_km = batch_error_km(model, &batch, to_host(log_pc));
         let step = model.training.steps;
         let eval = (opts.eval_every > 0 && step.is_multiple_of(opts.eval_every)).then(|| {
-            model.params = crate::network::Params::from_tensors(dims, &params);
+            model.params = crate::network::Params::from_tensors(dims, &params.tensors);
             eval::evaluate(
                 model,
                 PERIODIC_EVAL_TRAJECTORIES,
