@@ -5,9 +5,8 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use explorer_game::{GameConfig, ObsSpec, SpawnRule};
+use explorer_game::{GameConfig, SpawnRule};
 use explorer_learn::LearnError;
-use explorer_learn::game::GameEnv;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, TrainOptions};
 use explorer_learn::session;
@@ -29,9 +28,14 @@ pub struct TrainArgs {
     algo: String,
     #[command(flatten)]
     game: GameArgs,
-    /// Observation blocks, e.g. `paper` (pos,vel,target) or `pos,vel,target,track`.
+    /// Observation blocks, e.g. `paper` (pos,vel,target) or `pos,vel,target,track`, or
+    /// `grid` (pos,vel + 512 grid-cell features, Eq. 8; needs --grid-model).
     #[arg(long, default_value = "paper")]
     obs: String,
+    /// Grid-cell model for `--obs grid` (a file of `explorer grid train`; copied into the
+    /// run folder).
+    #[arg(long)]
+    grid_model: Option<PathBuf>,
     /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores).
     #[arg(long, default_value = "fast")]
     preset: String,
@@ -89,6 +93,10 @@ pub struct RunConfig {
     pub checkpoint_every: u64,
     /// The `explorer` version that wrote the file.
     pub version: String,
+    /// Whether the observation has the `grid` block (the model is the run folder's
+    /// `grid-model.safetensors`).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub grid: bool,
 }
 
 impl RunConfig {
@@ -128,7 +136,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
     } else {
         let algo: Algo = args.algo.parse().map_err(learn_err)?;
         let preset: Preset = args.preset.parse().map_err(learn_err)?;
-        let mut game = args.game.config(ObsSpec::parse(&args.obs)?);
+        let (obs, grid_model) =
+            crate::grid::resolve_obs(&args.obs, args.grid_model.as_deref(), &args.out)?;
+        let mut game = args.game.config(obs);
         if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
             game.spawn = SpawnRule::Distance { min_km, max_km };
         }
@@ -140,6 +150,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             episodes: args.episodes,
             checkpoint_every: args.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
+            grid: grid_model.is_some(),
         }
     };
     if let Some(w) = args.workers {
@@ -155,8 +166,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
     }
     run.learn.validate().map_err(learn_err)?;
+    let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
     // Fail on a bad game before writing anything.
-    GameEnv::new(&run.game)?;
+    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref())?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);
@@ -165,7 +177,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
 
     let game = run.game.clone();
     let make_env = move |_slot: usize| {
-        GameEnv::new(&game).map_err(|e| LearnError::config("game", e.to_string()))
+        crate::grid::TrainEnv::new(&game, grid_model.as_ref())
+            .map_err(|e| LearnError::config("game", e.to_string()))
     };
     let opts = TrainOptions {
         episodes: run.episodes,
