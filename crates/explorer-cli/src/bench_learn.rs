@@ -29,6 +29,10 @@ pub struct BenchLearnArgs {
     /// Override the batch size (PPO: the minibatch size).
     #[arg(long)]
     batch: Option<usize>,
+    /// PPO: exactly this many actor and critic passes per batch, without the KL early stop
+    /// (for like-for-like comparisons).
+    #[arg(long)]
+    epochs: Option<usize>,
     /// A3C worker threads (default: the preset's, one per core).
     #[arg(long)]
     workers: Option<usize>,
@@ -76,6 +80,12 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
                 .ok_or_else(|| usage("--batch applies to ddpg, sac, ppo-kl and ppo-clip"))?
                 .batch_size = b;
         }
+    }
+    if let Some(e) = args.epochs {
+        let p = cfg
+            .ppo_mut()
+            .ok_or_else(|| usage("--epochs applies to ppo-kl and ppo-clip"))?;
+        (p.actor_epochs, p.critic_epochs, p.target_kl) = (e, e, None);
     }
     match (&mut cfg, args.workers) {
         (AlgoConfig::A3c(a), Some(w)) => a.workers = w,
