@@ -37,6 +37,11 @@ pub struct EvalArgs {
     /// trained policy, for a like-for-like baseline.
     #[arg(long)]
     random: bool,
+    /// Sample the trained policy's actions as in training (its exploration: noise or a
+    /// stochastic policy, from the agent's saved generator) instead of its deterministic
+    /// action. A diagnostic; the paper's test uses the deterministic policy.
+    #[arg(long, conflicts_with = "random")]
+    explore: bool,
 }
 
 /// Run `explorer eval`.
@@ -56,7 +61,13 @@ pub fn run(args: EvalArgs) -> Result<()> {
         if args.random {
             runner::evaluate_random(&mut env, args.episodes, args.seed)
         } else {
-            runner::evaluate_agent(&mut env, agent.as_mut(), args.episodes, args.seed)
+            let explore = args.explore;
+            runner::evaluate(
+                &mut env,
+                |o| agent.act(o, explore),
+                args.episodes,
+                args.seed,
+            )
         }
     })
     .map_err(learn_err)?
@@ -82,6 +93,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             ),
             ("preset", json!(cfg.preset)),
             ("trained_episodes", json!(trained_episodes)),
+            ("explore", json!(args.explore)),
         ] {
             out.insert(key.to_string(), value);
         }
@@ -90,6 +102,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
     } else {
         let who = if args.random {
             "Random agent".to_string()
+        } else if args.explore {
+            format!("{} (exploring)", cfg.learn.algo())
         } else {
             cfg.learn.algo().to_string()
         };
