@@ -253,6 +253,40 @@ mod tests {
     }
 
     #[test]
+    fn on_policy_paper_presets_are_table_2() {
+        let AlgoConfig::PpoKl(k) = AlgoConfig::preset(Algo::PpoKl, Preset::Paper) else {
+            unreachable!()
+        };
+        let AlgoConfig::PpoClip(c) = AlgoConfig::preset(Algo::PpoClip, Preset::Paper) else {
+            unreachable!()
+        };
+        let AlgoConfig::A3c(a) = AlgoConfig::preset(Algo::A3c, Preset::Paper) else {
+            unreachable!()
+        };
+        for p in [&k.ppo, &c.ppo] {
+            let o = &p.common;
+            assert_eq!(
+                (o.hidden.as_slice(), o.actor_lr, o.critic_lr, o.gamma),
+                (&[1024][..], 2e-5, 1e-4, 0.9)
+            );
+            assert_eq!((p.actor_epochs, p.critic_epochs), (10, 10));
+        }
+        assert_eq!(k.penalty.initial_beta(), 0.5);
+        assert_eq!(c.clip_epsilon, 0.2);
+        let o = &a.common;
+        assert_eq!(
+            (
+                o.hidden.as_slice(),
+                o.actor_lr,
+                o.critic_lr,
+                o.gamma,
+                a.n_steps
+            ),
+            (&[1024][..], 2e-5, 1e-4, 0.9, 10)
+        );
+    }
+
+    #[test]
     fn config_errors_name_the_field() {
         let check = |f: fn(&mut AlgoConfig), algo: Algo, field: &str| {
             let mut c = AlgoConfig::preset(algo, Preset::Fast);
