@@ -1,5 +1,5 @@
 //! Replay memory (§4.2 "Memory replay"): a ring buffer of transitions with uniform sampling,
-//! and optionally proportional prioritized replay (Schaul et al. 2016, the paper's ref. [20]).
+//! and optionally proportional prioritized replay (Schaul et al. 2016, the paper's ref. \[20\]).
 //!
 //! A transition stores `terminated` but not `truncated`: a transition cut by the time limit
 //! keeps its true final observation as `next_obs` and bootstraps from it, a terminated one does

@@ -43,8 +43,10 @@ pub struct TrainOptions {
     pub resume: bool,
     /// Stop after this many episodes of this session (for tests that simulate a kill).
     pub stop_after: Option<u64>,
-    /// Stop (after the running episode, with a checkpoint) once this session has trained
-    /// this many seconds; `--resume` continues later.
+    /// Stop (with a checkpoint) once this session has trained this many seconds; `--resume`
+    /// continues later. DDPG, SAC and A3C finish the episodes they are playing first; PPO
+    /// stops at once and drops the episodes still running, which a resumed run replays
+    /// identically.
     pub time_limit_s: Option<f64>,
 }
 
