@@ -22,3 +22,23 @@ EXPLORER=${EXPLORER:-target/release/explorer}
 # 5. DDPG and SAC, the full protocol's test set, training capped at 30 minutes each.
 "$EXPLORER" experiment --levels 0 --rewards facing --algos ddpg,sac --episodes 10000 --train 7500 \
   --train-minutes 30 --bodies reference --jobs 2 --max-minutes 45 --out "$OUT/offpolicy-reference"
+# 6. One Table 3 and Figures 7–8 for R′ with reference bodies from the full-protocol cells of
+#    1, 4 and 5 (they share the protocol: seed 1's stream of 10,000 games, 7,500 | 2,500).
+C="$OUT/table3-reference"
+mkdir -p "$C/cells"
+for d in "$OUT"/baselines-reference/cells/facing-* "$OUT"/onpolicy-reference/cells/* \
+         "$OUT"/offpolicy-reference/cells/*; do
+  if [ -f "$d/cell.json" ]; then
+    mkdir -p "$C/cells/$(basename "$d")"
+    cp "$d"/cell.json "$d"/episodes.csv "$d"/config.json "$C/cells/$(basename "$d")/"
+  fi
+done
+cat > "$C/experiment.json" <<JSON
+{
+  "levels": [0, 1, 2, 3], "rewards": ["facing"],
+  "algos": ["random", "expert", "ddpg", "sac", "a3c", "ppo-kl", "ppo-clip"],
+  "episodes": 10000, "train": 7500, "preset": "fast", "bodies": "reference",
+  "collision": "swept", "seeds": [1], "train_minutes": 30, "version": "0.1.0"
+}
+JSON
+"$EXPLORER" report "$C"
