@@ -424,29 +424,38 @@ type Key = (String, u8, String);
 type Curves = BTreeMap<Key, Curve>;
 
 fn load_curves(dir: &Path, spec: &ExperimentSpec, finished: &[CellSummary]) -> Result<Curves> {
-    // Per key: sums of MAR and BHA per episode, and the number of seeds.
-    let mut sums: BTreeMap<Key, (Vec<f64>, Vec<f64>, usize)> = BTreeMap::new();
+    // Per key and episode: sums of MAR and BHA over the seeds that played it, and their
+    // count (a cell whose training budget ended early has no rows for the rest of its
+    // training episodes).
+    type Sums = (Vec<f64>, Vec<f64>, Vec<u32>);
+    let n = spec.episodes as usize;
+    let mut sums: BTreeMap<Key, Sums> = BTreeMap::new();
     for s in finished {
         let lines = read_episodes(&cell_dir(dir, &s.cell).join(EPISODES_FILE))?;
         let key = (s.cell.reward.clone(), s.cell.level, s.cell.algo.clone());
-        let n = spec.episodes as usize;
         let entry = sums
             .entry(key)
-            .or_insert_with(|| (vec![0.0; n], vec![0.0; n], 0));
+            .or_insert_with(|| (vec![0.0; n], vec![0.0; n], vec![0; n]));
         for l in &lines {
             let e = l.episode as usize;
             if e < n {
                 entry.0[e] += l.report.mean_accumulated_reward;
                 entry.1[e] += l.report.bha;
+                entry.2[e] += 1;
             }
         }
-        entry.2 += 1;
     }
     Ok(sums
         .into_iter()
-        .map(|(k, (mar, bha, n))| {
-            let k_f = n.max(1) as f64;
-            let mean = |v: Vec<f64>| smooth(&v.into_iter().map(|x| x / k_f).collect::<Vec<_>>());
+        .map(|(k, (mar, bha, count))| {
+            let mean = |v: Vec<f64>| {
+                let m: Vec<f64> = v
+                    .iter()
+                    .zip(&count)
+                    .map(|(x, &c)| if c > 0 { x / f64::from(c) } else { f64::NAN })
+                    .collect();
+                smooth(&m)
+            };
             (
                 k,
                 Curve {
@@ -458,16 +467,49 @@ fn load_curves(dir: &Path, spec: &ExperimentSpec, finished: &[CellSummary]) -> R
         .collect())
 }
 
-/// Trailing moving mean over [`SMOOTHING`] episodes (shorter at the start).
+/// Trailing moving mean over the episodes played among the last [`SMOOTHING`] (shorter at
+/// the start). Episodes not played are NaN in `v` and stay NaN in the result.
 pub fn smooth(v: &[f64]) -> Vec<f64> {
     let mut out = Vec::with_capacity(v.len());
-    let mut sum = 0.0;
+    let (mut sum, mut count) = (0.0, 0usize);
     for i in 0..v.len() {
-        sum += v[i];
-        if i >= SMOOTHING {
-            sum -= v[i - SMOOTHING];
+        if v[i].is_finite() {
+            sum += v[i];
+            count += 1;
         }
-        out.push(sum / (i + 1).min(SMOOTHING) as f64);
+        if i >= SMOOTHING && v[i - SMOOTHING].is_finite() {
+            sum -= v[i - SMOOTHING];
+            count -= 1;
+        }
+        out.push(if v[i].is_finite() && count > 0 {
+            sum / count as f64
+        } else {
+            f64::NAN
+        });
+    }
+    out
+}
+
+/// The runs of consecutive played episodes of a curve, thinned to at most [`MAX_POINTS`]
+/// points per line: each run is drawn as its own line, so gaps stay gaps.
+fn runs(v: &[f64]) -> Vec<Vec<(f64, f64)>> {
+    let step = (v.len() / MAX_POINTS).max(1);
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut current: Vec<(f64, f64)> = Vec::new();
+    for (i, &y) in v.iter().enumerate() {
+        if !y.is_finite() {
+            if !current.is_empty() {
+                out.push(std::mem::take(&mut current));
+            }
+            continue;
+        }
+        let last_of_run = i + 1 == v.len() || !v[i + 1].is_finite();
+        if i % step == 0 || last_of_run || current.is_empty() {
+            current.push((i as f64, y));
+        }
+    }
+    if !current.is_empty() {
+        out.push(current);
     }
     out
 }
@@ -663,25 +705,20 @@ impl Figure<'_> {
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
         for (algo, v) in &lines {
-            let step = (v.len() / MAX_POINTS).max(1);
-            let points = v
-                .iter()
-                .enumerate()
-                .filter(|(i, y)| (i % step == 0 || *i + 1 == v.len()) && y.is_finite())
-                .map(|(i, &y)| (i as f64, y))
-                .collect::<Vec<_>>();
             let style = colour(algo).stroke_width(2);
-            if self.separate_segments {
-                // The bitmap backend joins thick polylines with unbounded miters, which
-                // shoot far out of the panel at the sharp one-episode spikes (a spawn next
-                // to the station, won on step 1): draw the segments one by one instead.
-                chart.draw_series(
-                    points
-                        .windows(2)
-                        .map(|w| PathElement::new(vec![w[0], w[1]], style)),
-                )?;
-            } else {
-                chart.draw_series(LineSeries::new(points, style))?;
+            for points in runs(v) {
+                if self.separate_segments {
+                    // The bitmap backend joins thick polylines with unbounded miters, which
+                    // shoot far out of the panel at the sharp one-episode spikes (a spawn
+                    // next to the station, won on step 1): draw the segments one by one.
+                    chart.draw_series(
+                        points
+                            .windows(2)
+                            .map(|w| PathElement::new(vec![w[0], w[1]], style)),
+                    )?;
+                } else {
+                    chart.draw_series(LineSeries::new(points, style))?;
+                }
             }
         }
         let t = self.spec.train as f64;
@@ -692,5 +729,41 @@ impl Figure<'_> {
             ShapeStyle::from(&RGBColor(90, 90, 90)).stroke_width(1),
         ))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn smoothing_is_a_trailing_mean_that_skips_unplayed_episodes() {
+        let v: Vec<f64> = (0..100).map(f64::from).collect();
+        let s = smooth(&v);
+        assert_eq!(s[0], 0.0);
+        assert_eq!(s[1], 0.5);
+        // Episodes 60..=99: mean 79.5.
+        assert!((s[99] - 79.5).abs() < 1e-12);
+        let mut gap = v.clone();
+        for x in &mut gap[10..50] {
+            *x = f64::NAN;
+        }
+        let s = smooth(&gap);
+        assert!(s[10..50].iter().all(|x| x.is_nan()));
+        // Episode 50's window (11..=50) holds only episode 50.
+        assert_eq!(s[50], 50.0);
+        let r = runs(&s);
+        assert_eq!(r.len(), 2);
+        assert_eq!(r[0].last().unwrap().0, 9.0);
+        assert_eq!(r[1].first().unwrap().0, 50.0);
+    }
+
+    #[test]
+    fn the_paper_table_is_complete() {
+        let t = paper_table3();
+        // 3 rewards × 4 levels × (Random + 5 learners).
+        assert_eq!(t.len(), 72);
+        let c = t[&("facing".to_string(), 0, "a3c".to_string())];
+        assert_eq!((c.wr, c.tr, c.ct), (99.96, 62.24, 0.64));
     }
 }
