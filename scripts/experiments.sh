@@ -42,3 +42,7 @@ cat > "$C/experiment.json" <<JSON
 }
 JSON
 "$EXPLORER" report "$C"
+# 7. The PPOs at levels 2–3 (full protocol's test set, training capped at 12 minutes each).
+"$EXPLORER" experiment --levels 2,3 --rewards facing --algos ppo-kl,ppo-clip --episodes 10000 \
+  --train 7500 --train-minutes 12 --bodies reference --jobs 2 --max-minutes 32 \
+  --out "$OUT/onpolicy-l23-reference"
