@@ -70,22 +70,15 @@ impl OffPolicyConfig {
 
     /// Checks every field; errors name the field as `{prefix}.{field}`.
     pub fn validate(&self, prefix: &str) -> Result<(), LearnError> {
+        validate_actor_critic(
+            prefix,
+            &self.hidden,
+            self.actor_lr,
+            self.critic_lr,
+            self.gamma,
+        )?;
         let bad =
             |field: &str, msg: String| Err(LearnError::config(format!("{prefix}.{field}"), msg));
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return bad(
-                "hidden",
-                format!("needs at least one non-zero width, got {:?}", self.hidden),
-            );
-        }
-        for (f, v) in [("actor_lr", self.actor_lr), ("critic_lr", self.critic_lr)] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(f, format!("must be a positive learning rate, got {v}"));
-            }
-        }
-        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return bad("gamma", format!("must lie in (0, 1], got {}", self.gamma));
-        }
         if !(self.sigma > 0.0 && self.sigma <= 1.0) {
             return bad("sigma", format!("must lie in (0, 1], got {}", self.sigma));
         }
@@ -308,6 +301,33 @@ pub fn derive_seed(seed: u64, index: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+/// Checks the settings every actor-critic learner has (hidden widths, the two learning
+/// rates, γ); errors name the field as `{prefix}.{field}`.
+pub fn validate_actor_critic(
+    prefix: &str,
+    hidden: &[usize],
+    actor_lr: f64,
+    critic_lr: f64,
+    gamma: f64,
+) -> Result<(), LearnError> {
+    let bad = |field: &str, msg: String| Err(LearnError::config(format!("{prefix}.{field}"), msg));
+    if hidden.is_empty() || hidden.contains(&0) {
+        return bad(
+            "hidden",
+            format!("needs at least one non-zero width, got {hidden:?}"),
+        );
+    }
+    for (f, v) in [("actor_lr", actor_lr), ("critic_lr", critic_lr)] {
+        if !(v.is_finite() && v > 0.0) {
+            return bad(f, format!("must be a positive learning rate, got {v}"));
+        }
+    }
+    if !(gamma > 0.0 && gamma <= 1.0) {
+        return bad("gamma", format!("must lie in (0, 1], got {gamma}"));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

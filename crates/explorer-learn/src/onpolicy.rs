@@ -8,7 +8,7 @@
 //! episodes side by side in several environments and still resume a killed run exactly.
 
 use crate::LearnError;
-use crate::common::{derive_seed, stream_rng};
+use crate::common::{derive_seed, stream_rng, validate_actor_critic};
 use crate::env::EpisodeReport;
 use crate::nn::{Mlp, Params, forward_layers, leaf, matrix, to_host};
 use burn::tensor::{Device, Tensor};
@@ -49,22 +49,15 @@ pub struct OnPolicyConfig {
 impl OnPolicyConfig {
     /// Checks every field; errors name the field as `{prefix}.{field}`.
     pub fn validate(&self, prefix: &str) -> Result<(), LearnError> {
+        validate_actor_critic(
+            prefix,
+            &self.hidden,
+            self.actor_lr,
+            self.critic_lr,
+            self.gamma,
+        )?;
         let bad =
             |field: &str, msg: String| Err(LearnError::config(format!("{prefix}.{field}"), msg));
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return bad(
-                "hidden",
-                format!("needs at least one non-zero width, got {:?}", self.hidden),
-            );
-        }
-        for (f, v) in [("actor_lr", self.actor_lr), ("critic_lr", self.critic_lr)] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(f, format!("must be a positive learning rate, got {v}"));
-            }
-        }
-        if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return bad("gamma", format!("must lie in (0, 1], got {}", self.gamma));
-        }
         if !(0.0..=1.0).contains(&self.gae_lambda) {
             return bad(
                 "gae_lambda",
