@@ -110,20 +110,22 @@ fn same_seed_same_csv_and_resume_matches() {
 /// ends with the CSV of an uninterrupted run.
 #[test]
 fn time_limited_sessions_resume_exactly() {
+    const EPISODES: u64 = 400;
     for algo in [Algo::PpoClip, Algo::A3c] {
         let cfg = config(algo, 1);
         let (a, c) = (dir(&format!("{algo}-tl-a")), dir(&format!("{algo}-tl-c")));
         for d in [&a, &c] {
             let _ = std::fs::remove_dir_all(d);
         }
-        train(&cfg, &options(&a, 40));
+        // Enough episodes that a fast machine still hits the 0.05 s limit.
+        train(&cfg, &options(&a, EPISODES));
         let mut sessions = 0;
         let mut done = 0;
-        while done < 40 {
+        while done < EPISODES {
             let opts = TrainOptions {
                 resume: sessions > 0,
                 time_limit_s: Some(0.05),
-                ..options(&c, 40)
+                ..options(&c, EPISODES)
             };
             done = train(&cfg, &opts);
             sessions += 1;
