@@ -22,6 +22,9 @@ pub enum BenchCommand {
 pub struct EnvBenchArgs {
     #[command(flatten)]
     game: GameArgs,
+    /// Observation blocks: `paper` or a list of pos, vel, target, track, time, search, goal.
+    #[arg(long, default_value = "paper")]
+    obs: String,
     /// Number of environments in the batch.
     #[arg(long, default_value_t = 256)]
     envs: usize,
@@ -50,7 +53,9 @@ fn env(args: EnvBenchArgs) -> Result<()> {
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         return Err(usage("--seconds must be a positive number"));
     }
-    let config = args.game.config(ObsSpec::paper());
+    let obs = ObsSpec::parse(&args.obs)
+        .map_err(|e| usage(format!("--obs {}: {}", args.obs, e.message)))?;
+    let config = args.game.config(obs);
     let r = measure_env(&config, args.envs, args.threads, args.seconds)?;
     let (rate, steps, elapsed) = (r.steps_per_second, r.steps, r.seconds);
     if args.json {

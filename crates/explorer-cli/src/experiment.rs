@@ -37,7 +37,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use crate::files::{write_atomic, write_json_atomic};
-use crate::train::learn_err;
+use crate::train::{CONFIG_FILE, RunConfig, check_search_bonus, learn_err};
 use crate::usage::usage;
 
 /// The settings file of an experiment folder.
@@ -72,6 +72,14 @@ pub struct ExperimentArgs {
     /// Hyper-parameter preset of the learners: paper (Table 2) or fast.
     #[arg(long, default_value = "fast")]
     preset: String,
+    /// Exploration reward for the learners (ours): this much per 3 km search cell the radar
+    /// sweeps for the first time in an episode; metrics stay the game's reward. 0 = off.
+    #[arg(long, default_value_t = 0.0)]
+    search_bonus: f64,
+    /// Replace one of the learners' preset settings, NAME=VALUE (repeatable; every learner
+    /// of the experiment must have it), e.g. `--set gamma=0.99`.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    settings: Vec<String>,
     /// Body sizes: table1 (60 m cylinders) or reference (the released game's sprites, which
     /// the paper's numbers came from).
     #[arg(long, default_value = "table1")]
@@ -79,6 +87,11 @@ pub struct ExperimentArgs {
     /// Ramming test: swept or discrete.
     #[arg(long, default_value = "swept")]
     collision: CollisionMode,
+    /// The learners' observation blocks: `paper` (pos,vel,target: S_t(pre) of Eq. 8, the
+    /// paper's protocol) or a comma-separated list of pos, vel, target, track, time. The
+    /// Random agent and the Expert do not read observations.
+    #[arg(long, default_value = "paper")]
+    obs: String,
     /// Seeds, comma-separated (one cell per seed).
     #[arg(long, default_value = "1")]
     seeds: String,
@@ -170,6 +183,15 @@ pub struct ExperimentSpec {
     /// Training budget per learner cell, minutes (none: train all `train` episodes).
     #[serde(default)]
     pub train_minutes: Option<f64>,
+    /// The learners' observation (experiments before this field used `paper`).
+    #[serde(default)]
+    pub obs: ObsSpec,
+    /// The learners' search bonus per newly swept cell (0: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub search_bonus: f64,
+    /// Settings replaced in every learner's preset (`NAME=VALUE`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub settings: Vec<String>,
     /// The `explorer` version that created the experiment.
     pub version: String,
 }
@@ -359,6 +381,13 @@ impl ExperimentSpec {
             )));
         }
         let preset: Preset = args.preset.parse().map_err(learn_err)?;
+        let obs = ObsSpec::parse(&args.obs).map_err(|e| {
+            usage(format!(
+                "--obs {}: {} (`explorer experiment` runs the game's own blocks; train a \
+                 grid-cell agent with `explorer train --obs grid`)",
+                args.obs, e.message
+            ))
+        })?;
         Bodies::preset(&args.bodies)
             .map_err(|e| usage(format!("--bodies {}: {}", args.bodies, e.message)))?;
         let dedup = |v: &mut Vec<String>| {
@@ -368,7 +397,7 @@ impl ExperimentSpec {
         let mut rewards = rewards;
         dedup(&mut rewards);
         dedup(&mut algos);
-        Ok(ExperimentSpec {
+        let spec = ExperimentSpec {
             levels,
             rewards,
             algos,
@@ -379,8 +408,18 @@ impl ExperimentSpec {
             collision: args.collision,
             seeds,
             train_minutes: args.train_minutes,
+            obs,
+            settings: args.settings.clone(),
+            search_bonus: check_search_bonus(args.search_bonus)?,
             version: env!("CARGO_PKG_VERSION").to_string(),
-        })
+        };
+        // Every learner must accept the `--set` replacements before anything runs.
+        for algo in &spec.algos {
+            if let Player::Learner(a) = Player::parse(algo)? {
+                spec.learner(a)?;
+            }
+        }
+        Ok(spec)
     }
 
     /// Every cell, reward-major (the order of Table 3).
@@ -410,9 +449,18 @@ impl ExperimentSpec {
             reward: cell.reward.parse()?,
             collision: self.collision,
             bodies: Bodies::preset(&self.bodies)?,
-            observation: ObsSpec::paper(),
+            observation: self.obs.clone(),
             ..GameConfig::default()
         })
+    }
+
+    /// The settings of a learner: its preset with the experiment's `--set` replacements.
+    pub fn learner(&self, algo: Algo) -> Result<AlgoConfig> {
+        let learn = AlgoConfig::preset(algo, self.preset)
+            .with_settings(&self.settings)
+            .map_err(learn_err)?;
+        learn.validate().map_err(learn_err)?;
+        Ok(learn)
     }
 
     /// Reads `DIR/experiment.json`.
@@ -427,6 +475,10 @@ impl ExperimentSpec {
         })?;
         serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
     }
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Run `explorer experiment`.
@@ -570,8 +622,7 @@ fn run_cell(
             play_scripted(&game, player, cell.seed, spec, bar)?
         }
         Player::Learner(algo) => {
-            let learn = AlgoConfig::preset(algo, spec.preset);
-            learn.validate().map_err(learn_err)?;
+            let learn = spec.learner(algo)?;
             write_json_atomic(
                 &dir.join("config.json"),
                 &serde_json::json!({
@@ -692,6 +743,22 @@ fn train_and_test(
         stop_after: None,
         time_limit_s,
     };
+    // The run folder reads like one of `explorer train`: `explorer eval --run`, `render|watch
+    // --policy CELL/run` open the cell's trained agent.
+    std::fs::create_dir_all(&run_dir)
+        .with_context(|| format!("cannot create {}", run_dir.display()))?;
+    let run_config = RunConfig {
+        game: game.clone(),
+        learn: learn.clone(),
+        preset: spec.preset,
+        seed,
+        episodes: spec.train,
+        checkpoint_every: opts.checkpoint_every,
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        grid: false,
+        search_bonus: spec.search_bonus,
+    };
+    write_json_atomic(&run_dir.join(CONFIG_FILE), &run_config)?;
     let mut wins = std::collections::VecDeque::new();
     let mut on_episode = |row: &EpisodeRow| {
         if bar.position() == 0 {
@@ -705,7 +772,7 @@ fn train_and_test(
         bar.set_message(format!("train WR {:4.0}%", 100.0 * wr));
         bar.inc(1);
     };
-    let summary = train_learner(game, learn, &opts, &mut on_episode)?;
+    let summary = train_learner(game, learn, spec.search_bonus, &opts, &mut on_episode)?;
     if summary.episodes < spec.train && !budget_binds {
         return Ok(None);
     }
@@ -747,11 +814,14 @@ fn train_and_test(
 fn train_learner(
     game: &GameConfig,
     learn: &AlgoConfig,
+    search_bonus: f64,
     opts: &TrainOptions,
     on_episode: &mut (dyn FnMut(&EpisodeRow) + Send),
 ) -> Result<runner::TrainSummary> {
     let make_env = |_slot: usize| {
-        GameEnv::new(game).map_err(|e| LearnError::config(e.field.clone(), e.message.clone()))
+        GameEnv::new(game)
+            .map(|env| env.with_search_bonus(search_bonus))
+            .map_err(|e| LearnError::config(e.field.clone(), e.message.clone()))
     };
     runner::with_threads(1, || session::train(&make_env, learn, opts, on_episode))
         .map_err(learn_err)?

@@ -33,11 +33,22 @@ pub enum TrainEnv {
 }
 
 impl TrainEnv {
-    /// The game of `game`, with the grid block of `grid_model` if given.
-    pub fn new(game: &GameConfig, grid_model: Option<&GridModel>) -> Result<Self> {
+    /// The game of `game`, with the grid block of `grid_model` if given, and the learner's
+    /// search bonus (0: none; [`explorer_learn::game`]).
+    pub fn new(
+        game: &GameConfig,
+        grid_model: Option<&GridModel>,
+        search_bonus: f64,
+    ) -> Result<Self> {
         Ok(match grid_model {
+            Some(_) if search_bonus != 0.0 => {
+                return Err(usage(
+                    "--search-bonus does not combine with --obs grid yet; train the grid \
+                     observation without it",
+                ));
+            }
             Some(model) => TrainEnv::Grid(GridEnv::game(game, model)?),
-            None => TrainEnv::Game(GameEnv::new(game)?),
+            None => TrainEnv::Game(GameEnv::new(game)?.with_search_bonus(search_bonus)),
         })
     }
 }
@@ -430,8 +441,9 @@ fn run_bench(args: BenchArgs) -> Result<()> {
             ..game.clone()
         },
         None,
+        0.0,
     )?)?;
-    let grid = time(&mut TrainEnv::new(&game, Some(&model))?)?;
+    let grid = time(&mut TrainEnv::new(&game, Some(&model), 0.0)?)?;
     let engine = model.engine();
     println!(
         "{} steps, level 0, 1 thread: game (pos,vel) {plain:.2} µs/step; game + grid block {grid:.2} µs/step; grid block {:.2} µs/step ({} MAC/step, {:.2} GFLOP/s)",

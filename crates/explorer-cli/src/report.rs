@@ -269,7 +269,7 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
         .join(", ");
     s.push_str("# Table 3 — test WR %, TR %, CT h\n\n");
     s.push_str(&format!(
-        "Bodies `{}`, collision `{}`, learner preset `{}`; {} episodes per cell, the first {} \
+        "Bodies `{}`, collision `{}`, learner preset `{}`{}, learner observation `{}`; {} episodes per cell, the first {} \
          train and the last {} test (frozen, deterministic policy); seeds {seeds} (mean ± std \
          over seeds where there are several). CT is the training wall time on this machine; \
          for Random and the Expert the time they took to play the training episodes. \
@@ -280,6 +280,16 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             .ok()
             .and_then(|v| v.as_str().map(String::from))
             .unwrap_or_default(),
+        if spec.settings.is_empty() {
+            String::new()
+        } else {
+            format!(" with `{}`", spec.settings.join(" "))
+        } + &if spec.search_bonus > 0.0 {
+            format!(" and a search bonus of {} per newly swept cell", spec.search_bonus)
+        } else {
+            String::new()
+        },
+        spec.obs,
         spec.episodes,
         spec.train,
         spec.episodes - spec.train,

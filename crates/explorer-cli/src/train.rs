@@ -39,6 +39,14 @@ pub struct TrainArgs {
     /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores).
     #[arg(long, default_value = "fast")]
     preset: String,
+    /// Exploration reward for the learner (ours): this much per 3 km search cell the radar
+    /// sweeps for the first time in an episode. Metrics stay the game's reward. 0 = off.
+    #[arg(long, default_value_t = 0.0)]
+    search_bonus: f64,
+    /// Replace one of the preset's settings, NAME=VALUE (repeatable; the names of
+    /// config.json's `learn` object), e.g. `--set gamma=0.99 --set hidden=[128,128]`.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    settings: Vec<String>,
     /// Training episodes in total (the paper trains 7,500).
     #[arg(long, default_value_t = 7500)]
     episodes: u64,
@@ -97,6 +105,26 @@ pub struct RunConfig {
     /// `grid-model.safetensors`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub grid: bool,
+    /// The learner's search bonus per newly swept search cell (0: the game's reward only;
+    /// `explorer_learn::game`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub search_bonus: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+/// Checks a `--search-bonus` value.
+pub fn check_search_bonus(bonus: f64) -> Result<f64> {
+    if bonus.is_finite() && bonus >= 0.0 {
+        Ok(bonus)
+    } else {
+        Err(usage(format!(
+            "--search-bonus {bonus}: give a reward of 0 or more per newly swept search cell \
+             (0 turns it off)"
+        )))
+    }
 }
 
 impl RunConfig {
@@ -130,6 +158,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
         return Err(usage("--episodes must be at least 1"));
     }
     let mut run = if args.resume {
+        if !args.settings.is_empty() || args.search_bonus != 0.0 {
+            return Err(usage(
+                "--set and --search-bonus cannot change a run on --resume (its config.json is \
+                 kept); start a new run to try other settings",
+            ));
+        }
         let mut stored = RunConfig::load(&args.out)?;
         stored.episodes = args.episodes;
         stored
@@ -144,13 +178,16 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
         RunConfig {
             game,
-            learn: AlgoConfig::preset(algo, preset),
+            learn: AlgoConfig::preset(algo, preset)
+                .with_settings(&args.settings)
+                .map_err(learn_err)?,
             preset,
             seed: args.seed,
             episodes: args.episodes,
             checkpoint_every: args.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: grid_model.is_some(),
+            search_bonus: check_search_bonus(args.search_bonus)?,
         }
     };
     if let Some(w) = args.workers {
@@ -168,7 +205,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     run.learn.validate().map_err(learn_err)?;
     let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
     // Fail on a bad game before writing anything.
-    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref())?;
+    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref(), run.search_bonus)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);
@@ -176,8 +213,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
     let game = run.game.clone();
+    let search_bonus = run.search_bonus;
     let make_env = move |_slot: usize| {
-        crate::grid::TrainEnv::new(&game, grid_model.as_ref())
+        crate::grid::TrainEnv::new(&game, grid_model.as_ref(), search_bonus)
             .map_err(|e| LearnError::config("game", e.to_string()))
     };
     let opts = TrainOptions {

@@ -123,6 +123,22 @@ fn quick_experiment_writes_every_file_and_resumes_without_rerunning() {
         assert!(wr("expert") >= 0.8 && wr("expert") > wr("random"));
     }
 
+    // A learner cell's run folder opens like one of `explorer train`.
+    let run = dir.join("cells/facing-l0-ddpg-s1/run");
+    let o = explorer(&[
+        "eval",
+        "--run",
+        run.to_str().unwrap(),
+        "--episodes",
+        "3",
+        "--json",
+    ]);
+    ok(&o);
+    let eval: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(eval["algo"], "ddpg");
+    assert_eq!(eval["trained_episodes"], 30);
+    assert_eq!(eval["episodes"], 3);
+
     // table3.md: both tables, every algorithm, our values and the paper's.
     let table = read(&dir.join("table3.md"));
     for must in [
@@ -191,6 +207,16 @@ fn bad_experiment_options_exit_2_with_a_clear_message() {
         (vec!["--rewards", "speed"], "distance, facing, pure"),
         (vec!["--jobs", "0"], "--jobs"),
         (vec!["--bodies", "huge"], "--bodies"),
+        (vec!["--obs", "pos,radar"], "--obs pos,radar"),
+        (vec!["--obs", "grid"], "explorer train --obs grid"),
+        (
+            vec!["--algos", "random,ppo-clip", "--set", "gama=0.99"],
+            "no setting `gama`",
+        ),
+        (
+            vec!["--algos", "ddpg,ppo-clip", "--set", "clip_epsilon=0.1"],
+            "ddpg has no setting `clip_epsilon`",
+        ),
     ] {
         let mut all = vec!["experiment", "--out", d];
         if !args.contains(&"--algos") {

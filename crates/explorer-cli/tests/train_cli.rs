@@ -141,6 +141,21 @@ fn bad_settings_are_usage_errors() {
     );
     let o = train("sac", &out, "2", &["--workers", "2"]);
     assert_eq!(o.status.code(), Some(2), "--workers is for a3c only");
+    for (extra, needle) in [
+        (
+            &["--set", "gama=0.9"][..],
+            "no setting `gama`; its settings are",
+        ),
+        (&["--set", "gamma"][..], "NAME=VALUE"),
+        (&["--set", "gamma=2"][..], "gamma"),
+        (&["--search-bonus=-1"][..], "--search-bonus -1"),
+        (&["--obs", "pos,radar"][..], "search, goal"),
+    ] {
+        let o = train("sac", &out, "2", extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+    }
     let o = explorer(&["eval", "--run", out.to_str().unwrap(), "--episodes", "1"]);
     assert_eq!(
         o.status.code(),

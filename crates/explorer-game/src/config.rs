@@ -398,6 +398,9 @@ pub struct Settings {
     pub ucav_radar_range: f64,
     /// Number of observation values.
     pub obs_dim: usize,
+    /// Whether the game keeps the search memory ([`crate::search`]): only when the
+    /// observation has the `search` or `goal` block (it costs about 20 % of a step).
+    pub search_memory: bool,
 }
 
 fn check(ok: bool, field: &str, message: impl FnOnce() -> String) -> Result<(), ConfigError> {
@@ -523,6 +526,11 @@ impl GameConfig {
             // σ_s = 1 (§7): ρ_max · σ_s^(1/4).
             ucav_radar_range: p.rho_max,
             obs_dim: self.observation.dim(),
+            search_memory: self
+                .observation
+                .blocks()
+                .iter()
+                .any(|b| matches!(b, crate::ObsBlock::Search | crate::ObsBlock::Goal)),
         })
     }
 }

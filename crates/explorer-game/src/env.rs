@@ -27,6 +27,7 @@ use crate::observation::{Obs, ObsBlock};
 use crate::pdps::{self, Track};
 use crate::radar;
 use crate::reward::{WIN_BONUS, escape_penalty, tracking_reward};
+use crate::search::SearchMemory;
 
 /// The random generator of an environment: ChaCha with 8 rounds (portable, documented).
 pub type GameRng = ChaCha8Rng;
@@ -159,6 +160,10 @@ pub struct GameState {
     pub finished: bool,
     /// The outcome, once finished.
     pub outcome: Option<Outcome>,
+    /// The search cells the UCAV's radar has swept (kept only for an observation with the
+    /// `search` block; empty otherwise).
+    #[serde(default)]
+    pub searched: SearchMemory,
 }
 
 /// Per-step information (§12).
@@ -366,7 +371,13 @@ impl Env {
             distance_travelled: 0.0,
             finished: false,
             outcome: None,
+            searched: SearchMemory::default(),
         };
+        if self.settings.search_memory {
+            self.state
+                .searched
+                .update(initial.ucav, self.settings.config.params.rho_max);
+        }
         self.tracker.clear();
         let los = station - position;
         let dist = los.length();
@@ -431,6 +442,9 @@ impl Env {
         s.ucav_map = ucav_map;
         s.distance_travelled += position.distance(start);
         s.step += 1;
+        if settings.search_memory {
+            s.searched.update(ucav_map, params.rho_max);
+        }
 
         // §9: the ramming test.
         let probe = match config.collision {
@@ -564,6 +578,16 @@ impl Env {
                 ObsBlock::Time => {
                     let t = f64::from(settings.max_steps);
                     put(&[(t - f64::from(s.step)).max(0.0) / t]);
+                }
+                ObsBlock::Search => put(&s
+                    .ucav_map
+                    .normalised_offset_to(s.searched.nearest_unsearched(s.ucav_map))),
+                ObsBlock::Goal => {
+                    let goal = match s.track {
+                        Some(_) => s.estimate_map,
+                        None => s.searched.nearest_unsearched(s.ucav_map),
+                    };
+                    put(&s.ucav_map.normalised_offset_to(goal))
                 }
             }
         }
@@ -702,6 +726,7 @@ fn placeholder_state() -> GameState {
         distance_travelled: 0.0,
         finished: false,
         outcome: None,
+        searched: SearchMemory::default(),
     }
 }
 

@@ -90,6 +90,7 @@ pub mod pdps;
 pub mod play;
 pub mod radar;
 pub mod reward;
+pub mod search;
 pub mod vec_env;
 
 pub use config::{
@@ -106,4 +107,5 @@ pub use metrics::{EpisodeSummary, EpisodeTracker, Outcome, Rates};
 pub use observation::{MAX_OBS_DIM, Obs, ObsBlock, ObsSpec};
 pub use pdps::Track;
 pub use play::{Baseline, Policy, RandomAgent, play_episode, play_episodes};
+pub use search::SearchMemory;
 pub use vec_env::{BatchError, VecEnv};

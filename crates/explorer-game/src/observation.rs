@@ -27,22 +27,37 @@ pub enum ObsBlock {
     Track,
     /// Fraction of the episode left, `(T − t)/T` ∈ [0, 1] (1 value).
     Time,
+    /// The search memory (ours, [`crate::search`]): `⊙(c − p̂_ucav)` to the nearest centre
+    /// of a 3 km search cell the radar has not yet swept (3 values, the `target` block's
+    /// scaling and bounds).
+    Search,
+    /// Where to fly (ours): the `target` block while a PDPS track exists, else the `search`
+    /// block — the station's estimate once there is one, the nearest unswept search cell
+    /// before (3 values, the `target` block's scaling and bounds). A policy that has learned
+    /// to home on its goal searches with the same skill.
+    Goal,
 }
 
 impl ObsBlock {
     /// Every block this crate computes, in the order of SPEC §13.
-    pub const ALL: [ObsBlock; 5] = [
+    pub const ALL: [ObsBlock; 7] = [
         ObsBlock::Pos,
         ObsBlock::Vel,
         ObsBlock::Target,
         ObsBlock::Track,
         ObsBlock::Time,
+        ObsBlock::Search,
+        ObsBlock::Goal,
     ];
 
     /// Number of values.
     pub fn dim(self) -> usize {
         match self {
-            ObsBlock::Pos | ObsBlock::Vel | ObsBlock::Target => 3,
+            ObsBlock::Pos
+            | ObsBlock::Vel
+            | ObsBlock::Target
+            | ObsBlock::Search
+            | ObsBlock::Goal => 3,
             ObsBlock::Track => 2,
             ObsBlock::Time => 1,
         }
@@ -53,7 +68,9 @@ impl ObsBlock {
         match self {
             ObsBlock::Pos => (&[0.0; 3], &[1.0; 3]),
             ObsBlock::Vel => (&[-1.0; 3], &[1.0; 3]),
-            ObsBlock::Target => (&[-3.0, -3.0, -5.0], &[3.0, 3.0, 5.0]),
+            ObsBlock::Target | ObsBlock::Search | ObsBlock::Goal => {
+                (&[-3.0, -3.0, -5.0], &[3.0, 3.0, 5.0])
+            }
             ObsBlock::Track => (&[0.0; 2], &[1.0; 2]),
             ObsBlock::Time => (&[0.0], &[1.0]),
         }
@@ -67,12 +84,14 @@ impl ObsBlock {
             ObsBlock::Target => "target",
             ObsBlock::Track => "track",
             ObsBlock::Time => "time",
+            ObsBlock::Search => "search",
+            ObsBlock::Goal => "goal",
         }
     }
 }
 
-/// The most values the game's own blocks can produce (all five blocks).
-pub const MAX_OBS_DIM: usize = 12;
+/// The most values the game's own blocks can produce (all seven blocks).
+pub const MAX_OBS_DIM: usize = 18;
 
 /// An observation by value: up to [`MAX_OBS_DIM`] values without allocation. Derefs to
 /// `[f32]`.
@@ -137,7 +156,7 @@ impl ObsSpec {
     }
 
     /// Parse `paper`, `kinematics` or a comma-separated list of block names
-    /// (`pos,vel,target,track,time`).
+    /// (`pos,vel,target,track,time,search,goal`).
     pub fn parse(text: &str) -> Result<Self, ConfigError> {
         match text.trim() {
             "paper" => return Ok(Self::paper()),
@@ -161,7 +180,7 @@ impl ObsSpec {
                         "observation",
                         format!(
                             "unknown block {name:?}; use a preset (paper, kinematics) or a \
-                             comma-separated list of pos, vel, target, track, time"
+                             comma-separated list of pos, vel, target, track, time, search, goal"
                         ),
                     )
                 })?;

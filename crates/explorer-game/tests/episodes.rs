@@ -294,3 +294,90 @@ fn random_spawns_respect_the_spawn_region_and_the_distance_rule() {
         assert!((0.999..=2.501).contains(&info.dist), "dist {}", info.dist);
     }
 }
+
+/// The `search` block points at the nearest search cell the radar has not swept, never at
+/// the station, and forgets at the next episode.
+#[test]
+fn the_search_block_points_at_the_nearest_unswept_cell_and_forgets_at_reset() {
+    use explorer_game::{ObsSpec, SearchMemory};
+    let config = GameConfig {
+        observation: ObsSpec::parse("pos,search").unwrap(),
+        ..GameConfig::new(Level::L0, RewardKind::Facing)
+    };
+    // The UCAV starts over the south-west cell's centre, heading east along y = −6.
+    let start = MapPoint::new(-6.0, -6.0, 4.25);
+    let mut env = env_with(
+        config.clone(),
+        start,
+        [0.0, 0.0],
+        MapPoint::new(6.0, 6.0, 4.0),
+    );
+    assert_eq!(env.obs_dim(), 6);
+    let s = env.state().searched;
+    // Within 3 km of the start: cell 0 only (cells 1 and 5 are exactly 3 km away).
+    assert!(s.is_searched(0) && s.count() == 1);
+    // The nearest unswept centre is cell 1 (3 km east; it wins the tie with cell 5).
+    let o = env.observation();
+    let c = SearchMemory::centre(1);
+    let expect = start.normalised_offset_to(c);
+    for k in 0..3 {
+        assert!((f64::from(o[3 + k]) - expect[k]).abs() < 1e-6, "{o:?}");
+    }
+    // Fly east: after 2 steps (600 m) cell 1 is within range; the station is never the answer.
+    for _ in 0..2 {
+        env.step([0.0, 0.0]).unwrap();
+    }
+    let s = env.state().searched;
+    assert!(s.is_searched(1));
+    let p = env.state().ucav_map;
+    let nearest = s.nearest_unsearched(p);
+    assert_ne!(nearest, SearchMemory::centre(1));
+    let o = env.observation();
+    let expect = p.normalised_offset_to(nearest);
+    for k in 0..3 {
+        assert!((f64::from(o[3 + k]) - expect[k]).abs() < 1e-6);
+    }
+    // A new episode starts with an empty memory (apart from where it starts).
+    env.reset(ResetOptions {
+        seed: Some(0),
+        initial: Some(InitialState::new(
+            MapPoint::new(6.0, 6.0, 4.25),
+            [0.0, 0.0],
+            MapPoint::new(0.0, 0.0, 4.0),
+        )),
+    })
+    .unwrap();
+    let s = env.state().searched;
+    assert!(s.is_searched(24) && s.count() == 1);
+}
+
+/// The `goal` block is the `search` block until a track exists, then the `target` block.
+#[test]
+fn the_goal_block_searches_until_a_track_then_homes() {
+    use explorer_game::ObsSpec;
+    let config = GameConfig {
+        observation: ObsSpec::parse("target,search,goal,track").unwrap(),
+        ..GameConfig::new(Level::L0, RewardKind::Facing)
+    };
+    let far = env_with(
+        config.clone(),
+        MapPoint::new(-6.0, -6.0, 4.25),
+        [0.0, 0.0],
+        MapPoint::new(6.0, 6.0, 4.0),
+    );
+    let o = far.observation();
+    assert_eq!(o[9], 0.0, "no track yet");
+    assert_eq!(o[6..9], o[3..6], "goal = search without a track");
+    assert_ne!(o[6..9], o[0..3]);
+    let mut near = env_with(
+        config,
+        MapPoint::new(-1.0, 0.0, 4.0),
+        [0.0, 0.0],
+        MapPoint::new(1.0, 0.0, 4.0),
+    );
+    near.step([0.0, 0.0]).unwrap();
+    let o = near.observation();
+    assert_eq!(o[9], 1.0, "a track");
+    assert_eq!(o[6..9], o[0..3], "goal = target with a track");
+    assert_ne!(o[6..9], o[3..6]);
+}

@@ -184,6 +184,54 @@ impl AlgoConfig {
         }
     }
 
+    /// These settings with some fields replaced, each `name=value` (the field names of
+    /// `config.json`'s `learn` object; the value is JSON, e.g. `gamma=0.99`,
+    /// `hidden=[128,128]`, or a bare word for a string). The result is validated.
+    pub fn with_settings(&self, settings: &[String]) -> Result<Self, LearnError> {
+        if settings.is_empty() {
+            return Ok(self.clone());
+        }
+        let mut json =
+            serde_json::to_value(self).map_err(|e| LearnError::config("--set", e.to_string()))?;
+        let map = json
+            .as_object_mut()
+            .expect("a config serialises to an object");
+        for item in settings {
+            let (name, value) = item.split_once('=').ok_or_else(|| {
+                LearnError::config(
+                    "--set",
+                    format!("`{item}` is not NAME=VALUE (e.g. gamma=0.99)"),
+                )
+            })?;
+            let name = name.trim();
+            if name == "algo" || !map.contains_key(name) {
+                let mut known: Vec<&str> = map
+                    .keys()
+                    .map(String::as_str)
+                    .filter(|k| *k != "algo")
+                    .collect();
+                known.sort_unstable();
+                return Err(LearnError::config(
+                    "set",
+                    format!(
+                        "{} has no setting `{name}`; its settings are {}",
+                        self.algo().name(),
+                        known.join(", ")
+                    ),
+                ));
+            }
+            let value = value.trim();
+            let parsed = serde_json::from_str(value)
+                .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+            map.insert(name.to_string(), parsed);
+        }
+        let out: AlgoConfig = serde_json::from_value(json).map_err(|e| {
+            LearnError::config("--set", format!("{} (in --set {})", e, settings.join(" ")))
+        })?;
+        out.validate()?;
+        Ok(out)
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<(), LearnError> {
         match self {
@@ -223,6 +271,37 @@ impl AlgoConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn settings_replace_fields_and_name_the_known_ones_on_a_typo() {
+        let base = AlgoConfig::preset(Algo::PpoClip, Preset::Fast);
+        let set = |items: &[&str]| {
+            base.with_settings(&items.iter().map(|s| s.to_string()).collect::<Vec<_>>())
+        };
+        let c = set(&["gamma=0.99", "hidden=[32, 16]", " clip_epsilon = 0.1"]).unwrap();
+        let AlgoConfig::PpoClip(p) = &c else {
+            unreachable!()
+        };
+        assert_eq!(p.ppo.common.gamma, 0.99);
+        assert_eq!(p.ppo.common.hidden, vec![32, 16]);
+        assert_eq!(p.clip_epsilon, 0.1);
+        assert_eq!(set(&[]).unwrap(), base);
+        let e = set(&["gama=0.99"]).unwrap_err().to_string();
+        assert!(
+            e.contains("no setting `gama`") && e.contains("gamma"),
+            "{e}"
+        );
+        assert!(set(&["algo=sac"]).is_err());
+        assert!(
+            set(&["gamma"])
+                .unwrap_err()
+                .to_string()
+                .contains("NAME=VALUE")
+        );
+        assert!(set(&["gamma=high"]).is_err());
+        // Validation still applies: a discount above 1 is refused.
+        assert!(set(&["gamma=1.5"]).is_err());
+    }
 
     #[test]
     fn paper_presets_are_table_2() {
