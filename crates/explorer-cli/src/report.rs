@@ -294,7 +294,9 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
         spec.train,
         spec.episodes - spec.train,
         spec.train_minutes.map_or(String::new(), |m| format!(
-            "Each learner trained for {} episodes or {m} minutes, whichever ended first. ",
+            "Each learner trained for {} episodes or {m} minutes (at most; a folder combined \
+             from several experiments may hold cells of smaller budgets), whichever ended \
+             first: the training episodes each one played are listed below. ",
             spec.train
         )),
         env!("CARGO_PKG_VERSION"),
@@ -393,7 +395,9 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
     if let Some(m) = spec.train_minutes {
         one_value(
             &mut s,
-            &format!("Training episodes played (budget: {m} minutes of training per learner cell)"),
+            &format!(
+                "Training episodes played (training budget: at most {m} minutes per learner cell)"
+            ),
             &|e| format!("{:.0}", e.train_episodes.mean),
         );
     }

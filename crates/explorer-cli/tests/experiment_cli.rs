@@ -193,6 +193,56 @@ fn quick_experiment_writes_every_file_and_resumes_without_rerunning() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Our additions (observation blocks, search bonus, changed settings) reach every learner
+/// cell and are stated in the table's caption.
+#[test]
+fn observation_bonus_and_settings_reach_the_cells_and_the_caption() {
+    let dir = out_dir("ours");
+    let d = dir.to_str().unwrap();
+    ok(&explorer(&[
+        "experiment",
+        "--levels",
+        "0",
+        "--rewards",
+        "facing",
+        "--algos",
+        "expert,ppo-clip",
+        "--episodes",
+        "12",
+        "--train",
+        "8",
+        "--obs",
+        "pos,vel,goal,track,time",
+        "--search-bonus",
+        "2",
+        "--set",
+        "gamma=0.98",
+        "--out",
+        d,
+    ]));
+    let spec: serde_json::Value =
+        serde_json::from_str(&read(&dir.join("experiment.json"))).unwrap();
+    assert_eq!(spec["obs"], "pos,vel,goal,track,time");
+    assert_eq!(spec["search_bonus"], 2.0);
+    assert_eq!(spec["settings"], serde_json::json!(["gamma=0.98"]));
+    let run: serde_json::Value = serde_json::from_str(&read(
+        &dir.join("cells/facing-l0-ppo-clip-s1/run/config.json"),
+    ))
+    .unwrap();
+    assert_eq!(run["search_bonus"], 2.0);
+    assert_eq!(run["learn"]["gamma"], 0.98);
+    assert_eq!(run["game"]["observation"], "pos,vel,goal,track,time");
+    let table = read(&dir.join("table3.md"));
+    for must in [
+        "learner observation `pos,vel,goal,track,time`",
+        "with `gamma=0.98`",
+        "search bonus of 2 per newly swept cell",
+    ] {
+        assert!(table.contains(must), "table3.md lacks {must:?}:\n{table}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bad_experiment_options_exit_2_with_a_clear_message() {
     let dir = out_dir("bad");

@@ -16,7 +16,7 @@ use crate::render::Frames;
 /// Args:
 ///     level: difficulty level 0–3 (cycle 1, 0.5, 0.2, 0.1 s).
 ///     reward: tracking reward, "distance" (Eq. 4), "facing" (Eq. 9) or "pure" (Eq. 10).
-///     obs: observation preset ("paper", "kinematics") or block list ("pos,vel,target,track,time,search").
+///     obs: observation preset ("paper", "kinematics") or block list ("pos,vel,target,track,time,search,goal").
 ///     bodies: body sizes, "table1" or "reference".
 ///     collision: ramming test, "swept" or "discrete".
 ///     track_end_cycles: also terminate after this many cycles in range (None: off).

@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env
 
 REWARDS = ["distance", "facing", "pure"]
 LEVELS = [0, 1, 2, 3]
-OBS = ["paper", "pos,vel,target,track,time"]
+OBS = ["paper", "pos,vel,target,track,time", "pos,vel,goal,track,time,search"]
 
 
 @pytest.mark.parametrize("obs", OBS)
