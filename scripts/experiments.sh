@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The experiment runs behind docs/RESULTS.md ("The paper's experiments"), in the order they
-# were run (session 2, on the 2-core development machine shared with other jobs).
+# were run (sessions 2 and 3, on the 2-core development machine shared with other jobs).
 # Usage: scripts/experiments.sh [OUT_DIR]   (default runs/); each command resumes if rerun.
 set -euo pipefail
 OUT=${1:-runs}
