@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The experiment runs behind docs/RESULTS.md ("The paper's experiments"), in the order they
 # were run (sessions 2 and 3, on the 2-core development machine shared with other jobs).
-# Usage: scripts/experiments.sh [OUT_DIR]   (default runs/); each command resumes if rerun.
+# Usage: scripts/experiments.sh [OUT_DIR]   (default runs/). A step whose folder exists stops
+# the script (exit 2): add --resume to that step to continue it.
 set -euo pipefail
 OUT=${1:-runs}
 EXPLORER=${EXPLORER:-target/release/explorer}
