@@ -108,3 +108,7 @@ combine "$OUT/ours-table1" "{\"levels\": [0, 1, 2, 3], \"rewards\": [\"facing\"]
 # 14. Longer training, level 0: 20,000 training episodes, then 2,500 test games.
 "$EXPLORER" experiment --levels 0 --rewards facing --algos ppo-clip --seeds 1,2,3 --episodes 22500 --train 20000 \
   --bodies reference --jobs 1 --obs pos,vel,goal,track,time --search-bonus 2 --out "$OUT/ours/l0-goal-b2-20k"
+# 15. Level 2 with a per-second discount (0.97^0.2 ≈ 0.994) for the goal + bonus agent.
+"$EXPLORER" experiment --levels 2 --rewards facing --algos ppo-clip --seeds 1 --episodes 10000 --train 7500 \
+  --jobs 1 --train-minutes 8 --obs pos,vel,goal,track,time --search-bonus 2 --set gamma=0.994 \
+  --bodies reference --out "$OUT/ours/l2-goal-b2-g994"
