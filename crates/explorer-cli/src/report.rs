@@ -269,8 +269,8 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
         .join(", ");
     s.push_str("# Table 3 — test WR %, TR %, CT h\n\n");
     s.push_str(&format!(
-        "Bodies `{}`, collision `{}`, learner preset `{}`{}, learner observation `{}`; {} episodes per cell, the first {} \
-         train and the last {} test (frozen, deterministic policy); seeds {seeds} (mean ± std \
+        "Bodies `{}`, collision `{}`, learner preset `{}`{}, learner observation `{}`{}; {} \
+         episodes per cell, the first {} train and the last {} test (frozen, deterministic policy); seeds {seeds} (mean ± std \
          over seeds where there are several). CT is the training wall time on this machine; \
          for Random and the Expert the time they took to play the training episodes. \
          {}Written by `explorer report` (version {}).\n\n",
@@ -284,12 +284,16 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             String::new()
         } else {
             format!(" with `{}`", spec.settings.join(" "))
-        } + &if spec.search_bonus > 0.0 {
-            format!(" and a search bonus of {} per newly swept cell", spec.search_bonus)
+        },
+        spec.obs,
+        if spec.search_bonus > 0.0 {
+            format!(
+                ", search bonus {} per newly swept cell (training signal only)",
+                spec.search_bonus
+            )
         } else {
             String::new()
         },
-        spec.obs,
         spec.episodes,
         spec.train,
         spec.episodes - spec.train,

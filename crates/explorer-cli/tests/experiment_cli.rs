@@ -236,7 +236,7 @@ fn observation_bonus_and_settings_reach_the_cells_and_the_caption() {
     for must in [
         "learner observation `pos,vel,goal,track,time`",
         "with `gamma=0.98`",
-        "search bonus of 2 per newly swept cell",
+        "learner observation `pos,vel,goal,track,time`, search bonus 2 per newly swept cell",
     ] {
         assert!(table.contains(must), "table3.md lacks {must:?}:\n{table}");
     }
