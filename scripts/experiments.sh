@@ -112,3 +112,7 @@ combine "$OUT/ours-table1" "{\"levels\": [0, 1, 2, 3], \"rewards\": [\"facing\"]
 "$EXPLORER" experiment --levels 2 --rewards facing --algos ppo-clip --seeds 1 --episodes 10000 --train 7500 \
   --jobs 1 --train-minutes 8 --obs pos,vel,goal,track,time --search-bonus 2 --set gamma=0.994 \
   --bodies reference --out "$OUT/ours/l2-goal-b2-g994"
+# 16. Seeds 2 and 3 for the goal + bonus agent at level 1 (reference) and level 0 (Table 1).
+O23="--rewards facing --algos ppo-clip --seeds 2,3 --episodes 10000 --train 7500 --jobs 1 --train-minutes 8 --obs pos,vel,goal,track,time --search-bonus 2"
+"$EXPLORER" experiment --levels 1 --bodies reference $O23 --out "$OUT/ours/l1-goal-b2-s23"
+"$EXPLORER" experiment --levels 0 --bodies table1 $O23 --out "$OUT/ours/table1-l0-goal-b2-s23"
