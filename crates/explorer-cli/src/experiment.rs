@@ -37,7 +37,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use crate::files::{write_atomic, write_json_atomic};
-use crate::train::{CONFIG_FILE, RunConfig, check_search_bonus, learn_err};
+use crate::train::{CONFIG_FILE, RunConfig, check_search_bonus, is_zero, learn_err};
 use crate::usage::usage;
 
 /// The settings file of an experiment folder.
@@ -475,10 +475,6 @@ impl ExperimentSpec {
         })?;
         serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
     }
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 /// Run `explorer experiment`.

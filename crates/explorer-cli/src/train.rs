@@ -111,7 +111,8 @@ pub struct RunConfig {
     pub search_bonus: f64,
 }
 
-fn is_zero(x: &f64) -> bool {
+/// Whether a setting is zero (serde's `skip_serializing_if` for the search bonus).
+pub fn is_zero(x: &f64) -> bool {
     *x == 0.0
 }
 

@@ -33,12 +33,8 @@ pub struct SearchMemory {
 impl SearchMemory {
     /// The centre of cell `k` (row-major from the south-west corner).
     pub fn centre(k: usize) -> MapPoint {
-        let (i, j) = (k % SEARCH_GRID, k / SEARCH_GRID);
-        MapPoint::new(
-            -7.5 + SEARCH_CELL_KM * (i as f64 + 0.5),
-            -7.5 + SEARCH_CELL_KM * (j as f64 + 0.5),
-            SEARCH_HEIGHT_KM,
-        )
+        let (x, y) = CENTRES[k];
+        MapPoint::new(x, y, SEARCH_HEIGHT_KM)
     }
 
     /// Whether cell `k` has been searched.

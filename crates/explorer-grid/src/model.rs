@@ -3,9 +3,10 @@
 //! under `explorer_grid`, every setting and the training counters as JSON. Writes are
 //! atomic (a temporary file renamed over the old one).
 
+use explorer_learn::checkpoint::TensorMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use safetensors::tensor::{Dtype, TensorView};
+use safetensors::tensor::Dtype;
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -128,24 +129,13 @@ impl GridModel {
             serde_json::to_value(&header).map_err(|e| GridError::Model(e.to_string()))?;
         json["adam_t"] = serde_json::json!(adam_t);
         let metadata = HashMap::from([(METADATA_KEY.to_string(), json.to_string())]);
-        let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
-            .into_iter()
-            .map(|(k, (s, d))| (k, s, d.iter().flat_map(|x| x.to_le_bytes()).collect()))
-            .collect();
-        let views = bytes
-            .iter()
-            .map(|(k, s, b)| {
-                TensorView::new(Dtype::F32, s.clone(), b)
-                    .map(|v| (k.clone(), v))
-                    .map_err(|e| GridError::Model(e.to_string()))
-            })
-            .collect::<Result<Vec<_>, _>>()?;
         let tmp = path.with_extension("safetensors.tmp");
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| GridError::io(dir, e))?;
         }
-        safetensors::tensor::serialize_to_file(views, Some(metadata), &tmp)
-            .map_err(|e| GridError::Model(format!("{}: {e}", tmp.display())))?;
+        TensorMap { tensors }
+            .save_with_metadata(&tmp, Some(metadata))
+            .map_err(|e| GridError::Model(e.to_string()))?;
         std::fs::rename(&tmp, path).map_err(|e| GridError::io(path, e))
     }
 

@@ -35,6 +35,15 @@ impl TensorMap {
 
     /// Writes the map as a safetensors file.
     pub fn save(&self, path: &Path) -> Result<(), LearnError> {
+        self.save_with_metadata(path, None)
+    }
+
+    /// Writes the map as a safetensors file with string metadata in its header.
+    pub fn save_with_metadata(
+        &self,
+        path: &Path,
+        metadata: Option<std::collections::HashMap<String, String>>,
+    ) -> Result<(), LearnError> {
         let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = self
             .tensors
             .iter()
@@ -51,8 +60,8 @@ impl TensorMap {
                     .map_err(|e| LearnError::Checkpoint(e.to_string()))
             })
             .collect::<Result<Vec<_>, _>>()?;
-        safetensors::tensor::serialize_to_file(views, None, path)
-            .map_err(|e| LearnError::Checkpoint(e.to_string()))
+        safetensors::tensor::serialize_to_file(views, metadata, path)
+            .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", path.display())))
     }
 
     /// Reads a safetensors file written by [`TensorMap::save`].
