@@ -41,6 +41,10 @@ pub struct EvalArgs {
     /// action. A diagnostic; the paper's test uses the deterministic policy.
     #[arg(long, conflicts_with = "random")]
     explore: bool,
+    /// Also write every test episode to this CSV file (index, game seed, outcome, steps,
+    /// return, MAR, BHA); `explorer render --policy RUN --seed GAME_SEED` replays one.
+    #[arg(long, value_name = "FILE")]
+    episodes_csv: Option<PathBuf>,
 }
 
 /// Run `explorer eval`.
@@ -53,7 +57,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     }
     let cfg = RunConfig::load(&args.run)?;
     let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
-    let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), 0.0)?;
+    let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), 0.0, cfg.decision)?;
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
     let mut agent = session::load_agent(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
     let trained_episodes = runner::trained_episodes(&args.run).map_err(learn_err)?;
@@ -61,10 +65,10 @@ pub fn run(args: EvalArgs) -> Result<()> {
         if args.random {
             runner::evaluate_random(&mut env, args.episodes, args.seed)
         } else {
-            let explore = args.explore;
-            runner::evaluate(
+            runner::evaluate_agent_with(
                 &mut env,
-                |o| agent.act(o, explore),
+                agent.as_mut(),
+                args.explore,
                 args.episodes,
                 args.seed,
             )
@@ -72,6 +76,21 @@ pub fn run(args: EvalArgs) -> Result<()> {
     })
     .map_err(learn_err)?
     .map_err(learn_err)?;
+    if let Some(path) = &args.episodes_csv {
+        let mut csv = String::from("episode,game_seed,outcome,steps,return,mar,bha\n");
+        for (j, r) in reports.iter().enumerate() {
+            csv.push_str(&format!(
+                "{j},{},{},{},{},{},{}\n",
+                runner::eval_game_seed(args.seed, j as u64),
+                r.outcome.name(),
+                r.steps,
+                r.episode_return,
+                r.mean_accumulated_reward,
+                r.bha
+            ));
+        }
+        crate::files::write_atomic(path, csv.as_bytes())?;
+    }
     let r = as_rates(&EvalSummary::of(&reports));
     let game = &cfg.game;
     let bodies = game.bodies.preset_name().unwrap_or("custom");

@@ -24,6 +24,7 @@ use explorer_game::{
 };
 use explorer_learn::LearnError;
 use explorer_learn::common::derive_seed;
+use explorer_learn::decision::DecisionConfig;
 use explorer_learn::env::{Environment, EpisodeReport, Outcome};
 use explorer_learn::game::GameEnv;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
@@ -37,6 +38,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use crate::files::{write_atomic, write_json_atomic};
+use crate::grid::TrainEnv;
+use crate::recipe::{Recipe, RecipeName};
 use crate::train::{CONFIG_FILE, RunConfig, check_search_bonus, is_zero, learn_err};
 use crate::usage::usage;
 
@@ -69,17 +72,35 @@ pub struct ExperimentArgs {
     /// Of which the first this many train (the paper: 7,500); the rest test.
     #[arg(long, default_value_t = 7_500)]
     train: u64,
-    /// Hyper-parameter preset of the learners: paper (Table 2) or fast.
-    #[arg(long, default_value = "fast")]
-    preset: String,
+    /// The learners' environment and settings: paper (the paper's protocol: every cycle,
+    /// the `paper` observation, no bonus; the default) or ours (our recipe, as `explorer
+    /// train`'s default). Options given below override it.
+    #[arg(long, default_value = "paper")]
+    recipe: String,
+    /// Hyper-parameter preset of the learners: paper (Table 2) or fast (both recipes'
+    /// default).
+    #[arg(long)]
+    preset: Option<String>,
     /// Exploration reward for the learners (ours): this much per 3 km search cell the radar
-    /// sweeps for the first time in an episode; metrics stay the game's reward. 0 = off.
-    #[arg(long, default_value_t = 0.0)]
-    search_bonus: f64,
+    /// sweeps for the first time in an episode; metrics stay the game's reward. 0 = off
+    /// (both recipes' default).
+    #[arg(long)]
+    search_bonus: Option<f64>,
     /// Replace one of the learners' preset settings, NAME=VALUE (repeatable; every learner
     /// of the experiment must have it), e.g. `--set gamma=0.99`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     settings: Vec<String>,
+    /// The learners decide once every this many seconds of game time and hold the action
+    /// in between (a whole multiple of every level's cycle), or `cycle` for every cycle.
+    /// The game and every metric stay the game's. Default: the recipe's (paper: cycle;
+    /// ours: 1 s).
+    #[arg(long, value_name = "SECONDS|cycle")]
+    decision_interval: Option<String>,
+    /// How the game's per-cycle rewards enter the learners' signal: cycle (as paid) or
+    /// second (weighted by τ / 1 s, events in full). Default: the recipe's (paper: cycle;
+    /// ours: second).
+    #[arg(long)]
+    reward_scale: Option<String>,
     /// Body sizes: table1 (60 m cylinders) or reference (the released game's sprites, which
     /// the paper's numbers came from).
     #[arg(long, default_value = "table1")]
@@ -88,10 +109,11 @@ pub struct ExperimentArgs {
     #[arg(long, default_value = "swept")]
     collision: CollisionMode,
     /// The learners' observation blocks: `paper` (pos,vel,target: S_t(pre) of Eq. 8, the
-    /// paper's protocol) or a comma-separated list of pos, vel, target, track, time. The
-    /// Random agent and the Expert do not read observations.
-    #[arg(long, default_value = "paper")]
-    obs: String,
+    /// paper's protocol) or a comma-separated list of pos, vel, target, track, time,
+    /// search, goal. Default: the recipe's (paper: paper; ours: pos,vel,goal,track,time).
+    /// The Random agent and the Expert do not read observations.
+    #[arg(long)]
+    obs: Option<String>,
     /// Seeds, comma-separated (one cell per seed).
     #[arg(long, default_value = "1")]
     seeds: String,
@@ -192,8 +214,19 @@ pub struct ExperimentSpec {
     /// Settings replaced in every learner's preset (`NAME=VALUE`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub settings: Vec<String>,
+    /// The learners' decision interval and reward scale (default: every cycle, the game's
+    /// rewards).
+    #[serde(default, skip_serializing_if = "DecisionConfig::is_default")]
+    pub decision: DecisionConfig,
+    /// The recipe the defaults came from (experiments before recipes: `paper`).
+    #[serde(default = "paper_recipe")]
+    pub recipe: RecipeName,
     /// The `explorer` version that created the experiment.
     pub version: String,
+}
+
+fn paper_recipe() -> RecipeName {
+    RecipeName::Paper
 }
 
 /// One cell of an experiment.
@@ -380,14 +413,27 @@ impl ExperimentSpec {
                 "--train {train} leaves no test episodes of --episodes {episodes}: train on fewer"
             )));
         }
-        let preset: Preset = args.preset.parse().map_err(learn_err)?;
-        let obs = ObsSpec::parse(&args.obs).map_err(|e| {
+        let recipe = Recipe::of(args.recipe.parse()?);
+        let preset: Preset = match &args.preset {
+            Some(p) => p.parse().map_err(learn_err)?,
+            None => recipe.preset,
+        };
+        let obs_text = args.obs.as_deref().unwrap_or(recipe.obs);
+        let obs = ObsSpec::parse(obs_text).map_err(|e| {
             usage(format!(
-                "--obs {}: {} (`explorer experiment` runs the game's own blocks; train a \
-                 grid-cell agent with `explorer train --obs grid`)",
-                args.obs, e.message
+                "--obs {obs_text}: {} (`explorer experiment` runs the game's own blocks; train \
+                 a grid-cell agent with `explorer train --obs grid`)",
+                e.message
             ))
         })?;
+        let interval_s = match &args.decision_interval {
+            Some(t) => crate::train::parse_decision_interval(t)?,
+            None => recipe.decision_interval_s,
+        };
+        let reward_scale = match &args.reward_scale {
+            Some(t) => t.parse().map_err(learn_err)?,
+            None => recipe.reward_scale,
+        };
         Bodies::preset(&args.bodies)
             .map_err(|e| usage(format!("--bodies {}: {}", args.bodies, e.message)))?;
         let dedup = |v: &mut Vec<String>| {
@@ -410,9 +456,23 @@ impl ExperimentSpec {
             train_minutes: args.train_minutes,
             obs,
             settings: args.settings.clone(),
-            search_bonus: check_search_bonus(args.search_bonus)?,
+            search_bonus: check_search_bonus(args.search_bonus.unwrap_or(recipe.search_bonus))?,
+            decision: DecisionConfig {
+                interval_s,
+                reward_scale,
+            },
+            recipe: recipe.name,
             version: env!("CARGO_PKG_VERSION").to_string(),
         };
+        // The decision interval must fit every level's cycle.
+        for &level in &spec.levels {
+            let tau = Level::from_index(level)
+                .map_err(|e| anyhow::anyhow!(e.message))?
+                .tau();
+            spec.decision
+                .cycles(tau)
+                .map_err(|e| usage(format!("--decision-interval at level {level}: {e}")))?;
+        }
         // Every learner must accept the `--set` replacements before anything runs.
         for algo in &spec.algos {
             if let Player::Learner(a) = Player::parse(algo)? {
@@ -753,6 +813,8 @@ fn train_and_test(
         version: env!("CARGO_PKG_VERSION").to_string(),
         grid: false,
         search_bonus: spec.search_bonus,
+        decision: spec.decision,
+        recipe: None,
     };
     write_json_atomic(&run_dir.join(CONFIG_FILE), &run_config)?;
     let mut wins = std::collections::VecDeque::new();
@@ -768,7 +830,7 @@ fn train_and_test(
         bar.set_message(format!("train WR {:4.0}%", 100.0 * wr));
         bar.inc(1);
     };
-    let summary = train_learner(game, learn, spec.search_bonus, &opts, &mut on_episode)?;
+    let summary = train_learner(game, learn, spec, &opts, &mut on_episode)?;
     if summary.episodes < spec.train && !budget_binds {
         return Ok(None);
     }
@@ -778,13 +840,14 @@ fn train_and_test(
     bar.set_message("test");
 
     // The frozen policy on the rest of the stream.
-    let mut env = GameEnv::new(game)?;
+    let mut env = TrainEnv::new(game, None, 0.0, spec.decision)?;
     let obs_dim = env.obs_dim();
     let mut agent = session::load_agent(learn, obs_dim, 2, &run_dir).map_err(learn_err)?;
     let start = Instant::now();
     runner::with_threads(1, || -> Result<()> {
         for e in spec.train..spec.episodes {
             env.reset(derive_seed(seed, e))?;
+            agent.start_episode();
             let report = loop {
                 let a = agent.act(env.observation(), false);
                 let step = env.step(&a)?;
@@ -810,14 +873,13 @@ fn train_and_test(
 fn train_learner(
     game: &GameConfig,
     learn: &AlgoConfig,
-    search_bonus: f64,
+    spec: &ExperimentSpec,
     opts: &TrainOptions,
     on_episode: &mut (dyn FnMut(&EpisodeRow) + Send),
 ) -> Result<runner::TrainSummary> {
     let make_env = |_slot: usize| {
-        GameEnv::new(game)
-            .map(|env| env.with_search_bonus(search_bonus))
-            .map_err(|e| LearnError::config(e.field.clone(), e.message.clone()))
+        TrainEnv::new(game, None, spec.search_bonus, spec.decision)
+            .map_err(|e| LearnError::config("game", format!("{e:#}")))
     };
     runner::with_threads(1, || session::train(&make_env, learn, opts, on_episode))
         .map_err(learn_err)?

@@ -11,6 +11,7 @@ use explorer_grid::GridEnv;
 use explorer_grid::eval::{EvalReport, REPORT_STEPS, evaluate};
 use explorer_grid::train::{TrainOptions, train};
 use explorer_grid::{GridConfig, GridError, GridModel, InputMode};
+use explorer_learn::decision::{DecisionConfig, Held};
 use explorer_learn::env::{EnvError, Environment, StepResult};
 use explorer_learn::game::GameEnv;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -21,11 +22,18 @@ use crate::usage::usage;
 /// The file name of the grid model copied into a training run's folder.
 pub const RUN_GRID_MODEL: &str = "grid-model.safetensors";
 
-/// A learning environment with either the game's own observation or the `grid` block
-/// (`--obs grid --grid-model FILE`: the game's `pos,vel` plus 512 grid features).
+/// The environment a learner trains and is tested on: the game's observation blocks or the
+/// `grid` block (`--obs grid --grid-model FILE`: the game's `pos,vel` plus 512 grid
+/// features), the learner's search bonus, and its decision interval and reward scale
+/// ([`explorer_learn::decision`]). The one factory behind `train`, `eval`, `experiment`
+/// and the trained policies of `render` and `watch`.
+#[derive(Clone, Debug)]
+pub struct TrainEnv(Held<GameOrGrid>);
+
+/// The per-cycle environment under the decision interval.
 #[derive(Clone, Debug)]
 #[allow(clippy::large_enum_variant)] // One per run; boxing would only add an indirection.
-pub enum TrainEnv {
+pub enum GameOrGrid {
     /// The game's observation blocks.
     Game(GameEnv),
     /// `pos,vel,grid` (518 values).
@@ -33,31 +41,52 @@ pub enum TrainEnv {
 }
 
 impl TrainEnv {
-    /// The game of `game`, with the grid block of `grid_model` if given, and the learner's
-    /// search bonus (0: none; [`explorer_learn::game`]).
+    /// The game of `game`, with the grid block of `grid_model` if given, the learner's
+    /// search bonus (0: none; [`explorer_learn::game`]) and `decision`'s interval and
+    /// reward scale.
     pub fn new(
         game: &GameConfig,
         grid_model: Option<&GridModel>,
         search_bonus: f64,
+        decision: DecisionConfig,
     ) -> Result<Self> {
-        Ok(match grid_model {
+        let settings = game.resolve()?;
+        let cycles = decision
+            .cycles(settings.tau)
+            .map_err(|e| usage(e.to_string()))?;
+        let scale = decision.reward_scale;
+        let inner = match grid_model {
             Some(_) if search_bonus != 0.0 => {
                 return Err(usage(
                     "--search-bonus does not combine with --obs grid yet; train the grid \
                      observation without it",
                 ));
             }
-            Some(model) => TrainEnv::Grid(GridEnv::game(game, model)?),
-            None => TrainEnv::Game(GameEnv::new(game)?.with_search_bonus(search_bonus)),
-        })
+            Some(model) => {
+                let kinematics = GameConfig {
+                    observation: explorer_game::ObsSpec::kinematics(),
+                    ..game.clone()
+                };
+                GameOrGrid::Grid(GridEnv::wrap(
+                    GameEnv::new(&kinematics)?.with_reward_scale(scale),
+                    model,
+                ))
+            }
+            None => GameOrGrid::Game(
+                GameEnv::new(game)?
+                    .with_search_bonus(search_bonus)
+                    .with_reward_scale(scale),
+            ),
+        };
+        Ok(Self(Held::new(inner, cycles)))
     }
 }
 
-impl Environment for TrainEnv {
+impl Environment for GameOrGrid {
     fn obs_dim(&self) -> usize {
         match self {
-            TrainEnv::Game(e) => e.obs_dim(),
-            TrainEnv::Grid(e) => e.obs_dim(),
+            GameOrGrid::Game(e) => e.obs_dim(),
+            GameOrGrid::Grid(e) => e.obs_dim(),
         }
     }
     fn action_dim(&self) -> usize {
@@ -65,21 +94,39 @@ impl Environment for TrainEnv {
     }
     fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
         match self {
-            TrainEnv::Game(e) => e.reset(seed),
-            TrainEnv::Grid(e) => e.reset(seed),
+            GameOrGrid::Game(e) => e.reset(seed),
+            GameOrGrid::Grid(e) => e.reset(seed),
         }
     }
     fn observation(&self) -> &[f32] {
         match self {
-            TrainEnv::Game(e) => e.observation(),
-            TrainEnv::Grid(e) => e.observation(),
+            GameOrGrid::Game(e) => e.observation(),
+            GameOrGrid::Grid(e) => e.observation(),
         }
     }
     fn step(&mut self, action: &[f32]) -> Result<StepResult, EnvError> {
         match self {
-            TrainEnv::Game(e) => e.step(action),
-            TrainEnv::Grid(e) => e.step(action),
+            GameOrGrid::Game(e) => e.step(action),
+            GameOrGrid::Grid(e) => e.step(action),
         }
+    }
+}
+
+impl Environment for TrainEnv {
+    fn obs_dim(&self) -> usize {
+        self.0.obs_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.0.action_dim()
+    }
+    fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
+        self.0.reset(seed)
+    }
+    fn observation(&self) -> &[f32] {
+        self.0.observation()
+    }
+    fn step(&mut self, action: &[f32]) -> Result<StepResult, EnvError> {
+        self.0.step(action)
     }
 }
 
@@ -442,8 +489,14 @@ fn run_bench(args: BenchArgs) -> Result<()> {
         },
         None,
         0.0,
+        DecisionConfig::default(),
     )?)?;
-    let grid = time(&mut TrainEnv::new(&game, Some(&model), 0.0)?)?;
+    let grid = time(&mut TrainEnv::new(
+        &game,
+        Some(&model),
+        0.0,
+        DecisionConfig::default(),
+    )?)?;
     let engine = model.engine();
     println!(
         "{} steps, level 0, 1 thread: game (pos,vel) {plain:.2} µs/step; game + grid block {grid:.2} µs/step; grid block {:.2} µs/step ({} MAC/step, {:.2} GFLOP/s)",

@@ -14,6 +14,7 @@ mod game_args;
 mod grid;
 mod policy_choice;
 mod rates_report;
+mod recipe;
 mod render;
 mod report;
 mod rollout;

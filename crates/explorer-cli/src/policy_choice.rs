@@ -89,9 +89,17 @@ impl PolicyChoice {
                         cfg.game.reward
                     );
                 }
+                let hold = cfg
+                    .decision
+                    .cycles(cfg.game.resolve()?.tau)
+                    .map_err(crate::train::learn_err)?;
                 Ok(Resolved {
                     game: cfg.game,
-                    policy: Box::new(Trained(agent)),
+                    policy: Box::new(Trained {
+                        agent,
+                        hold,
+                        action: [0.0; 2],
+                    }),
                 })
             }
             PolicyChoice::RunDir(dir) => Err(usage(format!(
@@ -111,12 +119,23 @@ pub struct Resolved {
     pub policy: Box<dyn Policy>,
 }
 
-/// A trained agent's deterministic action (as `explorer eval` plays it).
-struct Trained(Box<dyn Agent>);
+/// A trained agent's deterministic action (as `explorer eval` plays it), decided once every
+/// `hold` cycles (the run's decision interval) and held in between.
+struct Trained {
+    agent: Box<dyn Agent>,
+    hold: u32,
+    action: [f64; 2],
+}
 
 impl Policy for Trained {
-    fn act(&mut self, obs: &[f32], _info: &StepInfo) -> [f64; 2] {
-        let a = self.0.act(obs, false);
-        [f64::from(a[0]), f64::from(a[1])]
+    fn act(&mut self, obs: &[f32], info: &StepInfo) -> [f64; 2] {
+        if info.step == 0 {
+            self.agent.start_episode();
+        }
+        if info.step.is_multiple_of(self.hold) {
+            let a = self.agent.act(obs, false);
+            self.action = [f64::from(a[0]), f64::from(a[1])];
+        }
+        self.action
     }
 }

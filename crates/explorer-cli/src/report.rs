@@ -269,11 +269,16 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
         .join(", ");
     s.push_str("# Table 3 — test WR %, TR %, CT h\n\n");
     s.push_str(&format!(
-        "Bodies `{}`, collision `{}`, learner preset `{}`{}, learner observation `{}`{}; {} \
+        "Recipe `{}`: bodies `{}`, collision `{}`, learner preset `{}`{}, learner observation \
+         `{}`{}{}; {} \
          episodes per cell, the first {} train and the last {} test (frozen, deterministic policy); seeds {seeds} (mean ± std \
          over seeds where there are several). CT is the training wall time on this machine; \
          for Random and the Expert the time they took to play the training episodes. \
          {}Written by `explorer report` (version {}).\n\n",
+        serde_json::to_value(spec.recipe)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default(),
         spec.bodies,
         spec.collision,
         serde_json::to_value(spec.preset)
@@ -293,6 +298,14 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             )
         } else {
             String::new()
+        },
+        match spec.decision.interval_s {
+            Some(s) => format!(
+                ", one decision every {s} s (the action held between; rewards per {} in the \
+                 training signal)",
+                spec.decision.reward_scale.name()
+            ),
+            None => String::new(),
         },
         spec.episodes,
         spec.train,

@@ -7,6 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use explorer_game::{GameConfig, SpawnRule};
 use explorer_learn::LearnError;
+use explorer_learn::decision::DecisionConfig;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, TrainOptions};
 use explorer_learn::session;
@@ -15,41 +16,63 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 use crate::game_args::GameArgs;
+use crate::recipe::{Recipe, RecipeName};
 use crate::usage::usage;
 
 /// The run folder's configuration file.
 pub const CONFIG_FILE: &str = "config.json";
 
-/// Options of `explorer train`.
+/// Options of `explorer train`. Options left out take the `--recipe`'s value
+/// ([`crate::recipe`]).
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c or sac.
+    /// The defaults of every option below that is not given: ours (our best recipe:
+    /// docs/RESULTS.md) or paper (the paper's protocol: every cycle, the `paper`
+    /// observation, Table 2's settings).
+    #[arg(long, default_value = "ours")]
+    recipe: String,
+    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c or sac (default: the recipe's,
+    /// ppo-clip).
     #[arg(long)]
-    algo: String,
+    algo: Option<String>,
     #[command(flatten)]
     game: GameArgs,
     /// Observation blocks, e.g. `paper` (pos,vel,target) or `pos,vel,target,track`, or
-    /// `grid` (pos,vel + 512 grid-cell features, Eq. 8; needs --grid-model).
-    #[arg(long, default_value = "paper")]
-    obs: String,
+    /// `grid` (pos,vel + 512 grid-cell features, Eq. 8; needs --grid-model). Default: the
+    /// recipe's (ours: pos,vel,goal,track,time; paper: paper).
+    #[arg(long)]
+    obs: Option<String>,
     /// Grid-cell model for `--obs grid` (a file of `explorer grid train`; copied into the
     /// run folder).
     #[arg(long)]
     grid_model: Option<PathBuf>,
-    /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores).
-    #[arg(long, default_value = "fast")]
-    preset: String,
+    /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores). Default: the
+    /// recipe's (ours: fast; paper: paper).
+    #[arg(long)]
+    preset: Option<String>,
     /// Exploration reward for the learner (ours): this much per 3 km search cell the radar
-    /// sweeps for the first time in an episode. Metrics stay the game's reward. 0 = off.
-    #[arg(long, default_value_t = 0.0)]
-    search_bonus: f64,
+    /// sweeps for the first time in an episode. Metrics stay the game's reward. 0 = off
+    /// (the default of both recipes).
+    #[arg(long)]
+    search_bonus: Option<f64>,
     /// Replace one of the preset's settings, NAME=VALUE (repeatable; the names of
     /// config.json's `learn` object), e.g. `--set gamma=0.99 --set hidden=[128,128]`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     settings: Vec<String>,
-    /// Training episodes in total (the paper trains 7,500).
-    #[arg(long, default_value_t = 7500)]
-    episodes: u64,
+    /// Decide once every this many seconds of game time and hold the action in between (a
+    /// whole multiple of the level's cycle τ), or `cycle` for every cycle. The game, its
+    /// cycle and every metric stay the game's; the learner's transitions span the interval.
+    /// Default: the recipe's (ours: 1 s; paper: cycle).
+    #[arg(long, value_name = "SECONDS|cycle")]
+    decision_interval: Option<String>,
+    /// How the game's per-cycle rewards enter the learner's signal: cycle (as paid) or
+    /// second (escape and tracking weighted by τ / 1 s, events in full). Default: the
+    /// recipe's (ours: second; paper: cycle).
+    #[arg(long)]
+    reward_scale: Option<String>,
+    /// Training episodes in total (the paper trains 7,500; default: the recipe's).
+    #[arg(long)]
+    episodes: Option<u64>,
     /// Run seed (networks, sampling, noise and the episodes).
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -84,6 +107,18 @@ pub struct TrainArgs {
     spawn_max_km: Option<f64>,
 }
 
+/// Parses `--decision-interval`: `cycle` (every cycle) or a number of seconds.
+pub fn parse_decision_interval(text: &str) -> Result<Option<f64>> {
+    match text.trim() {
+        "cycle" => Ok(None),
+        t => t.parse::<f64>().map(Some).map_err(|_| {
+            usage(format!(
+                "--decision-interval {t}: give seconds of game time (e.g. 1 or 0.5) or `cycle`"
+            ))
+        }),
+    }
+}
+
 /// Everything that defines a run, saved as `config.json`.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RunConfig {
@@ -109,6 +144,14 @@ pub struct RunConfig {
     /// `explorer_learn::game`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub search_bonus: f64,
+    /// The learner's decision interval and reward scale (default: every cycle, the game's
+    /// rewards; `explorer_learn::decision`). Eval, render and watch replay it.
+    #[serde(default, skip_serializing_if = "DecisionConfig::is_default")]
+    pub decision: DecisionConfig,
+    /// The recipe the defaults came from (`explorer train --recipe`; none for runs of
+    /// `explorer experiment` and of versions before recipes).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recipe: Option<RecipeName>,
 }
 
 /// Whether a setting is zero (serde's `skip_serializing_if` for the search bonus).
@@ -155,28 +198,57 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if args.threads == 0 {
         return Err(usage("--threads must be at least 1"));
     }
-    if args.episodes == 0 {
+    if args.episodes == Some(0) {
         return Err(usage("--episodes must be at least 1"));
     }
+    let recipe = Recipe::of(args.recipe.parse()?);
     let mut run = if args.resume {
-        if !args.settings.is_empty() || args.search_bonus != 0.0 {
-            return Err(usage(
-                "--set and --search-bonus cannot change a run on --resume (its config.json is \
-                 kept); start a new run to try other settings",
-            ));
+        let given = [
+            ("--algo", args.algo.is_some()),
+            ("--obs", args.obs.is_some()),
+            ("--preset", args.preset.is_some()),
+            ("--set", !args.settings.is_empty()),
+            ("--search-bonus", args.search_bonus.is_some()),
+            ("--decision-interval", args.decision_interval.is_some()),
+            ("--reward-scale", args.reward_scale.is_some()),
+        ];
+        let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
+        if !named.is_empty() {
+            return Err(usage(format!(
+                "{} cannot change a run on --resume (its config.json is kept); start a new \
+                 run to try other settings",
+                named.join(", ")
+            )));
         }
         let mut stored = RunConfig::load(&args.out)?;
-        stored.episodes = args.episodes;
+        if let Some(e) = args.episodes {
+            stored.episodes = e;
+        }
         stored
     } else {
-        let algo: Algo = args.algo.parse().map_err(learn_err)?;
-        let preset: Preset = args.preset.parse().map_err(learn_err)?;
+        let algo: Algo = match &args.algo {
+            Some(a) => a.parse().map_err(learn_err)?,
+            None => recipe.algo,
+        };
+        let preset: Preset = match &args.preset {
+            Some(p) => p.parse().map_err(learn_err)?,
+            None => recipe.preset,
+        };
+        let obs_text = args.obs.as_deref().unwrap_or(recipe.obs);
         let (obs, grid_model) =
-            crate::grid::resolve_obs(&args.obs, args.grid_model.as_deref(), &args.out)?;
+            crate::grid::resolve_obs(obs_text, args.grid_model.as_deref(), &args.out)?;
         let mut game = args.game.config(obs);
         if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
             game.spawn = SpawnRule::Distance { min_km, max_km };
         }
+        let interval_s = match &args.decision_interval {
+            Some(t) => parse_decision_interval(t)?,
+            None => recipe.decision_interval_s,
+        };
+        let reward_scale = match &args.reward_scale {
+            Some(t) => t.parse().map_err(learn_err)?,
+            None => recipe.reward_scale,
+        };
         RunConfig {
             game,
             learn: AlgoConfig::preset(algo, preset)
@@ -184,11 +256,16 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 .map_err(learn_err)?,
             preset,
             seed: args.seed,
-            episodes: args.episodes,
+            episodes: args.episodes.unwrap_or(recipe.episodes),
             checkpoint_every: args.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: grid_model.is_some(),
-            search_bonus: check_search_bonus(args.search_bonus)?,
+            search_bonus: check_search_bonus(args.search_bonus.unwrap_or(recipe.search_bonus))?,
+            decision: DecisionConfig {
+                interval_s,
+                reward_scale,
+            },
+            recipe: Some(recipe.name),
         }
     };
     if let Some(w) = args.workers {
@@ -206,7 +283,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
     run.learn.validate().map_err(learn_err)?;
     let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
     // Fail on a bad game before writing anything.
-    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref(), run.search_bonus)?;
+    crate::grid::TrainEnv::new(
+        &run.game,
+        grid_model.as_ref(),
+        run.search_bonus,
+        run.decision,
+    )?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);
@@ -214,9 +296,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
     let game = run.game.clone();
-    let search_bonus = run.search_bonus;
+    let (search_bonus, decision) = (run.search_bonus, run.decision);
     let make_env = move |_slot: usize| {
-        crate::grid::TrainEnv::new(&game, grid_model.as_ref(), search_bonus)
+        crate::grid::TrainEnv::new(&game, grid_model.as_ref(), search_bonus, decision)
             .map_err(|e| LearnError::config("game", e.to_string()))
     };
     let opts = TrainOptions {

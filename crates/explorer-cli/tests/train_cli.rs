@@ -163,3 +163,100 @@ fn bad_settings_are_usage_errors() {
         "no run folder: a failure, not a crash"
     );
 }
+
+/// Issue 13: `--decision-interval` holds the action for whole cycles; the game's metrics
+/// stay per cycle, the learner's transitions per decision; eval and render replay the run
+/// the way it was trained; intervals that are not whole cycles are refused.
+#[test]
+fn the_decision_interval_is_trained_recorded_and_replayed() {
+    let out = run_dir("held");
+    let o = explorer(&[
+        "train",
+        "--algo",
+        "ppo-clip",
+        "--level",
+        "2",
+        "--decision-interval",
+        "1",
+        "--reward-scale",
+        "second",
+        "--episodes",
+        "3",
+        "--seed",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["decision"]["interval_s"], 1.0);
+    assert_eq!(cfg["decision"]["reward_scale"], "second");
+    // `steps` are game cycles (τ = 0.2 s), `total_steps` the learner's decisions (1 s).
+    let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let cycles: u64 = rows.iter().map(|r| r[1].parse::<u64>().unwrap()).sum();
+    let decisions: u64 = rows.last().unwrap()[7].parse().unwrap();
+    let ceil5: u64 = rows
+        .iter()
+        .map(|r| r[1].parse::<u64>().unwrap().div_ceil(5))
+        .sum();
+    assert_eq!(
+        decisions, ceil5,
+        "one decision per 5 cycles: {cycles} cycles"
+    );
+    let o = explorer(&[
+        "eval",
+        "--run",
+        out.to_str().unwrap(),
+        "--episodes",
+        "2",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let gif = out.join("held.gif");
+    let o = explorer(&[
+        "render",
+        "--policy",
+        out.to_str().unwrap(),
+        "--seed",
+        "3",
+        "--every",
+        "50",
+        "--out",
+        gif.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(gif.exists());
+    for (level, interval, needle) in [
+        ("3", "0.15", "whole multiple"),
+        ("0", "0.5", "whole multiple"),
+        ("1", "-1", "decision_interval"),
+        ("1", "soon", "--decision-interval soon"),
+    ] {
+        let bad = run_dir("held-bad");
+        let flag = format!("--decision-interval={interval}");
+        let o = explorer(&[
+            "train",
+            "--level",
+            level,
+            &flag,
+            "--episodes",
+            "1",
+            "--out",
+            bad.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{interval}: {err}");
+        assert!(err.contains(needle), "{interval}: {err}");
+        assert!(
+            !bad.join("config.json").exists(),
+            "nothing written for a bad interval"
+        );
+    }
+    let _ = std::fs::remove_dir_all(out);
+}

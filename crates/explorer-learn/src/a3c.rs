@@ -27,7 +27,9 @@ use crate::checkpoint::TensorMap;
 use crate::common::{Agent, UpdateStats, derive_seed};
 use crate::dist::{gaussian_entropy, gaussian_log_prob};
 use crate::env::{Environment, EpisodeReport};
-use crate::nn::{Devices, Mlp, Params, matrix, params_to_host, set_params_from_host, to_host};
+use crate::nn::{
+    Activation, Devices, Mlp, Params, matrix, params_to_host, set_params_from_host, to_host,
+};
 use crate::onpolicy::{
     GaussianActor, OnPolicyConfig, clip_action, deterministic_action, episode_rng, gae,
     sample_action,
@@ -75,6 +77,8 @@ impl A3cConfig {
                 value_coef: 1.0,
                 max_grad_norm: None,
                 normalize_obs: false,
+                activation: Activation::Relu,
+                orthogonal_init: false,
             },
             workers: 0,
             n_steps: 10,
@@ -97,6 +101,8 @@ impl A3cConfig {
                 value_coef: 1.0,
                 max_grad_norm: Some(5.0),
                 normalize_obs: false,
+                activation: Activation::Relu,
+                orthogonal_init: false,
             },
             ..Self::paper()
         }
@@ -181,13 +187,8 @@ impl A3c {
     ) -> Result<Self, LearnError> {
         cfg.validate()?;
         let c = &cfg.common;
-        let policy = GaussianActor::new(
-            &c.layers(obs_dim, act_dim),
-            c.log_std_init,
-            &mut rng,
-            &dev.plain,
-        );
-        let critic = Mlp::new(&c.layers(obs_dim, 1), &mut rng, &dev.plain);
+        let policy = c.actor(obs_dim, act_dim, &mut rng, &dev.plain);
+        let critic = c.critic(obs_dim, &mut rng, &dev.plain);
         let actor_host = params_to_host(&policy);
         let critic_host = params_to_host(&critic);
         let global = Global {
@@ -388,13 +389,8 @@ fn worker<E: Environment>(
     let c = &sh.cfg.common;
     let dev = Devices::flex();
     let mut scratch = ChaCha8Rng::seed_from_u64(0);
-    let mut actor = GaussianActor::new(
-        &c.layers(sh.obs_dim, sh.act_dim),
-        0.0,
-        &mut scratch,
-        &dev.grad,
-    );
-    let mut critic = Mlp::new(&c.layers(sh.obs_dim, 1), &mut scratch, &dev.grad);
+    let mut actor = c.actor(sh.obs_dim, sh.act_dim, &mut scratch, &dev.grad);
+    let mut critic = c.critic(sh.obs_dim, &mut scratch, &dev.grad);
     let lock = || sh.global.lock().unwrap_or_else(|e| e.into_inner());
     let (od, ad) = (sh.obs_dim, sh.act_dim);
     while let Some(e) = sh.sched.take() {

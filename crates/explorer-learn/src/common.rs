@@ -149,6 +149,11 @@ impl ObsNorm {
         }
     }
 
+    /// Observation width.
+    pub fn dim(&self) -> usize {
+        self.mean.len()
+    }
+
     /// Adds one observation to the statistics.
     pub fn update(&mut self, obs: &[f32]) {
         self.count += 1.0;
@@ -177,7 +182,7 @@ impl ObsNorm {
 }
 
 /// Statistics of one round of updates (means over its gradient steps).
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct UpdateStats {
     /// Critic loss.
     pub critic_loss: f64,

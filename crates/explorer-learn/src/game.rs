@@ -8,6 +8,7 @@
 //! signal the learner trains on; the episode's return, MAR and outcome stay the game's
 //! (SPEC §10), so results remain comparable with and without it.
 
+use crate::decision::RewardScale;
 use crate::env::{EnvError, Environment, EpisodeReport, Outcome, StepResult};
 use explorer_game::{Env, GameConfig, ResetOptions, SearchMemory};
 
@@ -19,6 +20,9 @@ pub struct GameEnv {
     /// the game's reward only). The episode's metrics stay the game's.
     search_bonus: f64,
     memory: SearchMemory,
+    /// Weight of each cycle's escape and tracking rewards in the learner's signal (1: the
+    /// game's; [`RewardScale::Second`]: τ). The win bonus is paid in full.
+    rate_weight: f64,
 }
 
 impl GameEnv {
@@ -28,6 +32,7 @@ impl GameEnv {
             env: Env::new(config)?,
             search_bonus: 0.0,
             memory: SearchMemory::default(),
+            rate_weight: 1.0,
         };
         env.restart_memory();
         Ok(env)
@@ -58,6 +63,13 @@ impl GameEnv {
     pub fn with_search_bonus(mut self, bonus: f64) -> Self {
         self.search_bonus = bonus;
         self.restart_memory();
+        self
+    }
+
+    /// The same game with its per-cycle rewards scaled for the learner as `scale` says
+    /// ([`crate::decision`]); the episode's metrics stay the game's.
+    pub fn with_reward_scale(mut self, scale: RewardScale) -> Self {
+        self.rate_weight = scale.weight(self.env.settings().tau);
         self
     }
 
@@ -106,8 +118,13 @@ impl Environment for GameEnv {
         } else {
             0.0
         };
+        let reward = if self.rate_weight == 1.0 {
+            t.reward
+        } else {
+            (t.info.escape + t.info.tracking) * self.rate_weight + t.info.bonus
+        };
         Ok(StepResult {
-            reward: t.reward + shaping,
+            reward: reward + shaping,
             terminated: t.terminated,
             truncated: t.truncated,
             episode: t.info.episode.map(|e| EpisodeReport {

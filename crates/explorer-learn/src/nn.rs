@@ -52,14 +52,122 @@ pub fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
         .expect("learner tensors are f32")
 }
 
-/// A multilayer perceptron with ReLU between layers and a linear output:
+/// The nonlinearity between hidden layers.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Activation {
+    /// `max(0, x)` (the paper's networks; our default).
+    #[default]
+    Relu,
+    /// `tanh(x)` (CleanRL's and Stable-Baselines3's PPO networks).
+    Tanh,
+}
+
+impl Activation {
+    fn apply(self, h: Tensor<2>) -> Tensor<2> {
+        match self {
+            Activation::Relu => activation::relu(h),
+            Activation::Tanh => h.tanh(),
+        }
+    }
+}
+
+/// How a new network's weights are drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Init {
+    /// PyTorch's `nn.Linear` default: weights and biases `U(−1/√fan_in, 1/√fan_in)`.
+    Uniform,
+    /// Orthogonal weights (Saxe et al. 2014) with gain √2 on the hidden layers and
+    /// `output_gain` on the last, zero biases: the initialisation of CleanRL's and
+    /// Stable-Baselines3's PPO (0.01 for the policy mean, 1 for the value).
+    Orthogonal {
+        /// Gain of the output layer.
+        output_gain: f64,
+    },
+}
+
+/// Fresh parameters of an MLP of `sizes` in [`Mlp::to_host`] order, drawn from `rng`.
+pub fn init_host(sizes: &[usize], init: Init, rng: &mut ChaCha8Rng) -> Vec<Vec<f32>> {
+    assert!(sizes.len() >= 2, "an MLP needs an input and an output size");
+    let layers = sizes.len() - 1;
+    let mut host = Vec::with_capacity(2 * layers);
+    for (l, pair) in sizes.windows(2).enumerate() {
+        let (fan_in, fan_out) = (pair[0], pair[1]);
+        match init {
+            Init::Uniform => {
+                let bound = 1.0 / (fan_in as f32).sqrt();
+                let w: Vec<f32> = (0..fan_in * fan_out)
+                    .map(|_| rng.random_range(-bound..bound))
+                    .collect();
+                let b: Vec<f32> = (0..fan_out)
+                    .map(|_| rng.random_range(-bound..bound))
+                    .collect();
+                host.push(w);
+                host.push(b);
+            }
+            Init::Orthogonal { output_gain } => {
+                let gain = if l + 1 == layers {
+                    output_gain
+                } else {
+                    std::f64::consts::SQRT_2
+                };
+                host.push(orthogonal_weights(fan_in, fan_out, gain, rng));
+                host.push(vec![0.0; fan_out]);
+            }
+        }
+    }
+    host
+}
+
+/// A multilayer perceptron with an [`Activation`] between layers and a linear output:
 /// `sizes = [in, h1, …, out]` gives `sizes.len() − 1` fully connected layers (Table 2's
 /// "2FC-(518, 1024, 2)" is `[518, 1024, 2]`).
 #[derive(Clone, Debug)]
 pub struct Mlp {
     sizes: Vec<usize>,
+    activation: Activation,
     /// Parameters in layer order: weight `[in, out]` then bias `[1, out]`, alternating.
     params: Vec<Tensor<2>>,
+}
+
+/// Host weights `[fan_in, fan_out]` (row-major) of an orthogonal matrix times `gain`: the
+/// Q factor of a standard-normal matrix (modified Gram–Schmidt on its longer side, signs
+/// fixed by R's diagonal, as `torch.nn.init.orthogonal_`), drawn from `rng`.
+pub fn orthogonal_weights(
+    fan_in: usize,
+    fan_out: usize,
+    gain: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<f32> {
+    use rand_distr::{Distribution, StandardNormal};
+    // Orthonormal columns of length `long`, `short` of them.
+    let (long, short) = (fan_in.max(fan_out), fan_in.min(fan_out));
+    let mut cols: Vec<Vec<f64>> = (0..short)
+        .map(|_| (0..long).map(|_| StandardNormal.sample(rng)).collect())
+        .collect();
+    for j in 0..short {
+        let (done, rest) = cols.split_at_mut(j);
+        let col = &mut rest[0];
+        for prev in done.iter() {
+            let dot: f64 = prev.iter().zip(col.iter()).map(|(a, b)| a * b).sum();
+            col.iter_mut().zip(prev).for_each(|(c, p)| *c -= dot * p);
+        }
+        let norm = col.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+        col.iter_mut().for_each(|x| *x /= norm);
+    }
+    let mut w = vec![0.0f32; fan_in * fan_out];
+    for r in 0..fan_in {
+        for c in 0..fan_out {
+            // Tall (fan_in ≥ fan_out): column c of W is cols[c]; wide: row r is cols[r].
+            let v = if fan_in >= fan_out {
+                cols[c][r]
+            } else {
+                cols[r][c]
+            };
+            w[r * fan_out + c] = (gain * v) as f32;
+        }
+    }
+    w
 }
 
 impl Mlp {
@@ -67,21 +175,21 @@ impl Mlp {
     /// `U(−1/√fan_in, 1/√fan_in)`) from `rng`, so the same seed gives the same network.
     /// If `device` records autodiff the parameters require gradients.
     pub fn new(sizes: &[usize], rng: &mut ChaCha8Rng, device: &Device) -> Self {
-        assert!(sizes.len() >= 2, "an MLP needs an input and an output size");
-        let mut host = Vec::with_capacity(2 * (sizes.len() - 1));
-        for pair in sizes.windows(2) {
-            let (fan_in, fan_out) = (pair[0], pair[1]);
-            let bound = 1.0 / (fan_in as f32).sqrt();
-            let w: Vec<f32> = (0..fan_in * fan_out)
-                .map(|_| rng.random_range(-bound..bound))
-                .collect();
-            let b: Vec<f32> = (0..fan_out)
-                .map(|_| rng.random_range(-bound..bound))
-                .collect();
-            host.push(w);
-            host.push(b);
-        }
-        Self::from_host(sizes, host, device)
+        Self::with_init(sizes, Activation::Relu, Init::Uniform, rng, device)
+    }
+
+    /// A new network with the given activation and initialisation, drawn from `rng`.
+    pub fn with_init(
+        sizes: &[usize],
+        activation: Activation,
+        init: Init,
+        rng: &mut ChaCha8Rng,
+        device: &Device,
+    ) -> Self {
+        let host = init_host(sizes, init, rng);
+        let mut net = Self::from_host(sizes, host, device);
+        net.activation = activation;
+        net
     }
 
     /// Rebuilds a network from host parameters in [`Mlp::to_host`] order.
@@ -95,8 +203,20 @@ impl Mlp {
             .collect();
         Self {
             sizes: sizes.to_vec(),
+            activation: Activation::Relu,
             params,
         }
+    }
+
+    /// The same network with activation `a` (for networks rebuilt with [`Mlp::from_host`]).
+    pub fn with_activation(mut self, a: Activation) -> Self {
+        self.activation = a;
+        self
+    }
+
+    /// The activation between layers.
+    pub fn activation(&self) -> Activation {
+        self.activation
     }
 
     /// The `[rows, cols]` shape of every parameter, in order.
@@ -145,7 +265,7 @@ impl Mlp {
 
     /// `x [batch, in] → [batch, out]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        forward_layers(&self.params, x)
+        forward_layers(&self.params, x, self.activation)
     }
 
     /// A copy whose parameters do not record autodiff: for acting, for target networks and
@@ -154,6 +274,7 @@ impl Mlp {
     pub fn frozen(&self) -> Mlp {
         Mlp {
             sizes: self.sizes.clone(),
+            activation: self.activation,
             params: self.params.iter().map(|p| p.clone().inner()).collect(),
         }
     }
@@ -162,6 +283,7 @@ impl Mlp {
     pub fn trainable(&self, device: &Device) -> Mlp {
         Mlp {
             sizes: self.sizes.clone(),
+            activation: self.activation,
             params: self
                 .params
                 .iter()
@@ -176,14 +298,14 @@ impl Mlp {
     }
 }
 
-/// The MLP forward pass over `(weight, bias)` pairs: ReLU between layers, linear output.
-pub fn forward_layers(params: &[Tensor<2>], x: Tensor<2>) -> Tensor<2> {
+/// The MLP forward pass over `(weight, bias)` pairs: `act` between layers, linear output.
+pub fn forward_layers(params: &[Tensor<2>], x: Tensor<2>, act: Activation) -> Tensor<2> {
     let layers = params.len() / 2;
     let mut h = x;
     for l in 0..layers {
         h = h.matmul(params[2 * l].clone()) + params[2 * l + 1].clone();
         if l + 1 < layers {
-            h = activation::relu(h);
+            h = act.apply(h);
         }
     }
     h
@@ -281,5 +403,29 @@ mod tests {
         assert_eq!(a.to_host(), b.to_host());
         assert_eq!(a.num_params(), 3 * 4 + 4 + 4 * 2 + 2);
         assert_eq!(a.param_names(), ["l0.w", "l0.b", "l1.w", "l1.b"]);
+    }
+
+    /// `WᵀW = gain² I` for a tall matrix and `WWᵀ = gain² I` for a wide one.
+    #[test]
+    fn orthogonal_weights_are_orthogonal() {
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        for (n, m) in [(9, 64), (64, 64), (64, 2)] {
+            let w = orthogonal_weights(n, m, 2.0, &mut rng);
+            let (long, short) = (n.max(m), n.min(m));
+            for i in 0..short {
+                for j in 0..short {
+                    let dot: f32 = (0..long)
+                        .map(|k| {
+                            let at = |a: usize, b: usize| {
+                                if n >= m { w[b * m + a] } else { w[a * m + b] }
+                            };
+                            at(i, k) * at(j, k)
+                        })
+                        .sum();
+                    let want = if i == j { 4.0 } else { 0.0 };
+                    assert!((dot - want).abs() < 1e-4, "{n}×{m} ({i},{j}): {dot}");
+                }
+            }
+        }
     }
 }

@@ -10,7 +10,7 @@
 use crate::LearnError;
 use crate::common::{derive_seed, stream_rng, validate_actor_critic};
 use crate::env::EpisodeReport;
-use crate::nn::{Mlp, Params, forward_layers, leaf, matrix, to_host};
+use crate::nn::{Activation, Init, Mlp, Params, forward_layers, leaf, matrix, to_host};
 use burn::tensor::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -44,9 +44,55 @@ pub struct OnPolicyConfig {
     /// PPO only: the statistics are frozen while a batch is played and updated from its
     /// observations after the update. Default off.
     pub normalize_obs: bool,
+    /// Nonlinearity of the hidden layers of actor and critic (default `relu`; CleanRL's and
+    /// Stable-Baselines3's PPO use `tanh`).
+    #[serde(default)]
+    pub activation: Activation,
+    /// Orthogonal initialisation (gain √2 hidden, 0.01 on the policy mean, 1 on the value;
+    /// zero biases), as CleanRL and Stable-Baselines3; default off (PyTorch's uniform).
+    #[serde(default)]
+    pub orthogonal_init: bool,
 }
 
 impl OnPolicyConfig {
+    /// A fresh Gaussian policy for these settings, drawn from `rng`.
+    pub fn actor(
+        &self,
+        obs_dim: usize,
+        act_dim: usize,
+        rng: &mut ChaCha8Rng,
+        device: &Device,
+    ) -> GaussianActor {
+        GaussianActor::with_init(
+            &self.layers(obs_dim, act_dim),
+            self.log_std_init,
+            self.activation,
+            self.init(0.01),
+            rng,
+            device,
+        )
+    }
+
+    /// A fresh critic `V(s)` for these settings, drawn from `rng`.
+    pub fn critic(&self, obs_dim: usize, rng: &mut ChaCha8Rng, device: &Device) -> Mlp {
+        Mlp::with_init(
+            &self.layers(obs_dim, 1),
+            self.activation,
+            self.init(1.0),
+            rng,
+            device,
+        )
+    }
+
+    /// The initialisation of these settings for an output layer of gain `output_gain`.
+    pub fn init(&self, output_gain: f64) -> Init {
+        if self.orthogonal_init {
+            Init::Orthogonal { output_gain }
+        } else {
+            Init::Uniform
+        }
+    }
+
     /// Checks every field; errors name the field as `{prefix}.{field}`.
     pub fn validate(&self, prefix: &str) -> Result<(), LearnError> {
         validate_actor_critic(
@@ -101,22 +147,42 @@ impl OnPolicyConfig {
 #[derive(Clone, Debug)]
 pub struct GaussianActor {
     params: Vec<Tensor<2>>,
+    activation: Activation,
 }
 
 impl GaussianActor {
     /// A new policy: mean network `sizes` initialised from `rng` (as [`Mlp::new`]), every
     /// log-std entry `log_std_init`.
     pub fn new(sizes: &[usize], log_std_init: f64, rng: &mut ChaCha8Rng, device: &Device) -> Self {
-        let mean = Mlp::new(sizes, rng, device);
+        Self::with_init(
+            sizes,
+            log_std_init,
+            Activation::Relu,
+            Init::Uniform,
+            rng,
+            device,
+        )
+    }
+
+    /// A new policy whose mean network has the given activation and initialisation.
+    pub fn with_init(
+        sizes: &[usize],
+        log_std_init: f64,
+        activation: Activation,
+        init: Init,
+        rng: &mut ChaCha8Rng,
+        device: &Device,
+    ) -> Self {
+        let mean = Mlp::with_init(sizes, activation, init, rng, device);
         let act = *sizes.last().expect("an MLP has an output size");
         let mut params = mean.params().to_vec();
         params.push(leaf(matrix(vec![log_std_init as f32; act], 1, act, device)));
-        Self { params }
+        Self { params, activation }
     }
 
     /// The mean `μ(x)`, `[batch, act]`.
     pub fn mean(&self, x: Tensor<2>) -> Tensor<2> {
-        forward_layers(&self.params[..self.params.len() - 1], x)
+        forward_layers(&self.params[..self.params.len() - 1], x, self.activation)
     }
 
     /// The log standard deviation, `[1, act]` (broadcasts over a batch).
@@ -128,6 +194,7 @@ impl GaussianActor {
     pub fn frozen(&self) -> Self {
         Self {
             params: self.params.iter().map(|p| p.clone().inner()).collect(),
+            activation: self.activation,
         }
     }
 }

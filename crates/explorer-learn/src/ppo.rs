@@ -22,16 +22,14 @@
 //! KL from `π_old` exceeds it.
 
 use crate::LearnError;
-use crate::checkpoint::{TensorMap, load_net, save_net};
+use crate::checkpoint::TensorMap;
 use crate::common::{Agent, ObsNorm, UpdateStats, derive_seed, rng_from_json, rng_to_json};
-use crate::dist::{gaussian_entropy, gaussian_log_prob};
 use crate::env::{Environment, EpisodeReport};
-use crate::nn::{Devices, Mlp, matrix, to_host};
-use crate::onpolicy::{
-    GaussianActor, OnPolicyConfig, Trajectory, clip_action, deterministic_action, episode_rng, gae,
-    sample_action,
-};
-use crate::optim::{Adam, AdamConfig, grads_of};
+use crate::gru::{RecurrentMlp, RecurrentTape};
+use crate::host::{HostAdam, take_shaped};
+use crate::nn::Activation;
+use crate::onpolicy::{OnPolicyConfig, Trajectory, clip_action, episode_rng, gae, sample_action};
+use crate::optim::{AdamConfig, clip_host_grad_norm};
 use crate::runner::{EpisodeRow, RunLog, TrainOptions, TrainSummary, episode_report};
 use burn::tensor::Tensor;
 use rand::seq::SliceRandom;
@@ -100,6 +98,23 @@ pub struct PpoConfig {
     /// CleanRL's `target_kl`).
     #[serde(default)]
     pub target_kl: Option<f64>,
+    /// Anneal both learning rates linearly from their value to 0 over the run's training
+    /// episodes (CleanRL's `anneal_lr`; default off: constant rates).
+    #[serde(default)]
+    pub anneal_lr: bool,
+    /// A recurrent policy and critic (ours): each network's MLP also sees the state of a
+    /// GRU of this width over the episode's observations, trained by truncated
+    /// backpropagation through time over `sequence_length` steps (`None`: feed-forward, the
+    /// default).
+    #[serde(default)]
+    pub recurrent: Option<usize>,
+    /// Steps per training sequence of a recurrent learner (default 16).
+    #[serde(default = "default_sequence_length")]
+    pub sequence_length: usize,
+}
+
+fn default_sequence_length() -> usize {
+    16
 }
 
 impl PpoConfig {
@@ -121,6 +136,8 @@ impl PpoConfig {
                 value_coef: 1.0,
                 max_grad_norm: None,
                 normalize_obs: false,
+                activation: Activation::Relu,
+                orthogonal_init: false,
             },
             episodes_per_batch: 8,
             actor_epochs: 10,
@@ -128,6 +145,9 @@ impl PpoConfig {
             minibatch_size: None,
             normalize_advantage: false,
             target_kl: None,
+            anneal_lr: false,
+            recurrent: None,
+            sequence_length: default_sequence_length(),
         }
     }
 
@@ -148,6 +168,8 @@ impl PpoConfig {
                 value_coef: 1.0,
                 max_grad_norm: Some(0.5),
                 normalize_obs: true,
+                activation: Activation::Relu,
+                orthogonal_init: false,
             },
             episodes_per_batch: 8,
             actor_epochs: 10,
@@ -155,6 +177,9 @@ impl PpoConfig {
             minibatch_size: Some(256),
             normalize_advantage: true,
             target_kl: Some(0.02),
+            anneal_lr: false,
+            recurrent: None,
+            sequence_length: default_sequence_length(),
         }
     }
 
@@ -179,6 +204,15 @@ impl PpoConfig {
         }
         if self.minibatch_size == Some(0) {
             return bad("minibatch_size", "must be at least 1 (or null: full batch)");
+        }
+        if self.recurrent == Some(0) || self.recurrent.is_some_and(|h| h > 4096) {
+            return bad(
+                "recurrent",
+                "a GRU width of 1 to 4096 (or null: feed-forward)",
+            );
+        }
+        if self.sequence_length == 0 {
+            return bad("sequence_length", "must be at least 1");
         }
         Ok(())
     }
@@ -322,24 +356,114 @@ pub fn adapt_beta(beta: f64, kl: f64, target: f64) -> f64 {
     b.clamp(1e-4, 1e3)
 }
 
-/// A PPO learner (either objective).
+/// A PPO learner (either objective). Its networks are host networks ([`RecurrentMlp`]:
+/// an MLP, optionally on the state of a GRU); the update below writes out the gradients of
+/// Eq. 18/19 and of the value loss (modules [`crate::host`], [`crate::gru`]).
 pub struct Ppo {
     cfg: PpoConfig,
     objective: Objective,
-    dev: Devices,
     obs_dim: usize,
     act_dim: usize,
     /// Minibatch shuffling and `act(·, true)` outside training.
     rng: ChaCha8Rng,
-    actor: GaussianActor,
-    critic: Mlp,
-    actor_opt: Adam,
-    critic_opt: Adam,
+    /// The policy mean `μ_θ(s)` (and its memory).
+    actor: RecurrentMlp,
+    /// The policy's state-independent `log σ` (one per action dimension).
+    log_std: Vec<f32>,
+    critic: RecurrentMlp,
+    /// Adam over the actor's parameters followed by `log σ`.
+    actor_opt: HostAdam,
+    critic_opt: HostAdam,
     /// Current β of Eq. 18 (PPO (KL) only).
     beta: f64,
     norm: Option<ObsNorm>,
     updates: u64,
     last: UpdateStats,
+    /// The actor's recurrent state while acting through [`Agent::act`] (reset by
+    /// [`Agent::start_episode`]).
+    act_state: Vec<f32>,
+}
+
+/// Per-row quantities of the Gaussian policy on a minibatch, for the policy loss.
+struct PolicyRows {
+    /// `∂L/∂μ`, `[m, act]`.
+    d_mean: Vec<f32>,
+    /// `∂L/∂log σ`, `[act]`.
+    d_log_std: Vec<f32>,
+    /// The loss.
+    loss: f64,
+}
+
+/// A training sequence: `len` consecutive steps of one episode from flat row `start`.
+/// Feed-forward learners train on sequences of one step.
+#[derive(Clone, Copy, Debug)]
+struct Chunk {
+    start: usize,
+    len: usize,
+}
+
+/// A minibatch of chunks laid out time-major (step `t` of chunk `c` at position
+/// `t · chunks + c`), padded to the longest chunk.
+struct ChunkBatch {
+    steps: usize,
+    chunks: usize,
+    /// `(position, flat row)` of every real step, in position order.
+    rows: Vec<(usize, usize)>,
+}
+
+impl ChunkBatch {
+    fn of(chunks: &[Chunk]) -> Self {
+        let steps = chunks.iter().map(|c| c.len).max().unwrap_or(0);
+        let mut rows = Vec::new();
+        for t in 0..steps {
+            for (c, ch) in chunks.iter().enumerate() {
+                if t < ch.len {
+                    rows.push((t * chunks.len() + c, ch.start + t));
+                }
+            }
+        }
+        Self {
+            steps,
+            chunks: chunks.len(),
+            rows,
+        }
+    }
+
+    /// The rows of `src` (width `w`) at the batch's positions, zeros for padding.
+    fn gather(&self, src: &[f32], w: usize) -> Vec<f32> {
+        let mut out = vec![0.0f32; self.steps * self.chunks * w];
+        for &(p, r) in &self.rows {
+            out[p * w..(p + 1) * w].copy_from_slice(&src[r * w..(r + 1) * w]);
+        }
+        out
+    }
+
+    /// The outputs at the real steps, in `rows` order.
+    fn compact(&self, out: &[f32], w: usize) -> Vec<f32> {
+        let mut v = Vec::with_capacity(self.rows.len() * w);
+        for &(p, _) in &self.rows {
+            v.extend_from_slice(&out[p * w..(p + 1) * w]);
+        }
+        v
+    }
+
+    /// `rows`-ordered values placed at their positions, zeros for padding.
+    fn scatter(&self, compact: &[f32], w: usize) -> Vec<f32> {
+        let mut out = vec![0.0f32; self.steps * self.chunks * w];
+        for (i, &(p, _)) in self.rows.iter().enumerate() {
+            out[p * w..(p + 1) * w].copy_from_slice(&compact[i * w..(i + 1) * w]);
+        }
+        out
+    }
+}
+
+/// What a network computes over whole episodes: the output at every flat row, the recurrent
+/// state before every row (`[rows, H]`, empty when feed-forward) and, where asked, the output
+/// one step past an episode's end (the value of a truncated episode's final observation).
+struct EpisodePass {
+    outputs: Vec<f32>,
+    states: Vec<f32>,
+    after_end: Vec<Vec<f32>>,
 }
 
 impl Ppo {
@@ -351,32 +475,41 @@ impl Ppo {
         obs_dim: usize,
         act_dim: usize,
         mut rng: ChaCha8Rng,
-        dev: Devices,
     ) -> Result<Self, LearnError> {
         cfg.validate("ppo")?;
         let c = &cfg.common;
-        let actor = GaussianActor::new(
-            &c.layers(obs_dim, act_dim),
-            c.log_std_init,
-            &mut rng,
-            &dev.grad,
-        );
-        let critic = Mlp::new(&c.layers(obs_dim, 1), &mut rng, &dev.grad);
-        let actor_opt = Adam::new(AdamConfig::with_lr(c.actor_lr), &actor, &dev.plain);
-        let critic_opt = Adam::new(AdamConfig::with_lr(c.critic_lr), &critic, &dev.plain);
+        let net = |out: usize, gain: f64, rng: &mut ChaCha8Rng| {
+            RecurrentMlp::new(
+                obs_dim,
+                out,
+                &c.hidden,
+                c.activation,
+                c.init(gain),
+                cfg.recurrent,
+                rng,
+            )
+        };
+        let actor = net(act_dim, 0.01, &mut rng);
+        let log_std = vec![c.log_std_init as f32; act_dim];
+        let critic = net(1, 1.0, &mut rng);
+        let mut actor_params: Vec<Vec<f32>> = actor.zero_grads();
+        actor_params.push(log_std.clone());
+        let actor_opt = HostAdam::new(AdamConfig::with_lr(c.actor_lr), &actor_params);
+        let critic_opt = HostAdam::new(AdamConfig::with_lr(c.critic_lr), &critic.zero_grads());
         let beta = match objective {
             Objective::Kl(p) => p.initial_beta(),
             Objective::Clip { .. } => 0.0,
         };
         let norm = c.normalize_obs.then(|| ObsNorm::new(obs_dim));
+        let act_state = vec![0.0; actor.state_dim()];
         Ok(Self {
             cfg,
             objective,
-            dev,
             obs_dim,
             act_dim,
             rng,
             actor,
+            log_std,
             critic,
             actor_opt,
             critic_opt,
@@ -384,6 +517,7 @@ impl Ppo {
             norm,
             updates: 0,
             last: UpdateStats::default(),
+            act_state,
         })
     }
 
@@ -397,6 +531,11 @@ impl Ppo {
         self.last
     }
 
+    /// Width of the actor's recurrent state (0: feed-forward).
+    pub fn state_dim(&self) -> usize {
+        self.actor.state_dim()
+    }
+
     /// Normalised copies of observation rows (unchanged without normalisation).
     fn normalized(&self, mut rows: Vec<f32>) -> Vec<f32> {
         if let Some(n) = &self.norm {
@@ -405,17 +544,27 @@ impl Ppo {
         rows
     }
 
-    /// Policy means for `rows` (`[n, obs]`, not normalised) and the log-std row, on the host.
-    pub fn policy(&self, rows: Vec<f32>, n: usize) -> (Vec<f32>, Vec<f32>) {
-        let actor = self.actor.frozen();
-        let x = matrix(self.normalized(rows), n, self.obs_dim, &self.dev.plain);
-        (to_host(actor.mean(x)), to_host(actor.log_std()))
+    /// Policy means for `n` rows (`[n, obs]`, not normalised) whose actor states `h`
+    /// (`[n, H]`; empty when feed-forward) advance by one step, and the log-std row.
+    pub fn policy(&self, rows: Vec<f32>, n: usize, h: &mut [f32]) -> (Vec<f32>, Vec<f32>) {
+        let x = self.normalized(rows);
+        (self.actor.step(&x, h, n), self.log_std.clone())
     }
 
-    /// Steps 2–4 of the module docs on one batch of whole episodes (episode order).
-    pub fn update(&mut self, batch: &[Trajectory]) -> UpdateStats {
+    /// Steps 2–4 of the module docs on one batch of whole episodes (episode order);
+    /// `progress ∈ [0, 1]` is the share of the run's training episodes played before it (the
+    /// learning rates' schedule).
+    pub fn update(&mut self, batch: &[Trajectory], progress: f64) -> UpdateStats {
+        let lr_frac = if self.cfg.anneal_lr {
+            (1.0 - progress).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        let (actor_lr, critic_lr) = (
+            self.cfg.common.actor_lr * lr_frac,
+            self.cfg.common.critic_lr * lr_frac,
+        );
         let (od, ad) = (self.obs_dim, self.act_dim);
-        let c = self.cfg.common.clone();
         let n: usize = batch.iter().map(Trajectory::len).sum();
         let raw_obs: Vec<f32> = batch.iter().flat_map(|t| t.obs.iter().copied()).collect();
         let obs = self.normalized(raw_obs.clone());
@@ -423,159 +572,110 @@ impl Ppo {
             .iter()
             .flat_map(|t| t.actions.iter().copied())
             .collect();
-        let truncated: Vec<&Trajectory> = batch.iter().filter(|t| !t.terminated).collect();
-        let finals: Vec<f32> = truncated
-            .iter()
-            .flat_map(|t| t.final_obs.iter().copied())
+        let episodes = episode_rows(batch);
+        let chunks = self.chunks(&episodes);
+
+        // Step 2, the advantages, from the critic over whole episodes.
+        let values = self.critic_pass(batch, &obs, &episodes);
+        let (adv, returns) = self.advantages(batch, &values);
+
+        // The old policy π_old: its means, log-std, log-probabilities of the taken actions
+        // and the recurrent states the minibatches start from.
+        let old = episode_pass(&self.actor, &obs, od, &episodes, &[]);
+        let old_mean = old.outputs;
+        let old_log_std = self.log_std.clone();
+        let old_logp: Vec<f64> = (0..n)
+            .map(|i| {
+                gaussian_log_density(
+                    &old_mean[i * ad..(i + 1) * ad],
+                    &old_log_std,
+                    &actions[i * ad..(i + 1) * ad],
+                )
+            })
             .collect();
-
-        // advantages (no gradient): V_old on every state and on the truncations' final states.
-        let critic = self.critic.frozen();
-        let value = |rows: Vec<f32>, k: usize| -> Vec<f64> {
-            if k == 0 {
-                return Vec::new();
-            }
-            to_host(critic.forward(matrix(rows, k, od, &self.dev.plain)))
-                .into_iter()
-                .map(f64::from)
+        let hd = self.actor.state_dim();
+        let chunk_states = |states: &[f32], h: usize, mb: &[Chunk]| -> Vec<f32> {
+            mb.iter()
+                .flat_map(|c| states[c.start * h..(c.start + 1) * h].iter().copied())
                 .collect()
         };
-        let values = value(obs.clone(), n);
-        let final_values = value(self.normalized(finals), truncated.len());
-        let mut rewards = Vec::with_capacity(n);
-        let mut next_values = Vec::with_capacity(n);
-        let (mut terminated, mut end) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        let (mut row, mut k_trunc) = (0, 0);
-        for t in batch {
-            for i in 0..t.len() {
-                rewards.push(t.rewards[i] as f64);
-                let last = i + 1 == t.len();
-                next_values.push(if !last {
-                    values[row + i + 1]
-                } else if t.terminated {
-                    0.0
-                } else {
-                    final_values[k_trunc]
-                });
-                terminated.push(last && t.terminated);
-                end.push(last);
-            }
-            row += t.len();
-            k_trunc += usize::from(!t.terminated);
-        }
-        let (mut adv, returns) = gae(
-            &rewards,
-            &values,
-            &next_values,
-            &terminated,
-            &end,
-            c.gamma,
-            c.gae_lambda,
-        );
-        if self.cfg.normalize_advantage && n > 1 {
-            let mean = adv.iter().sum::<f64>() / n as f64;
-            let std = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
-            adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
-        }
 
-        // the old policy π_old: its means, log-std and log-probabilities of the taken actions.
-        let old = self.actor.frozen();
-        let x_all = matrix(obs.clone(), n, od, &self.dev.plain);
-        let a_all = matrix(actions.clone(), n, ad, &self.dev.plain);
-        let old_mean = to_host(old.mean(x_all.clone()));
-        let old_log_std = old.log_std();
-        let old_logp = to_host(gaussian_log_prob(
-            matrix(old_mean.clone(), n, ad, &self.dev.plain),
-            old_log_std.clone(),
-            a_all,
-        ));
-        let old_log_std_host = to_host(old_log_std);
-
-        let gather = |rows: &[usize], src: &[f32], w: usize| -> Vec<f32> {
-            rows.iter()
-                .flat_map(|&r| src[r * w..(r + 1) * w].iter().copied())
-                .collect()
-        };
-        let adv32: Vec<f32> = adv.iter().map(|&a| a as f32).collect();
-        let ret32: Vec<f32> = returns.iter().map(|&r| r as f32).collect();
-        let grad_device = self.dev.grad.clone();
-        let g = &grad_device;
-
-        // policy loss, Eq. 18 or Eq. 19 (maximised: its negative is minimised).
-        let old_mean_t = matrix(old_mean.clone(), n, ad, &self.dev.plain);
-        let old_log_std_t = matrix(old_log_std_host.clone(), 1, ad, &self.dev.plain);
-        let batch_kl = |actor: &GaussianActor| -> f64 {
-            let new = actor.frozen();
-            gaussian_kl(
-                old_mean_t.clone(),
-                old_log_std_t.clone(),
-                new.mean(x_all.clone()),
-                new.log_std(),
-            )
-            .mean()
-            .into_scalar::<f32>() as f64
-        };
-        let mut actor_loss_sum = 0.0;
-        let mut actor_steps = 0u64;
+        // Step 3, the policy loss, Eq. 18 or Eq. 19 (maximised: its negative is minimised).
+        let mut tape = RecurrentTape::default();
+        let mut grads = self.actor.zero_grads();
+        grads.push(vec![0.0; ad]);
+        let (mut actor_loss_sum, mut actor_steps) = (0.0, 0u64);
         for _ in 0..self.cfg.actor_epochs {
-            for mb in self.minibatches(n) {
-                let m = mb.len();
-                let x = matrix(gather(&mb, &obs, od), m, od, g);
-                let a = matrix(gather(&mb, &actions, ad), m, ad, g);
-                let adv_mb = matrix(gather(&mb, &adv32, 1), m, 1, g);
-                let old_lp = matrix(gather(&mb, &old_logp, 1), m, 1, g);
-                let mean = self.actor.mean(x);
-                let log_std = self.actor.log_std();
-                let logp = gaussian_log_prob(mean.clone(), log_std.clone(), a);
-                let ratio = (logp - old_lp).exp();
-                let surrogate = match self.objective {
-                    Objective::Clip { epsilon } => clipped_surrogate(ratio, adv_mb, epsilon),
-                    Objective::Kl(_) => {
-                        let kl = gaussian_kl(
-                            matrix(gather(&mb, &old_mean, ad), m, ad, g),
-                            matrix(old_log_std_host.clone(), 1, ad, g),
-                            mean,
-                            log_std.clone(),
-                        );
-                        kl_penalised_surrogate(ratio, adv_mb, kl, self.beta)
-                    }
-                };
-                let entropy = gaussian_entropy(log_std).mean();
-                let loss = surrogate.mean().neg() - entropy.mul_scalar(c.entropy_coef);
-                actor_loss_sum += loss.clone().into_scalar::<f32>() as f64;
-                let grads = grads_of(&self.actor, &loss.backward());
-                self.actor_opt
-                    .step(&mut self.actor, grads, c.max_grad_norm, g);
+            for mb in self.minibatches(&chunks) {
+                let cb = ChunkBatch::of(&mb);
+                let x = cb.gather(&obs, od);
+                let h0 = chunk_states(&old.states, hd, &mb);
+                let out = self.actor.forward(&x, &h0, cb.steps, cb.chunks, &mut tape);
+                let mean = cb.compact(out, ad);
+                let rows: Vec<usize> = cb.rows.iter().map(|&(_, r)| r).collect();
+                let loss = self.policy_loss(
+                    &mean,
+                    &gather(&rows, &actions, ad),
+                    &gather(&rows, &old_mean, ad),
+                    &old_log_std,
+                    &rows.iter().map(|&r| old_logp[r]).collect::<Vec<_>>(),
+                    &rows.iter().map(|&r| adv[r]).collect::<Vec<_>>(),
+                );
+                actor_loss_sum += loss.loss;
+                let last = grads.len() - 1;
+                let (net, tail) = grads.split_at_mut(last);
+                self.actor
+                    .backward(&mut tape, &cb.scatter(&loss.d_mean, ad), net);
+                tail[0].copy_from_slice(&loss.d_log_std);
+                if let Some(max) = self.cfg.common.max_grad_norm {
+                    clip_host_grad_norm(&mut grads, max);
+                }
+                let mut params = self.actor.params_mut();
+                params.push(&mut self.log_std);
+                self.actor_opt.step_with_lr(&mut params, &grads, actor_lr);
                 actor_steps += 1;
             }
             if self
                 .cfg
                 .target_kl
-                .is_some_and(|t| batch_kl(&self.actor) > t)
+                .is_some_and(|t| self.batch_kl(&obs, &episodes, &old_mean, &old_log_std) > t)
             {
                 break;
             }
         }
         if let Objective::Kl(KlPenalty::Adaptive { target, .. }) = self.objective {
-            self.beta = adapt_beta(self.beta, batch_kl(&self.actor), target);
+            let kl = self.batch_kl(&obs, &episodes, &old_mean, &old_log_std);
+            self.beta = adapt_beta(self.beta, kl, target);
         }
 
-        // value loss, Eq. 21's (R − V)² with R = Â + V_old.
-        let mut critic_loss_sum = 0.0;
-        let mut critic_steps = 0u64;
+        // Step 4, the value loss, Eq. 21's (R − V)² with R = Â + V_old.
+        let vc = self.cfg.common.value_coef;
+        let critic_hd = self.critic.state_dim();
+        let mut grads = self.critic.zero_grads();
+        let (mut critic_loss_sum, mut critic_steps) = (0.0, 0u64);
         for _ in 0..self.cfg.critic_epochs {
-            for mb in self.minibatches(n) {
-                let m = mb.len();
-                let x = matrix(gather(&mb, &obs, od), m, od, g);
-                let r = matrix(gather(&mb, &ret32, 1), m, 1, g);
-                let loss = (self.critic.forward(x) - r)
-                    .square()
-                    .mean()
-                    .mul_scalar(c.value_coef);
-                critic_loss_sum += loss.clone().into_scalar::<f32>() as f64;
-                let grads = grads_of(&self.critic, &loss.backward());
-                self.critic_opt
-                    .step(&mut self.critic, grads, c.max_grad_norm, g);
+            for mb in self.minibatches(&chunks) {
+                let cb = ChunkBatch::of(&mb);
+                let x = cb.gather(&obs, od);
+                let h0 = chunk_states(&values.states, critic_hd, &mb);
+                let out = self.critic.forward(&x, &h0, cb.steps, cb.chunks, &mut tape);
+                let v = cb.compact(out, 1);
+                let m = v.len();
+                let mut dv = vec![0.0f32; m];
+                let mut loss = 0.0;
+                for (j, &(_, r)) in cb.rows.iter().enumerate() {
+                    let e = f64::from(v[j]) - returns[r];
+                    loss += e * e;
+                    dv[j] = (2.0 * vc * e / m as f64) as f32;
+                }
+                critic_loss_sum += vc * loss / m as f64;
+                self.critic
+                    .backward(&mut tape, &cb.scatter(&dv, 1), &mut grads);
+                if let Some(max) = self.cfg.common.max_grad_norm {
+                    clip_host_grad_norm(&mut grads, max);
+                }
+                let mut params = self.critic.params_mut();
+                self.critic_opt.step_with_lr(&mut params, &grads, critic_lr);
                 critic_steps += 1;
             }
         }
@@ -593,17 +693,317 @@ impl Ppo {
         self.last
     }
 
-    /// Row indices of one pass: shuffled minibatches, or one full batch in order.
-    fn minibatches(&mut self, n: usize) -> Vec<Vec<usize>> {
-        let mut rows: Vec<usize> = (0..n).collect();
-        match self.cfg.minibatch_size {
-            Some(size) if size < n => {
-                rows.shuffle(&mut self.rng);
-                rows.chunks(size).map(<[usize]>::to_vec).collect()
+    /// The training sequences of a batch: every step alone for a feed-forward learner;
+    /// consecutive runs of `sequence_length` steps of each episode for a recurrent one
+    /// (truncated backpropagation through time from the stored states).
+    fn chunks(&self, episodes: &[(usize, usize)]) -> Vec<Chunk> {
+        let len = if self.cfg.recurrent.is_some() {
+            self.cfg.sequence_length
+        } else {
+            1
+        };
+        let mut out = Vec::new();
+        for &(start, steps) in episodes {
+            let mut offset = 0;
+            while offset < steps {
+                let l = len.min(steps - offset);
+                out.push(Chunk {
+                    start: start + offset,
+                    len: l,
+                });
+                offset += l;
             }
-            _ => vec![rows],
+        }
+        out
+    }
+
+    /// `V_old` at every step, the critic's states, and at every truncation the value of the
+    /// final observation (bootstrapped; wins are not).
+    fn critic_pass(
+        &self,
+        batch: &[Trajectory],
+        obs: &[f32],
+        episodes: &[(usize, usize)],
+    ) -> EpisodePass {
+        let finals: Vec<Option<Vec<f32>>> = batch
+            .iter()
+            .map(|t| (!t.terminated).then(|| self.normalized(t.final_obs.clone())))
+            .collect();
+        episode_pass(&self.critic, obs, self.obs_dim, episodes, &finals)
+    }
+
+    /// Step 2: `(Â, R = Â + V_old)` for every step of the batch by GAE (Eq. 15 at λ = 1),
+    /// truncations bootstrapped from their final observation, wins not; `Â` optionally
+    /// normalised.
+    fn advantages(&self, batch: &[Trajectory], pass: &EpisodePass) -> (Vec<f64>, Vec<f64>) {
+        let c = &self.cfg.common;
+        let values: Vec<f64> = pass.outputs.iter().map(|&v| f64::from(v)).collect();
+        let n = values.len();
+        let mut rewards = Vec::with_capacity(n);
+        let mut next_values = Vec::with_capacity(n);
+        let (mut terminated, mut end) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut row = 0;
+        for (e, t) in batch.iter().enumerate() {
+            for i in 0..t.len() {
+                rewards.push(t.rewards[i] as f64);
+                let last = i + 1 == t.len();
+                next_values.push(if !last {
+                    values[row + i + 1]
+                } else if t.terminated {
+                    0.0
+                } else {
+                    f64::from(pass.after_end[e][0])
+                });
+                terminated.push(last && t.terminated);
+                end.push(last);
+            }
+            row += t.len();
+        }
+        let (mut adv, returns) = gae(
+            &rewards,
+            &values,
+            &next_values,
+            &terminated,
+            &end,
+            c.gamma,
+            c.gae_lambda,
+        );
+        if self.cfg.normalize_advantage && n > 1 {
+            let mean = adv.iter().sum::<f64>() / n as f64;
+            let std = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+            adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
+        }
+        (adv, returns)
+    }
+
+    /// Step 3 on one minibatch of `m` rows with policy means `mean`: the loss
+    /// `−mean(Eq. 18 or 19) − c_H · H[π]` and its gradient with respect to `μ` and `log σ`.
+    ///
+    /// With `z = (a − μ)/σ`: `∂ log π/∂μ = z/σ`, `∂ log π/∂ log σ = z² − 1`; the ratio
+    /// `r = exp(log π − log π_old)` has `∂r/∂ log π = r`. Eq. 19's `min(r Â, clip(r) Â)`
+    /// passes `r Â` where the unclipped term is the smaller and nothing where the clipped one
+    /// is; Eq. 18's penalty `β KL[π_old ‖ π]` adds `β (μ − μ_old)/σ²` and
+    /// `β (1 − (σ_old² + (μ − μ_old)²)/σ²)`. The entropy `Σ log σ + const` adds `−c_H` to every
+    /// `log σ`.
+    fn policy_loss(
+        &self,
+        mean: &[f32],
+        actions: &[f32],
+        old_mean: &[f32],
+        old_log_std: &[f32],
+        old_logp: &[f64],
+        adv: &[f64],
+    ) -> PolicyRows {
+        let ad = self.act_dim;
+        let m = adv.len();
+        let inv_m = 1.0 / m as f64;
+        let log_std: Vec<f64> = self.log_std.iter().map(|&s| f64::from(s)).collect();
+        let inv_var: Vec<f64> = log_std.iter().map(|s| (-2.0 * s).exp()).collect();
+        let mut d_mean = vec![0.0f32; m * ad];
+        let mut d_log_std = vec![0.0f64; ad];
+        let mut surrogate_sum = 0.0;
+        for i in 0..m {
+            let row = i * ad..(i + 1) * ad;
+            let (mu, a) = (&mean[row.clone()], &actions[row.clone()]);
+            let logp = gaussian_log_density(mu, &self.log_std, a);
+            let ratio = (logp - old_logp[i]).exp();
+            let (surrogate, d_logp, kl_row) = match self.objective {
+                Objective::Clip { epsilon } => {
+                    let unclipped = ratio * adv[i];
+                    let clipped = ratio.clamp(1.0 - epsilon, 1.0 + epsilon) * adv[i];
+                    if unclipped <= clipped {
+                        (unclipped, unclipped, false)
+                    } else {
+                        (clipped, 0.0, false)
+                    }
+                }
+                Objective::Kl(_) => (ratio * adv[i], ratio * adv[i], true),
+            };
+            let mut s = surrogate;
+            // ∂L/∂log π for this row (L = −mean(surrogate)).
+            let g = -d_logp * inv_m;
+            for d in 0..ad {
+                let (mu, a) = (f64::from(mu[d]), f64::from(a[d]));
+                let diff = a - mu;
+                let z2 = diff * diff * inv_var[d];
+                let mut dm = g * diff * inv_var[d];
+                let mut ds = g * (z2 - 1.0);
+                if kl_row {
+                    let (mo, so) = (f64::from(old_mean[i * ad + d]), f64::from(old_log_std[d]));
+                    let var_old = (2.0 * so).exp();
+                    let dmo = mu - mo;
+                    let kl = log_std[d] - so + (var_old + dmo * dmo) * 0.5 * inv_var[d] - 0.5;
+                    s -= self.beta * kl;
+                    dm += self.beta * inv_m * dmo * inv_var[d];
+                    ds += self.beta * inv_m * (1.0 - (var_old + dmo * dmo) * inv_var[d]);
+                }
+                d_mean[i * ad + d] = dm as f32;
+                d_log_std[d] += ds;
+            }
+            surrogate_sum += s;
+        }
+        let c_h = self.cfg.common.entropy_coef;
+        let entropy: f64 = log_std.iter().map(|s| s + 0.5 + HALF_LN_2PI).sum();
+        PolicyRows {
+            d_mean,
+            d_log_std: d_log_std.iter().map(|d| (d - c_h) as f32).collect(),
+            loss: -surrogate_sum * inv_m - c_h * entropy,
         }
     }
+
+    /// `KL[π_old ‖ π_θ]` of the current policy, its mean over the batch's rows.
+    fn batch_kl(
+        &self,
+        obs: &[f32],
+        episodes: &[(usize, usize)],
+        old_mean: &[f32],
+        old_log_std: &[f32],
+    ) -> f64 {
+        let ad = self.act_dim;
+        let mean = episode_pass(&self.actor, obs, self.obs_dim, episodes, &[]).outputs;
+        let n = mean.len() / ad;
+        let mut kl = 0.0;
+        for d in 0..ad {
+            let (s, so) = (f64::from(self.log_std[d]), f64::from(old_log_std[d]));
+            let (var, var_old) = ((2.0 * s).exp(), (2.0 * so).exp());
+            for i in 0..n {
+                let dm = f64::from(mean[i * ad + d]) - f64::from(old_mean[i * ad + d]);
+                kl += s - so + (var_old + dm * dm) / (2.0 * var) - 0.5;
+            }
+        }
+        kl / n as f64
+    }
+
+    /// The chunks of one pass: shuffled minibatches of about `minibatch_size` steps, or the
+    /// whole batch in order.
+    fn minibatches(&mut self, chunks: &[Chunk]) -> Vec<Vec<Chunk>> {
+        let n = chunks.len();
+        let len = if self.cfg.recurrent.is_some() {
+            self.cfg.sequence_length
+        } else {
+            1
+        };
+        let mut order: Vec<usize> = (0..n).collect();
+        match self.cfg.minibatch_size {
+            Some(size) if size.div_ceil(len) < n => {
+                order.shuffle(&mut self.rng);
+                order
+                    .chunks(size.div_ceil(len))
+                    .map(|c| c.iter().map(|&i| chunks[i]).collect())
+                    .collect()
+            }
+            _ => vec![chunks.to_vec()],
+        }
+    }
+}
+
+/// Each trajectory's first flat row and its length.
+fn episode_rows(batch: &[Trajectory]) -> Vec<(usize, usize)> {
+    let mut at = 0;
+    batch
+        .iter()
+        .map(|t| {
+            let r = (at, t.len());
+            at += t.len();
+            r
+        })
+        .collect()
+}
+
+/// `net` over whole episodes from zero states: every flat row's output and the state before
+/// it, and for every `Some` in `finals` the output one step past the episode's end on that
+/// observation (see [`EpisodePass`]). Feed-forward networks take all rows at once.
+fn episode_pass(
+    net: &RecurrentMlp,
+    obs: &[f32],
+    od: usize,
+    episodes: &[(usize, usize)],
+    finals: &[Option<Vec<f32>>],
+) -> EpisodePass {
+    let (hd, w) = (net.state_dim(), net.output_dim());
+    let n = obs.len() / od;
+    let mut tape = RecurrentTape::default();
+    if hd == 0 {
+        let outputs = net.forward(obs, &[], n, 1, &mut tape).to_vec();
+        let extra: Vec<f32> = finals.iter().flatten().flatten().copied().collect();
+        let k = extra.len() / od;
+        let mut ends = net
+            .forward(&extra, &[], k, 1, &mut tape)
+            .chunks(w.max(1))
+            .map(<[f32]>::to_vec);
+        let after_end = finals
+            .iter()
+            .map(|f| f.as_ref().and_then(|_| ends.next()).unwrap_or_default())
+            .collect();
+        return EpisodePass {
+            outputs,
+            states: Vec::new(),
+            after_end,
+        };
+    }
+    // Time-major over the episodes, one step longer where a final observation follows.
+    let e_count = episodes.len();
+    let len_of = |e: usize| episodes[e].1 + usize::from(finals.get(e).is_some_and(Option::is_some));
+    let steps = (0..e_count).map(len_of).max().unwrap_or(0);
+    let mut x = vec![0.0f32; steps * e_count * od];
+    for (e, &(start, len)) in episodes.iter().enumerate() {
+        for t in 0..len {
+            let p = t * e_count + e;
+            x[p * od..(p + 1) * od].copy_from_slice(&obs[(start + t) * od..(start + t + 1) * od]);
+        }
+        if let Some(Some(f)) = finals.get(e) {
+            let p = len * e_count + e;
+            x[p * od..(p + 1) * od].copy_from_slice(f);
+        }
+    }
+    let h0 = vec![0.0f32; e_count * hd];
+    let out = net.forward(&x, &h0, steps, e_count, &mut tape).to_vec();
+    let all_states = tape.states();
+    let mut outputs = vec![0.0f32; n * w];
+    let mut states = vec![0.0f32; n * hd];
+    let mut after_end = vec![Vec::new(); e_count];
+    for (e, &(start, len)) in episodes.iter().enumerate() {
+        for t in 0..len {
+            let p = t * e_count + e;
+            outputs[(start + t) * w..(start + t + 1) * w].copy_from_slice(&out[p * w..(p + 1) * w]);
+            states[(start + t) * hd..(start + t + 1) * hd]
+                .copy_from_slice(&all_states[p * hd..(p + 1) * hd]);
+        }
+        if let Some(Some(_)) = finals.get(e) {
+            let p = len * e_count + e;
+            after_end[e] = out[p * w..(p + 1) * w].to_vec();
+        }
+    }
+    EpisodePass {
+        outputs,
+        states,
+        after_end,
+    }
+}
+
+/// `ln(2π)/2`.
+const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+
+/// `log N(a; μ, diag σ²)`, summed over the action dimension.
+fn gaussian_log_density(mean: &[f32], log_std: &[f32], action: &[f32]) -> f64 {
+    mean.iter()
+        .zip(log_std)
+        .zip(action)
+        .map(|((&m, &s), &a)| {
+            let s = f64::from(s);
+            let z = (f64::from(a) - f64::from(m)) * (-s).exp();
+            -0.5 * z * z - s - HALF_LN_2PI
+        })
+        .sum()
+}
+
+/// The rows `rows` of a row-major matrix of width `w`.
+fn gather(rows: &[usize], src: &[f32], w: usize) -> Vec<f32> {
+    let mut out = Vec::with_capacity(rows.len() * w);
+    for &r in rows {
+        out.extend_from_slice(&src[r * w..(r + 1) * w]);
+    }
+    out
 }
 
 impl Agent for Ppo {
@@ -616,13 +1016,18 @@ impl Agent for Ppo {
     }
 
     fn act(&mut self, obs: &[f32], explore: bool) -> Vec<f32> {
+        let mut h = std::mem::take(&mut self.act_state);
+        let (mean, log_std) = self.policy(obs.to_vec(), 1, &mut h);
+        self.act_state = h;
         if explore {
-            let (mean, log_std) = self.policy(obs.to_vec(), 1);
             clip_action(&sample_action(&mean, &log_std, &mut self.rng))
         } else {
-            let obs = self.normalized(obs.to_vec());
-            deterministic_action(&self.actor.frozen(), obs, self.obs_dim)
+            clip_action(&mean)
         }
+    }
+
+    fn start_episode(&mut self) {
+        self.act_state.iter_mut().for_each(|h| *h = 0.0);
     }
 
     fn updates(&self) -> u64 {
@@ -630,45 +1035,73 @@ impl Agent for Ppo {
     }
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        save_net(t, "actor", &self.actor, Some(&self.actor_opt));
-        save_net(t, "critic", &self.critic, Some(&self.critic_opt));
-        serde_json::json!({
-            "rng": rng_to_json(&self.rng),
-            "beta": self.beta,
-            "updates": self.updates,
-            "obs_norm": self.norm,
-            "adam_steps": [self.actor_opt.steps(), self.critic_opt.steps()],
-            "last": self.last,
+        self.actor.save(t, "actor");
+        t.insert("actor.log_std", vec![1, self.act_dim], self.log_std.clone());
+        let (names, shapes) = self.actor_layout();
+        self.actor_opt.save(t, "actor", &names, &shapes);
+        self.critic.save(t, "critic");
+        let (names, shapes) = self.critic.layout();
+        self.critic_opt.save(t, "critic", &names, &shapes);
+        serde_json::to_value(PpoState {
+            rng: rng_to_json(&self.rng),
+            beta: self.beta,
+            updates: self.updates,
+            obs_norm: self.norm.clone(),
+            adam_steps: [self.actor_opt.t, self.critic_opt.t],
+            last: self.last,
         })
+        .expect("the PPO state serialises")
     }
 
     fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
-        let bad = |what: &str| LearnError::Checkpoint(format!("ppo state: bad `{what}`"));
-        let steps: [u64; 2] =
-            serde_json::from_value(state["adam_steps"].clone()).map_err(|_| bad("adam_steps"))?;
+        let s: PpoState = serde_json::from_value(state.clone())
+            .map_err(|e| LearnError::Checkpoint(format!("ppo state: {e}")))?;
+        if s.obs_norm.as_ref().map(ObsNorm::dim) != self.norm.as_ref().map(ObsNorm::dim) {
+            return Err(LearnError::Checkpoint(
+                "ppo state: the observation normalisation does not match the settings \
+                 (`normalize_obs` or the observation width)"
+                    .into(),
+            ));
+        }
         let c = &self.cfg.common;
-        let (ac, cc) = (
-            AdamConfig::with_lr(c.actor_lr),
-            AdamConfig::with_lr(c.critic_lr),
-        );
-        let d = self.dev.clone();
-        self.actor_opt =
-            load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
-        self.critic_opt =
-            load_net(t, "critic", &mut self.critic, Some((cc, steps[1])), &d)?.expect("adam");
-        self.rng = rng_from_json(&state["rng"])?;
-        self.beta = state["beta"].as_f64().ok_or_else(|| bad("beta"))?;
-        self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
-        self.norm =
-            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
-        let last = &state["last"];
-        self.last = UpdateStats {
-            critic_loss: last["critic_loss"].as_f64().ok_or_else(|| bad("last"))?,
-            actor_loss: last["actor_loss"].as_f64().ok_or_else(|| bad("last"))?,
-            alpha: last["alpha"].as_f64().ok_or_else(|| bad("last"))?,
-        };
+        self.actor.load(t, "actor")?;
+        self.log_std = take_shaped(t, "actor.log_std", &[1, self.act_dim])?;
+        let (names, shapes) = self.actor_layout();
+        let cfg = AdamConfig::with_lr(c.actor_lr);
+        self.actor_opt = HostAdam::load(cfg, s.adam_steps[0], t, "actor", &names, &shapes)?;
+        self.critic.load(t, "critic")?;
+        let (names, shapes) = self.critic.layout();
+        let cfg = AdamConfig::with_lr(c.critic_lr);
+        self.critic_opt = HostAdam::load(cfg, s.adam_steps[1], t, "critic", &names, &shapes)?;
+        self.rng = rng_from_json(&s.rng)?;
+        self.beta = s.beta;
+        self.updates = s.updates;
+        self.norm = s.obs_norm;
+        self.last = s.last;
         Ok(())
     }
+}
+
+impl Ppo {
+    /// Names and shapes of the actor's optimised parameters: the mean network's, then
+    /// `log_std`.
+    fn actor_layout(&self) -> (Vec<String>, Vec<[usize; 2]>) {
+        let (mut names, mut shapes) = self.actor.layout();
+        names.push("log_std".into());
+        shapes.push([1, self.act_dim]);
+        (names, shapes)
+    }
+}
+
+/// What a PPO checkpoint's `state.json` holds for the learner (tensors aside).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct PpoState {
+    rng: serde_json::Value,
+    beta: f64,
+    updates: u64,
+    obs_norm: Option<ObsNorm>,
+    adam_steps: [u64; 2],
+    last: UpdateStats,
 }
 
 /// An episode being played in one environment slot.
@@ -702,7 +1135,6 @@ pub fn train<E: Environment + Send>(
         obs_dim,
         act_dim,
         crate::common::stream_rng(opts.seed, 0),
-        Devices::flex(),
     )?;
     let (mut log, restored) = RunLog::open(opts)?;
     let mut pending = Vec::new();
@@ -725,12 +1157,14 @@ pub fn train<E: Environment + Send>(
         }
         let mut done: BTreeMap<u64, Trajectory> = BTreeMap::new();
         let mut x = vec![0.0f32; k * obs_dim];
+        // Every episode of the batch starts here, with a fresh recurrent state.
+        let mut h = vec![0.0f32; k * ppo.state_dim()];
         while slots.iter().any(Option::is_some) {
             if log.time_up(opts) {
                 stopped = true;
                 break;
             }
-            for t in step_slots(&mut envs, &mut slots, &ppo, &mut x)? {
+            for t in step_slots(&mut envs, &mut slots, &ppo, &mut x, &mut h)? {
                 done.insert(t.episode, t);
             }
             while let Some(t) = done.remove(&log.state.episode) {
@@ -740,7 +1174,9 @@ pub fn train<E: Environment + Send>(
                 on_episode(&row);
                 pending.push(t);
                 if pending.len() == k {
-                    ppo.update(&pending);
+                    // The batch's first episode: how far the run had come when it began.
+                    let first = pending[0].episode as f64;
+                    ppo.update(&pending, first / opts.episodes.max(1) as f64);
                     pending.clear();
                 }
                 if log.checkpoint_due(opts) {
@@ -762,6 +1198,7 @@ fn step_slots<E: Environment>(
     slots: &mut [Option<Playing>],
     ppo: &Ppo,
     x: &mut [f32],
+    h: &mut [f32],
 ) -> Result<Vec<Trajectory>, LearnError> {
     let (k, od, ad) = (slots.len(), ppo.obs_dim, ppo.act_dim);
     for (s, slot) in slots.iter().enumerate() {
@@ -771,7 +1208,7 @@ fn step_slots<E: Environment>(
             None => row.fill(0.0),
         }
     }
-    let (means, log_std) = ppo.policy(x.to_vec(), k);
+    let (means, log_std) = ppo.policy(x.to_vec(), k, h);
     let mut finished = Vec::new();
     for (s, slot) in slots.iter_mut().enumerate() {
         let Some(p) = slot else { continue };
@@ -835,7 +1272,6 @@ pub fn bench<E: Environment>(
         obs_dim,
         act_dim,
         crate::common::stream_rng(0, 0),
-        Devices::flex(),
     )?;
     let k = envs.len();
     let mut x = vec![0.0f32; k * obs_dim];
@@ -847,12 +1283,13 @@ pub fn bench<E: Environment>(
             slots.push(Some(start_episode(env, 0, (b * k + s) as u64)?));
         }
         let mut batch = Vec::new();
+        let mut h = vec![0.0f32; k * ppo.state_dim()];
         while slots.iter().any(Option::is_some) {
-            batch.extend(step_slots(envs, &mut slots, &ppo, &mut x)?);
+            batch.extend(step_slots(envs, &mut slots, &ppo, &mut x, &mut h)?);
         }
         let collected = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        ppo.update(&batch);
+        ppo.update(&batch, 0.0);
         if b > 0 {
             collect_s += collected;
             update_s += t.elapsed().as_secs_f64();
@@ -938,7 +1375,110 @@ pub(crate) fn load_pending(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::to_host;
+    use crate::dist::{gaussian_entropy, gaussian_log_prob};
+    use crate::nn::{Devices, Params, matrix, to_host};
+    use crate::optim::grads_of;
+    use rand::{Rng, SeedableRng};
+
+    /// The host gradients of the policy loss (written out in `Ppo::policy_loss`) equal burn's
+    /// autodiff through the tensor forms of Eq. 18 / Eq. 19 above, to 1e-5, with an entropy
+    /// bonus and rows on both sides of the clipping interval.
+    #[test]
+    fn policy_gradients_match_burn_autodiff_for_both_objectives() {
+        let d = Devices::flex();
+        let (od, ad, m) = (5, 2, 16);
+        for objective in [
+            Objective::Clip { epsilon: 0.2 },
+            Objective::Kl(KlPenalty::Fixed { beta: 0.7 }),
+        ] {
+            let mut cfg = PpoConfig::fast();
+            cfg.common.hidden = vec![8, 8];
+            cfg.common.activation = Activation::Tanh;
+            cfg.common.orthogonal_init = true;
+            cfg.common.entropy_coef = 0.05;
+            cfg.common.log_std_init = -0.3;
+            let ppo =
+                Ppo::new(cfg.clone(), objective, od, ad, ChaCha8Rng::seed_from_u64(5)).unwrap();
+            let mut burn_actor =
+                cfg.common
+                    .actor(od, ad, &mut ChaCha8Rng::seed_from_u64(5), &d.grad);
+            let mut rng = ChaCha8Rng::seed_from_u64(8);
+            let mut draw = |k: usize, r: f32| -> Vec<f32> {
+                (0..k).map(|_| rng.random_range(-r..r)).collect()
+            };
+            let (x, actions) = (draw(m * od, 2.0), draw(m * ad, 1.5));
+            let adv: Vec<f64> = draw(m, 2.0).into_iter().map(f64::from).collect();
+            let mean = ppo.actor.mlp.predict(&x, m);
+            // An old policy a little away from the current one, so ratios leave [0.8, 1.2].
+            let old_mean: Vec<f32> = mean
+                .iter()
+                .zip(draw(m * ad, 0.6))
+                .map(|(a, b)| a + b)
+                .collect();
+            let old_log_std = vec![-0.1f32, -0.5];
+            let old_logp: Vec<f64> = (0..m)
+                .map(|i| {
+                    gaussian_log_density(
+                        &old_mean[i * ad..(i + 1) * ad],
+                        &old_log_std,
+                        &actions[i * ad..(i + 1) * ad],
+                    )
+                })
+                .collect();
+            let rows = ppo.policy_loss(&mean, &actions, &old_mean, &old_log_std, &old_logp, &adv);
+            let mut tape = crate::host::Tape::default();
+            ppo.actor.mlp.forward(&x, m, &mut tape);
+            let mut host = ppo.actor.mlp.zero_grads();
+            ppo.actor.mlp.backward(&mut tape, &rows.d_mean, &mut host);
+            host.push(rows.d_log_std.clone());
+
+            let g = &d.grad;
+            let mean_t = burn_actor.mean(matrix(x.clone(), m, od, g));
+            let log_std = burn_actor.log_std();
+            let logp = gaussian_log_prob(
+                mean_t.clone(),
+                log_std.clone(),
+                matrix(actions.clone(), m, ad, g),
+            );
+            let old_lp: Vec<f32> = old_logp.iter().map(|&v| v as f32).collect();
+            let ratio = (logp - matrix(old_lp, m, 1, g)).exp();
+            let adv_t = matrix(adv.iter().map(|&a| a as f32).collect(), m, 1, g);
+            let surrogate = match objective {
+                Objective::Clip { epsilon } => clipped_surrogate(ratio, adv_t, epsilon),
+                Objective::Kl(_) => {
+                    let kl = gaussian_kl(
+                        matrix(old_mean.clone(), m, ad, g),
+                        matrix(old_log_std.clone(), 1, ad, g),
+                        mean_t,
+                        log_std.clone(),
+                    );
+                    kl_penalised_surrogate(ratio, adv_t, kl, 0.7)
+                }
+            };
+            let loss = surrogate.mean().neg() - gaussian_entropy(log_std).mean().mul_scalar(0.05);
+            let want_loss = loss.clone().into_scalar::<f32>() as f64;
+            assert!(
+                (rows.loss - want_loss).abs() < 1e-5 * (1.0 + want_loss.abs()),
+                "{} vs {want_loss}",
+                rows.loss
+            );
+            let want: Vec<Vec<f32>> = grads_of(&burn_actor, &loss.backward())
+                .into_iter()
+                .map(to_host)
+                .collect();
+            assert_eq!(burn_actor.param_names().len(), host.len());
+            for (i, (h, w)) in host.iter().zip(&want).enumerate() {
+                for (a, b) in h.iter().zip(w) {
+                    assert!(
+                        (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
+                        "{objective:?} param {i}: {a} vs {b}"
+                    );
+                }
+            }
+            // The burn actor is only the reference: keep it alive to the end.
+            burn_actor.set_params(burn_actor.params().to_vec());
+        }
+    }
 
     fn col(v: &[f32], d: &burn::tensor::Device) -> Tensor<2> {
         matrix(v.to_vec(), v.len(), 1, d)

@@ -480,6 +480,12 @@ impl EvalSummary {
     }
 }
 
+/// The game seed of test episode `j` of an evaluation seeded `seed` (`explorer render --seed`
+/// replays it).
+pub fn eval_game_seed(seed: u64, j: u64) -> u64 {
+    derive_seed(seed ^ EVAL_SALT, j)
+}
+
 /// Runs `episodes` test episodes with `policy` (observation → action). Episode `j` resets with
 /// a seed derived from `(seed, j)` only, so two policies evaluated with one seed meet the
 /// same episodes.
@@ -489,11 +495,23 @@ pub fn evaluate<E: Environment>(
     episodes: u64,
     seed: u64,
 ) -> Result<Vec<EpisodeReport>, LearnError> {
+    evaluate_episodes(env, |_, o| policy(o), episodes, seed)
+}
+
+/// [`evaluate`] with a policy that is told when an episode starts (`first`).
+fn evaluate_episodes<E: Environment>(
+    env: &mut E,
+    mut policy: impl FnMut(bool, &[f32]) -> Vec<f32>,
+    episodes: u64,
+    seed: u64,
+) -> Result<Vec<EpisodeReport>, LearnError> {
     let mut out = Vec::with_capacity(episodes as usize);
     for j in 0..episodes {
-        env.reset(derive_seed(seed ^ EVAL_SALT, j))?;
+        env.reset(eval_game_seed(seed, j))?;
+        let mut first = true;
         loop {
-            let a = policy(env.observation());
+            let a = policy(first, env.observation());
+            first = false;
             let s = env.step(&a)?;
             if s.done() {
                 out.push(episode_report(&s)?);
@@ -504,14 +522,36 @@ pub fn evaluate<E: Environment>(
     Ok(out)
 }
 
-/// Evaluates the trained agent's deterministic action.
+/// Evaluates the trained agent's deterministic action ([`Agent::start_episode`] at every
+/// episode start, so a recurrent policy starts each episode afresh).
 pub fn evaluate_agent<E: Environment>(
     env: &mut E,
     agent: &mut dyn Agent,
     episodes: u64,
     seed: u64,
 ) -> Result<Vec<EpisodeReport>, LearnError> {
-    evaluate(env, |o| agent.act(o, false), episodes, seed)
+    evaluate_agent_with(env, agent, false, episodes, seed)
+}
+
+/// [`evaluate_agent`], sampling the agent's actions as in training when `explore`.
+pub fn evaluate_agent_with<E: Environment>(
+    env: &mut E,
+    agent: &mut dyn Agent,
+    explore: bool,
+    episodes: u64,
+    seed: u64,
+) -> Result<Vec<EpisodeReport>, LearnError> {
+    evaluate_episodes(
+        env,
+        |first, o| {
+            if first {
+                agent.start_episode();
+            }
+            agent.act(o, explore)
+        },
+        episodes,
+        seed,
+    )
 }
 
 /// Evaluates the Random agent (uniform actions in `[−1, 1]^act`, seeded by `seed`).

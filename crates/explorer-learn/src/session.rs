@@ -87,7 +87,6 @@ pub fn load_agent(
             obs_dim,
             act_dim,
             rng,
-            dev,
         )?),
         AlgoConfig::PpoClip(c) => Box::new(Ppo::new(
             c.ppo.clone(),
@@ -97,7 +96,6 @@ pub fn load_agent(
             obs_dim,
             act_dim,
             rng,
-            dev,
         )?),
         AlgoConfig::A3c(c) => Box::new(A3c::new(c.clone(), obs_dim, act_dim, rng, dev)?),
     };

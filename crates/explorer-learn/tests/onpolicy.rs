@@ -12,6 +12,20 @@ use std::path::{Path, PathBuf};
 
 const ON_POLICY: [Algo; 3] = [Algo::PpoKl, Algo::PpoClip, Algo::A3c];
 
+/// The on-policy learners and a recurrent PPO (CLIP), with names for messages.
+fn learners() -> Vec<(String, AlgoConfig)> {
+    let mut out: Vec<(String, AlgoConfig)> = ON_POLICY
+        .iter()
+        .map(|&a| (a.to_string(), config(a, 1)))
+        .collect();
+    let mut gru = config(Algo::PpoClip, 1);
+    let p = gru.ppo_mut().unwrap();
+    p.recurrent = Some(8);
+    p.sequence_length = 4;
+    out.push(("ppo-clip-gru".into(), gru));
+    out
+}
+
 fn config(algo: Algo, workers: usize) -> AlgoConfig {
     let mut c = AlgoConfig::preset(algo, Preset::Fast);
     if let AlgoConfig::A3c(a) = &mut c {
@@ -63,8 +77,7 @@ fn evaluate(cfg: &AlgoConfig, dir: &Path) -> EvalSummary {
 /// PPO's second batch of 8) and resumed to 30, the same CSV and the same policy.
 #[test]
 fn same_seed_same_csv_and_resume_matches() {
-    for algo in ON_POLICY {
-        let cfg = config(algo, 1);
+    for (algo, cfg) in learners() {
         let (a, b, c) = (
             dir(&format!("{algo}-a")),
             dir(&format!("{algo}-b")),
@@ -159,8 +172,7 @@ fn a3c_with_two_workers_writes_every_episode_in_order() {
 /// Nothing assumes the game's observation width (518 = the grid-cell observation).
 #[test]
 fn any_observation_width_trains_and_loads() {
-    for algo in ON_POLICY {
-        let cfg = config(algo, 1);
+    for (algo, cfg) in learners() {
         let d = dir(&format!("{algo}-wide"));
         let _ = std::fs::remove_dir_all(&d);
         let opts = TrainOptions {

@@ -64,8 +64,16 @@ hits, misses, bha, facing, escape, tracking, bonus, collision`` (scalars) and
 
 ``gymnasium.make("Explorer-v0", level=0, reward="facing", obs="paper",
 bodies="table1", collision="swept", track_end_cycles=None, spawn_distance=None,
-render_mode=None)``; ``render_mode="rgb_array"`` makes ``render()`` return a uint8 array
-``(600, 1050, 3)``.
+decision_interval=None, reward_scale="cycle", render_mode=None)``;
+``render_mode="rgb_array"`` makes ``render()`` return a uint8 array ``(600, 1050, 3)``.
+
+``decision_interval`` (seconds, a whole multiple of tau; default: every cycle) makes one
+``step`` play that many seconds of the game with the action held, as ``explorer train
+--decision-interval`` does: the reward is the sum over the held cycles, the episode ends
+when a cycle ends it, and the info is the last cycle's (with ``cycles``, the cycles
+played). ``reward_scale="second"`` weighs each cycle's escape and tracking rewards by
+``tau / 1 s`` (the win bonus in full), the learner-side scale of ``--reward-scale
+second``. The game itself, its metrics and ``info["summary"]`` stay the game's.
 
 ## Seeding
 
@@ -146,6 +154,34 @@ def _seed(seed: int) -> int:
     return seed
 
 
+def _decisions(tau: float, interval: Any, scale: Any) -> tuple[int, float]:
+    """Cycles per step and the weight of the per-cycle rewards (ValueError naming the
+    argument when the interval is not a whole multiple of ``tau`` or the scale unknown)."""
+    if scale not in ("cycle", "second"):
+        raise ValueError(
+            f"invalid argument `reward_scale`: {scale!r}; use 'cycle' (the game's) or "
+            "'second' (per second of game time)"
+        )
+    weight = tau if scale == "second" else 1.0
+    if interval is None:
+        return 1, weight
+    try:
+        seconds = float(interval)
+    except (TypeError, ValueError):
+        raise ValueError(f"invalid argument `decision_interval`: {interval!r} is not a number") from None
+    k = seconds / tau if np.isfinite(seconds) else float("nan")
+    if not (np.isfinite(k) and k >= 1 - 1e-9 and abs(k - round(k)) <= 1e-6 * max(1.0, k)):
+        raise ValueError(
+            f"invalid argument `decision_interval`: {interval!r} s is not a whole multiple "
+            f"of this level's cycle tau = {tau} s; use k * {tau} for a whole k >= 1"
+        )
+    if round(k) > 4000:
+        raise ValueError(
+            f"invalid argument `decision_interval`: {interval!r} s holds more than 4000 cycles"
+        )
+    return int(round(k)), weight
+
+
 def game_kwargs(
     level: Any,
     reward: Any,
@@ -204,6 +240,8 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
         collision: str = "swept",
         track_end_cycles: int | None = None,
         spawn_distance: tuple[float, float] | None = None,
+        decision_interval: float | None = None,
+        reward_scale: str = "cycle",
         render_mode: str | None = None,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
@@ -226,6 +264,7 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self._seeded = False
+        self._cycles, self._rate_weight = _decisions(self.tau, decision_interval, reward_scale)
 
     @property
     def max_steps(self) -> int:
@@ -267,7 +306,18 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,) (rotation, pitch), got shape {a.shape}")
-        return self._game.step(float(a[0]), float(a[1]))
+        if self._cycles == 1 and self._rate_weight == 1.0:
+            return self._game.step(float(a[0]), float(a[1]))
+        total = 0.0
+        for cycle in range(1, self._cycles + 1):
+            obs, reward, terminated, truncated, info = self._game.step(float(a[0]), float(a[1]))
+            if self._rate_weight != 1.0:
+                reward = (info["escape"] + info["tracking"]) * self._rate_weight + info["bonus"]
+            total += reward
+            if terminated or truncated:
+                break
+        info["cycles"] = cycle
+        return obs, total, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """The current frame as a uint8 array (600, 1050, 3) with ``render_mode="rgb_array"``."""

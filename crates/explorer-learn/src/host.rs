@@ -1,0 +1,519 @@
+//! Networks on the host: the multilayer perceptron of [`crate::nn`] as plain `f32` buffers
+//! with an explicit forward and backward pass, and Adam over such buffers.
+//!
+//! The on-policy learners update 64-wide networks on minibatches of 64 rows thousands of
+//! times per batch; there a tensor library's per-operation dispatch, allocation and autodiff
+//! bookkeeping cost more than the arithmetic (docs/PERFORMANCE.md). Here every product is one
+//! call of `matrixmultiply`'s `sgemm` (packed, SIMD kernels; fast for the Table-2 sizes too)
+//! on buffers that are allocated once, and the backward pass is written out: for a layer
+//! `Z = A W + b`, `H = act(Z)`,
+//! `∂W = Aᵀ ∂Z`, `∂b = Σ_rows ∂Z`, `∂A = ∂Z Wᵀ`, with `∂Z = ∂H ⊙ act′` (`1 − H²` for tanh,
+//! `[H > 0]` for ReLU). A test checks every gradient against burn's autodiff on the same
+//! network.
+//!
+//! The layout is [`crate::nn::Mlp`]'s (weights `[in, out]` row-major, biases `[1, out]`, names
+//! `l0.w`, `l0.b`, …), so the two share initialisation and checkpoint files.
+
+use crate::LearnError;
+use crate::checkpoint::TensorMap;
+use crate::nn::{Activation, Init, init_host};
+use crate::optim::AdamConfig;
+use rand_chacha::ChaCha8Rng;
+
+/// `C ← A B + β C` for row-major `A` (`m × k`, or `k × m` read transposed when `a_t`), `B`
+/// (`k × n`, or `n × k` read transposed when `b_t`) and `C` (`m × n`).
+#[allow(clippy::too_many_arguments)]
+pub fn gemm(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    a_t: bool,
+    b: &[f32],
+    b_t: bool,
+    beta: f32,
+    c: &mut [f32],
+) {
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+    if m == 0 || n == 0 {
+        return;
+    }
+    if k == 0 {
+        c[..m * n].iter_mut().for_each(|x| *x *= beta);
+        return;
+    }
+    let (rsa, csa) = if a_t {
+        (1, m as isize)
+    } else {
+        (k as isize, 1)
+    };
+    let (rsb, csb) = if b_t {
+        (1, k as isize)
+    } else {
+        (n as isize, 1)
+    };
+    // SAFETY: the asserts above keep every index of A (m × k), B (k × n) and C (m × n)
+    // inside its slice for these strides, and C's strides (n, 1) do not alias.
+    unsafe {
+        matrixmultiply::sgemm(
+            m,
+            k,
+            n,
+            1.0,
+            a.as_ptr(),
+            rsa,
+            csa,
+            b.as_ptr(),
+            rsb,
+            csb,
+            beta,
+            c.as_mut_ptr(),
+            n as isize,
+            1,
+        );
+    }
+}
+
+/// A multilayer perceptron on the host (see the module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostMlp {
+    sizes: Vec<usize>,
+    activation: Activation,
+    /// Parameters in layer order: weight `[in, out]` then bias `[out]`, alternating.
+    params: Vec<Vec<f32>>,
+}
+
+/// The activations of one forward pass, kept for the backward pass (reused across calls).
+#[derive(Clone, Debug, Default)]
+pub struct Tape {
+    rows: usize,
+    /// `acts[0]` the input, `acts[l + 1]` the output of layer `l` (after its activation for
+    /// hidden layers).
+    acts: Vec<Vec<f32>>,
+    /// Scratch for `∂Z` and `∂A`.
+    dz: Vec<f32>,
+    da: Vec<f32>,
+}
+
+impl Tape {
+    /// The network's output of the last forward pass, `[rows, out]`.
+    pub fn output(&self) -> &[f32] {
+        self.acts.last().map_or(&[], Vec::as_slice)
+    }
+}
+
+impl HostMlp {
+    /// A new network drawn from `rng` exactly as [`crate::nn::Mlp::with_init`] draws it.
+    pub fn new(sizes: &[usize], activation: Activation, init: Init, rng: &mut ChaCha8Rng) -> Self {
+        Self::from_host(sizes, activation, init_host(sizes, init, rng))
+    }
+
+    /// A network from parameters in [`HostMlp::params`] order.
+    pub fn from_host(sizes: &[usize], activation: Activation, params: Vec<Vec<f32>>) -> Self {
+        assert!(sizes.len() >= 2, "an MLP needs an input and an output size");
+        let shapes = Self::shapes_of(sizes);
+        assert_eq!(params.len(), shapes.len(), "parameter count mismatch");
+        for (p, [r, c]) in params.iter().zip(&shapes) {
+            assert_eq!(p.len(), r * c, "parameter size mismatch");
+        }
+        Self {
+            sizes: sizes.to_vec(),
+            activation,
+            params,
+        }
+    }
+
+    /// The `[rows, cols]` shape of every parameter, in order (biases `[1, out]`).
+    pub fn shapes_of(sizes: &[usize]) -> Vec<[usize; 2]> {
+        crate::nn::Mlp::shapes_of(sizes)
+    }
+
+    /// Layer sizes `[in, …, out]`.
+    pub fn sizes(&self) -> &[usize] {
+        &self.sizes
+    }
+
+    /// Input width.
+    pub fn input_dim(&self) -> usize {
+        self.sizes[0]
+    }
+
+    /// Output width.
+    pub fn output_dim(&self) -> usize {
+        self.sizes[self.sizes.len() - 1]
+    }
+
+    /// The parameters in order.
+    pub fn params(&self) -> &[Vec<f32>] {
+        &self.params
+    }
+
+    /// The parameters, mutably (for optimisers).
+    pub fn params_mut(&mut self) -> &mut [Vec<f32>] {
+        &mut self.params
+    }
+
+    /// Parameter names in order: `l0.w`, `l0.b`, `l1.w`, …
+    pub fn param_names(&self) -> Vec<String> {
+        (0..self.sizes.len() - 1)
+            .flat_map(|i| [format!("l{i}.w"), format!("l{i}.b")])
+            .collect()
+    }
+
+    /// Zero gradients shaped like the parameters.
+    pub fn zero_grads(&self) -> Vec<Vec<f32>> {
+        self.params.iter().map(|p| vec![0.0; p.len()]).collect()
+    }
+
+    /// Multiply-accumulate operations of one forward pass for one input row.
+    pub fn macs_per_row(&self) -> usize {
+        self.sizes.windows(2).map(|p| p[0] * p[1]).sum()
+    }
+
+    /// The forward pass on `rows` input rows `x` (`[rows, in]`), keeping what the backward
+    /// pass needs in `tape`; returns the output `[rows, out]`.
+    pub fn forward<'t>(&self, x: &[f32], rows: usize, tape: &'t mut Tape) -> &'t [f32] {
+        let layers = self.sizes.len() - 1;
+        assert_eq!(x.len(), rows * self.sizes[0], "input is not [rows, in]");
+        tape.rows = rows;
+        tape.acts.resize_with(layers + 1, Vec::new);
+        tape.acts[0].clear();
+        tape.acts[0].extend_from_slice(x);
+        for l in 0..layers {
+            let (fi, fo) = (self.sizes[l], self.sizes[l + 1]);
+            let (done, rest) = tape.acts.split_at_mut(l + 1);
+            let (a, h) = (&done[l], &mut rest[0]);
+            h.resize(rows * fo, 0.0);
+            let b = &self.params[2 * l + 1];
+            for row in h.chunks_exact_mut(fo) {
+                row.copy_from_slice(b);
+            }
+            gemm(rows, fi, fo, a, false, &self.params[2 * l], false, 1.0, h);
+            if l + 1 < layers {
+                match self.activation {
+                    Activation::Relu => h.iter_mut().for_each(|v| *v = v.max(0.0)),
+                    Activation::Tanh => h.iter_mut().for_each(|v| *v = v.tanh()),
+                }
+            }
+        }
+        tape.output()
+    }
+
+    /// The output for `rows` rows of `x`, without keeping a tape.
+    pub fn predict(&self, x: &[f32], rows: usize) -> Vec<f32> {
+        let mut tape = Tape::default();
+        self.forward(x, rows, &mut tape);
+        tape.acts.pop().unwrap_or_default()
+    }
+
+    /// The backward pass of the last [`HostMlp::forward`] on `tape`: with `dout = ∂L/∂output`
+    /// (`[rows, out]`) writes `∂L/∂θ` into `grads` (parameter order, overwritten).
+    pub fn backward(&self, tape: &mut Tape, dout: &[f32], grads: &mut [Vec<f32>]) {
+        self.backward_impl(tape, dout, grads, false);
+    }
+
+    /// [`HostMlp::backward`] that also returns `∂L/∂input` (`[rows, in]`), for a network
+    /// whose input comes from another one (a GRU's state).
+    pub fn backward_to_input(
+        &self,
+        tape: &mut Tape,
+        dout: &[f32],
+        grads: &mut [Vec<f32>],
+    ) -> Vec<f32> {
+        self.backward_impl(tape, dout, grads, true);
+        std::mem::take(&mut tape.dz)
+    }
+
+    fn backward_impl(&self, tape: &mut Tape, dout: &[f32], grads: &mut [Vec<f32>], input: bool) {
+        let layers = self.sizes.len() - 1;
+        let rows = tape.rows;
+        assert_eq!(
+            dout.len(),
+            rows * self.output_dim(),
+            "dout is not [rows, out]"
+        );
+        assert_eq!(grads.len(), self.params.len());
+        let Tape { acts, dz, da, .. } = tape;
+        dz.clear();
+        dz.extend_from_slice(dout);
+        for l in (0..layers).rev() {
+            let (fi, fo) = (self.sizes[l], self.sizes[l + 1]);
+            if l + 1 < layers {
+                // ∂Z = ∂H ⊙ act′(Z), from the stored H.
+                let h = &acts[l + 1];
+                match self.activation {
+                    Activation::Relu => dz.iter_mut().zip(h).for_each(|(d, &h)| {
+                        if h <= 0.0 {
+                            *d = 0.0;
+                        }
+                    }),
+                    Activation::Tanh => dz.iter_mut().zip(h).for_each(|(d, &h)| *d *= 1.0 - h * h),
+                }
+            }
+            let a = &acts[l];
+            // ∂W = Aᵀ ∂Z  ([fi, rows] × [rows, fo]).
+            gemm(fi, rows, fo, a, true, dz, false, 0.0, &mut grads[2 * l]);
+            // ∂b = column sums of ∂Z.
+            let db = &mut grads[2 * l + 1];
+            db.iter_mut().for_each(|x| *x = 0.0);
+            for row in dz.chunks_exact(fo) {
+                db.iter_mut().zip(row).for_each(|(s, &d)| *s += d);
+            }
+            if l > 0 || input {
+                // ∂A = ∂Z Wᵀ  ([rows, fo] × [fo, fi]).
+                da.resize(rows * fi, 0.0);
+                gemm(rows, fo, fi, dz, false, &self.params[2 * l], true, 0.0, da);
+                std::mem::swap(dz, da);
+            }
+        }
+    }
+
+    /// Stores the parameters as `{name}.{param}` (shapes as [`crate::checkpoint::save_net`]).
+    pub fn save(&self, t: &mut TensorMap, name: &str) {
+        for ((p, [r, c]), data) in self
+            .param_names()
+            .iter()
+            .zip(Self::shapes_of(&self.sizes))
+            .zip(&self.params)
+        {
+            t.insert(format!("{name}.{p}"), vec![r, c], data.clone());
+        }
+    }
+
+    /// Loads the parameters saved by [`HostMlp::save`] under `name`, checking every shape.
+    pub fn load(&mut self, t: &mut TensorMap, name: &str) -> Result<(), LearnError> {
+        let shapes = Self::shapes_of(&self.sizes);
+        for (i, p) in self.param_names().iter().enumerate() {
+            self.params[i] = take_shaped(t, &format!("{name}.{p}"), &shapes[i])?;
+        }
+        Ok(())
+    }
+}
+
+/// Removes tensor `name` from `t`, with an error naming it and both shapes when its shape is
+/// not `[rows, cols]` (a checkpoint of another network size).
+pub fn take_shaped(
+    t: &mut TensorMap,
+    name: &str,
+    &[rows, cols]: &[usize; 2],
+) -> Result<Vec<f32>, LearnError> {
+    let (shape, data) = t
+        .tensors
+        .remove(name)
+        .ok_or_else(|| LearnError::Checkpoint(format!("tensor `{name}` missing")))?;
+    let want = [rows, cols];
+    if shape != want || data.len() != rows * cols {
+        return Err(LearnError::Checkpoint(format!(
+            "tensor `{name}` has shape {shape:?}, the settings need {want:?} (a checkpoint of \
+             other network sizes: check `hidden` and the observation in config.json)"
+        )));
+    }
+    Ok(data)
+}
+
+/// Adam over host parameter buffers: the same update as [`crate::optim::Adam`], in `f32`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct HostAdam {
+    /// Hyper-parameters.
+    pub config: AdamConfig,
+    /// Steps taken.
+    pub t: u64,
+    m: Vec<Vec<f32>>,
+    v: Vec<Vec<f32>>,
+}
+
+impl HostAdam {
+    /// Zero moments for parameters shaped like `params`.
+    pub fn new(config: AdamConfig, params: &[Vec<f32>]) -> Self {
+        let zeros = || params.iter().map(|p| vec![0.0; p.len()]).collect();
+        Self {
+            config,
+            t: 0,
+            m: zeros(),
+            v: zeros(),
+        }
+    }
+
+    /// One step of `params` along `grads` with learning rate `lr` (the configured one unless
+    /// a schedule overrides it).
+    pub fn step_with_lr(&mut self, params: &mut [&mut [f32]], grads: &[Vec<f32>], lr: f64) {
+        self.t += 1;
+        let AdamConfig {
+            beta1, beta2, eps, ..
+        } = self.config;
+        let bc1 = 1.0 - beta1.powf(self.t as f64);
+        let bc2 = 1.0 - beta2.powf(self.t as f64);
+        let (b1, b2) = (beta1 as f32, beta2 as f32);
+        let (c1, c2) = ((1.0 - beta1) as f32, (1.0 - beta2) as f32);
+        let (inv_bc2, eps, step) = ((1.0 / bc2) as f32, eps as f32, (lr / bc1) as f32);
+        assert_eq!(params.len(), grads.len(), "one gradient per parameter");
+        for (((p, g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(&mut self.m)
+            .zip(&mut self.v)
+        {
+            for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
+                *m = *m * b1 + g * c1;
+                *v = *v * b2 + g * g * c2;
+                *p -= *m / ((*v * inv_bc2).sqrt() + eps) * step;
+            }
+        }
+    }
+
+    /// One step with the configured learning rate.
+    pub fn step(&mut self, params: &mut [&mut [f32]], grads: &[Vec<f32>]) {
+        self.step_with_lr(params, grads, self.config.lr);
+    }
+
+    /// Stores the moments as `{name}.{param}.adam_m` / `.adam_v` ([`crate::checkpoint::save_net`]'s
+    /// names) for parameters `names` of shapes `shapes`.
+    pub fn save(&self, t: &mut TensorMap, name: &str, names: &[String], shapes: &[[usize; 2]]) {
+        for (((p, s), m), v) in names.iter().zip(shapes).zip(&self.m).zip(&self.v) {
+            t.insert(format!("{name}.{p}.adam_m"), s.to_vec(), m.clone());
+            t.insert(format!("{name}.{p}.adam_v"), s.to_vec(), v.clone());
+        }
+    }
+
+    /// Restores moments saved by [`HostAdam::save`] after `steps` steps, checking shapes.
+    pub fn load(
+        config: AdamConfig,
+        steps: u64,
+        t: &mut TensorMap,
+        name: &str,
+        names: &[String],
+        shapes: &[[usize; 2]],
+    ) -> Result<Self, LearnError> {
+        let mut m = Vec::with_capacity(names.len());
+        let mut v = Vec::with_capacity(names.len());
+        for (p, s) in names.iter().zip(shapes) {
+            m.push(take_shaped(t, &format!("{name}.{p}.adam_m"), s)?);
+            v.push(take_shaped(t, &format!("{name}.{p}.adam_v"), s)?);
+        }
+        Ok(Self {
+            config,
+            t: steps,
+            m,
+            v,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Devices, Mlp, matrix, to_host};
+    use crate::optim::grads_of;
+    use rand::{Rng, SeedableRng};
+
+    fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
+        assert_eq!(a.len(), b.len(), "{what}");
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert!(
+                (x - y).abs() <= tol * (1.0 + y.abs()),
+                "{what}[{i}]: {x} vs {y}"
+            );
+        }
+    }
+
+    /// The host forward pass and every gradient equal burn's autodiff on the same network
+    /// and loss `Σ c ⊙ y` (to 1e-5), for both activations and a deep and a wide shape.
+    #[test]
+    fn host_gradients_match_burn_autodiff() {
+        let d = Devices::flex();
+        for act in [Activation::Tanh, Activation::Relu] {
+            for sizes in [vec![5, 16, 16, 3], vec![7, 33, 1]] {
+                let mut rng = ChaCha8Rng::seed_from_u64(4);
+                let init = Init::Orthogonal { output_gain: 0.5 };
+                let host = HostMlp::new(&sizes, act, init, &mut rng);
+                let burn = Mlp::with_init(
+                    &sizes,
+                    act,
+                    init,
+                    &mut ChaCha8Rng::seed_from_u64(4),
+                    &d.grad,
+                );
+                let rows = 9;
+                let (fi, fo) = (sizes[0], *sizes.last().unwrap());
+                let x: Vec<f32> = (0..rows * fi)
+                    .map(|_| rng.random_range(-2.0..2.0))
+                    .collect();
+                let c: Vec<f32> = (0..rows * fo)
+                    .map(|_| rng.random_range(-1.0..1.0))
+                    .collect();
+                let mut tape = Tape::default();
+                let y = host.forward(&x, rows, &mut tape).to_vec();
+                let yb = burn.forward(matrix(x.clone(), rows, fi, &d.grad));
+                close(&y, &to_host(yb.clone()), 1e-5, "forward");
+                let loss = (yb * matrix(c.clone(), rows, fo, &d.grad)).sum();
+                let want: Vec<Vec<f32>> = grads_of(&burn, &loss.backward())
+                    .into_iter()
+                    .map(to_host)
+                    .collect();
+                let mut got = host.zero_grads();
+                host.backward(&mut tape, &c, &mut got);
+                for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                    close(g, w, 1e-5, &format!("{act:?} {sizes:?} grad {i}"));
+                }
+            }
+        }
+    }
+
+    /// Host Adam takes the same steps as the tensor Adam.
+    #[test]
+    fn host_adam_matches_the_tensor_adam() {
+        let d = Devices::flex();
+        let sizes = [3, 4, 2];
+        let mut burn = Mlp::new(&sizes, &mut ChaCha8Rng::seed_from_u64(1), &d.grad);
+        let mut host = HostMlp::new(
+            &sizes,
+            Activation::Relu,
+            Init::Uniform,
+            &mut ChaCha8Rng::seed_from_u64(1),
+        );
+        let cfg = AdamConfig::with_lr(1e-2);
+        let mut tensor_adam = crate::optim::Adam::new(cfg, &burn, &d.plain);
+        let mut host_adam = HostAdam::new(cfg, host.params());
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..5 {
+            let g: Vec<Vec<f32>> = host
+                .params()
+                .iter()
+                .map(|p| p.iter().map(|_| rng.random_range(-1.0..1.0)).collect())
+                .collect();
+            let shapes = HostMlp::shapes_of(&sizes);
+            let gt = g
+                .iter()
+                .zip(&shapes)
+                .map(|(g, &[r, c])| matrix(g.clone(), r, c, &d.grad))
+                .collect();
+            tensor_adam.step(&mut burn, gt, None, &d.grad);
+            let mut params: Vec<&mut [f32]> = host
+                .params_mut()
+                .iter_mut()
+                .map(Vec::as_mut_slice)
+                .collect();
+            host_adam.step(&mut params, &g);
+        }
+        for (h, b) in host.params().iter().zip(burn.to_host()) {
+            close(h, &b, 1e-6, "adam");
+        }
+    }
+
+    #[test]
+    fn a_checkpoint_of_other_sizes_is_refused_by_name() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let small = HostMlp::new(&[3, 8, 2], Activation::Tanh, Init::Uniform, &mut rng);
+        let mut big = HostMlp::new(&[3, 16, 2], Activation::Tanh, Init::Uniform, &mut rng);
+        let mut t = TensorMap::default();
+        small.save(&mut t, "actor");
+        let e = big.load(&mut t, "actor").unwrap_err().to_string();
+        assert!(
+            e.contains("actor.l0.w") && e.contains("[3, 8]") && e.contains("[3, 16]"),
+            "{e}"
+        );
+        let mut t = TensorMap::default();
+        let e = big.load(&mut t, "actor").unwrap_err().to_string();
+        assert!(e.contains("missing"), "{e}");
+    }
+}
