@@ -42,7 +42,8 @@ pub struct EvalArgs {
     #[arg(long, conflicts_with = "random")]
     explore: bool,
     /// Also write every test episode to this CSV file (index, game seed, outcome, steps,
-    /// return, MAR, BHA); `explorer render --policy RUN --seed GAME_SEED` replays one.
+    /// return, MAR, BHA, steps in radar range, closest distance); `explorer render --policy
+    /// RUN --seed GAME_SEED` replays one.
     #[arg(long, value_name = "FILE")]
     episodes_csv: Option<PathBuf>,
 }
@@ -57,7 +58,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     }
     let cfg = RunConfig::load(&args.run)?;
     let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
-    let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), 0.0, cfg.decision)?;
+    let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.learner_side())?;
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
     let mut agent = session::load_agent(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
     let trained_episodes = runner::trained_episodes(&args.run).map_err(learn_err)?;
@@ -77,16 +78,20 @@ pub fn run(args: EvalArgs) -> Result<()> {
     .map_err(learn_err)?
     .map_err(learn_err)?;
     if let Some(path) = &args.episodes_csv {
-        let mut csv = String::from("episode,game_seed,outcome,steps,return,mar,bha\n");
+        let mut csv = String::from(
+            "episode,game_seed,outcome,steps,return,mar,bha,steps_in_range,min_distance_km\n",
+        );
         for (j, r) in reports.iter().enumerate() {
             csv.push_str(&format!(
-                "{j},{},{},{},{},{},{}\n",
+                "{j},{},{},{},{},{},{},{},{}\n",
                 runner::eval_game_seed(args.seed, j as u64),
                 r.outcome.name(),
                 r.steps,
                 r.episode_return,
                 r.mean_accumulated_reward,
-                r.bha
+                r.bha,
+                r.steps_in_range,
+                r.min_distance
             ));
         }
         crate::files::write_atomic(path, csv.as_bytes())?;

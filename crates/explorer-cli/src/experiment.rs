@@ -25,8 +25,8 @@ use explorer_game::{
 use explorer_learn::LearnError;
 use explorer_learn::common::derive_seed;
 use explorer_learn::decision::DecisionConfig;
-use explorer_learn::env::{Environment, EpisodeReport, Outcome};
-use explorer_learn::game::GameEnv;
+use explorer_learn::env::{Environment, EpisodeSummary, Outcome};
+use explorer_learn::game::{GameEnv, LearnerSide};
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, EpisodeRow, EvalSummary, TrainOptions};
 use explorer_learn::session;
@@ -86,6 +86,10 @@ pub struct ExperimentArgs {
     /// (both recipes' default).
     #[arg(long)]
     search_bonus: Option<f64>,
+    /// Extra reward for the learners on the ramming step (ours; metrics stay the game's).
+    /// 0 = off (both recipes' default).
+    #[arg(long)]
+    win_bonus: Option<f64>,
     /// Replace one of the learners' preset settings, NAME=VALUE (repeatable; every learner
     /// of the experiment must have it), e.g. `--set gamma=0.99`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
@@ -101,6 +105,10 @@ pub struct ExperimentArgs {
     /// ours: second).
     #[arg(long)]
     reward_scale: Option<String>,
+    /// The frame of the learners' actions: world (the game's) or velocity (relative to the
+    /// flight direction). Default: the recipe's.
+    #[arg(long)]
+    actions: Option<String>,
     /// Body sizes: table1 (60 m cylinders) or reference (the released game's sprites, which
     /// the paper's numbers came from).
     #[arg(long, default_value = "table1")]
@@ -218,6 +226,9 @@ pub struct ExperimentSpec {
     /// rewards).
     #[serde(default, skip_serializing_if = "DecisionConfig::is_default")]
     pub decision: DecisionConfig,
+    /// The learners' extra reward on the ramming step (0: none).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub win_bonus: f64,
     /// The recipe the defaults came from (experiments before recipes: `paper`).
     #[serde(default = "paper_recipe")]
     pub recipe: RecipeName,
@@ -278,7 +289,7 @@ pub struct EpisodeLine {
     /// `train` or `test`.
     pub test: bool,
     /// The episode's metrics.
-    pub report: EpisodeReport,
+    pub report: EpisodeSummary,
     /// Seconds since the cell started (all sessions).
     pub wall_s: f64,
 }
@@ -313,13 +324,15 @@ impl EpisodeLine {
                 "train" => false,
                 _ => return None,
             },
-            report: EpisodeReport {
+            report: EpisodeSummary {
                 outcome: parse_outcome(f[2])?,
                 steps: f[3].parse().ok()?,
                 episode_return: f[4].parse().ok()?,
                 mean_accumulated_reward: f[5].parse().ok()?,
                 bha: f[6].parse().ok()?,
                 facing_angle: f[7].parse().ok()?,
+                steps_in_range: 0,
+                min_distance: 0.0,
             },
             wall_s: f[8].parse().ok()?,
         })
@@ -336,7 +349,7 @@ fn parse_outcome(s: &str) -> Option<Outcome> {
 }
 
 /// Statistics of some episodes (WR, TR, … as `explorer eval` reports them).
-fn stats<'a>(reports: impl IntoIterator<Item = &'a EpisodeReport>) -> EvalSummary {
+fn stats<'a>(reports: impl IntoIterator<Item = &'a EpisodeSummary>) -> EvalSummary {
     EvalSummary::of(&reports.into_iter().copied().collect::<Vec<_>>())
 }
 
@@ -460,7 +473,12 @@ impl ExperimentSpec {
             decision: DecisionConfig {
                 interval_s,
                 reward_scale,
+                actions: match &args.actions {
+                    Some(t) => t.parse().map_err(learn_err)?,
+                    None => recipe.actions,
+                },
             },
+            win_bonus: check_search_bonus(args.win_bonus.unwrap_or(recipe.win_bonus))?,
             recipe: recipe.name,
             version: env!("CARGO_PKG_VERSION").to_string(),
         };
@@ -480,6 +498,15 @@ impl ExperimentSpec {
             }
         }
         Ok(spec)
+    }
+
+    /// What the learners' environment adds to the game.
+    pub fn learner_side(&self) -> LearnerSide {
+        LearnerSide {
+            search_bonus: self.search_bonus,
+            win_bonus: self.win_bonus,
+            decision: self.decision,
+        }
     }
 
     /// Every cell, reward-major (the order of Table 3).
@@ -698,12 +725,12 @@ fn run_cell(
         csv.push('\n');
     }
     write_atomic(&dir.join(EPISODES_FILE), csv.as_bytes())?;
-    let train: Vec<&EpisodeReport> = lines
+    let train: Vec<&EpisodeSummary> = lines
         .iter()
         .filter(|l| !l.test)
         .map(|l| &l.report)
         .collect();
-    let test: Vec<&EpisodeReport> = lines.iter().filter(|l| l.test).map(|l| &l.report).collect();
+    let test: Vec<&EpisodeSummary> = lines.iter().filter(|l| l.test).map(|l| &l.report).collect();
     let ct_s = lines
         .iter()
         .filter(|l| !l.test)
@@ -814,6 +841,7 @@ fn train_and_test(
         grid: false,
         search_bonus: spec.search_bonus,
         decision: spec.decision,
+        win_bonus: spec.win_bonus,
         recipe: None,
     };
     write_json_atomic(&run_dir.join(CONFIG_FILE), &run_config)?;
@@ -840,7 +868,7 @@ fn train_and_test(
     bar.set_message("test");
 
     // The frozen policy on the rest of the stream.
-    let mut env = TrainEnv::new(game, None, 0.0, spec.decision)?;
+    let mut env = TrainEnv::new(game, None, &spec.learner_side())?;
     let obs_dim = env.obs_dim();
     let mut agent = session::load_agent(learn, obs_dim, 2, &run_dir).map_err(learn_err)?;
     let start = Instant::now();
@@ -878,7 +906,7 @@ fn train_learner(
     on_episode: &mut (dyn FnMut(&EpisodeRow) + Send),
 ) -> Result<runner::TrainSummary> {
     let make_env = |_slot: usize| {
-        TrainEnv::new(game, None, spec.search_bonus, spec.decision)
+        TrainEnv::new(game, None, &spec.learner_side())
             .map_err(|e| LearnError::config("game", format!("{e:#}")))
     };
     runner::with_threads(1, || session::train(&make_env, learn, opts, on_episode))
@@ -919,13 +947,15 @@ fn read_training_rows(path: &Path, train: u64) -> Result<Vec<EpisodeLine>> {
         out.push(EpisodeLine {
             episode,
             test: false,
-            report: EpisodeReport {
+            report: EpisodeSummary {
                 outcome: parse_outcome(get(outcome)?).ok_or_else(bad)?,
                 steps: get(steps)?.parse().map_err(|_| bad())?,
                 episode_return: get(ret)?.parse().map_err(|_| bad())?,
                 mean_accumulated_reward: get(mar)?.parse().map_err(|_| bad())?,
                 bha: get(bha)?.parse().map_err(|_| bad())?,
                 facing_angle: get(facing)?.parse().map_err(|_| bad())?,
+                steps_in_range: 0,
+                min_distance: 0.0,
             },
             wall_s: get(wall)?.parse().map_err(|_| bad())?,
         });

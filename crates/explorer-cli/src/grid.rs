@@ -11,9 +11,9 @@ use explorer_grid::GridEnv;
 use explorer_grid::eval::{EvalReport, REPORT_STEPS, evaluate};
 use explorer_grid::train::{TrainOptions, train};
 use explorer_grid::{GridConfig, GridError, GridModel, InputMode};
-use explorer_learn::decision::{DecisionConfig, Held};
+use explorer_learn::decision::Held;
 use explorer_learn::env::{EnvError, Environment, StepResult};
-use explorer_learn::game::GameEnv;
+use explorer_learn::game::{GameEnv, LearnerSide};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -41,22 +41,20 @@ pub enum GameOrGrid {
 }
 
 impl TrainEnv {
-    /// The game of `game`, with the grid block of `grid_model` if given, the learner's
-    /// search bonus (0: none; [`explorer_learn::game`]) and `decision`'s interval and
-    /// reward scale.
+    /// The game of `game`, with the grid block of `grid_model` if given, and everything
+    /// `side` adds for the learner ([`explorer_learn::game::LearnerSide`]).
     pub fn new(
         game: &GameConfig,
         grid_model: Option<&GridModel>,
-        search_bonus: f64,
-        decision: DecisionConfig,
+        side: &LearnerSide,
     ) -> Result<Self> {
         let settings = game.resolve()?;
-        let cycles = decision
+        let cycles = side
+            .decision
             .cycles(settings.tau)
             .map_err(|e| usage(e.to_string()))?;
-        let scale = decision.reward_scale;
         let inner = match grid_model {
-            Some(_) if search_bonus != 0.0 => {
+            Some(_) if side.search_bonus != 0.0 => {
                 return Err(usage(
                     "--search-bonus does not combine with --obs grid yet; train the grid \
                      observation without it",
@@ -68,15 +66,11 @@ impl TrainEnv {
                     ..game.clone()
                 };
                 GameOrGrid::Grid(GridEnv::wrap(
-                    GameEnv::new(&kinematics)?.with_reward_scale(scale),
+                    GameEnv::new(&kinematics)?.with_learner_side(side),
                     model,
                 ))
             }
-            None => GameOrGrid::Game(
-                GameEnv::new(game)?
-                    .with_search_bonus(search_bonus)
-                    .with_reward_scale(scale),
-            ),
+            None => GameOrGrid::Game(GameEnv::new(game)?.with_learner_side(side)),
         };
         Ok(Self(Held::new(inner, cycles)))
     }
@@ -488,14 +482,12 @@ fn run_bench(args: BenchArgs) -> Result<()> {
             ..game.clone()
         },
         None,
-        0.0,
-        DecisionConfig::default(),
+        &LearnerSide::default(),
     )?)?;
     let grid = time(&mut TrainEnv::new(
         &game,
         Some(&model),
-        0.0,
-        DecisionConfig::default(),
+        &LearnerSide::default(),
     )?)?;
     let engine = model.engine();
     println!(

@@ -99,6 +99,8 @@ impl PolicyChoice {
                         agent,
                         hold,
                         action: [0.0; 2],
+                        relative: cfg.decision.actions
+                            == explorer_learn::decision::ActionFrame::Velocity,
                     }),
                 })
             }
@@ -120,11 +122,13 @@ pub struct Resolved {
 }
 
 /// A trained agent's deterministic action (as `explorer eval` plays it), decided once every
-/// `hold` cycles (the run's decision interval) and held in between.
+/// `hold` cycles (the run's decision interval) and held in between; with `relative` actions
+/// (the run's action frame) it is turned into the game's every cycle, as in training.
 struct Trained {
     agent: Box<dyn Agent>,
     hold: u32,
     action: [f64; 2],
+    relative: bool,
 }
 
 impl Policy for Trained {
@@ -137,5 +141,14 @@ impl Policy for Trained {
             self.action = [f64::from(a[0]), f64::from(a[1])];
         }
         self.action
+    }
+
+    fn act_in(&mut self, env: &explorer_game::Env) -> [f64; 2] {
+        let a = self.act(env.observation(), env.info());
+        if self.relative {
+            explorer_game::motion::relative_action(a, env.state().ucav.axis)
+        } else {
+            a
+        }
     }
 }

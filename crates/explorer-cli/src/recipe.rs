@@ -11,7 +11,7 @@
 //!   Table 2's).
 
 use anyhow::Result;
-use explorer_learn::decision::RewardScale;
+use explorer_learn::decision::{ActionFrame, RewardScale};
 use explorer_learn::preset::{Algo, Preset};
 
 use crate::usage::usage;
@@ -53,10 +53,14 @@ pub struct Recipe {
     pub obs: &'static str,
     /// Learner-side search bonus per newly swept cell.
     pub search_bonus: f64,
+    /// Learner-side extra reward on the ramming step.
+    pub win_bonus: f64,
     /// Seconds per decision (`None`: every cycle).
     pub decision_interval_s: Option<f64>,
     /// Scale of the per-cycle rewards in the learner's signal.
     pub reward_scale: RewardScale,
+    /// The frame of the learner's actions.
+    pub actions: ActionFrame,
     /// Training episodes.
     pub episodes: u64,
 }
@@ -69,11 +73,13 @@ impl Recipe {
                 name,
                 algo: Algo::PpoClip,
                 preset: Preset::Fast,
-                obs: "pos,vel,goal,track,time",
-                search_bonus: 0.0,
+                obs: "pos,vel,ahead,track,time",
+                search_bonus: 10.0,
+                win_bonus: 0.0,
                 decision_interval_s: Some(1.0),
                 reward_scale: RewardScale::Second,
-                episodes: 7500,
+                actions: ActionFrame::Velocity,
+                episodes: 5000,
             },
             RecipeName::Paper => Self {
                 name,
@@ -81,8 +87,10 @@ impl Recipe {
                 preset: Preset::Fast,
                 obs: "paper",
                 search_bonus: 0.0,
+                win_bonus: 0.0,
                 decision_interval_s: None,
                 reward_scale: RewardScale::Cycle,
+                actions: ActionFrame::World,
                 episodes: 7500,
             },
         }

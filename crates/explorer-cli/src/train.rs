@@ -8,6 +8,7 @@ use clap::Args;
 use explorer_game::{GameConfig, SpawnRule};
 use explorer_learn::LearnError;
 use explorer_learn::decision::DecisionConfig;
+use explorer_learn::game::LearnerSide;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, TrainOptions};
 use explorer_learn::session;
@@ -55,6 +56,10 @@ pub struct TrainArgs {
     /// (the default of both recipes).
     #[arg(long)]
     search_bonus: Option<f64>,
+    /// Extra reward for the learner on the ramming step, beside the game's +100 (ours; the
+    /// metrics stay the game's). 0 = off. Default: the recipe's.
+    #[arg(long)]
+    win_bonus: Option<f64>,
     /// Replace one of the preset's settings, NAME=VALUE (repeatable; the names of
     /// config.json's `learn` object), e.g. `--set gamma=0.99 --set hidden=[128,128]`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
@@ -70,6 +75,10 @@ pub struct TrainArgs {
     /// recipe's (ours: second; paper: cycle).
     #[arg(long)]
     reward_scale: Option<String>,
+    /// The frame of the learner's actions: world (the game's absolute direction) or velocity
+    /// (heading and elevation relative to the flight direction). Default: the recipe's.
+    #[arg(long)]
+    actions: Option<String>,
     /// Training episodes in total (the paper trains 7,500; default: the recipe's).
     #[arg(long)]
     episodes: Option<u64>,
@@ -148,6 +157,9 @@ pub struct RunConfig {
     /// rewards; `explorer_learn::decision`). Eval, render and watch replay it.
     #[serde(default, skip_serializing_if = "DecisionConfig::is_default")]
     pub decision: DecisionConfig,
+    /// The learner's extra reward on the ramming step (0: none; `explorer_learn::game`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub win_bonus: f64,
     /// The recipe the defaults came from (`explorer train --recipe`; none for runs of
     /// `explorer experiment` and of versions before recipes).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -172,6 +184,15 @@ pub fn check_search_bonus(bonus: f64) -> Result<f64> {
 }
 
 impl RunConfig {
+    /// What the run's learner environment adds to the game.
+    pub fn learner_side(&self) -> LearnerSide {
+        LearnerSide {
+            search_bonus: self.search_bonus,
+            win_bonus: self.win_bonus,
+            decision: self.decision,
+        }
+    }
+
     /// Reads `DIR/config.json`.
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join(CONFIG_FILE);
@@ -209,8 +230,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
             ("--preset", args.preset.is_some()),
             ("--set", !args.settings.is_empty()),
             ("--search-bonus", args.search_bonus.is_some()),
+            ("--win-bonus", args.win_bonus.is_some()),
             ("--decision-interval", args.decision_interval.is_some()),
             ("--reward-scale", args.reward_scale.is_some()),
+            ("--actions", args.actions.is_some()),
         ];
         let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
         if !named.is_empty() {
@@ -264,7 +287,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
             decision: DecisionConfig {
                 interval_s,
                 reward_scale,
+                actions: match &args.actions {
+                    Some(t) => t.parse().map_err(learn_err)?,
+                    None => recipe.actions,
+                },
             },
+            win_bonus: check_search_bonus(args.win_bonus.unwrap_or(recipe.win_bonus))?,
             recipe: Some(recipe.name),
         }
     };
@@ -283,12 +311,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     run.learn.validate().map_err(learn_err)?;
     let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
     // Fail on a bad game before writing anything.
-    crate::grid::TrainEnv::new(
-        &run.game,
-        grid_model.as_ref(),
-        run.search_bonus,
-        run.decision,
-    )?;
+    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref(), &run.learner_side())?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);
@@ -296,9 +319,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
     let game = run.game.clone();
-    let (search_bonus, decision) = (run.search_bonus, run.decision);
+    let side = run.learner_side();
     let make_env = move |_slot: usize| {
-        crate::grid::TrainEnv::new(&game, grid_model.as_ref(), search_bonus, decision)
+        crate::grid::TrainEnv::new(&game, grid_model.as_ref(), &side)
             .map_err(|e| LearnError::config("game", e.to_string()))
     };
     let opts = TrainOptions {

@@ -260,3 +260,46 @@ fn the_decision_interval_is_trained_recorded_and_replayed() {
     }
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Issue 13: the recipe (`explorer train` with nothing but level, bodies, seed and folder)
+/// learns to win: after 800 training episodes (about ten seconds on one core) its frozen
+/// policy wins far more of 300 fresh games than the Random agent (2.4 % at level 0 with the
+/// reference bodies, docs/RESULTS.md).
+#[test]
+fn the_recipe_learns_to_win_in_seconds() {
+    let out = run_dir("recipe");
+    let o = explorer(&[
+        "train",
+        "--level",
+        "0",
+        "--bodies",
+        "reference",
+        "--seed",
+        "5",
+        "--episodes",
+        "800",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cfg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["recipe"], "ours");
+    assert_eq!(cfg["learn"]["algo"], "ppo-clip");
+    let o = explorer(&[
+        "eval",
+        "--run",
+        out.to_str().unwrap(),
+        "--episodes",
+        "300",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let wr = v["wr"].as_f64().unwrap();
+    assert!(
+        wr >= 0.5,
+        "the recipe won only {wr} of 300 games after 800 episodes"
+    );
+    let _ = std::fs::remove_dir_all(out);
+}

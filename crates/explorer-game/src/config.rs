@@ -401,6 +401,12 @@ pub struct Settings {
     /// Whether the game keeps the search memory ([`crate::search`]): only when the
     /// observation has the `search` or `goal` block (it costs about 20 % of a step).
     pub search_memory: bool,
+    /// Whether the game keeps the coverage memory ([`crate::search::Coverage`]): only when
+    /// the observation has the `cover` or `aim` block.
+    pub coverage_memory: bool,
+    /// Whether the game keeps the fix on the station ([`crate::search::Fix`]): only when the
+    /// observation has the `fix` or `aim` block.
+    pub fix_memory: bool,
 }
 
 fn check(ok: bool, field: &str, message: impl FnOnce() -> String) -> Result<(), ConfigError> {
@@ -531,6 +537,18 @@ impl GameConfig {
                 .blocks()
                 .iter()
                 .any(|b| matches!(b, crate::ObsBlock::Search | crate::ObsBlock::Goal)),
+            coverage_memory: self.observation.blocks().iter().any(|b| {
+                matches!(
+                    b,
+                    crate::ObsBlock::Cover | crate::ObsBlock::Aim | crate::ObsBlock::Ahead
+                )
+            }),
+            fix_memory: self.observation.blocks().iter().any(|b| {
+                matches!(
+                    b,
+                    crate::ObsBlock::Fix | crate::ObsBlock::Aim | crate::ObsBlock::Ahead
+                )
+            }),
         })
     }
 }

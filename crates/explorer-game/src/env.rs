@@ -27,7 +27,7 @@ use crate::observation::{Obs, ObsBlock};
 use crate::pdps::{self, Track};
 use crate::radar;
 use crate::reward::{WIN_BONUS, escape_penalty, tracking_reward};
-use crate::search::SearchMemory;
+use crate::search::{Coverage, Fix, SearchMemory};
 
 /// The random generator of an environment: ChaCha with 8 rounds (portable, documented).
 pub type GameRng = ChaCha8Rng;
@@ -164,6 +164,14 @@ pub struct GameState {
     /// `search` block; empty otherwise).
     #[serde(default)]
     pub searched: SearchMemory,
+    /// The exact radar coverage of the spawn square (kept only for an observation with the
+    /// `cover` or `aim` block).
+    #[serde(default)]
+    pub coverage: Coverage,
+    /// The inverse-variance fix on the station from this episode's estimates (kept only
+    /// for an observation with the `fix` or `aim` block).
+    #[serde(default)]
+    pub fix: Fix,
 }
 
 /// Per-step information (§12).
@@ -372,10 +380,17 @@ impl Env {
             finished: false,
             outcome: None,
             searched: SearchMemory::default(),
+            coverage: Coverage::default(),
+            fix: Fix::default(),
         };
         if self.settings.search_memory {
             self.state
                 .searched
+                .update(initial.ucav, self.settings.config.params.rho_max);
+        }
+        if self.settings.coverage_memory {
+            self.state
+                .coverage
                 .update(initial.ucav, self.settings.config.params.rho_max);
         }
         self.tracker.clear();
@@ -445,6 +460,9 @@ impl Env {
         if settings.search_memory {
             s.searched.update(ucav_map, params.rho_max);
         }
+        if settings.coverage_memory {
+            s.coverage.update(ucav_map, params.rho_max);
+        }
 
         // §9: the ramming test.
         let probe = match config.collision {
@@ -472,6 +490,9 @@ impl Env {
             Some(t) => {
                 s.estimate = pdps::estimate(s.station, t.q, dist, &mut self.rng);
                 s.estimate_map = MapPoint::from_geocentric(s.estimate);
+                if settings.fix_memory {
+                    s.fix.add(s.ucav_map, s.estimate_map, t.q);
+                }
             }
             None => {
                 s.estimate_map = pdps::PRIOR;
@@ -588,6 +609,31 @@ impl Env {
                         None => s.searched.nearest_unsearched(s.ucav_map),
                     };
                     put(&s.ucav_map.normalised_offset_to(goal))
+                }
+                ObsBlock::Cover => put(&s.ucav_map.normalised_offset_to(s.coverage.target())),
+                ObsBlock::Fix => put(&s
+                    .ucav_map
+                    .normalised_offset_to(s.fix.point().unwrap_or(pdps::PRIOR))),
+                ObsBlock::Aim => {
+                    let aim = s.fix.point().unwrap_or_else(|| s.coverage.target());
+                    put(&s.ucav_map.normalised_offset_to(aim))
+                }
+                ObsBlock::Ahead => {
+                    let aim = s.fix.point().unwrap_or_else(|| s.coverage.target());
+                    let d = DVec3::new(
+                        aim.x - s.ucav_map.x,
+                        aim.y - s.ucav_map.y,
+                        aim.h - s.ucav_map.h,
+                    );
+                    let dist = d.length();
+                    let u = if dist > 0.0 { d / dist } else { s.ucav.axis };
+                    let f = TrajectoryFrame::of(s.ucav.axis);
+                    put(&[
+                        u.dot(f.tangential),
+                        u.dot(f.lateral),
+                        u.dot(f.normal),
+                        (dist / 15.0).min(1.5),
+                    ])
                 }
             }
         }
@@ -727,6 +773,8 @@ fn placeholder_state() -> GameState {
         finished: false,
         outcome: None,
         searched: SearchMemory::default(),
+        coverage: Coverage::default(),
+        fix: Fix::default(),
     }
 }
 

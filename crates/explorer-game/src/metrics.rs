@@ -51,8 +51,10 @@ pub struct EpisodeSummary {
     /// Mean facing angle `angle(v, n_t)/π` over the episode's steps.
     pub facing_angle: f64,
     /// Steps with the station in radar range.
+    #[serde(default)]
     pub steps_in_range: u32,
     /// Smallest distance to the station after a step, km.
+    #[serde(default)]
     pub min_distance: f64,
 }
 

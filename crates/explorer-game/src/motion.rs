@@ -20,6 +20,23 @@ pub fn desired_direction(action: [f64; 2]) -> DVec3 {
     )
 }
 
+/// The game's action (§5) for an action given relative to the flight direction `e_v`:
+/// `a = (a0, a1)` asks for the heading `ψ + π·a0` and the elevation `γ + (π/2)·a1` (clipped
+/// to ±π/2), `ψ` and `γ` the heading and flight-path angle of `e_v` (ours: the learners'
+/// optional action frame; `a = (0, 0)` flies straight on).
+pub fn relative_action(action: [f64; 2], e_v: DVec3) -> [f64; 2] {
+    let psi = e_v.y.atan2(e_v.x);
+    let gamma = e_v.z.clamp(-1.0, 1.0).asin();
+    let mut heading = psi + PI * action[0].clamp(-1.0, 1.0);
+    if heading > PI {
+        heading -= 2.0 * PI;
+    } else if heading < -PI {
+        heading += 2.0 * PI;
+    }
+    let elevation = (gamma + FRAC_PI_2 * action[1].clamp(-1.0, 1.0)).clamp(-FRAC_PI_2, FRAC_PI_2);
+    [heading / PI, elevation / FRAC_PI_2]
+}
+
 /// The trajectory frame of a flight direction (§5): tangential `e_t`, lateral `e_l` and
 /// normal `e_n`, with the flight-path angle's sine and cosine.
 #[derive(Clone, Copy, Debug, PartialEq)]

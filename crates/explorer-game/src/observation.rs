@@ -36,11 +36,27 @@ pub enum ObsBlock {
     /// before (3 values, the `target` block's scaling and bounds). A policy that has learned
     /// to home on its goal searches with the same skill.
     Goal,
+    /// The coverage memory (ours, [`crate::search::Coverage`]): `⊙(c − p̂_ucav)` to the
+    /// next cell of the station's spawn square that the radar has not yet covered for every
+    /// spawn height (3 values, the `target` block's scaling and bounds).
+    Cover,
+    /// The fix on the station (ours, [`crate::search::Fix`]): `⊙(f − p̂_ucav)` to the
+    /// inverse-variance mean of the episode's PDPS estimates, kept when the track is dropped
+    /// (the prior before the first estimate; 3 values, the `target` block's scaling).
+    Fix,
+    /// Where to fly (ours, the successor of `goal`): the `fix` once the station has been
+    /// seen in this episode, else the `cover` cell (3 values, the `target` block's scaling).
+    Aim,
+    /// The `aim` point as the pilot sees it (ours): the unit direction to it in the UCAV's
+    /// trajectory frame `(e_t, e_l, e_n)` — ahead, to the right, up — and its distance / 15 km
+    /// (4 values: three in [−1, 1], the distance in [0, 1.5]). With actions relative to the
+    /// flight direction, homing on it is a nearly linear map.
+    Ahead,
 }
 
 impl ObsBlock {
     /// Every block this crate computes, in the order of SPEC §13.
-    pub const ALL: [ObsBlock; 7] = [
+    pub const ALL: [ObsBlock; 11] = [
         ObsBlock::Pos,
         ObsBlock::Vel,
         ObsBlock::Target,
@@ -48,6 +64,10 @@ impl ObsBlock {
         ObsBlock::Time,
         ObsBlock::Search,
         ObsBlock::Goal,
+        ObsBlock::Cover,
+        ObsBlock::Fix,
+        ObsBlock::Aim,
+        ObsBlock::Ahead,
     ];
 
     /// Number of values.
@@ -57,9 +77,13 @@ impl ObsBlock {
             | ObsBlock::Vel
             | ObsBlock::Target
             | ObsBlock::Search
-            | ObsBlock::Goal => 3,
+            | ObsBlock::Goal
+            | ObsBlock::Cover
+            | ObsBlock::Fix
+            | ObsBlock::Aim => 3,
             ObsBlock::Track => 2,
             ObsBlock::Time => 1,
+            ObsBlock::Ahead => 4,
         }
     }
 
@@ -68,10 +92,14 @@ impl ObsBlock {
         match self {
             ObsBlock::Pos => (&[0.0; 3], &[1.0; 3]),
             ObsBlock::Vel => (&[-1.0; 3], &[1.0; 3]),
-            ObsBlock::Target | ObsBlock::Search | ObsBlock::Goal => {
-                (&[-3.0, -3.0, -5.0], &[3.0, 3.0, 5.0])
-            }
+            ObsBlock::Target
+            | ObsBlock::Search
+            | ObsBlock::Goal
+            | ObsBlock::Cover
+            | ObsBlock::Fix
+            | ObsBlock::Aim => (&[-3.0, -3.0, -5.0], &[3.0, 3.0, 5.0]),
             ObsBlock::Track => (&[0.0; 2], &[1.0; 2]),
+            ObsBlock::Ahead => (&[-1.0, -1.0, -1.0, 0.0], &[1.0, 1.0, 1.0, 1.5]),
             ObsBlock::Time => (&[0.0], &[1.0]),
         }
     }
@@ -86,12 +114,16 @@ impl ObsBlock {
             ObsBlock::Time => "time",
             ObsBlock::Search => "search",
             ObsBlock::Goal => "goal",
+            ObsBlock::Cover => "cover",
+            ObsBlock::Fix => "fix",
+            ObsBlock::Aim => "aim",
+            ObsBlock::Ahead => "ahead",
         }
     }
 }
 
-/// The most values the game's own blocks can produce (all seven blocks).
-pub const MAX_OBS_DIM: usize = 18;
+/// The most values the game's own blocks can produce (all eleven blocks).
+pub const MAX_OBS_DIM: usize = 31;
 
 /// An observation by value: up to [`MAX_OBS_DIM`] values without allocation. Derefs to
 /// `[f32]`.
@@ -156,7 +188,7 @@ impl ObsSpec {
     }
 
     /// Parse `paper`, `kinematics` or a comma-separated list of block names
-    /// (`pos,vel,target,track,time,search,goal`).
+    /// (`pos,vel,target,track,time,search,goal,cover,fix,aim,ahead`).
     pub fn parse(text: &str) -> Result<Self, ConfigError> {
         match text.trim() {
             "paper" => return Ok(Self::paper()),
@@ -180,7 +212,8 @@ impl ObsSpec {
                         "observation",
                         format!(
                             "unknown block {name:?}; use a preset (paper, kinematics) or a \
-                             comma-separated list of pos, vel, target, track, time, search, goal"
+                             comma-separated list of pos, vel, target, track, time, search, goal, \
+                             cover, fix, aim, ahead"
                         ),
                     )
                 })?;

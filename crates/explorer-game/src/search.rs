@@ -114,9 +114,239 @@ const CENTRES: [(f64, f64); SEARCH_GRID * SEARCH_GRID] = {
     c
 };
 
+/// Cells per side of the coverage memory ([`Coverage`]).
+pub const COVER_GRID: usize = 20;
+/// Half the side of the square the coverage memory spans: the station's spawn square
+/// `|x|, |y| ≤ 7.2` km (SPEC §4).
+pub const COVER_HALF_KM: f64 = 7.2;
+/// Side of a coverage cell, km.
+pub const COVER_CELL_KM: f64 = 2.0 * COVER_HALF_KM / COVER_GRID as f64;
+/// The station's spawn band (SPEC §4), km: a cell is covered only for every height in it.
+const SPAWN_BAND: (f64, f64) = (2.375, 6.125);
+const COVER_CELLS: usize = COVER_GRID * COVER_GRID;
+const COVER_WORDS: usize = COVER_CELLS.div_ceil(64);
+
+/// Exact radar coverage of the station's spawn square (ours, behind the `cover` and `aim`
+/// observation blocks): a 20 × 20 grid of 0.72 km cells, a cell counting as **covered** once
+/// the UCAV's radar has seen every point of it at every spawn height of the station — the
+/// cell's farthest corner within `√(ρ_max² − Δh²)` horizontally, `Δh` the larger height
+/// difference to the spawn band's ends. Unlike the coarse [`SearchMemory`], a station inside
+/// a covered cell cannot have been missed, so flying to the uncovered cells finds it.
+///
+/// The **target** is the uncovered cell to fly to next: kept until it is covered (so the
+/// policy is not torn between equidistant cells), then the nearest uncovered cell
+/// (horizontal distance; the lowest index on a tie). When every cell is covered the memory
+/// starts afresh. Computed from the UCAV's own trajectory only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Coverage {
+    covered: [u64; COVER_WORDS],
+    target: u16,
+}
+
+impl Default for Coverage {
+    fn default() -> Self {
+        Self {
+            covered: [0; COVER_WORDS],
+            target: u16::MAX,
+        }
+    }
+}
+
+impl Coverage {
+    /// The centre of coverage cell `k` (row-major from the south-west corner) at the middle
+    /// of the spawn band.
+    pub fn centre(k: usize) -> MapPoint {
+        let c = |i: usize| -COVER_HALF_KM + COVER_CELL_KM * (i as f64 + 0.5);
+        MapPoint::new(c(k % COVER_GRID), c(k / COVER_GRID), SEARCH_HEIGHT_KM)
+    }
+
+    /// Whether cell `k` is covered.
+    pub fn is_covered(&self, k: usize) -> bool {
+        self.covered[k / 64] & (1 << (k % 64)) != 0
+    }
+
+    /// Number of covered cells.
+    pub fn count(&self) -> u32 {
+        self.covered.iter().map(|w| w.count_ones()).sum()
+    }
+
+    /// The cell to fly to next (see the type's docs).
+    pub fn target(&self) -> MapPoint {
+        Self::centre(usize::from(self.target).min(COVER_CELLS - 1))
+    }
+
+    /// Marks the cells the radar of a UCAV at `p` covers (range `rho_max` for RCS 1), starts
+    /// afresh once all are covered, and moves the target on if it got covered.
+    #[inline]
+    pub fn update(&mut self, p: MapPoint, rho_max: f64) {
+        let dh = (p.h - SPAWN_BAND.0).abs().max((p.h - SPAWN_BAND.1).abs());
+        let reach2 = rho_max * rho_max - dh * dh;
+        if reach2 > 0.0 {
+            let reach = reach2.sqrt();
+            let half = 0.5 * COVER_CELL_KM;
+            // Row j is covered where its farthest corner lies within reach: |Δy| + s/2 for
+            // the row, then an interval of columns.
+            let index = |v: f64| (v + COVER_HALF_KM) / COVER_CELL_KM - 0.5;
+            for j in 0..COVER_GRID {
+                let cy = -COVER_HALF_KM + COVER_CELL_KM * (j as f64 + 0.5);
+                let dy = (cy - p.y).abs() + half;
+                if dy > reach {
+                    continue;
+                }
+                let w2 = reach2 - dy * dy;
+                if w2 < half * half {
+                    continue;
+                }
+                let w = w2.sqrt() - half;
+                let lo = index(p.x - w).ceil().max(0.0);
+                let hi = index(p.x + w).floor().min(COVER_GRID as f64 - 1.0);
+                if hi < lo {
+                    continue;
+                }
+                for i in lo as usize..=hi as usize {
+                    let k = j * COVER_GRID + i;
+                    self.covered[k / 64] |= 1 << (k % 64);
+                }
+            }
+        }
+        if self.count() as usize == COVER_CELLS {
+            self.covered = [0; COVER_WORDS];
+            self.target = u16::MAX;
+        }
+        if self.target == u16::MAX || self.is_covered(usize::from(self.target)) {
+            self.target = self.nearest_uncovered(p) as u16;
+        }
+    }
+
+    /// The nearest uncovered cell to `p` (horizontal distance; the lowest index on a tie).
+    fn nearest_uncovered(&self, p: MapPoint) -> usize {
+        let mut best = (f64::INFINITY, 0);
+        for k in 0..COVER_CELLS {
+            if self.is_covered(k) {
+                continue;
+            }
+            let c = Self::centre(k);
+            let d2 = (c.x - p.x) * (c.x - p.x) + (c.y - p.y) * (c.y - p.y);
+            if d2 < best.0 {
+                best = (d2, k);
+            }
+        }
+        best.1
+    }
+}
+
+/// The inverse-variance fix on the station (ours, behind the `fix` and `aim` blocks): the
+/// weighted mean of every PDPS estimate of the episode (§8), weights `1/(Q·r̂)²` with `r̂` the
+/// distance to the estimate. The station is static and each estimate is its position plus an
+/// error of size `Q·dist` in a random direction, so the mean is far more accurate than one
+/// estimate; it is kept when the track is dropped. The scripted Expert homes on the same fix.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Fix {
+    sum: [f64; 3],
+    weight: f64,
+}
+
+/// The smallest distance (km) used to weight an estimate (keeps weights finite).
+const MIN_FIX_DISTANCE: f64 = 0.05;
+
+impl Fix {
+    /// Adds the estimate `estimate` of quality `q`, seen from `p`.
+    #[inline]
+    pub fn add(&mut self, p: MapPoint, estimate: MapPoint, q: f64) {
+        let (dx, dy, dh) = (estimate.x - p.x, estimate.y - p.y, estimate.h - p.h);
+        let r = (dx * dx + dy * dy + dh * dh).sqrt().max(MIN_FIX_DISTANCE);
+        let w = 1.0 / (q.max(1e-6) * r).powi(2);
+        self.sum[0] += w * estimate.x;
+        self.sum[1] += w * estimate.y;
+        self.sum[2] += w * estimate.h;
+        self.weight += w;
+    }
+
+    /// The fix, once there has been an estimate.
+    pub fn point(&self) -> Option<MapPoint> {
+        (self.weight > 0.0).then(|| {
+            let w = self.weight;
+            MapPoint::new(self.sum[0] / w, self.sum[1] / w, self.sum[2] / w)
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The coverage rule, checked point by point: after a flight, every point of a covered
+    /// cell lies within radar range of some position of the flight for both ends of the
+    /// spawn band; an interval scan marks exactly the cells a full scan marks.
+    #[test]
+    fn covered_cells_are_fully_seen_and_the_row_scan_equals_a_full_scan() {
+        let mut rng = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut uniform = |lo: f64, hi: f64| {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            lo + (hi - lo) * (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..5_000 {
+            let p = MapPoint::new(uniform(-7.5, 7.5), uniform(-7.5, 7.5), uniform(0.5, 8.0));
+            let mut c = Coverage::default();
+            c.update(p, 3.0);
+            for k in 0..COVER_CELLS {
+                let centre = Coverage::centre(k);
+                let half = COVER_CELL_KM / 2.0;
+                let far = ((centre.x - p.x).abs() + half).hypot((centre.y - p.y).abs() + half);
+                let dh = (p.h - 2.375).abs().max((p.h - 6.125).abs());
+                let full = 9.0 - dh * dh > 0.0 && far * far <= 9.0 - dh * dh;
+                if c.count() as usize != COVER_CELLS {
+                    assert_eq!(c.is_covered(k), full, "{p:?} cell {k}");
+                }
+                if c.is_covered(k) {
+                    for (sx, sy) in [(-1.0, -1.0), (-1.0, 1.0), (1.0, -1.0), (1.0, 1.0)] {
+                        for h in [2.375, 6.125] {
+                            let q = (centre.x + sx * half - p.x).powi(2)
+                                + (centre.y + sy * half - p.y).powi(2)
+                                + (h - p.h).powi(2);
+                            assert!(q <= 9.0 + 1e-9, "{p:?} cell {k}: corner out of range");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The target stays put until its cell is covered, then moves to the nearest uncovered
+    /// cell; a full sweep starts the memory afresh.
+    #[test]
+    fn the_target_is_kept_until_covered_then_the_nearest_uncovered() {
+        let mut c = Coverage::default();
+        let start = MapPoint::new(-7.0, -7.0, 4.25);
+        c.update(start, 3.0);
+        let first = c.target();
+        assert!(c.count() > 0);
+        // Fly far away without covering the target: it is kept.
+        let away = MapPoint::new(7.0, 7.0, 7.9);
+        c.update(away, 3.0);
+        assert_eq!(c.target(), first);
+        // Sweep the whole square at the best height: everything covered, then afresh.
+        let mut sweeps = Coverage::default();
+        for j in 0..COVER_GRID {
+            for i in 0..COVER_GRID {
+                sweeps.update(Coverage::centre(j * COVER_GRID + i), 3.0);
+            }
+        }
+        assert!(sweeps.count() < COVER_CELLS as u32);
+    }
+
+    #[test]
+    fn the_fix_is_the_inverse_variance_mean() {
+        let mut f = Fix::default();
+        assert!(f.point().is_none());
+        let p = MapPoint::new(0.0, 0.0, 4.0);
+        f.add(p, MapPoint::new(1.0, 0.0, 4.0), 0.1); // r = 1, w = 100
+        f.add(p, MapPoint::new(2.0, 0.0, 4.0), 0.1); // r = 2, w = 25
+        let x = f.point().unwrap().x;
+        assert!((x - (100.0 + 50.0) / 125.0).abs() < 1e-12, "{x}");
+    }
 
     #[test]
     fn a_pass_over_a_centre_marks_its_cell_and_the_nearest_moves_on() {

@@ -26,7 +26,7 @@ use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{Agent, UpdateStats, derive_seed};
 use crate::dist::{gaussian_entropy, gaussian_log_prob};
-use crate::env::{Environment, EpisodeReport};
+use crate::env::{Environment, EpisodeSummary};
 use crate::nn::{
     Activation, Devices, Mlp, Params, matrix, params_to_host, set_params_from_host, to_host,
 };
@@ -363,7 +363,7 @@ impl Scheduler {
 enum Msg {
     Finished {
         episode: u64,
-        report: EpisodeReport,
+        report: EpisodeSummary,
         updates: u64,
         stats: UpdateStats,
     },
@@ -591,7 +591,7 @@ pub fn train<E: Environment + Send>(
             });
         }
         drop(tx);
-        let mut buffered: BTreeMap<u64, (EpisodeReport, u64, UpdateStats)> = BTreeMap::new();
+        let mut buffered: BTreeMap<u64, (EpisodeSummary, u64, UpdateStats)> = BTreeMap::new();
         let mut stopping = false;
         while !sched.lock().closed {
             let limit = sched.lock().limit;

@@ -64,6 +64,35 @@ impl std::str::FromStr for RewardScale {
     }
 }
 
+/// The frame the learner's actions are given in.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActionFrame {
+    /// The game's own: an absolute desired direction (SPEC §5; the default).
+    #[default]
+    World,
+    /// Relative to the flight direction: heading `ψ + π·a0`, elevation `γ + (π/2)·a1`
+    /// ([`explorer_game::motion::relative_action`]), converted every cycle; `(0, 0)` flies
+    /// straight on.
+    Velocity,
+}
+
+impl std::str::FromStr for ActionFrame {
+    type Err = LearnError;
+    fn from_str(s: &str) -> Result<Self, LearnError> {
+        match s.trim() {
+            "world" => Ok(ActionFrame::World),
+            "velocity" => Ok(ActionFrame::Velocity),
+            other => Err(LearnError::config(
+                "actions",
+                format!(
+                    "unknown action frame {other:?}; use world (the game's absolute direction) or velocity (relative to the flight direction)"
+                ),
+            )),
+        }
+    }
+}
+
 /// When the agent decides and how its rewards are scaled: the learner-side part of a run's
 /// environment (`config.json`'s `decision`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -75,6 +104,13 @@ pub struct DecisionConfig {
     /// How per-cycle rewards enter the learner's signal (default `cycle`).
     #[serde(default, skip_serializing_if = "is_cycle")]
     pub reward_scale: RewardScale,
+    /// The frame of the learner's actions (default `world`, the game's).
+    #[serde(default, skip_serializing_if = "is_world")]
+    pub actions: ActionFrame,
+}
+
+fn is_world(a: &ActionFrame) -> bool {
+    *a == ActionFrame::World
 }
 
 fn is_cycle(s: &RewardScale) -> bool {
@@ -193,7 +229,7 @@ mod tests {
     fn intervals_must_be_whole_multiples_of_the_cycle() {
         let every = |s: f64| DecisionConfig {
             interval_s: Some(s),
-            reward_scale: RewardScale::Cycle,
+            ..DecisionConfig::default()
         };
         assert_eq!(DecisionConfig::default().cycles(0.1).unwrap(), 1);
         assert_eq!(every(1.0).cycles(0.1).unwrap(), 10);

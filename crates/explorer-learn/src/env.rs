@@ -9,45 +9,9 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// How an episode ended (§5.3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Outcome {
-    /// The UCAV hit the station (the episode terminated).
-    Win,
-    /// Time ran out with the station in radar range.
-    Track,
-    /// Time ran out with the station out of range.
-    Miss,
-}
-
-impl Outcome {
-    /// Lower-case name used in CSV files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Outcome::Win => "win",
-            Outcome::Track => "track",
-            Outcome::Miss => "miss",
-        }
-    }
-}
-
-/// The per-episode metrics an environment reports at an episode's last step (§5.3).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct EpisodeReport {
-    /// Outcome.
-    pub outcome: Outcome,
-    /// Steps taken.
-    pub steps: u32,
-    /// Undiscounted return.
-    pub episode_return: f64,
-    /// Mean accumulated reward over the last ζ steps (Eq. 23).
-    pub mean_accumulated_reward: f64,
-    /// Mean behaviour angle ϑ ∈ [0, 1] (§3.3).
-    pub bha: f64,
-    /// Mean facing angle ∈ [0, 1].
-    pub facing_angle: f64,
-}
+/// How an episode ended and its metrics (§5.3, §12): the game's own types, so a learner's
+/// report is exactly what the game measured.
+pub use explorer_game::{EpisodeSummary, Outcome};
 
 /// What one step returns.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -59,7 +23,7 @@ pub struct StepResult {
     /// The episode was cut by the time limit: bootstrap from the final observation.
     pub truncated: bool,
     /// The episode's metrics, on its last step only.
-    pub episode: Option<EpisodeReport>,
+    pub episode: Option<EpisodeSummary>,
 }
 
 impl StepResult {
@@ -174,7 +138,7 @@ impl Environment for ToyHoming {
         let reward = -dist + if terminated { 10.0 } else { 0.0 };
         self.ret += reward;
         self.write_obs();
-        let episode = (terminated || truncated).then_some(EpisodeReport {
+        let episode = (terminated || truncated).then_some(EpisodeSummary {
             outcome: if terminated {
                 Outcome::Win
             } else if dist < 0.5 {
@@ -187,6 +151,8 @@ impl Environment for ToyHoming {
             mean_accumulated_reward: reward,
             bha: 0.0,
             facing_angle: 0.0,
+            steps_in_range: 0,
+            min_distance: dist,
         });
         Ok(StepResult {
             reward,

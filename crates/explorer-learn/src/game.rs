@@ -1,16 +1,40 @@
 //! The adapter from the Explorer game to [`Environment`]: one [`explorer_game::Env`], its
 //! `paper` (or any) observation, the action `[rotation, pitch]`, and the game's episode
-//! summary turned into an [`EpisodeReport`].
+//! summary turned into an [`EpisodeSummary`].
 //!
 //! Optionally the learner's reward gets a *search bonus* (ours, not the paper's): a fixed
 //! reward for every 3 km search cell ([`explorer_game::search`]) the radar sweeps for the
-//! first time, the count-based exploration reward of a searcher. It changes only the
-//! signal the learner trains on; the episode's return, MAR and outcome stay the game's
-//! (SPEC §10), so results remain comparable with and without it.
+//! first time, the count-based exploration reward of a searcher. With an observation that
+//! has the game's coverage memory (`cover` or `aim`) the bonus follows that memory instead:
+//! `bonus / 16` per newly covered 0.72 km cell (a full sweep pays about what 25 coarse cells
+//! pay), read from the game's own state. It changes only the signal the learner trains on;
+//! the episode's return, MAR and outcome stay the game's (SPEC §10), so results remain
+//! comparable with and without it.
 
-use crate::decision::RewardScale;
-use crate::env::{EnvError, Environment, EpisodeReport, Outcome, StepResult};
+use crate::decision::{ActionFrame, DecisionConfig, RewardScale};
+use crate::env::{EnvError, Environment, StepResult};
 use explorer_game::{Env, GameConfig, ResetOptions, SearchMemory};
+
+/// Everything the learner's environment adds to the game (ours; each changes only what the
+/// learner sees or is paid, never the game or its metrics): the search bonus, an extra win
+/// bonus, and the decision interval, reward scale and action frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct LearnerSide {
+    /// Reward per newly swept search cell (0: none).
+    #[serde(default)]
+    pub search_bonus: f64,
+    /// Reward added to the game's +100 on the ramming step (0: none). Under R′ with
+    /// γ = 0.99, circling the station facing it pays about as much as ramming it; this
+    /// makes the win worth more than hovering.
+    #[serde(default)]
+    pub win_bonus: f64,
+    /// When the learner decides, how its rewards are scaled, its action frame.
+    #[serde(default)]
+    pub decision: DecisionConfig,
+}
+
+/// Coverage cells per coarse search cell, for the bonus's scale (400 cells against 25).
+const COVER_PER_SEARCH_CELL: f64 = 16.0;
 
 /// One Explorer game as a learning environment.
 #[derive(Clone, Debug)]
@@ -23,6 +47,10 @@ pub struct GameEnv {
     /// Weight of each cycle's escape and tracking rewards in the learner's signal (1: the
     /// game's; [`RewardScale::Second`]: τ). The win bonus is paid in full.
     rate_weight: f64,
+    /// The learner's actions are relative to the flight direction ([`ActionFrame::Velocity`]).
+    relative: bool,
+    /// Extra reward on the ramming step ([`LearnerSide::win_bonus`]).
+    win_bonus: f64,
 }
 
 impl GameEnv {
@@ -33,6 +61,8 @@ impl GameEnv {
             search_bonus: 0.0,
             memory: SearchMemory::default(),
             rate_weight: 1.0,
+            relative: false,
+            win_bonus: 0.0,
         };
         env.restart_memory();
         Ok(env)
@@ -43,6 +73,23 @@ impl GameEnv {
         let s = self.env.state();
         self.memory
             .update(s.ucav_map, self.env.config().params.rho_max);
+    }
+
+    /// The bonus earned by the last step: newly covered cells of the game's coverage memory
+    /// when it keeps one, else newly swept coarse cells.
+    fn search_reward(&mut self, covered_before: u32) -> f64 {
+        if self.env.settings().coverage_memory {
+            let after = self.env.state().coverage.count();
+            let new = if after >= covered_before {
+                after - covered_before
+            } else {
+                // The memory started afresh: the rest of the grid, then the new cells.
+                (explorer_game::search::COVER_GRID.pow(2) as u32 - covered_before) + after
+            };
+            self.search_bonus / COVER_PER_SEARCH_CELL * f64::from(new)
+        } else {
+            self.search_bonus * f64::from(self.newly_swept())
+        }
     }
 
     /// Cells swept for the first time by the last step.
@@ -73,17 +120,36 @@ impl GameEnv {
         self
     }
 
+    /// The same game with everything `side` adds for the learner except the decision
+    /// interval (which [`crate::decision::Held`] applies around it).
+    pub fn with_learner_side(self, side: &LearnerSide) -> Self {
+        let mut env = self
+            .with_search_bonus(side.search_bonus)
+            .with_reward_scale(side.decision.reward_scale)
+            .with_action_frame(side.decision.actions);
+        env.win_bonus = side.win_bonus;
+        env
+    }
+
+    /// The same game with the learner's actions in `frame`.
+    pub fn with_action_frame(mut self, frame: ActionFrame) -> Self {
+        self.relative = frame == ActionFrame::Velocity;
+        self
+    }
+
+    /// The game's action for the learner's `action` in the current state.
+    pub fn game_action(&self, action: &[f32]) -> [f64; 2] {
+        let a = [f64::from(action[0]), f64::from(action[1])];
+        if self.relative {
+            explorer_game::motion::relative_action(a, self.env.state().ucav.axis)
+        } else {
+            a
+        }
+    }
+
     /// The wrapped game.
     pub fn game(&self) -> &Env {
         &self.env
-    }
-}
-
-fn outcome(o: explorer_game::Outcome) -> Outcome {
-    match o {
-        explorer_game::Outcome::Win => Outcome::Win,
-        explorer_game::Outcome::Track => Outcome::Track,
-        explorer_game::Outcome::Miss => Outcome::Miss,
     }
 }
 
@@ -111,10 +177,11 @@ impl Environment for GameEnv {
     }
 
     fn step(&mut self, action: &[f32]) -> Result<StepResult, EnvError> {
-        let a = [action[0] as f64, action[1] as f64];
+        let a = self.game_action(action);
+        let covered_before = self.env.state().coverage.count();
         let t = self.env.step(a).map_err(|e| EnvError(e.to_string()))?;
         let shaping = if self.search_bonus != 0.0 {
-            self.search_bonus * f64::from(self.newly_swept())
+            self.search_reward(covered_before)
         } else {
             0.0
         };
@@ -123,18 +190,16 @@ impl Environment for GameEnv {
         } else {
             (t.info.escape + t.info.tracking) * self.rate_weight + t.info.bonus
         };
+        let win = if t.info.collision {
+            self.win_bonus
+        } else {
+            0.0
+        };
         Ok(StepResult {
-            reward: reward + shaping,
+            reward: reward + shaping + win,
             terminated: t.terminated,
             truncated: t.truncated,
-            episode: t.info.episode.map(|e| EpisodeReport {
-                outcome: outcome(e.outcome),
-                steps: e.steps,
-                episode_return: e.episode_return,
-                mean_accumulated_reward: e.mean_accumulated_reward,
-                bha: e.bha,
-                facing_angle: e.facing_angle,
-            }),
+            episode: t.info.episode,
         })
     }
 }

@@ -9,7 +9,7 @@
 
 use crate::LearnError;
 use crate::common::{derive_seed, stream_rng, validate_actor_critic};
-use crate::env::EpisodeReport;
+use crate::env::EpisodeSummary;
 use crate::nn::{Activation, Init, Mlp, Params, forward_layers, leaf, matrix, to_host};
 use burn::tensor::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
@@ -296,7 +296,7 @@ pub struct Trajectory {
     /// The final observation `S_T` (bootstrapped after a truncation).
     pub final_obs: Vec<f32>,
     /// The environment's episode report.
-    pub report: EpisodeReport,
+    pub report: EpisodeSummary,
 }
 
 impl Trajectory {

@@ -10,7 +10,7 @@
 use crate::LearnError;
 use crate::checkpoint::{self, TensorMap};
 use crate::common::{Agent, OffPolicyAgent, UpdateStats, derive_seed, stream_rng};
-use crate::env::{Environment, EpisodeReport, Outcome};
+use crate::env::{Environment, EpisodeSummary, Outcome};
 use crate::replay::ReplayMemory;
 use rand::Rng;
 use std::io::Write;
@@ -56,7 +56,7 @@ pub struct EpisodeRow {
     /// Episode index (0-based).
     pub episode: u64,
     /// The environment's report.
-    pub report: EpisodeReport,
+    pub report: EpisodeSummary,
     /// Environment steps so far in the run.
     pub total_steps: u64,
     /// Gradient updates so far.
@@ -185,7 +185,7 @@ pub fn train<E: Environment>(
 }
 
 /// The report of a step that ended an episode (an error when the environment gave none).
-pub(crate) fn episode_report(step: &crate::env::StepResult) -> Result<EpisodeReport, LearnError> {
+pub(crate) fn episode_report(step: &crate::env::StepResult) -> Result<EpisodeSummary, LearnError> {
     step.episode.ok_or_else(|| {
         LearnError::Env(crate::env::EnvError(
             "episode ended without a report".into(),
@@ -284,7 +284,7 @@ impl RunLog {
     }
 
     /// The row of the next episode, with the run's counters now.
-    pub fn row(&self, report: EpisodeReport, updates: u64, stats: UpdateStats) -> EpisodeRow {
+    pub fn row(&self, report: EpisodeSummary, updates: u64, stats: UpdateStats) -> EpisodeRow {
         EpisodeRow {
             episode: self.state.episode,
             report,
@@ -462,10 +462,10 @@ pub struct EvalSummary {
 
 impl EvalSummary {
     /// Aggregates episode reports.
-    pub fn of(reports: &[EpisodeReport]) -> Self {
+    pub fn of(reports: &[EpisodeSummary]) -> Self {
         let n = reports.len().max(1) as f64;
         let share = |o: Outcome| reports.iter().filter(|r| r.outcome == o).count() as f64 / n;
-        let mean = |f: fn(&EpisodeReport) -> f64| reports.iter().map(f).sum::<f64>() / n;
+        let mean = |f: fn(&EpisodeSummary) -> f64| reports.iter().map(f).sum::<f64>() / n;
         Self {
             episodes: reports.len() as u64,
             wr: share(Outcome::Win),
@@ -494,7 +494,7 @@ pub fn evaluate<E: Environment>(
     mut policy: impl FnMut(&[f32]) -> Vec<f32>,
     episodes: u64,
     seed: u64,
-) -> Result<Vec<EpisodeReport>, LearnError> {
+) -> Result<Vec<EpisodeSummary>, LearnError> {
     evaluate_episodes(env, |_, o| policy(o), episodes, seed)
 }
 
@@ -504,7 +504,7 @@ fn evaluate_episodes<E: Environment>(
     mut policy: impl FnMut(bool, &[f32]) -> Vec<f32>,
     episodes: u64,
     seed: u64,
-) -> Result<Vec<EpisodeReport>, LearnError> {
+) -> Result<Vec<EpisodeSummary>, LearnError> {
     let mut out = Vec::with_capacity(episodes as usize);
     for j in 0..episodes {
         env.reset(eval_game_seed(seed, j))?;
@@ -529,7 +529,7 @@ pub fn evaluate_agent<E: Environment>(
     agent: &mut dyn Agent,
     episodes: u64,
     seed: u64,
-) -> Result<Vec<EpisodeReport>, LearnError> {
+) -> Result<Vec<EpisodeSummary>, LearnError> {
     evaluate_agent_with(env, agent, false, episodes, seed)
 }
 
@@ -540,7 +540,7 @@ pub fn evaluate_agent_with<E: Environment>(
     explore: bool,
     episodes: u64,
     seed: u64,
-) -> Result<Vec<EpisodeReport>, LearnError> {
+) -> Result<Vec<EpisodeSummary>, LearnError> {
     evaluate_episodes(
         env,
         |first, o| {
@@ -559,7 +559,7 @@ pub fn evaluate_random<E: Environment>(
     env: &mut E,
     episodes: u64,
     seed: u64,
-) -> Result<Vec<EpisodeReport>, LearnError> {
+) -> Result<Vec<EpisodeSummary>, LearnError> {
     let act = env.action_dim();
     let mut rng = stream_rng(seed, 7);
     evaluate(

@@ -189,3 +189,26 @@ fn any_observation_width_trains_and_loads() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// PPO's policy and value passes run side by side on two threads from their own
+/// generators: one thread and two give the same run.
+#[test]
+fn ppo_is_the_same_on_one_thread_and_on_two() {
+    for (name, cfg) in learners() {
+        if !matches!(cfg, AlgoConfig::PpoClip(_) | AlgoConfig::PpoKl(_)) {
+            continue;
+        }
+        let (a, b) = (dir(&format!("{name}-t1")), dir(&format!("{name}-t2")));
+        for (d, threads) in [(&a, 1), (&b, 2)] {
+            let _ = std::fs::remove_dir_all(d);
+            runner::with_threads(threads, || {
+                session::train(&toy, &cfg, &options(d, 20), &mut |_| {}).unwrap()
+            })
+            .unwrap();
+        }
+        assert_eq!(csv_without_wall(&a), csv_without_wall(&b), "{name}");
+        for d in [a, b] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}

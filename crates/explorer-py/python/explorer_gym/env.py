@@ -32,6 +32,15 @@ leaves the state unchanged. Actions are used in float64, so float64 actions are 
 | target | 3 | PDPS estimate minus own position, ``/15, /15, /7.5`` | x, y [-3, 3]; h [-5, 5] |
 | track | 2 | track flag, quality factor Q | [0, 1] |
 | time | 1 | fraction of the episode left | [0, 1] |
+| search | 3 | offset to the nearest 3 km cell not yet swept (coarse memory) | as target |
+| goal | 3 | target with a track, else search | as target |
+| cover | 3 | offset to the next 0.72 km cell the radar has not covered for every spawn height | as target |
+| fix | 3 | offset to the inverse-variance mean of the episode's PDPS estimates | as target |
+| aim | 3 | fix once the station has been seen, else cover | as target |
+| ahead | 4 | direction to the aim point in the flight frame (ahead, right, up), distance / 15 km | [-1, 1], [0, 1.5] |
+
+``search``, ``goal``, ``cover``, ``fix``, ``aim`` and ``ahead`` are ours (memories computed from the
+UCAV's own flight and track), not the paper's.
 
 ## Rewards
 
@@ -64,7 +73,7 @@ hits, misses, bha, facing, escape, tracking, bonus, collision`` (scalars) and
 
 ``gymnasium.make("Explorer-v0", level=0, reward="facing", obs="paper",
 bodies="table1", collision="swept", track_end_cycles=None, spawn_distance=None,
-decision_interval=None, reward_scale="cycle", render_mode=None)``;
+decision_interval=None, reward_scale="cycle", actions="world", render_mode=None)``;
 ``render_mode="rgb_array"`` makes ``render()`` return a uint8 array ``(600, 1050, 3)``.
 
 ``decision_interval`` (seconds, a whole multiple of tau; default: every cycle) makes one
@@ -73,7 +82,9 @@ decision_interval=None, reward_scale="cycle", render_mode=None)``;
 when a cycle ends it, and the info is the last cycle's (with ``cycles``, the cycles
 played). ``reward_scale="second"`` weighs each cycle's escape and tracking rewards by
 ``tau / 1 s`` (the win bonus in full), the learner-side scale of ``--reward-scale
-second``. The game itself, its metrics and ``info["summary"]`` stay the game's.
+second``. ``actions="velocity"`` reads the action relative to the flight direction
+(heading ``psi + pi * a0``, elevation ``gamma + (pi/2) * a1``), as ``--actions velocity``.
+The game itself, its metrics and ``info["summary"]`` stay the game's.
 
 ## Seeding
 
@@ -84,11 +95,14 @@ same trajectory as ``explorer rollout`` bit for bit.
 
 ## Version history
 
-- v0: SPEC v1.
+- v0: SPEC v1. Later additions keep every earlier setting bit for bit: the observation
+  blocks ``cover``, ``fix``, ``aim`` and ``ahead``; ``decision_interval``, ``reward_scale``
+  and ``actions``.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any, SupportsFloat, Union
 
 import gymnasium as gym
@@ -242,6 +256,7 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
         spawn_distance: tuple[float, float] | None = None,
         decision_interval: float | None = None,
         reward_scale: str = "cycle",
+        actions: str = "world",
         render_mode: str | None = None,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
@@ -265,6 +280,12 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self._seeded = False
         self._cycles, self._rate_weight = _decisions(self.tau, decision_interval, reward_scale)
+        if actions not in ("world", "velocity"):
+            raise ValueError(
+                f"invalid argument `actions`: {actions!r}; use 'world' (the game's absolute "
+                "direction) or 'velocity' (relative to the flight direction)"
+            )
+        self._relative = actions == "velocity"
 
     @property
     def max_steps(self) -> int:
@@ -306,11 +327,12 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,) (rotation, pitch), got shape {a.shape}")
-        if self._cycles == 1 and self._rate_weight == 1.0:
+        if self._cycles == 1 and self._rate_weight == 1.0 and not self._relative:
             return self._game.step(float(a[0]), float(a[1]))
         total = 0.0
         for cycle in range(1, self._cycles + 1):
-            obs, reward, terminated, truncated, info = self._game.step(float(a[0]), float(a[1]))
+            g = self._relative_action(a) if self._relative else a
+            obs, reward, terminated, truncated, info = self._game.step(float(g[0]), float(g[1]))
             if self._rate_weight != 1.0:
                 reward = (info["escape"] + info["tracking"]) * self._rate_weight + info["bonus"]
             total += reward
@@ -318,6 +340,20 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
                 break
         info["cycles"] = cycle
         return obs, total, terminated, truncated, info
+
+    def _relative_action(self, a: np.ndarray) -> tuple[float, float]:
+        """The game's action for ``a`` relative to the flight direction (as
+        ``explorer_game::motion::relative_action``)."""
+        x, y, z = self._game.state()["axis"]
+        psi, gamma = math.atan2(y, x), math.asin(max(-1.0, min(1.0, z)))
+        heading = psi + math.pi * max(-1.0, min(1.0, float(a[0])))
+        if heading > math.pi:
+            heading -= 2 * math.pi
+        elif heading < -math.pi:
+            heading += 2 * math.pi
+        elevation = gamma + math.pi / 2 * max(-1.0, min(1.0, float(a[1])))
+        elevation = max(-math.pi / 2, min(math.pi / 2, elevation))
+        return heading / math.pi, elevation / (math.pi / 2)
 
     def render(self) -> np.ndarray | None:
         """The current frame as a uint8 array (600, 1050, 3) with ``render_mode="rgb_array"``."""

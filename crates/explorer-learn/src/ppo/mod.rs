@@ -17,24 +17,37 @@
 //! 4. **value loss** — `critic_epochs` passes (Table 2: 10) minimising `(R_t − V(S_t))²`,
 //!    `R_t = Â_t + V_old(S_t)`.
 //!
+//! Steps 3 and 4 touch disjoint networks, so they run side by side (`rayon::join`, when the
+//! pool has two threads) from their own generators: the result is the same with one thread
+//! or two.
+//!
 //! Each pass runs over the batch in shuffled minibatches, or as one full-batch step when
 //! `minibatch_size` is `None`; with `target_kl` the policy passes stop once the batch's
-//! KL from `π_old` exceeds it.
+//! KL from `π_old` exceeds it. A recurrent learner (`recurrent`) trains on sequences of
+//! `sequence_length` steps from the states its networks had there ([`batch`]).
+//!
+//! Code map: this file holds the settings, the objectives and the update; [`batch`] lays a
+//! batch out for minibatches; [`train`] is the training loop and its checkpoints.
+
+mod batch;
+mod train;
+
+pub use train::{bench, train};
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
-use crate::common::{Agent, ObsNorm, UpdateStats, derive_seed, rng_from_json, rng_to_json};
-use crate::env::{Environment, EpisodeReport};
+use crate::common::{Agent, ObsNorm, UpdateStats, rng_from_json, rng_to_json};
 use crate::gru::{RecurrentMlp, RecurrentTape};
 use crate::host::{HostAdam, take_shaped};
 use crate::nn::Activation;
-use crate::onpolicy::{OnPolicyConfig, Trajectory, clip_action, episode_rng, gae, sample_action};
+use crate::onpolicy::{OnPolicyConfig, Trajectory, clip_action, gae, sample_action};
 use crate::optim::{AdamConfig, clip_host_grad_norm};
-use crate::runner::{EpisodeRow, RunLog, TrainOptions, TrainSummary, episode_report};
+use batch::{
+    Chunk, ChunkBatch, EpisodePass, chunk_states, chunks, episode_pass, episode_rows, minibatches,
+};
 use burn::tensor::Tensor;
-use rand::seq::SliceRandom;
+use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::collections::BTreeMap;
 
 /// How the penalty coefficient β of Eq. 18 is set.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -151,32 +164,34 @@ impl PpoConfig {
         }
     }
 
-    /// Our `fast` preset (docs/DECISIONS.md): two hidden layers of 64, Adam 3×10⁻⁴ / 10⁻³,
-    /// γ = 0.97, λ = 0.95, 8 episodes per batch, minibatches of 256, 10 + 10 epochs,
-    /// σ starting at e^−0.5, gradient clip 0.5, normalised observations and advantages,
-    /// policy passes stopped early at a KL of 0.02.
+    /// Our `fast` preset (docs/DECISIONS.md, measured in docs/RESULTS.md, issue 13): the
+    /// networks and optimiser of CleanRL's and Stable-Baselines3's PPO — two tanh layers of
+    /// 64, orthogonal initialisation, one Adam step size 3×10⁻⁴ for both networks, σ starting
+    /// at 1, gradient clip 0.5, no observation normalisation (it cost most of the gap to
+    /// SB3) — with γ = 0.99, λ = 0.95, 32 whole episodes per batch, minibatches of 64, 10 + 10
+    /// epochs, normalised advantages, no KL stop.
     pub fn fast() -> Self {
         Self {
             common: OnPolicyConfig {
                 hidden: vec![64, 64],
-                actor_lr: 1e-4,
-                critic_lr: 1e-3,
-                gamma: 0.97,
+                actor_lr: 3e-4,
+                critic_lr: 3e-4,
+                gamma: 0.99,
                 gae_lambda: 0.95,
-                log_std_init: -0.5,
+                log_std_init: 0.0,
                 entropy_coef: 0.0,
                 value_coef: 1.0,
                 max_grad_norm: Some(0.5),
-                normalize_obs: true,
-                activation: Activation::Relu,
-                orthogonal_init: false,
+                normalize_obs: false,
+                activation: Activation::Tanh,
+                orthogonal_init: true,
             },
-            episodes_per_batch: 8,
+            episodes_per_batch: 32,
             actor_epochs: 10,
             critic_epochs: 10,
-            minibatch_size: Some(256),
+            minibatch_size: Some(64),
             normalize_advantage: true,
-            target_kl: Some(0.02),
+            target_kl: None,
             anneal_lr: false,
             recurrent: None,
             sequence_length: default_sequence_length(),
@@ -356,24 +371,19 @@ pub fn adapt_beta(beta: f64, kl: f64, target: f64) -> f64 {
     b.clamp(1e-4, 1e3)
 }
 
-/// A PPO learner (either objective). Its networks are host networks ([`RecurrentMlp`]:
-/// an MLP, optionally on the state of a GRU); the update below writes out the gradients of
-/// Eq. 18/19 and of the value loss (modules [`crate::host`], [`crate::gru`]).
+/// A PPO learner (either objective). Its networks are host networks ([`RecurrentMlp`]: an
+/// MLP, optionally on the state of a GRU); the update writes out the gradients of Eq. 18/19
+/// and of the value loss (modules [`crate::host`], [`crate::gru`]).
 pub struct Ppo {
     cfg: PpoConfig,
     objective: Objective,
     obs_dim: usize,
     act_dim: usize,
-    /// Minibatch shuffling and `act(·, true)` outside training.
+    /// The policy's minibatch shuffling and `act(·, true)` outside training; each update
+    /// also draws the critic's generator from it.
     rng: ChaCha8Rng,
-    /// The policy mean `μ_θ(s)` (and its memory).
-    actor: RecurrentMlp,
-    /// The policy's state-independent `log σ` (one per action dimension).
-    log_std: Vec<f32>,
-    critic: RecurrentMlp,
-    /// Adam over the actor's parameters followed by `log σ`.
-    actor_opt: HostAdam,
-    critic_opt: HostAdam,
+    actor: Actor,
+    critic: Critic,
     /// Current β of Eq. 18 (PPO (KL) only).
     beta: f64,
     norm: Option<ObsNorm>,
@@ -382,6 +392,20 @@ pub struct Ppo {
     /// The actor's recurrent state while acting through [`Agent::act`] (reset by
     /// [`Agent::start_episode`]).
     act_state: Vec<f32>,
+}
+
+/// The policy `π_θ = N(μ_θ(s), σ²)`: the mean network (and its memory), the
+/// state-independent `log σ`, and Adam over both (the network's parameters, then `log σ`).
+struct Actor {
+    net: RecurrentMlp,
+    log_std: Vec<f32>,
+    opt: HostAdam,
+}
+
+/// The value function `V(s)` and its Adam.
+struct Critic {
+    net: RecurrentMlp,
+    opt: HostAdam,
 }
 
 /// Per-row quantities of the Gaussian policy on a minibatch, for the policy loss.
@@ -394,76 +418,22 @@ struct PolicyRows {
     loss: f64,
 }
 
-/// A training sequence: `len` consecutive steps of one episode from flat row `start`.
-/// Feed-forward learners train on sequences of one step.
-#[derive(Clone, Copy, Debug)]
-struct Chunk {
-    start: usize,
-    len: usize,
-}
-
-/// A minibatch of chunks laid out time-major (step `t` of chunk `c` at position
-/// `t · chunks + c`), padded to the longest chunk.
-struct ChunkBatch {
-    steps: usize,
-    chunks: usize,
-    /// `(position, flat row)` of every real step, in position order.
-    rows: Vec<(usize, usize)>,
-}
-
-impl ChunkBatch {
-    fn of(chunks: &[Chunk]) -> Self {
-        let steps = chunks.iter().map(|c| c.len).max().unwrap_or(0);
-        let mut rows = Vec::new();
-        for t in 0..steps {
-            for (c, ch) in chunks.iter().enumerate() {
-                if t < ch.len {
-                    rows.push((t * chunks.len() + c, ch.start + t));
-                }
-            }
-        }
-        Self {
-            steps,
-            chunks: chunks.len(),
-            rows,
-        }
-    }
-
-    /// The rows of `src` (width `w`) at the batch's positions, zeros for padding.
-    fn gather(&self, src: &[f32], w: usize) -> Vec<f32> {
-        let mut out = vec![0.0f32; self.steps * self.chunks * w];
-        for &(p, r) in &self.rows {
-            out[p * w..(p + 1) * w].copy_from_slice(&src[r * w..(r + 1) * w]);
-        }
-        out
-    }
-
-    /// The outputs at the real steps, in `rows` order.
-    fn compact(&self, out: &[f32], w: usize) -> Vec<f32> {
-        let mut v = Vec::with_capacity(self.rows.len() * w);
-        for &(p, _) in &self.rows {
-            v.extend_from_slice(&out[p * w..(p + 1) * w]);
-        }
-        v
-    }
-
-    /// `rows`-ordered values placed at their positions, zeros for padding.
-    fn scatter(&self, compact: &[f32], w: usize) -> Vec<f32> {
-        let mut out = vec![0.0f32; self.steps * self.chunks * w];
-        for (i, &(p, _)) in self.rows.iter().enumerate() {
-            out[p * w..(p + 1) * w].copy_from_slice(&compact[i * w..(i + 1) * w]);
-        }
-        out
-    }
-}
-
-/// What a network computes over whole episodes: the output at every flat row, the recurrent
-/// state before every row (`[rows, H]`, empty when feed-forward) and, where asked, the output
-/// one step past an episode's end (the value of a truncated episode's final observation).
-struct EpisodePass {
-    outputs: Vec<f32>,
-    states: Vec<f32>,
-    after_end: Vec<Vec<f32>>,
+/// What steps 3 and 4 read of a batch: observations (normalised), actions, the advantages
+/// and returns of step 2, and the old policy with the recurrent states of both networks.
+struct BatchData {
+    /// Observation width.
+    obs_dim: usize,
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    episodes: Vec<(usize, usize)>,
+    chunks: Vec<Chunk>,
+    adv: Vec<f64>,
+    returns: Vec<f64>,
+    old_mean: Vec<f32>,
+    old_log_std: Vec<f32>,
+    old_logp: Vec<f64>,
+    actor_states: Vec<f32>,
+    critic_states: Vec<f32>,
 }
 
 impl Ppo {
@@ -489,19 +459,26 @@ impl Ppo {
                 rng,
             )
         };
-        let actor = net(act_dim, 0.01, &mut rng);
+        let actor_net = net(act_dim, 0.01, &mut rng);
         let log_std = vec![c.log_std_init as f32; act_dim];
-        let critic = net(1, 1.0, &mut rng);
-        let mut actor_params: Vec<Vec<f32>> = actor.zero_grads();
+        let critic_net = net(1, 1.0, &mut rng);
+        let mut actor_params: Vec<Vec<f32>> = actor_net.zero_grads();
         actor_params.push(log_std.clone());
-        let actor_opt = HostAdam::new(AdamConfig::with_lr(c.actor_lr), &actor_params);
-        let critic_opt = HostAdam::new(AdamConfig::with_lr(c.critic_lr), &critic.zero_grads());
+        let actor = Actor {
+            opt: HostAdam::new(AdamConfig::with_lr(c.actor_lr), &actor_params),
+            net: actor_net,
+            log_std,
+        };
+        let critic = Critic {
+            opt: HostAdam::new(AdamConfig::with_lr(c.critic_lr), &critic_net.zero_grads()),
+            net: critic_net,
+        };
         let beta = match objective {
             Objective::Kl(p) => p.initial_beta(),
             Objective::Clip { .. } => 0.0,
         };
         let norm = c.normalize_obs.then(|| ObsNorm::new(obs_dim));
-        let act_state = vec![0.0; actor.state_dim()];
+        let act_state = vec![0.0; actor.net.state_dim()];
         Ok(Self {
             cfg,
             objective,
@@ -509,10 +486,7 @@ impl Ppo {
             act_dim,
             rng,
             actor,
-            log_std,
             critic,
-            actor_opt,
-            critic_opt,
             beta,
             norm,
             updates: 0,
@@ -533,7 +507,7 @@ impl Ppo {
 
     /// Width of the actor's recurrent state (0: feed-forward).
     pub fn state_dim(&self) -> usize {
-        self.actor.state_dim()
+        self.actor.net.state_dim()
     }
 
     /// Normalised copies of observation rows (unchanged without normalisation).
@@ -548,7 +522,7 @@ impl Ppo {
     /// (`[n, H]`; empty when feed-forward) advance by one step, and the log-std row.
     pub fn policy(&self, rows: Vec<f32>, n: usize, h: &mut [f32]) -> (Vec<f32>, Vec<f32>) {
         let x = self.normalized(rows);
-        (self.actor.step(&x, h, n), self.log_std.clone())
+        (self.actor.net.step(&x, h, n), self.actor.log_std.clone())
     }
 
     /// Steps 2–4 of the module docs on one batch of whole episodes (episode order);
@@ -560,179 +534,82 @@ impl Ppo {
         } else {
             1.0
         };
-        let (actor_lr, critic_lr) = (
-            self.cfg.common.actor_lr * lr_frac,
-            self.cfg.common.critic_lr * lr_frac,
+        let data = self.prepare(batch);
+        let mut critic_rng = ChaCha8Rng::seed_from_u64(self.rng.next_u64());
+        let (objective, beta) = (self.objective, self.beta);
+        let (cfg, actor, critic, rng) =
+            (&self.cfg, &mut self.actor, &mut self.critic, &mut self.rng);
+        let ((actor_loss, actor_steps), critic_loss) = rayon::join(
+            || actor.train(cfg, objective, beta, &data, lr_frac, rng),
+            || critic.train(cfg, &data, lr_frac, &mut critic_rng),
         );
-        let (od, ad) = (self.obs_dim, self.act_dim);
-        let n: usize = batch.iter().map(Trajectory::len).sum();
-        let raw_obs: Vec<f32> = batch.iter().flat_map(|t| t.obs.iter().copied()).collect();
-        let obs = self.normalized(raw_obs.clone());
-        let actions: Vec<f32> = batch
-            .iter()
-            .flat_map(|t| t.actions.iter().copied())
-            .collect();
-        let episodes = episode_rows(batch);
-        let chunks = self.chunks(&episodes);
-
-        // Step 2, the advantages, from the critic over whole episodes.
-        let values = self.critic_pass(batch, &obs, &episodes);
-        let (adv, returns) = self.advantages(batch, &values);
-
-        // The old policy π_old: its means, log-std, log-probabilities of the taken actions
-        // and the recurrent states the minibatches start from.
-        let old = episode_pass(&self.actor, &obs, od, &episodes, &[]);
-        let old_mean = old.outputs;
-        let old_log_std = self.log_std.clone();
-        let old_logp: Vec<f64> = (0..n)
-            .map(|i| {
-                gaussian_log_density(
-                    &old_mean[i * ad..(i + 1) * ad],
-                    &old_log_std,
-                    &actions[i * ad..(i + 1) * ad],
-                )
-            })
-            .collect();
-        let hd = self.actor.state_dim();
-        let chunk_states = |states: &[f32], h: usize, mb: &[Chunk]| -> Vec<f32> {
-            mb.iter()
-                .flat_map(|c| states[c.start * h..(c.start + 1) * h].iter().copied())
-                .collect()
-        };
-
-        // Step 3, the policy loss, Eq. 18 or Eq. 19 (maximised: its negative is minimised).
-        let mut tape = RecurrentTape::default();
-        let mut grads = self.actor.zero_grads();
-        grads.push(vec![0.0; ad]);
-        let (mut actor_loss_sum, mut actor_steps) = (0.0, 0u64);
-        for _ in 0..self.cfg.actor_epochs {
-            for mb in self.minibatches(&chunks) {
-                let cb = ChunkBatch::of(&mb);
-                let x = cb.gather(&obs, od);
-                let h0 = chunk_states(&old.states, hd, &mb);
-                let out = self.actor.forward(&x, &h0, cb.steps, cb.chunks, &mut tape);
-                let mean = cb.compact(out, ad);
-                let rows: Vec<usize> = cb.rows.iter().map(|&(_, r)| r).collect();
-                let loss = self.policy_loss(
-                    &mean,
-                    &gather(&rows, &actions, ad),
-                    &gather(&rows, &old_mean, ad),
-                    &old_log_std,
-                    &rows.iter().map(|&r| old_logp[r]).collect::<Vec<_>>(),
-                    &rows.iter().map(|&r| adv[r]).collect::<Vec<_>>(),
-                );
-                actor_loss_sum += loss.loss;
-                let last = grads.len() - 1;
-                let (net, tail) = grads.split_at_mut(last);
-                self.actor
-                    .backward(&mut tape, &cb.scatter(&loss.d_mean, ad), net);
-                tail[0].copy_from_slice(&loss.d_log_std);
-                if let Some(max) = self.cfg.common.max_grad_norm {
-                    clip_host_grad_norm(&mut grads, max);
-                }
-                let mut params = self.actor.params_mut();
-                params.push(&mut self.log_std);
-                self.actor_opt.step_with_lr(&mut params, &grads, actor_lr);
-                actor_steps += 1;
-            }
-            if self
-                .cfg
-                .target_kl
-                .is_some_and(|t| self.batch_kl(&obs, &episodes, &old_mean, &old_log_std) > t)
-            {
-                break;
-            }
-        }
         if let Objective::Kl(KlPenalty::Adaptive { target, .. }) = self.objective {
-            let kl = self.batch_kl(&obs, &episodes, &old_mean, &old_log_std);
+            let kl = self.actor.batch_kl(&data);
             self.beta = adapt_beta(self.beta, kl, target);
         }
-
-        // Step 4, the value loss, Eq. 21's (R − V)² with R = Â + V_old.
-        let vc = self.cfg.common.value_coef;
-        let critic_hd = self.critic.state_dim();
-        let mut grads = self.critic.zero_grads();
-        let (mut critic_loss_sum, mut critic_steps) = (0.0, 0u64);
-        for _ in 0..self.cfg.critic_epochs {
-            for mb in self.minibatches(&chunks) {
-                let cb = ChunkBatch::of(&mb);
-                let x = cb.gather(&obs, od);
-                let h0 = chunk_states(&values.states, critic_hd, &mb);
-                let out = self.critic.forward(&x, &h0, cb.steps, cb.chunks, &mut tape);
-                let v = cb.compact(out, 1);
-                let m = v.len();
-                let mut dv = vec![0.0f32; m];
-                let mut loss = 0.0;
-                for (j, &(_, r)) in cb.rows.iter().enumerate() {
-                    let e = f64::from(v[j]) - returns[r];
-                    loss += e * e;
-                    dv[j] = (2.0 * vc * e / m as f64) as f32;
-                }
-                critic_loss_sum += vc * loss / m as f64;
-                self.critic
-                    .backward(&mut tape, &cb.scatter(&dv, 1), &mut grads);
-                if let Some(max) = self.cfg.common.max_grad_norm {
-                    clip_host_grad_norm(&mut grads, max);
-                }
-                let mut params = self.critic.params_mut();
-                self.critic_opt.step_with_lr(&mut params, &grads, critic_lr);
-                critic_steps += 1;
-            }
-        }
         if let Some(norm) = &mut self.norm {
-            for row in raw_obs.chunks(od) {
-                norm.update(row);
+            for t in batch {
+                for row in t.obs.chunks(self.obs_dim) {
+                    norm.update(row);
+                }
             }
         }
         self.updates += actor_steps;
         self.last = UpdateStats {
-            critic_loss: critic_loss_sum / critic_steps as f64,
-            actor_loss: actor_loss_sum / actor_steps as f64,
+            critic_loss,
+            actor_loss,
             alpha: self.beta,
         };
         self.last
     }
 
-    /// The training sequences of a batch: every step alone for a feed-forward learner;
-    /// consecutive runs of `sequence_length` steps of each episode for a recurrent one
-    /// (truncated backpropagation through time from the stored states).
-    fn chunks(&self, episodes: &[(usize, usize)]) -> Vec<Chunk> {
-        let len = if self.cfg.recurrent.is_some() {
-            self.cfg.sequence_length
-        } else {
-            1
-        };
-        let mut out = Vec::new();
-        for &(start, steps) in episodes {
-            let mut offset = 0;
-            while offset < steps {
-                let l = len.min(steps - offset);
-                out.push(Chunk {
-                    start: start + offset,
-                    len: l,
-                });
-                offset += l;
-            }
-        }
-        out
-    }
-
-    /// `V_old` at every step, the critic's states, and at every truncation the value of the
-    /// final observation (bootstrapped; wins are not).
-    fn critic_pass(
-        &self,
-        batch: &[Trajectory],
-        obs: &[f32],
-        episodes: &[(usize, usize)],
-    ) -> EpisodePass {
+    /// Step 2 and the old policy: the batch laid out for minibatches, `(Â, R)` by GAE from
+    /// the critic over whole episodes, and `π_old`'s means, log-std and log-probabilities of
+    /// the taken actions, with both networks' recurrent states.
+    fn prepare(&self, batch: &[Trajectory]) -> BatchData {
+        let (od, ad) = (self.obs_dim, self.act_dim);
+        let raw_obs: Vec<f32> = batch.iter().flat_map(|t| t.obs.iter().copied()).collect();
+        let obs = self.normalized(raw_obs);
+        let actions: Vec<f32> = batch
+            .iter()
+            .flat_map(|t| t.actions.iter().copied())
+            .collect();
+        let episodes = episode_rows(batch);
         let finals: Vec<Option<Vec<f32>>> = batch
             .iter()
             .map(|t| (!t.terminated).then(|| self.normalized(t.final_obs.clone())))
             .collect();
-        episode_pass(&self.critic, obs, self.obs_dim, episodes, &finals)
+        let values = episode_pass(&self.critic.net, &obs, od, &episodes, &finals);
+        let (adv, returns) = self.advantages(batch, &values);
+        let old = episode_pass(&self.actor.net, &obs, od, &episodes, &[]);
+        let old_log_std = self.actor.log_std.clone();
+        let n = actions.len() / ad;
+        let old_logp = (0..n)
+            .map(|i| {
+                gaussian_log_density(
+                    &old.outputs[i * ad..(i + 1) * ad],
+                    &old_log_std,
+                    &actions[i * ad..(i + 1) * ad],
+                )
+            })
+            .collect();
+        BatchData {
+            obs_dim: od,
+            chunks: chunks(&self.cfg, &episodes),
+            obs,
+            actions,
+            episodes,
+            adv,
+            returns,
+            old_mean: old.outputs,
+            old_log_std,
+            old_logp,
+            actor_states: old.states,
+            critic_states: values.states,
+        }
     }
 
-    /// Step 2: `(Â, R = Â + V_old)` for every step of the batch by GAE (Eq. 15 at λ = 1),
+    /// `(Â, R = Â + V_old)` for every step of the batch by GAE (Eq. 15 at λ = 1),
     /// truncations bootstrapped from their final observation, wins not; `Â` optionally
     /// normalised.
     fn advantages(&self, batch: &[Trajectory], pass: &EpisodePass) -> (Vec<f64>, Vec<f64>) {
@@ -775,6 +652,66 @@ impl Ppo {
         }
         (adv, returns)
     }
+}
+
+impl Actor {
+    /// Step 3: `actor_epochs` passes of the policy loss (Eq. 18 or 19) over the batch, the
+    /// learning rate scaled by `lr_frac`; with `target_kl` the passes stop once the batch's
+    /// KL from `π_old` exceeds it. Returns the mean loss and the gradient steps taken.
+    fn train(
+        &mut self,
+        cfg: &PpoConfig,
+        objective: Objective,
+        beta: f64,
+        data: &BatchData,
+        lr_frac: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> (f64, u64) {
+        let (ad, od) = (self.log_std.len(), data.obs_dim);
+        let (hd, lr) = (self.net.state_dim(), cfg.common.actor_lr * lr_frac);
+        let mut tape = RecurrentTape::default();
+        let mut grads = self.net.zero_grads();
+        grads.push(vec![0.0; ad]);
+        let (mut loss_sum, mut steps) = (0.0, 0u64);
+        for _ in 0..cfg.actor_epochs {
+            for mb in minibatches(cfg, &data.chunks, rng) {
+                let cb = ChunkBatch::of(&mb);
+                let x = cb.gather(&data.obs, od);
+                let h0 = chunk_states(&data.actor_states, hd, &mb);
+                let out = self.net.forward(&x, &h0, cb.steps, cb.chunks, &mut tape);
+                let mean = cb.compact(out, ad);
+                let rows: Vec<usize> = cb.rows.iter().map(|&(_, r)| r).collect();
+                let loss = self.policy_loss(
+                    objective,
+                    beta,
+                    cfg.common.entropy_coef,
+                    &mean,
+                    &gather(&rows, &data.actions, ad),
+                    &gather(&rows, &data.old_mean, ad),
+                    &data.old_log_std,
+                    &rows.iter().map(|&r| data.old_logp[r]).collect::<Vec<_>>(),
+                    &rows.iter().map(|&r| data.adv[r]).collect::<Vec<_>>(),
+                );
+                loss_sum += loss.loss;
+                let last = grads.len() - 1;
+                let (net, tail) = grads.split_at_mut(last);
+                self.net
+                    .backward(&mut tape, &cb.scatter(&loss.d_mean, ad), net);
+                tail[0].copy_from_slice(&loss.d_log_std);
+                if let Some(max) = cfg.common.max_grad_norm {
+                    clip_host_grad_norm(&mut grads, max);
+                }
+                let mut params = self.net.params_mut();
+                params.push(&mut self.log_std);
+                self.opt.step_with_lr(&mut params, &grads, lr);
+                steps += 1;
+            }
+            if cfg.target_kl.is_some_and(|t| self.batch_kl(data) > t) {
+                break;
+            }
+        }
+        (loss_sum / steps.max(1) as f64, steps)
+    }
 
     /// Step 3 on one minibatch of `m` rows with policy means `mean`: the loss
     /// `−mean(Eq. 18 or 19) − c_H · H[π]` and its gradient with respect to `μ` and `log σ`.
@@ -785,8 +722,12 @@ impl Ppo {
     /// is; Eq. 18's penalty `β KL[π_old ‖ π]` adds `β (μ − μ_old)/σ²` and
     /// `β (1 − (σ_old² + (μ − μ_old)²)/σ²)`. The entropy `Σ log σ + const` adds `−c_H` to every
     /// `log σ`.
+    #[allow(clippy::too_many_arguments)]
     fn policy_loss(
         &self,
+        objective: Objective,
+        beta: f64,
+        entropy_coef: f64,
         mean: &[f32],
         actions: &[f32],
         old_mean: &[f32],
@@ -794,7 +735,7 @@ impl Ppo {
         old_logp: &[f64],
         adv: &[f64],
     ) -> PolicyRows {
-        let ad = self.act_dim;
+        let ad = self.log_std.len();
         let m = adv.len();
         let inv_m = 1.0 / m as f64;
         let log_std: Vec<f64> = self.log_std.iter().map(|&s| f64::from(s)).collect();
@@ -807,7 +748,7 @@ impl Ppo {
             let (mu, a) = (&mean[row.clone()], &actions[row.clone()]);
             let logp = gaussian_log_density(mu, &self.log_std, a);
             let ratio = (logp - old_logp[i]).exp();
-            let (surrogate, d_logp, kl_row) = match self.objective {
+            let (surrogate, d_logp, kl_row) = match objective {
                 Objective::Clip { epsilon } => {
                     let unclipped = ratio * adv[i];
                     let clipped = ratio.clamp(1.0 - epsilon, 1.0 + epsilon) * adv[i];
@@ -833,16 +774,16 @@ impl Ppo {
                     let var_old = (2.0 * so).exp();
                     let dmo = mu - mo;
                     let kl = log_std[d] - so + (var_old + dmo * dmo) * 0.5 * inv_var[d] - 0.5;
-                    s -= self.beta * kl;
-                    dm += self.beta * inv_m * dmo * inv_var[d];
-                    ds += self.beta * inv_m * (1.0 - (var_old + dmo * dmo) * inv_var[d]);
+                    s -= beta * kl;
+                    dm += beta * inv_m * dmo * inv_var[d];
+                    ds += beta * inv_m * (1.0 - (var_old + dmo * dmo) * inv_var[d]);
                 }
                 d_mean[i * ad + d] = dm as f32;
                 d_log_std[d] += ds;
             }
             surrogate_sum += s;
         }
-        let c_h = self.cfg.common.entropy_coef;
+        let c_h = entropy_coef;
         let entropy: f64 = log_std.iter().map(|s| s + 0.5 + HALF_LN_2PI).sum();
         PolicyRows {
             d_mean,
@@ -852,132 +793,69 @@ impl Ppo {
     }
 
     /// `KL[π_old ‖ π_θ]` of the current policy, its mean over the batch's rows.
-    fn batch_kl(
-        &self,
-        obs: &[f32],
-        episodes: &[(usize, usize)],
-        old_mean: &[f32],
-        old_log_std: &[f32],
-    ) -> f64 {
-        let ad = self.act_dim;
-        let mean = episode_pass(&self.actor, obs, self.obs_dim, episodes, &[]).outputs;
+    fn batch_kl(&self, data: &BatchData) -> f64 {
+        let ad = self.log_std.len();
+        let mean = episode_pass(&self.net, &data.obs, data.obs_dim, &data.episodes, &[]).outputs;
         let n = mean.len() / ad;
         let mut kl = 0.0;
         for d in 0..ad {
-            let (s, so) = (f64::from(self.log_std[d]), f64::from(old_log_std[d]));
+            let (s, so) = (f64::from(self.log_std[d]), f64::from(data.old_log_std[d]));
             let (var, var_old) = ((2.0 * s).exp(), (2.0 * so).exp());
             for i in 0..n {
-                let dm = f64::from(mean[i * ad + d]) - f64::from(old_mean[i * ad + d]);
+                let dm = f64::from(mean[i * ad + d]) - f64::from(data.old_mean[i * ad + d]);
                 kl += s - so + (var_old + dm * dm) / (2.0 * var) - 0.5;
             }
         }
         kl / n as f64
     }
+}
 
-    /// The chunks of one pass: shuffled minibatches of about `minibatch_size` steps, or the
-    /// whole batch in order.
-    fn minibatches(&mut self, chunks: &[Chunk]) -> Vec<Vec<Chunk>> {
-        let n = chunks.len();
-        let len = if self.cfg.recurrent.is_some() {
-            self.cfg.sequence_length
-        } else {
-            1
-        };
-        let mut order: Vec<usize> = (0..n).collect();
-        match self.cfg.minibatch_size {
-            Some(size) if size.div_ceil(len) < n => {
-                order.shuffle(&mut self.rng);
-                order
-                    .chunks(size.div_ceil(len))
-                    .map(|c| c.iter().map(|&i| chunks[i]).collect())
-                    .collect()
+impl Critic {
+    /// Step 4: `critic_epochs` passes of the value loss, Eq. 21's `(R − V)²` with
+    /// `R = Â + V_old`, the learning rate scaled by `lr_frac`. Returns the mean loss.
+    fn train(
+        &mut self,
+        cfg: &PpoConfig,
+        data: &BatchData,
+        lr_frac: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> f64 {
+        let od = data.obs_dim;
+        let (hd, lr, vc) = (
+            self.net.state_dim(),
+            cfg.common.critic_lr * lr_frac,
+            cfg.common.value_coef,
+        );
+        let mut tape = RecurrentTape::default();
+        let mut grads = self.net.zero_grads();
+        let (mut loss_sum, mut steps) = (0.0, 0u64);
+        for _ in 0..cfg.critic_epochs {
+            for mb in minibatches(cfg, &data.chunks, rng) {
+                let cb = ChunkBatch::of(&mb);
+                let x = cb.gather(&data.obs, od);
+                let h0 = chunk_states(&data.critic_states, hd, &mb);
+                let out = self.net.forward(&x, &h0, cb.steps, cb.chunks, &mut tape);
+                let v = cb.compact(out, 1);
+                let m = v.len();
+                let mut dv = vec![0.0f32; m];
+                let mut loss = 0.0;
+                for (j, &(_, r)) in cb.rows.iter().enumerate() {
+                    let e = f64::from(v[j]) - data.returns[r];
+                    loss += e * e;
+                    dv[j] = (2.0 * vc * e / m as f64) as f32;
+                }
+                loss_sum += vc * loss / m as f64;
+                self.net
+                    .backward(&mut tape, &cb.scatter(&dv, 1), &mut grads);
+                if let Some(max) = cfg.common.max_grad_norm {
+                    clip_host_grad_norm(&mut grads, max);
+                }
+                let mut params = self.net.params_mut();
+                self.opt.step_with_lr(&mut params, &grads, lr);
+                steps += 1;
             }
-            _ => vec![chunks.to_vec()],
         }
-    }
-}
-
-/// Each trajectory's first flat row and its length.
-fn episode_rows(batch: &[Trajectory]) -> Vec<(usize, usize)> {
-    let mut at = 0;
-    batch
-        .iter()
-        .map(|t| {
-            let r = (at, t.len());
-            at += t.len();
-            r
-        })
-        .collect()
-}
-
-/// `net` over whole episodes from zero states: every flat row's output and the state before
-/// it, and for every `Some` in `finals` the output one step past the episode's end on that
-/// observation (see [`EpisodePass`]). Feed-forward networks take all rows at once.
-fn episode_pass(
-    net: &RecurrentMlp,
-    obs: &[f32],
-    od: usize,
-    episodes: &[(usize, usize)],
-    finals: &[Option<Vec<f32>>],
-) -> EpisodePass {
-    let (hd, w) = (net.state_dim(), net.output_dim());
-    let n = obs.len() / od;
-    let mut tape = RecurrentTape::default();
-    if hd == 0 {
-        let outputs = net.forward(obs, &[], n, 1, &mut tape).to_vec();
-        let extra: Vec<f32> = finals.iter().flatten().flatten().copied().collect();
-        let k = extra.len() / od;
-        let mut ends = net
-            .forward(&extra, &[], k, 1, &mut tape)
-            .chunks(w.max(1))
-            .map(<[f32]>::to_vec);
-        let after_end = finals
-            .iter()
-            .map(|f| f.as_ref().and_then(|_| ends.next()).unwrap_or_default())
-            .collect();
-        return EpisodePass {
-            outputs,
-            states: Vec::new(),
-            after_end,
-        };
-    }
-    // Time-major over the episodes, one step longer where a final observation follows.
-    let e_count = episodes.len();
-    let len_of = |e: usize| episodes[e].1 + usize::from(finals.get(e).is_some_and(Option::is_some));
-    let steps = (0..e_count).map(len_of).max().unwrap_or(0);
-    let mut x = vec![0.0f32; steps * e_count * od];
-    for (e, &(start, len)) in episodes.iter().enumerate() {
-        for t in 0..len {
-            let p = t * e_count + e;
-            x[p * od..(p + 1) * od].copy_from_slice(&obs[(start + t) * od..(start + t + 1) * od]);
-        }
-        if let Some(Some(f)) = finals.get(e) {
-            let p = len * e_count + e;
-            x[p * od..(p + 1) * od].copy_from_slice(f);
-        }
-    }
-    let h0 = vec![0.0f32; e_count * hd];
-    let out = net.forward(&x, &h0, steps, e_count, &mut tape).to_vec();
-    let all_states = tape.states();
-    let mut outputs = vec![0.0f32; n * w];
-    let mut states = vec![0.0f32; n * hd];
-    let mut after_end = vec![Vec::new(); e_count];
-    for (e, &(start, len)) in episodes.iter().enumerate() {
-        for t in 0..len {
-            let p = t * e_count + e;
-            outputs[(start + t) * w..(start + t + 1) * w].copy_from_slice(&out[p * w..(p + 1) * w]);
-            states[(start + t) * hd..(start + t + 1) * hd]
-                .copy_from_slice(&all_states[p * hd..(p + 1) * hd]);
-        }
-        if let Some(Some(_)) = finals.get(e) {
-            let p = len * e_count + e;
-            after_end[e] = out[p * w..(p + 1) * w].to_vec();
-        }
-    }
-    EpisodePass {
-        outputs,
-        states,
-        after_end,
+        loss_sum / steps.max(1) as f64
     }
 }
 
@@ -1035,19 +913,23 @@ impl Agent for Ppo {
     }
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        self.actor.save(t, "actor");
-        t.insert("actor.log_std", vec![1, self.act_dim], self.log_std.clone());
+        self.actor.net.save(t, "actor");
+        t.insert(
+            "actor.log_std",
+            vec![1, self.act_dim],
+            self.actor.log_std.clone(),
+        );
         let (names, shapes) = self.actor_layout();
-        self.actor_opt.save(t, "actor", &names, &shapes);
-        self.critic.save(t, "critic");
-        let (names, shapes) = self.critic.layout();
-        self.critic_opt.save(t, "critic", &names, &shapes);
+        self.actor.opt.save(t, "actor", &names, &shapes);
+        self.critic.net.save(t, "critic");
+        let (names, shapes) = self.critic.net.layout();
+        self.critic.opt.save(t, "critic", &names, &shapes);
         serde_json::to_value(PpoState {
             rng: rng_to_json(&self.rng),
             beta: self.beta,
             updates: self.updates,
             obs_norm: self.norm.clone(),
-            adam_steps: [self.actor_opt.t, self.critic_opt.t],
+            adam_steps: [self.actor.opt.t, self.critic.opt.t],
             last: self.last,
         })
         .expect("the PPO state serialises")
@@ -1064,15 +946,15 @@ impl Agent for Ppo {
             ));
         }
         let c = &self.cfg.common;
-        self.actor.load(t, "actor")?;
-        self.log_std = take_shaped(t, "actor.log_std", &[1, self.act_dim])?;
+        self.actor.net.load(t, "actor")?;
+        self.actor.log_std = take_shaped(t, "actor.log_std", &[1, self.act_dim])?;
         let (names, shapes) = self.actor_layout();
         let cfg = AdamConfig::with_lr(c.actor_lr);
-        self.actor_opt = HostAdam::load(cfg, s.adam_steps[0], t, "actor", &names, &shapes)?;
-        self.critic.load(t, "critic")?;
-        let (names, shapes) = self.critic.layout();
+        self.actor.opt = HostAdam::load(cfg, s.adam_steps[0], t, "actor", &names, &shapes)?;
+        self.critic.net.load(t, "critic")?;
+        let (names, shapes) = self.critic.net.layout();
         let cfg = AdamConfig::with_lr(c.critic_lr);
-        self.critic_opt = HostAdam::load(cfg, s.adam_steps[1], t, "critic", &names, &shapes)?;
+        self.critic.opt = HostAdam::load(cfg, s.adam_steps[1], t, "critic", &names, &shapes)?;
         self.rng = rng_from_json(&s.rng)?;
         self.beta = s.beta;
         self.updates = s.updates;
@@ -1086,7 +968,7 @@ impl Ppo {
     /// Names and shapes of the actor's optimised parameters: the mean network's, then
     /// `log_std`.
     fn actor_layout(&self) -> (Vec<String>, Vec<[usize; 2]>) {
-        let (mut names, mut shapes) = self.actor.layout();
+        let (mut names, mut shapes) = self.actor.net.layout();
         names.push("log_std".into());
         shapes.push([1, self.act_dim]);
         (names, shapes)
@@ -1102,274 +984,6 @@ struct PpoState {
     obs_norm: Option<ObsNorm>,
     adam_steps: [u64; 2],
     last: UpdateStats,
-}
-
-/// An episode being played in one environment slot.
-struct Playing {
-    rng: ChaCha8Rng,
-    traj: Trajectory,
-}
-
-/// The PPO training loop (see [`crate::session::train`] for the contract).
-///
-/// Batch `b` holds training episodes `[bK, bK + K)`, `K = episodes_per_batch`; episode `e`
-/// plays in slot `e − bK` with its own exploration generator, and every step evaluates the
-/// policy on one `[K, obs]` matrix (idle slots are zero rows), so an episode's trajectory
-/// depends only on the policy and on `e`. Rows are written in episode order as soon as
-/// they are complete, and the update runs when the batch's last episode is written. A
-/// checkpoint stores the finished episodes of the unfinished batch; episodes still running
-/// when a session stops are dropped and replayed identically by `--resume`.
-pub fn train<E: Environment + Send>(
-    make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
-    cfg: &PpoConfig,
-    objective: Objective,
-    opts: &TrainOptions,
-    on_episode: &mut dyn FnMut(&EpisodeRow),
-) -> Result<TrainSummary, LearnError> {
-    let k = cfg.episodes_per_batch;
-    let mut envs = (0..k).map(make_env).collect::<Result<Vec<E>, _>>()?;
-    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
-    let mut ppo = Ppo::new(
-        cfg.clone(),
-        objective,
-        obs_dim,
-        act_dim,
-        crate::common::stream_rng(opts.seed, 0),
-    )?;
-    let (mut log, restored) = RunLog::open(opts)?;
-    let mut pending = Vec::new();
-    if let Some((mut t, json)) = restored {
-        ppo.load(&mut t, &json["agent"])?;
-        pending = load_pending(&mut t, &json["pending"], obs_dim, act_dim)?;
-    }
-    let session_end = opts.stop_after.map_or(opts.episodes, |n| {
-        (log.state.episode + n).min(opts.episodes)
-    });
-    let u = k as u64;
-    let mut stopped = false;
-    while log.state.episode < session_end && !stopped {
-        let batch_start = log.state.episode / u * u;
-        let play_end = (batch_start + u).min(session_end);
-        let mut slots: Vec<Option<Playing>> = (0..k).map(|_| None).collect();
-        for e in log.state.episode..play_end {
-            let s = (e - batch_start) as usize;
-            slots[s] = Some(start_episode(&mut envs[s], opts.seed, e)?);
-        }
-        let mut done: BTreeMap<u64, Trajectory> = BTreeMap::new();
-        let mut x = vec![0.0f32; k * obs_dim];
-        // Every episode of the batch starts here, with a fresh recurrent state.
-        let mut h = vec![0.0f32; k * ppo.state_dim()];
-        while slots.iter().any(Option::is_some) {
-            if log.time_up(opts) {
-                stopped = true;
-                break;
-            }
-            for t in step_slots(&mut envs, &mut slots, &ppo, &mut x, &mut h)? {
-                done.insert(t.episode, t);
-            }
-            while let Some(t) = done.remove(&log.state.episode) {
-                log.state.total_steps += t.len() as u64;
-                let row = log.row(t.report, ppo.updates, ppo.last);
-                log.write(&row)?;
-                on_episode(&row);
-                pending.push(t);
-                if pending.len() == k {
-                    // The batch's first episode: how far the run had come when it began.
-                    let first = pending[0].episode as f64;
-                    ppo.update(&pending, first / opts.episodes.max(1) as f64);
-                    pending.clear();
-                }
-                if log.checkpoint_due(opts) {
-                    save_checkpoint(&mut log, &ppo, &pending)?;
-                }
-            }
-        }
-    }
-    if stopped {
-        save_checkpoint(&mut log, &ppo, &pending)?;
-    }
-    log.finish(ppo.updates)
-}
-
-/// One step of every playing slot with one batched policy evaluation (`x` is the `[K, obs]`
-/// scratch matrix, idle slots zero rows); returns the episodes that ended.
-fn step_slots<E: Environment>(
-    envs: &mut [E],
-    slots: &mut [Option<Playing>],
-    ppo: &Ppo,
-    x: &mut [f32],
-    h: &mut [f32],
-) -> Result<Vec<Trajectory>, LearnError> {
-    let (k, od, ad) = (slots.len(), ppo.obs_dim, ppo.act_dim);
-    for (s, slot) in slots.iter().enumerate() {
-        let row = &mut x[s * od..(s + 1) * od];
-        match slot {
-            Some(_) => row.copy_from_slice(envs[s].observation()),
-            None => row.fill(0.0),
-        }
-    }
-    let (means, log_std) = ppo.policy(x.to_vec(), k, h);
-    let mut finished = Vec::new();
-    for (s, slot) in slots.iter_mut().enumerate() {
-        let Some(p) = slot else { continue };
-        let raw = sample_action(&means[s * ad..(s + 1) * ad], &log_std, &mut p.rng);
-        p.traj.obs.extend_from_slice(envs[s].observation());
-        let step = envs[s].step(&clip_action(&raw))?;
-        p.traj.actions.extend_from_slice(&raw);
-        p.traj.rewards.push(step.reward as f32);
-        if step.done() {
-            let mut p = slot.take().expect("playing");
-            p.traj.terminated = step.terminated;
-            p.traj.final_obs = envs[s].observation().to_vec();
-            p.traj.report = episode_report(&step)?;
-            finished.push(p.traj);
-        }
-    }
-    Ok(finished)
-}
-
-/// A new episode `episode` of the run seeded `seed` in `env`: reset, with its own
-/// exploration generator.
-fn start_episode<E: Environment>(
-    env: &mut E,
-    seed: u64,
-    episode: u64,
-) -> Result<Playing, LearnError> {
-    env.reset(derive_seed(seed, episode))?;
-    Ok(Playing {
-        rng: episode_rng(seed, episode),
-        traj: Trajectory {
-            episode,
-            obs: Vec::new(),
-            actions: Vec::new(),
-            rewards: Vec::new(),
-            terminated: false,
-            final_obs: Vec::new(),
-            report: EpisodeReport {
-                outcome: crate::env::Outcome::Miss,
-                steps: 0,
-                episode_return: 0.0,
-                mean_accumulated_reward: 0.0,
-                bha: 0.0,
-                facing_angle: 0.0,
-            },
-        },
-    })
-}
-
-/// Throughput of PPO on `envs` (one per slot): samples per second of collecting one batch of
-/// whole episodes, and of the update on it, over `batches` batches (after one warm-up).
-pub fn bench<E: Environment>(
-    envs: &mut [E],
-    cfg: &PpoConfig,
-    objective: Objective,
-    batches: usize,
-) -> Result<(f64, f64, u64), LearnError> {
-    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
-    let mut ppo = Ppo::new(
-        cfg.clone(),
-        objective,
-        obs_dim,
-        act_dim,
-        crate::common::stream_rng(0, 0),
-    )?;
-    let k = envs.len();
-    let mut x = vec![0.0f32; k * obs_dim];
-    let (mut collect_s, mut update_s, mut samples) = (0.0, 0.0, 0u64);
-    for b in 0..=batches {
-        let t = std::time::Instant::now();
-        let mut slots = Vec::with_capacity(k);
-        for (s, env) in envs.iter_mut().enumerate() {
-            slots.push(Some(start_episode(env, 0, (b * k + s) as u64)?));
-        }
-        let mut batch = Vec::new();
-        let mut h = vec![0.0f32; k * ppo.state_dim()];
-        while slots.iter().any(Option::is_some) {
-            batch.extend(step_slots(envs, &mut slots, &ppo, &mut x, &mut h)?);
-        }
-        let collected = t.elapsed().as_secs_f64();
-        let t = std::time::Instant::now();
-        ppo.update(&batch, 0.0);
-        if b > 0 {
-            collect_s += collected;
-            update_s += t.elapsed().as_secs_f64();
-            samples += batch.iter().map(|t| t.len() as u64).sum::<u64>();
-        }
-    }
-    Ok((
-        samples as f64 / collect_s,
-        samples as f64 / update_s,
-        samples,
-    ))
-}
-
-fn save_checkpoint(log: &mut RunLog, ppo: &Ppo, pending: &[Trajectory]) -> Result<(), LearnError> {
-    let mut t = TensorMap::default();
-    let agent = ppo.save(&mut t);
-    let pending = save_pending(&mut t, pending, ppo.obs_dim, ppo.act_dim);
-    log.save(
-        &t,
-        serde_json::json!({ "agent": agent, "pending": pending }),
-    )
-}
-
-/// Stores the finished episodes of an unfinished batch as `pending.*` tensors plus JSON.
-pub(crate) fn save_pending(
-    t: &mut TensorMap,
-    pending: &[Trajectory],
-    obs_dim: usize,
-    act_dim: usize,
-) -> serde_json::Value {
-    let steps: usize = pending.iter().map(Trajectory::len).sum();
-    let cat = |f: fn(&Trajectory) -> &[f32]| -> Vec<f32> {
-        pending.iter().flat_map(|p| f(p).iter().copied()).collect()
-    };
-    t.insert("pending.obs", vec![steps, obs_dim], cat(|p| &p.obs));
-    t.insert("pending.actions", vec![steps, act_dim], cat(|p| &p.actions));
-    t.insert("pending.rewards", vec![steps], cat(|p| &p.rewards));
-    t.insert(
-        "pending.final_obs",
-        vec![pending.len(), obs_dim],
-        cat(|p| &p.final_obs),
-    );
-    serde_json::json!(
-        pending
-            .iter()
-            .map(|p| serde_json::json!({
-                "episode": p.episode, "steps": p.len(), "terminated": p.terminated,
-                "report": p.report,
-            }))
-            .collect::<Vec<_>>()
-    )
-}
-
-/// Inverse of [`save_pending`].
-pub(crate) fn load_pending(
-    t: &mut TensorMap,
-    json: &serde_json::Value,
-    obs_dim: usize,
-    act_dim: usize,
-) -> Result<Vec<Trajectory>, LearnError> {
-    let bad = || LearnError::Checkpoint("bad `pending` episodes".into());
-    let list = json.as_array().ok_or_else(bad)?;
-    let (obs, actions) = (t.take("pending.obs")?, t.take("pending.actions")?);
-    let (rewards, finals) = (t.take("pending.rewards")?, t.take("pending.final_obs")?);
-    let mut out = Vec::with_capacity(list.len());
-    let mut at = 0;
-    for (i, p) in list.iter().enumerate() {
-        let len = p["steps"].as_u64().ok_or_else(bad)? as usize;
-        out.push(Trajectory {
-            episode: p["episode"].as_u64().ok_or_else(bad)?,
-            obs: obs[at * obs_dim..(at + len) * obs_dim].to_vec(),
-            actions: actions[at * act_dim..(at + len) * act_dim].to_vec(),
-            rewards: rewards[at..at + len].to_vec(),
-            terminated: p["terminated"].as_bool().ok_or_else(bad)?,
-            final_obs: finals[i * obs_dim..(i + 1) * obs_dim].to_vec(),
-            report: serde_json::from_value(p["report"].clone()).map_err(|_| bad())?,
-        });
-        at += len;
-    }
-    Ok(out)
 }
 
 #[cfg(test)]
@@ -1408,7 +1022,7 @@ mod tests {
             };
             let (x, actions) = (draw(m * od, 2.0), draw(m * ad, 1.5));
             let adv: Vec<f64> = draw(m, 2.0).into_iter().map(f64::from).collect();
-            let mean = ppo.actor.mlp.predict(&x, m);
+            let mean = ppo.actor.net.mlp.predict(&x, m);
             // An old policy a little away from the current one, so ratios leave [0.8, 1.2].
             let old_mean: Vec<f32> = mean
                 .iter()
@@ -1425,11 +1039,28 @@ mod tests {
                     )
                 })
                 .collect();
-            let rows = ppo.policy_loss(&mean, &actions, &old_mean, &old_log_std, &old_logp, &adv);
+            let beta = match objective {
+                Objective::Kl(KlPenalty::Fixed { beta }) => beta,
+                _ => 0.0,
+            };
+            let rows = ppo.actor.policy_loss(
+                objective,
+                beta,
+                0.05,
+                &mean,
+                &actions,
+                &old_mean,
+                &old_log_std,
+                &old_logp,
+                &adv,
+            );
             let mut tape = crate::host::Tape::default();
-            ppo.actor.mlp.forward(&x, m, &mut tape);
-            let mut host = ppo.actor.mlp.zero_grads();
-            ppo.actor.mlp.backward(&mut tape, &rows.d_mean, &mut host);
+            ppo.actor.net.mlp.forward(&x, m, &mut tape);
+            let mut host = ppo.actor.net.mlp.zero_grads();
+            ppo.actor
+                .net
+                .mlp
+                .backward(&mut tape, &rows.d_mean, &mut host);
             host.push(rows.d_log_std.clone());
 
             let g = &d.grad;
@@ -1527,36 +1158,5 @@ mod tests {
         assert_eq!(adapt_beta(0.5, 0.001, 0.01), 0.25);
         assert_eq!(adapt_beta(0.5, 0.02, 0.01), 1.0);
         assert_eq!(adapt_beta(0.5, 0.01, 0.01), 0.5);
-    }
-
-    #[test]
-    fn pending_episodes_round_trip() {
-        let rep = EpisodeReport {
-            outcome: crate::env::Outcome::Win,
-            steps: 2,
-            episode_return: 1.25,
-            mean_accumulated_reward: 0.1,
-            bha: 0.3,
-            facing_angle: 0.4,
-        };
-        let a = Trajectory {
-            episode: 8,
-            obs: vec![1.0, 2.0, 3.0, 4.0],
-            actions: vec![0.5, -0.5],
-            rewards: vec![0.1, 0.2],
-            terminated: true,
-            final_obs: vec![5.0, 6.0],
-            report: rep,
-        };
-        let b = Trajectory {
-            episode: 9,
-            terminated: false,
-            ..a.clone()
-        };
-        let mut t = TensorMap::default();
-        let json = save_pending(&mut t, &[a.clone(), b.clone()], 2, 1);
-        let json: serde_json::Value =
-            serde_json::from_str(&serde_json::to_string(&json).unwrap()).unwrap();
-        assert_eq!(load_pending(&mut t, &json, 2, 1).unwrap(), vec![a, b]);
     }
 }

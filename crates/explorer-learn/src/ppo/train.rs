@@ -1,0 +1,321 @@
+//! The PPO training loop: batches of whole episodes played side by side, one batched policy
+//! evaluation per step, rows written in episode order, the update when a batch is complete,
+//! and checkpoints that store the finished episodes of an unfinished batch.
+
+use super::{Objective, Ppo, PpoConfig};
+use crate::LearnError;
+use crate::checkpoint::TensorMap;
+use crate::common::{Agent, derive_seed};
+use crate::env::{Environment, EpisodeSummary};
+use crate::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
+use crate::runner::{EpisodeRow, RunLog, TrainOptions, TrainSummary, episode_report};
+use rand_chacha::ChaCha8Rng;
+use std::collections::BTreeMap;
+
+/// An episode being played in one environment slot.
+struct Playing {
+    rng: ChaCha8Rng,
+    traj: Trajectory,
+}
+
+/// The PPO training loop (see [`crate::session::train`] for the contract).
+///
+/// Batch `b` holds training episodes `[bK, bK + K)`, `K = episodes_per_batch`; episode `e`
+/// plays in slot `e − bK` with its own exploration generator, and every step evaluates the
+/// policy on one `[K, obs]` matrix (idle slots are zero rows), so an episode's trajectory
+/// depends only on the policy and on `e`. Rows are written in episode order as soon as
+/// they are complete, and the update runs when the batch's last episode is written. A
+/// checkpoint stores the finished episodes of the unfinished batch; episodes still running
+/// when a session stops are dropped and replayed identically by `--resume`.
+pub fn train<E: Environment + Send>(
+    make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
+    cfg: &PpoConfig,
+    objective: Objective,
+    opts: &TrainOptions,
+    on_episode: &mut dyn FnMut(&EpisodeRow),
+) -> Result<TrainSummary, LearnError> {
+    let k = cfg.episodes_per_batch;
+    let mut envs = (0..k).map(make_env).collect::<Result<Vec<E>, _>>()?;
+    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
+    let mut ppo = Ppo::new(
+        cfg.clone(),
+        objective,
+        obs_dim,
+        act_dim,
+        crate::common::stream_rng(opts.seed, 0),
+    )?;
+    let (mut log, restored) = RunLog::open(opts)?;
+    let mut pending = Vec::new();
+    if let Some((mut t, json)) = restored {
+        ppo.load(&mut t, &json["agent"])?;
+        pending = load_pending(&mut t, &json["pending"], obs_dim, act_dim)?;
+    }
+    let session_end = opts.stop_after.map_or(opts.episodes, |n| {
+        (log.state.episode + n).min(opts.episodes)
+    });
+    let u = k as u64;
+    let mut stopped = false;
+    while log.state.episode < session_end && !stopped {
+        let batch_start = log.state.episode / u * u;
+        let play_end = (batch_start + u).min(session_end);
+        let mut slots: Vec<Option<Playing>> = (0..k).map(|_| None).collect();
+        for e in log.state.episode..play_end {
+            let s = (e - batch_start) as usize;
+            slots[s] = Some(start_episode(&mut envs[s], opts.seed, e)?);
+        }
+        let mut done: BTreeMap<u64, Trajectory> = BTreeMap::new();
+        let mut x = vec![0.0f32; k * obs_dim];
+        // Every episode of the batch starts here, with a fresh recurrent state.
+        let mut h = vec![0.0f32; k * ppo.state_dim()];
+        while slots.iter().any(Option::is_some) {
+            if log.time_up(opts) {
+                stopped = true;
+                break;
+            }
+            for t in step_slots(&mut envs, &mut slots, &ppo, &mut x, &mut h)? {
+                done.insert(t.episode, t);
+            }
+            while let Some(t) = done.remove(&log.state.episode) {
+                log.state.total_steps += t.len() as u64;
+                let row = log.row(t.report, ppo.updates, ppo.last);
+                log.write(&row)?;
+                on_episode(&row);
+                pending.push(t);
+                if pending.len() == k {
+                    // The batch's first episode: how far the run had come when it began.
+                    let first = pending[0].episode as f64;
+                    ppo.update(&pending, first / opts.episodes.max(1) as f64);
+                    pending.clear();
+                }
+                if log.checkpoint_due(opts) {
+                    save_checkpoint(&mut log, &ppo, &pending)?;
+                }
+            }
+        }
+    }
+    if stopped {
+        save_checkpoint(&mut log, &ppo, &pending)?;
+    }
+    log.finish(ppo.updates)
+}
+
+/// One step of every playing slot with one batched policy evaluation (`x` is the `[K, obs]`
+/// scratch matrix, idle slots zero rows); returns the episodes that ended.
+fn step_slots<E: Environment>(
+    envs: &mut [E],
+    slots: &mut [Option<Playing>],
+    ppo: &Ppo,
+    x: &mut [f32],
+    h: &mut [f32],
+) -> Result<Vec<Trajectory>, LearnError> {
+    let (k, od, ad) = (slots.len(), ppo.obs_dim, ppo.act_dim);
+    for (s, slot) in slots.iter().enumerate() {
+        let row = &mut x[s * od..(s + 1) * od];
+        match slot {
+            Some(_) => row.copy_from_slice(envs[s].observation()),
+            None => row.fill(0.0),
+        }
+    }
+    let (means, log_std) = ppo.policy(x.to_vec(), k, h);
+    let mut finished = Vec::new();
+    for (s, slot) in slots.iter_mut().enumerate() {
+        let Some(p) = slot else { continue };
+        let raw = sample_action(&means[s * ad..(s + 1) * ad], &log_std, &mut p.rng);
+        p.traj.obs.extend_from_slice(envs[s].observation());
+        let step = envs[s].step(&clip_action(&raw))?;
+        p.traj.actions.extend_from_slice(&raw);
+        p.traj.rewards.push(step.reward as f32);
+        if step.done() {
+            let mut p = slot.take().expect("playing");
+            p.traj.terminated = step.terminated;
+            p.traj.final_obs = envs[s].observation().to_vec();
+            p.traj.report = episode_report(&step)?;
+            finished.push(p.traj);
+        }
+    }
+    Ok(finished)
+}
+
+/// A new episode `episode` of the run seeded `seed` in `env`: reset, with its own
+/// exploration generator.
+fn start_episode<E: Environment>(
+    env: &mut E,
+    seed: u64,
+    episode: u64,
+) -> Result<Playing, LearnError> {
+    env.reset(derive_seed(seed, episode))?;
+    Ok(Playing {
+        rng: episode_rng(seed, episode),
+        traj: Trajectory {
+            episode,
+            obs: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            terminated: false,
+            final_obs: Vec::new(),
+            report: EpisodeSummary {
+                outcome: crate::env::Outcome::Miss,
+                steps: 0,
+                episode_return: 0.0,
+                mean_accumulated_reward: 0.0,
+                bha: 0.0,
+                facing_angle: 0.0,
+                steps_in_range: 0,
+                min_distance: 0.0,
+            },
+        },
+    })
+}
+
+/// Throughput of PPO on `envs` (one per slot): samples per second of collecting one batch of
+/// whole episodes, and of the update on it, over `batches` batches (after one warm-up).
+pub fn bench<E: Environment>(
+    envs: &mut [E],
+    cfg: &PpoConfig,
+    objective: Objective,
+    batches: usize,
+) -> Result<(f64, f64, u64), LearnError> {
+    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
+    let mut ppo = Ppo::new(
+        cfg.clone(),
+        objective,
+        obs_dim,
+        act_dim,
+        crate::common::stream_rng(0, 0),
+    )?;
+    let k = envs.len();
+    let mut x = vec![0.0f32; k * obs_dim];
+    let (mut collect_s, mut update_s, mut samples) = (0.0, 0.0, 0u64);
+    for b in 0..=batches {
+        let t = std::time::Instant::now();
+        let mut slots = Vec::with_capacity(k);
+        for (s, env) in envs.iter_mut().enumerate() {
+            slots.push(Some(start_episode(env, 0, (b * k + s) as u64)?));
+        }
+        let mut batch = Vec::new();
+        let mut h = vec![0.0f32; k * ppo.state_dim()];
+        while slots.iter().any(Option::is_some) {
+            batch.extend(step_slots(envs, &mut slots, &ppo, &mut x, &mut h)?);
+        }
+        let collected = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        ppo.update(&batch, 0.0);
+        if b > 0 {
+            collect_s += collected;
+            update_s += t.elapsed().as_secs_f64();
+            samples += batch.iter().map(|t| t.len() as u64).sum::<u64>();
+        }
+    }
+    Ok((
+        samples as f64 / collect_s,
+        samples as f64 / update_s,
+        samples,
+    ))
+}
+
+fn save_checkpoint(log: &mut RunLog, ppo: &Ppo, pending: &[Trajectory]) -> Result<(), LearnError> {
+    let mut t = TensorMap::default();
+    let agent = ppo.save(&mut t);
+    let pending = save_pending(&mut t, pending, ppo.obs_dim, ppo.act_dim);
+    log.save(
+        &t,
+        serde_json::json!({ "agent": agent, "pending": pending }),
+    )
+}
+
+/// Stores the finished episodes of an unfinished batch as `pending.*` tensors plus JSON.
+pub(crate) fn save_pending(
+    t: &mut TensorMap,
+    pending: &[Trajectory],
+    obs_dim: usize,
+    act_dim: usize,
+) -> serde_json::Value {
+    let steps: usize = pending.iter().map(Trajectory::len).sum();
+    let cat = |f: fn(&Trajectory) -> &[f32]| -> Vec<f32> {
+        pending.iter().flat_map(|p| f(p).iter().copied()).collect()
+    };
+    t.insert("pending.obs", vec![steps, obs_dim], cat(|p| &p.obs));
+    t.insert("pending.actions", vec![steps, act_dim], cat(|p| &p.actions));
+    t.insert("pending.rewards", vec![steps], cat(|p| &p.rewards));
+    t.insert(
+        "pending.final_obs",
+        vec![pending.len(), obs_dim],
+        cat(|p| &p.final_obs),
+    );
+    serde_json::json!(
+        pending
+            .iter()
+            .map(|p| serde_json::json!({
+                "episode": p.episode, "steps": p.len(), "terminated": p.terminated,
+                "report": p.report,
+            }))
+            .collect::<Vec<_>>()
+    )
+}
+
+/// Inverse of [`save_pending`].
+pub(crate) fn load_pending(
+    t: &mut TensorMap,
+    json: &serde_json::Value,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Result<Vec<Trajectory>, LearnError> {
+    let bad = || LearnError::Checkpoint("bad `pending` episodes".into());
+    let list = json.as_array().ok_or_else(bad)?;
+    let (obs, actions) = (t.take("pending.obs")?, t.take("pending.actions")?);
+    let (rewards, finals) = (t.take("pending.rewards")?, t.take("pending.final_obs")?);
+    let mut out = Vec::with_capacity(list.len());
+    let mut at = 0;
+    for (i, p) in list.iter().enumerate() {
+        let len = p["steps"].as_u64().ok_or_else(bad)? as usize;
+        out.push(Trajectory {
+            episode: p["episode"].as_u64().ok_or_else(bad)?,
+            obs: obs[at * obs_dim..(at + len) * obs_dim].to_vec(),
+            actions: actions[at * act_dim..(at + len) * act_dim].to_vec(),
+            rewards: rewards[at..at + len].to_vec(),
+            terminated: p["terminated"].as_bool().ok_or_else(bad)?,
+            final_obs: finals[i * obs_dim..(i + 1) * obs_dim].to_vec(),
+            report: serde_json::from_value(p["report"].clone()).map_err(|_| bad())?,
+        });
+        at += len;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pending_episodes_round_trip() {
+        let rep = EpisodeSummary {
+            outcome: crate::env::Outcome::Win,
+            steps: 2,
+            episode_return: 1.25,
+            mean_accumulated_reward: 0.1,
+            bha: 0.3,
+            facing_angle: 0.4,
+            steps_in_range: 0,
+            min_distance: 0.0,
+        };
+        let a = Trajectory {
+            episode: 8,
+            obs: vec![1.0, 2.0, 3.0, 4.0],
+            actions: vec![0.5, -0.5],
+            rewards: vec![0.1, 0.2],
+            terminated: true,
+            final_obs: vec![5.0, 6.0],
+            report: rep,
+        };
+        let b = Trajectory {
+            episode: 9,
+            terminated: false,
+            ..a.clone()
+        };
+        let mut t = TensorMap::default();
+        let json = save_pending(&mut t, &[a.clone(), b.clone()], 2, 1);
+        let json: serde_json::Value =
+            serde_json::from_str(&serde_json::to_string(&json).unwrap()).unwrap();
+        assert_eq!(load_pending(&mut t, &json, 2, 1).unwrap(), vec![a, b]);
+    }
+}
