@@ -62,6 +62,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
     let mut agent = session::load_agent(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
     let trained_episodes = runner::trained_episodes(&args.run).map_err(learn_err)?;
+    let policy_episode = session::selected_episode(&args.run).unwrap_or(trained_episodes);
     let reports = runner::with_threads(args.threads, || {
         if args.random {
             runner::evaluate_random(&mut env, args.episodes, args.seed)
@@ -117,6 +118,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             ),
             ("preset", json!(cfg.preset)),
             ("trained_episodes", json!(trained_episodes)),
+            ("policy_episode", json!(policy_episode)),
             ("explore", json!(args.explore)),
         ] {
             out.insert(key.to_string(), value);
@@ -131,8 +133,13 @@ pub fn run(args: EvalArgs) -> Result<()> {
         } else {
             cfg.learn.algo().to_string()
         };
+        let kept = if policy_episode == trained_episodes {
+            String::new()
+        } else {
+            format!(", the policy of episode {policy_episode} kept on validation games")
+        };
         println!(
-            "{} ({:?} preset, {} training episodes): level {}, reward {}, bodies {}, {} test episodes from seed {}",
+            "{} ({:?} preset, {} training episodes{kept}): level {}, reward {}, bodies {}, {} test episodes from seed {}",
             who,
             cfg.preset,
             trained_episodes,

@@ -842,6 +842,7 @@ fn train_and_test(
         search_bonus: spec.search_bonus,
         decision: spec.decision,
         win_bonus: spec.win_bonus,
+        validation: None,
         recipe: None,
     };
     write_json_atomic(&run_dir.join(CONFIG_FILE), &run_config)?;

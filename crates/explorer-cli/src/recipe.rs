@@ -13,6 +13,7 @@
 use anyhow::Result;
 use explorer_learn::decision::{ActionFrame, RewardScale};
 use explorer_learn::preset::{Algo, Preset};
+use explorer_learn::session::Validation;
 
 use crate::usage::usage;
 
@@ -63,6 +64,36 @@ pub struct Recipe {
     pub actions: ActionFrame,
     /// Training episodes.
     pub episodes: u64,
+    /// Validate every this many training episodes (0: no checkpoint selection).
+    pub validate_every: u64,
+    /// Validation games each time.
+    pub validation_games: u64,
+}
+
+/// The seed of the validation games of checkpoint selection (neither a training nor the
+/// default test seed: the evaluation stream is salted by it).
+pub const VALIDATION_SEED: u64 = 4242;
+
+impl Recipe {
+    /// The checkpoint selection of this recipe with the command line's overrides
+    /// (`--validate-every 0` turns it off).
+    pub fn validation(&self, every: Option<u64>, games: Option<u64>) -> Result<Option<Validation>> {
+        let every = every.unwrap_or(self.validate_every);
+        let games = games.unwrap_or(self.validation_games);
+        if every == 0 {
+            return Ok(None);
+        }
+        if games == 0 {
+            return Err(usage(
+                "--validation-games must be at least 1 (or --validate-every 0)",
+            ));
+        }
+        Ok(Some(Validation {
+            every,
+            games,
+            seed: VALIDATION_SEED,
+        }))
+    }
 }
 
 impl Recipe {
@@ -75,11 +106,13 @@ impl Recipe {
                 preset: Preset::Fast,
                 obs: "pos,vel,ahead,track,time",
                 search_bonus: 10.0,
-                win_bonus: 0.0,
+                win_bonus: 200.0,
                 decision_interval_s: Some(1.0),
                 reward_scale: RewardScale::Second,
                 actions: ActionFrame::Velocity,
                 episodes: 5000,
+                validate_every: 500,
+                validation_games: 300,
             },
             RecipeName::Paper => Self {
                 name,
@@ -92,6 +125,8 @@ impl Recipe {
                 reward_scale: RewardScale::Cycle,
                 actions: ActionFrame::World,
                 episodes: 7500,
+                validate_every: 0,
+                validation_games: 300,
             },
         }
     }

@@ -11,7 +11,7 @@ use explorer_learn::decision::DecisionConfig;
 use explorer_learn::game::LearnerSide;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, TrainOptions};
-use explorer_learn::session;
+use explorer_learn::session::{self, Validation};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -79,6 +79,14 @@ pub struct TrainArgs {
     /// (heading and elevation relative to the flight direction). Default: the recipe's.
     #[arg(long)]
     actions: Option<String>,
+    /// Keep the best checkpoint on validation games: validate every this many training
+    /// episodes (0: never, the last checkpoint is the policy). Default: the recipe's (ours:
+    /// 500; paper: 0).
+    #[arg(long, value_name = "EPISODES")]
+    validate_every: Option<u64>,
+    /// Validation games each time (default: the recipe's, 300).
+    #[arg(long, value_name = "GAMES")]
+    validation_games: Option<u64>,
     /// Training episodes in total (the paper trains 7,500; default: the recipe's).
     #[arg(long)]
     episodes: Option<u64>,
@@ -160,6 +168,9 @@ pub struct RunConfig {
     /// The learner's extra reward on the ramming step (0: none; `explorer_learn::game`).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub win_bonus: f64,
+    /// Checkpoint selection on validation games (none: the last checkpoint is the policy).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation: Option<Validation>,
     /// The recipe the defaults came from (`explorer train --recipe`; none for runs of
     /// `explorer experiment` and of versions before recipes).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -234,6 +245,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
             ("--decision-interval", args.decision_interval.is_some()),
             ("--reward-scale", args.reward_scale.is_some()),
             ("--actions", args.actions.is_some()),
+            ("--validate-every", args.validate_every.is_some()),
+            ("--validation-games", args.validation_games.is_some()),
         ];
         let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
         if !named.is_empty() {
@@ -293,6 +306,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 },
             },
             win_bonus: check_search_bonus(args.win_bonus.unwrap_or(recipe.win_bonus))?,
+            validation: recipe.validation(args.validate_every, args.validation_games)?,
             recipe: Some(recipe.name),
         }
     };
@@ -343,8 +357,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let mut recent: VecDeque<bool> = VecDeque::new();
     let mut last = (0u64, 0.0f64);
     let algo = run.learn.algo();
+    let validation = run.validation;
     let summary = runner::with_threads(args.threads, || {
-        session::train(&make_env, &run.learn, &opts, &mut |row| {
+        let mut on_episode = |row: &explorer_learn::runner::EpisodeRow| {
             if bar.position() == 0 {
                 bar.set_position(row.episode);
                 last = (row.total_steps - row.report.steps as u64, row.wall_s);
@@ -362,11 +377,22 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 rate
             ));
             bar.inc(1);
-        })
+        };
+        match &validation {
+            Some(v) => session::train_validated(&make_env, &run.learn, &opts, v, &mut on_episode),
+            None => session::train(&make_env, &run.learn, &opts, &mut on_episode),
+        }
     })
     .map_err(learn_err)?
     .map_err(learn_err)?;
     bar.finish_and_clear();
+    if let Some(e) = session::selected_episode(&args.out) {
+        eprintln!(
+            "kept the policy of episode {e} (best on {} validation games; {})",
+            validation.map_or(0, |v| v.games),
+            session::VALIDATION_FILE
+        );
+    }
     eprintln!(
         "trained {} episodes ({} steps, {} updates) in {:.1} s this session; run folder {}",
         summary.episodes,

@@ -215,6 +215,22 @@ pub fn apply_walls(position: &mut DVec3, velocity: &mut DVec3) -> (WallContact, 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn relative_actions_turn_from_the_flight_direction_and_wrap() {
+        let east = DVec3::X;
+        assert_eq!(relative_action([0.0, 0.0], east), [0.0, 0.0]);
+        assert_eq!(relative_action([0.5, 0.0], east), [0.5, 0.0]);
+        assert_eq!(relative_action([0.0, 1.0], east), [0.0, 1.0]);
+        // Heading 0.9π turned by 0.2π wraps to −0.9π; pitch saturates at the vertical.
+        let d = direction(0.9 * PI, 0.25 * PI);
+        let a = relative_action([0.2, 0.8], d);
+        assert!((a[0] + 0.9).abs() < 1e-12 && a[1] == 1.0, "{a:?}");
+        // The desired direction of the result is the flight direction turned as asked.
+        let u = desired_direction(relative_action([-0.25, -0.5], east));
+        let want = direction(-0.25 * PI, -0.25 * PI);
+        assert!((u - want).length() < 1e-12, "{u:?} vs {want:?}");
+    }
     use crate::config::GameConfig;
 
     const G: f64 = 0.0098;

@@ -381,3 +381,43 @@ fn the_goal_block_searches_until_a_track_then_homes() {
     assert_eq!(o[6..9], o[0..3], "goal = target with a track");
     assert_ne!(o[6..9], o[3..6]);
 }
+
+/// The `ahead` block (issue 13): with the station 2 km straight ahead and tracked, the aim
+/// point is the fix on it, seen dead ahead; `fix` and `aim` give its offset, and before
+/// any track `aim` points at the coverage memory's target.
+#[test]
+fn ahead_sees_the_fix_straight_ahead_and_aim_falls_back_to_the_coverage_target() {
+    let config = GameConfig {
+        observation: explorer_game::ObsSpec::parse("ahead,fix,aim,cover").unwrap(),
+        ..level0(CollisionMode::Swept)
+    };
+    let ucav = MapPoint::new(0.0, 0.0, 4.25);
+    // Far away first: no track, aim = cover.
+    let env = env_with(
+        config.clone(),
+        ucav,
+        [0.0, 0.0],
+        MapPoint::new(7.0, 7.0, 4.25),
+    );
+    let o = env.observation().to_vec();
+    assert_eq!(o.len(), 13);
+    assert_eq!(
+        &o[7..10],
+        &o[10..13],
+        "aim is the coverage target before a track"
+    );
+    // The station 2.3 km ahead: after one step the track exists and the fix is near it.
+    let mut env = env_with(config, ucav, [0.0, 0.0], MapPoint::new(2.3, 0.0, 4.25));
+    let t = env.step([0.0, 0.0]).unwrap();
+    assert!(t.info.track);
+    let o = env.observation().to_vec();
+    let unit = (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]).sqrt();
+    assert!((unit - 1.0).abs() < 1e-5, "{o:?}");
+    assert!(o[0] > 0.9, "dead ahead: {o:?}");
+    assert!((o[3] - 2.0 / 15.0).abs() < 0.03, "about 2 km on: {o:?}");
+    assert_eq!(
+        &o[4..7],
+        &o[7..10],
+        "aim is the fix once the station has been seen"
+    );
+}

@@ -6,15 +6,20 @@
 //! the one entry point for every algorithm.
 //!
 //! Tensors and reverse-mode autograd come from burn 0.22 on its Flex CPU backend
-//! (docs/DECISIONS.md). The learners see the game only through [`env::Environment`]; the
-//! adapter lives in [`game`].
+//! (docs/DECISIONS.md) for DDPG, SAC and A3C; PPO's small networks are written out on the
+//! host ([`host`], [`gru`]), checked against burn's autodiff in tests. The learners see the
+//! game only through [`env::Environment`]; the adapter lives in [`game`], the decision
+//! interval in [`decision`].
 //!
-//! Code map: [`session`] (train / load any algorithm), [`nn`] (networks), [`optim`] (Adam,
-//! shared RMSProp, clipping, soft update), [`dist`] (tanh and Gaussian heads), [`replay`]
-//! (memory, bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings,
-//! the [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian
-//! policy, GAE, trajectories), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`runner`] (the replay
-//! loop, the run folder, evaluation), [`checkpoint`] (files), [`preset`] (named settings).
+//! Code map: [`session`] (train / load any algorithm), [`nn`] (networks), [`host`] (host
+//! MLPs and Adam), [`gru`] (the recurrent policy's GRU), [`optim`] (Adam, shared RMSProp,
+//! clipping, soft update), [`dist`] (tanh and Gaussian heads), [`replay`] (memory,
+//! bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings, the
+//! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian policy,
+//! GAE, trajectories), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`runner`] (the replay loop, the
+//! run folder, evaluation), [`checkpoint`] (files), [`preset`] (named settings), [`game`]
+//! (the game as an environment, the learner side), [`decision`] (held actions, reward scale,
+//! action frame).
 #![deny(missing_docs)]
 
 pub mod a3c;

@@ -418,8 +418,14 @@ fn truncate_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
 
 /// Restores only the agent (networks) from a run's checkpoint, for evaluation.
 pub fn load_agent(run: &Path, agent: &mut dyn Agent) -> Result<u64, LearnError> {
-    let dir = run.join(CHECKPOINT_DIR);
-    let found = checkpoint::find_checkpoint(&dir)
+    load_agent_from(&run.join(CHECKPOINT_DIR), agent)
+}
+
+/// Loads the checkpoint folder `dir` (a run's `checkpoint/` or `policy/`) into `agent`;
+/// returns its episode count.
+pub fn load_agent_from(dir: &Path, agent: &mut dyn Agent) -> Result<u64, LearnError> {
+    let run = dir;
+    let found = checkpoint::find_checkpoint(dir)
         .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", run.display())))?;
     let (mut tensors, json) = checkpoint::load(&found)?;
     agent.load(&mut tensors, &json["agent"])?;

@@ -13,6 +13,7 @@
 
 use crate::LearnError;
 use crate::a3c::{self, A3c};
+use crate::checkpoint;
 use crate::common::{Agent, stream_rng};
 use crate::env::Environment;
 use crate::nn::Devices;
@@ -20,6 +21,7 @@ use crate::ppo::{self, Objective, Ppo};
 use crate::preset::AlgoConfig;
 use crate::runner::{self, EpisodeRow, TrainOptions, TrainSummary};
 use std::path::Path;
+use std::time::Instant;
 
 /// Trains any algorithm of `learn` with environments built by `make_env(slot)` (slot = env
 /// index in a batch or A3C worker index), writing `metrics.csv` and `checkpoint/` into
@@ -70,16 +72,208 @@ pub fn train<E: Environment + Send>(
     }
 }
 
-/// The trained agent of a run folder (deterministic `act(obs, false)` for evaluation).
+/// Checkpoint selection on validation games (ours, issue 13): every `every` training
+/// episodes the frozen, deterministic policy plays `games` validation games (seeded by
+/// `seed` through the evaluation stream's salt, so they are neither training nor test games),
+/// and the best checkpoint so far is kept as the run's policy (`policy/`), which
+/// [`load_agent`] then loads. The deterministic policy's win rate drifts while the
+/// exploring one stays at its best (docs/RESULTS.md); this keeps the best one.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Validation {
+    /// Training episodes between validations.
+    pub every: u64,
+    /// Validation games each time.
+    pub games: u64,
+    /// Seed of the validation games.
+    pub seed: u64,
+}
+
+impl Validation {
+    /// Checks the settings (errors name the field).
+    pub fn validate(&self) -> Result<(), LearnError> {
+        if self.every == 0 {
+            return Err(LearnError::config(
+                "validation.every",
+                "must be at least 1 episode",
+            ));
+        }
+        if self.games == 0 {
+            return Err(LearnError::config(
+                "validation.games",
+                "must be at least 1 game",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The validation log of a run folder (one row per validation).
+pub const VALIDATION_FILE: &str = "validation.csv";
+const VALIDATION_HEADER: &str = "episode,games,wr,tr,mean_steps,mean_return,best,eval_s";
+
+/// [`train`] with checkpoint selection on validation games ([`Validation`]): the run is
+/// trained in segments of `validation.every` episodes (a resumed run equals an
+/// uninterrupted one, so the segments change nothing of the training), and after each the
+/// checkpoint is validated; the best (highest validation WR, then fewest steps) is copied to
+/// `policy/`. `validation.csv` logs every validation; a resumed run continues it.
+pub fn train_validated<E: Environment + Send>(
+    make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
+    learn: &AlgoConfig,
+    opts: &TrainOptions,
+    validation: &Validation,
+    on_episode: &mut dyn FnMut(&EpisodeRow),
+) -> Result<TrainSummary, LearnError> {
+    validation.validate()?;
+    let log_path = opts.out.join(VALIDATION_FILE);
+    let mut log = if opts.resume {
+        std::fs::read_to_string(&log_path).unwrap_or_default()
+    } else {
+        String::new()
+    };
+    if log.is_empty() {
+        log = format!("{VALIDATION_HEADER}\n");
+    }
+    // The best so far: (wr, −mean steps) of the rows marked best.
+    let mut best: Option<(f64, f64)> = None;
+    let mut validated = 0u64;
+    for row in log.lines().skip(1) {
+        let f: Vec<&str> = row.split(',').collect();
+        let bad =
+            || LearnError::Checkpoint(format!("{}: malformed row `{row}`", log_path.display()));
+        let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad);
+        validated = validated.max(num(0)? as u64);
+        if f.get(6) == Some(&"1") {
+            best = Some((num(2)?, -num(4)?));
+        }
+    }
+    let start = Instant::now();
+    let mut done = if opts.resume {
+        runner::trained_episodes(&opts.out)?
+    } else {
+        0
+    };
+    let first = done;
+    let mut summary = None;
+    loop {
+        // Validate a checkpoint that a killed session left unvalidated, then train on.
+        if done > validated && (done % validation.every == 0 || done == opts.episodes) {
+            let t = Instant::now();
+            let mut env = make_env(0)?;
+            let mut agent =
+                load_checkpoint_agent(learn, env.obs_dim(), env.action_dim(), &opts.out)?;
+            let r = runner::EvalSummary::of(&runner::evaluate_agent(
+                &mut env,
+                agent.as_mut(),
+                validation.games,
+                validation.seed,
+            )?);
+            let key = (r.wr, -r.mean_steps);
+            let better = best.is_none_or(|b| key > b);
+            if better {
+                best = Some(key);
+                let (tensors, state) = checkpoint::load(
+                    &checkpoint::find_checkpoint(&opts.out.join(runner::CHECKPOINT_DIR))
+                        .ok_or_else(|| LearnError::Checkpoint("no checkpoint to keep".into()))?,
+                )?;
+                checkpoint::save_atomic(&opts.out.join(POLICY_DIR), &tensors, &state)?;
+            }
+            log.push_str(&format!(
+                "{done},{},{},{},{},{},{},{:.3}\n",
+                validation.games,
+                r.wr,
+                r.tr,
+                r.mean_steps,
+                r.mean_return,
+                u8::from(better),
+                t.elapsed().as_secs_f64()
+            ));
+            write_atomic(&log_path, log.as_bytes())?;
+            validated = done;
+        }
+        if done >= opts.episodes {
+            break;
+        }
+        let target = ((done / validation.every + 1) * validation.every).min(opts.episodes);
+        let stop_after = opts.stop_after.map(|n| n.saturating_sub(done - first));
+        if stop_after == Some(0) {
+            break;
+        }
+        let seg = TrainOptions {
+            episodes: target,
+            resume: opts.resume || done > 0,
+            time_limit_s: opts
+                .time_limit_s
+                .map(|l| (l - start.elapsed().as_secs_f64()).max(0.0)),
+            stop_after,
+            ..opts.clone()
+        };
+        let s = train(make_env, learn, &seg, on_episode)?;
+        let finished = s.episodes;
+        summary = Some(s);
+        if finished < target {
+            break; // stopped by the time limit or stop_after
+        }
+        done = finished;
+    }
+    match summary {
+        Some(s) => Ok(TrainSummary {
+            session_s: start.elapsed().as_secs_f64(),
+            ..s
+        }),
+        None => Ok(TrainSummary {
+            episodes: done,
+            total_steps: 0,
+            updates: 0,
+            session_s: start.elapsed().as_secs_f64(),
+        }),
+    }
+}
+
+/// The run folder's selected policy ([`train_validated`]); [`load_agent`] prefers it to the
+/// last checkpoint.
+pub const POLICY_DIR: &str = "policy";
+
+/// The training episode of a run folder's selected policy, if it has one.
+pub fn selected_episode(run_dir: &Path) -> Option<u64> {
+    let dir = checkpoint::find_checkpoint(&run_dir.join(POLICY_DIR))?;
+    let text = std::fs::read_to_string(dir.join(checkpoint::STATE_FILE)).ok()?;
+    serde_json::from_str::<serde_json::Value>(&text).ok()?["episode"].as_u64()
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
+    let tmp = path.with_extension("csv.tmp");
+    std::fs::write(&tmp, bytes).map_err(|e| LearnError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
+}
+
+/// The trained agent of a run folder (deterministic `act(obs, false)` for evaluation): its
+/// selected policy (`policy/`, [`train_validated`]) when it has one, else its last
+/// checkpoint.
 pub fn load_agent(
     learn: &AlgoConfig,
     obs_dim: usize,
     act_dim: usize,
     run_dir: &Path,
 ) -> Result<Box<dyn Agent>, LearnError> {
+    let mut agent = fresh_agent(learn, obs_dim, act_dim)?;
+    let policy = run_dir.join(POLICY_DIR);
+    if checkpoint::find_checkpoint(&policy).is_some() {
+        runner::load_agent_from(&policy, agent.as_mut())?;
+    } else {
+        runner::load_agent(run_dir, agent.as_mut())?;
+    }
+    Ok(agent)
+}
+
+/// An untrained agent of `learn`, to load a checkpoint into.
+fn fresh_agent(
+    learn: &AlgoConfig,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Result<Box<dyn Agent>, LearnError> {
     learn.validate()?;
     let (rng, dev) = (stream_rng(0, 0), Devices::flex());
-    let mut agent: Box<dyn Agent> = match learn {
+    let agent: Box<dyn Agent> = match learn {
         AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => learn.build(obs_dim, act_dim, rng, dev)?,
         AlgoConfig::PpoKl(c) => Box::new(Ppo::new(
             c.ppo.clone(),
@@ -99,6 +293,17 @@ pub fn load_agent(
         )?),
         AlgoConfig::A3c(c) => Box::new(A3c::new(c.clone(), obs_dim, act_dim, rng, dev)?),
     };
+    Ok(agent)
+}
+
+/// The agent of the run folder's last checkpoint (not its selected policy).
+fn load_checkpoint_agent(
+    learn: &AlgoConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    run_dir: &Path,
+) -> Result<Box<dyn Agent>, LearnError> {
+    let mut agent = fresh_agent(learn, obs_dim, act_dim)?;
     runner::load_agent(run_dir, agent.as_mut())?;
     Ok(agent)
 }

@@ -1,11 +1,13 @@
 //! Learning tests on the game's homing task (issues 3 and 4): level 0, `facing` reward (R′,
-//! Eq. 9), the UCAV spawned 1–2.5 km from the station. Each learner, trained through
-//! `session::train` with a fixed seed on a budget of well under 2 minutes on 2 cores, must
-//! reach a test win rate at least 5 times the Random agent's on the same 200 episodes.
+//! Eq. 9), the UCAV spawned 1–2.5 km from the station, and the recipe's learner-side win bonus
+//! (+200 on the ramming step: under R′ with γ = 0.99 circling the station facing it pays as
+//! much as ramming it, issue 13). Each learner, trained through `session::train` with a fixed
+//! seed on a budget of well under 2 minutes on 2 cores, must reach a test win rate at least 5
+//! times the Random agent's on the same 200 episodes.
 
 use explorer_game::{GameConfig, Level, RewardKind, SpawnRule};
 use explorer_learn::LearnError;
-use explorer_learn::game::GameEnv;
+use explorer_learn::game::{GameEnv, LearnerSide};
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, EvalSummary, TrainOptions};
 use explorer_learn::session;
@@ -52,8 +54,14 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
         stop_after: None,
         time_limit_s: None,
     };
+    let side = LearnerSide {
+        win_bonus: 200.0,
+        ..LearnerSide::default()
+    };
     let make_env = |_slot: usize| {
-        GameEnv::new(&homing()).map_err(|e| LearnError::config("game", e.to_string()))
+        GameEnv::new(&homing())
+            .map(|e| e.with_learner_side(&side))
+            .map_err(|e| LearnError::config("game", e.to_string()))
     };
     let t = Instant::now();
     let s = runner::with_threads(1, || {

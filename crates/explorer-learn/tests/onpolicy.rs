@@ -212,3 +212,62 @@ fn ppo_is_the_same_on_one_thread_and_on_two() {
         }
     }
 }
+
+/// Checkpoint selection on validation games (issue 13): a run stopped mid-way and resumed
+/// writes the same `validation.csv` (but its timing column) and keeps the same policy as an
+/// uninterrupted one; the kept policy is the best validated checkpoint.
+#[test]
+fn validated_runs_resume_exactly_and_keep_the_best_checkpoint() {
+    use explorer_learn::session::{self, Validation};
+    let cfg = config(Algo::PpoClip, 1);
+    let v = Validation {
+        every: 8,
+        games: 20,
+        seed: 3,
+    };
+    let (a, c) = (dir("val-a"), dir("val-c"));
+    for d in [&a, &c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    let run = |opts: &TrainOptions| {
+        runner::with_threads(1, || {
+            session::train_validated(&toy, &cfg, opts, &v, &mut |_| {}).unwrap()
+        })
+        .unwrap()
+        .episodes
+    };
+    assert_eq!(run(&options(&a, 30)), 30);
+    let stopped = TrainOptions {
+        stop_after: Some(13),
+        ..options(&c, 30)
+    };
+    assert_eq!(run(&stopped), 13);
+    let resumed = TrainOptions {
+        resume: true,
+        ..options(&c, 30)
+    };
+    assert_eq!(run(&resumed), 30);
+    let log = |d: &Path| -> Vec<String> {
+        std::fs::read_to_string(d.join(session::VALIDATION_FILE))
+            .unwrap()
+            .lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
+    };
+    assert_eq!(log(&a), log(&c));
+    assert_eq!(log(&a).len(), 1 + 4, "header + episodes 8, 16, 24, 30");
+    assert_eq!(csv_without_wall(&a), csv_without_wall(&c));
+    // The kept policy is the row marked best last, and it is what load_agent plays.
+    let best = log(&a)
+        .iter()
+        .skip(1)
+        .filter(|r| r.split(',').nth(6) == Some("1"))
+        .last()
+        .map(|r| r.split(',').next().unwrap().parse::<u64>().unwrap())
+        .unwrap();
+    assert_eq!(session::selected_episode(&a), Some(best));
+    assert_eq!(evaluate(&cfg, &a), evaluate(&cfg, &c));
+    for d in [a, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

@@ -47,3 +47,20 @@ def test_intervals_that_are_not_whole_cycles_are_refused(bad) -> None:
 def test_an_unknown_reward_scale_is_refused() -> None:
     with pytest.raises(ValueError, match="reward_scale.*cycle.*second"):
         gym.make("Explorer-v0", reward_scale="minute")
+
+
+def test_velocity_actions_are_relative_to_the_flight_direction() -> None:
+    """``actions="velocity"``: (0, 0) flies straight on; (0.5, 0) asks for the heading a
+    quarter turn to the left of the current one, which the world-frame action says directly."""
+    rel = gym.make("Explorer-v0", obs="pos,vel", actions="velocity").unwrapped
+    world = gym.make("Explorer-v0", obs="pos,vel").unwrapped
+    for env in (rel, world):
+        env.reset(seed=3, options={"ucav": (0, 0, 4), "heading": (0.3, 0.0), "station": (6, 6, 4)})
+    obs, *_ = rel.step(np.zeros(2, np.float32))
+    np.testing.assert_allclose(obs[3:6], [np.cos(0.3), np.sin(0.3), 0.0], atol=1e-6)
+    rel.reset(seed=3, options={"ucav": (0, 0, 4), "heading": (0.3, 0.0), "station": (6, 6, 4)})
+    a, *_ = rel.step(np.array([0.5, 0.0], np.float32))
+    b, *_ = world.step(np.array([(0.3 + np.pi / 2) / np.pi, 0.0]))
+    np.testing.assert_allclose(a, b, atol=1e-6)
+    with pytest.raises(ValueError, match="actions.*world.*velocity"):
+        gym.make("Explorer-v0", actions="body")
