@@ -261,8 +261,7 @@ fn validated_runs_resume_exactly_and_keep_the_best_checkpoint() {
     let best = log(&a)
         .iter()
         .skip(1)
-        .filter(|r| r.split(',').nth(6) == Some("1"))
-        .last()
+        .rfind(|r| r.split(',').nth(6) == Some("1"))
         .map(|r| r.split(',').next().unwrap().parse::<u64>().unwrap())
         .unwrap();
     assert_eq!(session::selected_episode(&a), Some(best));
