@@ -353,7 +353,13 @@ fn stats<'a>(reports: impl IntoIterator<Item = &'a EpisodeSummary>) -> EvalSumma
     EvalSummary::of(&reports.into_iter().copied().collect::<Vec<_>>())
 }
 
-fn list<T>(s: &str, what: &str, parse: impl Fn(&str) -> Result<T>) -> Result<Vec<T>> {
+/// A comma-separated list of `--{what}`, each value parsed; a value given twice is refused
+/// (it would make two cells of one folder run at once).
+fn list<T: PartialEq + std::fmt::Debug>(
+    s: &str,
+    what: &str,
+    parse: impl Fn(&str) -> Result<T>,
+) -> Result<Vec<T>> {
     let items: Vec<T> = s
         .split(',')
         .filter(|t| !t.trim().is_empty())
@@ -362,6 +368,13 @@ fn list<T>(s: &str, what: &str, parse: impl Fn(&str) -> Result<T>) -> Result<Vec
         .map_err(|e| usage(format!("--{what}: {e:#}")))?;
     if items.is_empty() {
         return Err(usage(format!("--{what} needs at least one value")));
+    }
+    for (i, x) in items.iter().enumerate() {
+        if items[..i].contains(x) {
+            return Err(usage(format!(
+                "--{what} {s}: {x:?} is given twice; give each value once"
+            )));
+        }
     }
     Ok(items)
 }
@@ -413,7 +426,7 @@ impl ExperimentSpec {
         } else {
             algos
         };
-        let mut algos = list(algos, "algos", |t| Ok(Player::parse(t)?.name()))?;
+        let algos = list(algos, "algos", |t| Ok(Player::parse(t)?.name()))?;
         let seeds = list(seeds, "seeds", |t| {
             t.parse::<u64>()
                 .map_err(|_| anyhow::anyhow!("`{t}` is not a seed (a whole number)"))
@@ -449,13 +462,6 @@ impl ExperimentSpec {
         };
         Bodies::preset(&args.bodies)
             .map_err(|e| usage(format!("--bodies {}: {}", args.bodies, e.message)))?;
-        let dedup = |v: &mut Vec<String>| {
-            let mut seen = std::collections::HashSet::new();
-            v.retain(|x| seen.insert(x.clone()));
-        };
-        let mut rewards = rewards;
-        dedup(&mut rewards);
-        dedup(&mut algos);
         let spec = ExperimentSpec {
             levels,
             rewards,

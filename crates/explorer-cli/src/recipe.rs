@@ -106,7 +106,7 @@ impl Recipe {
                 preset: Preset::Fast,
                 obs: "pos,vel,ahead,track,time",
                 search_bonus: 10.0,
-                win_bonus: 200.0,
+                win_bonus: 0.0,
                 decision_interval_s: Some(1.0),
                 reward_scale: RewardScale::Second,
                 actions: ActionFrame::Velocity,

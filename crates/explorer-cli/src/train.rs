@@ -108,6 +108,11 @@ pub struct TrainArgs {
     /// game and learner options given here; --episodes may extend the run).
     #[arg(long)]
     resume: bool,
+    /// Start afresh in an --out that already holds a run: delete its config.json,
+    /// metrics.csv, validation.csv, checkpoint/ and policy/ first (without it such a folder
+    /// is refused, so that no run is overwritten by mistake).
+    #[arg(long, conflicts_with = "resume")]
+    overwrite: bool,
     /// Write a checkpoint every this many episodes (and at the end).
     #[arg(long, default_value_t = 100)]
     checkpoint_every: u64,
@@ -122,6 +127,54 @@ pub struct TrainArgs {
     /// Curriculum: spawn the UCAV at most this far from the station (km).
     #[arg(long, requires = "spawn_min_km")]
     spawn_max_km: Option<f64>,
+}
+
+/// What a run folder holds that a fresh run would replace.
+const RUN_FILES: [&str; 8] = [
+    CONFIG_FILE,
+    runner::METRICS_FILE,
+    session::VALIDATION_FILE,
+    runner::CHECKPOINT_DIR,
+    "checkpoint.old",
+    "checkpoint.tmp",
+    session::POLICY_DIR,
+    crate::grid::RUN_GRID_MODEL,
+];
+
+/// Refuses a folder that already holds a run, or with `overwrite` deletes the run's files
+/// (and says which).
+fn clear_run_folder(dir: &Path, overwrite: bool) -> Result<()> {
+    let found: Vec<&str> = RUN_FILES
+        .iter()
+        .copied()
+        .filter(|f| dir.join(f).exists())
+        .collect();
+    if found.is_empty() {
+        return Ok(());
+    }
+    if !overwrite {
+        return Err(usage(format!(
+            "{} already holds a training run ({}): continue it with --resume, or pass \
+             --overwrite to delete those and start afresh",
+            dir.display(),
+            found.join(", ")
+        )));
+    }
+    for f in &found {
+        let p = dir.join(f);
+        let r = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+        r.with_context(|| format!("cannot delete {}", p.display()))?;
+    }
+    eprintln!(
+        "--overwrite: deleted {} in {}",
+        found.join(", "),
+        dir.display()
+    );
+    Ok(())
 }
 
 /// Parses `--decision-interval`: `cycle` (every cycle) or a number of seconds.
@@ -234,6 +287,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         return Err(usage("--episodes must be at least 1"));
     }
     let recipe = Recipe::of(args.recipe.parse()?);
+    if !args.resume {
+        clear_run_folder(&args.out, args.overwrite)?;
+    }
     let mut run = if args.resume {
         let given = [
             ("--algo", args.algo.is_some()),

@@ -267,6 +267,15 @@ fn bad_experiment_options_exit_2_with_a_clear_message() {
             vec!["--algos", "ddpg,ppo-clip", "--set", "clip_epsilon=0.1"],
             "ddpg has no setting `clip_epsilon`",
         ),
+        // Issue 17, item 3: a value given twice would run two cells in one folder.
+        (vec!["--levels", "0,0"], "--levels 0,0: 0 is given twice"),
+        (vec!["--seeds", "1,2,1"], "given twice"),
+        (vec!["--algos", "random,random"], "given twice"),
+        (vec!["--rewards", "facing,pure,facing"], "given twice"),
+        (
+            vec!["--decision-interval", "0.15", "--levels", "3"],
+            "--decision-interval at level 3",
+        ),
     ] {
         let mut all = vec!["experiment", "--out", d];
         if !args.contains(&"--algos") {

@@ -303,3 +303,65 @@ fn the_recipe_learns_to_win_in_seconds() {
     );
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Issue 17, items 1 and 2: a folder that holds a run is not overwritten by a new `train`
+/// without `--overwrite` (which says what it deletes); a `config.json` whose network sizes do
+/// not match the checkpoint is refused by eval, resume and render with a message that names
+/// the tensor, both shapes and the checkpoint folder — never a panic.
+#[test]
+fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
+    for algo in ["ppo-clip", "ddpg"] {
+        let out = run_dir(&format!("guard-{algo}"));
+        assert!(train(algo, &out, "3", &[]).status.success());
+        let before = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+        let o = train(algo, &out, "3", &["--threads", "1"]);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("already holds a training run") && err.contains("--overwrite"),
+            "{err}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(out.join("metrics.csv")).unwrap(),
+            before
+        );
+
+        // Edit the network size in config.json: every load refuses it clearly.
+        let path = out.join("config.json");
+        let mut cfg: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        cfg["learn"]["hidden"] = serde_json::json!([32, 32]);
+        std::fs::write(&path, serde_json::to_string(&cfg).unwrap()).unwrap();
+        let dir = out.to_str().unwrap();
+        for args in [
+            vec!["eval", "--run", dir, "--episodes", "1"],
+            vec!["train", "--resume", "--episodes", "4", "--out", dir],
+            vec![
+                "render",
+                "--policy",
+                dir,
+                "--step",
+                "1",
+                "--out",
+                "/tmp/never.png",
+            ],
+        ] {
+            let o = explorer(&args);
+            let err = String::from_utf8_lossy(&o.stderr).to_string();
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+            assert!(
+                err.contains("has shape") && err.contains("32]") && err.contains("checkpoint"),
+                "{args:?}: {err}"
+            );
+        }
+
+        let o = train(algo, &out, "3", &["--overwrite"]);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(o.status.success(), "{err}");
+        assert!(
+            err.contains("--overwrite: deleted") && err.contains("checkpoint"),
+            "{err}"
+        );
+        let _ = std::fs::remove_dir_all(out);
+    }
+}

@@ -550,7 +550,9 @@ pub fn train<E: Environment + Send>(
     )?;
     let (mut log, restored) = RunLog::open(opts)?;
     if let Some((mut t, json)) = restored {
-        a3c.load(&mut t, &json["agent"])?;
+        a3c.load(&mut t, &json["agent"]).map_err(|e| {
+            crate::runner::in_checkpoint(&opts.out.join(crate::runner::CHECKPOINT_DIR), e)
+        })?;
     }
     let session_end = opts.stop_after.map_or(opts.episodes, |n| {
         (log.state.episode + n).min(opts.episodes)

@@ -33,6 +33,22 @@ impl TensorMap {
             .ok_or_else(|| LearnError::Checkpoint(format!("tensor `{name}` missing")))
     }
 
+    /// Removes tensor `name`, with an error naming it when it is missing or its shape is not
+    /// `shape` (a checkpoint of other network sizes or another observation).
+    pub fn take_shaped(&mut self, name: &str, shape: &[usize]) -> Result<Vec<f32>, LearnError> {
+        let (got, data) = self
+            .tensors
+            .remove(name)
+            .ok_or_else(|| LearnError::Checkpoint(format!("tensor `{name}` missing")))?;
+        if got != shape || data.len() != shape.iter().product::<usize>() {
+            return Err(LearnError::Checkpoint(format!(
+                "tensor `{name}` has shape {got:?}, the settings need {shape:?} (a checkpoint of \
+                 other network sizes: check `hidden` and the observation in config.json)"
+            )));
+        }
+        Ok(data)
+    }
+
     /// Writes the map as a safetensors file.
     pub fn save(&self, path: &Path) -> Result<(), LearnError> {
         self.save_with_metadata(path, None)
@@ -175,9 +191,11 @@ pub fn load_net(
     dev: &Devices,
 ) -> Result<Option<Adam>, LearnError> {
     let names = net.param_names();
+    let shapes: Vec<[usize; 2]> = net.params().iter().map(|p| p.dims()).collect();
     let host = names
         .iter()
-        .map(|p| t.take(&format!("{name}.{p}")))
+        .zip(&shapes)
+        .map(|(p, s)| t.take_shaped(&format!("{name}.{p}"), s))
         .collect::<Result<Vec<_>, _>>()?;
     let device = if net.params()[0].is_autodiff() {
         &dev.grad
@@ -190,11 +208,13 @@ pub fn load_net(
         Some((cfg, steps)) => {
             let m = names
                 .iter()
-                .map(|p| t.take(&format!("{name}.{p}.adam_m")))
+                .zip(&shapes)
+                .map(|(p, s)| t.take_shaped(&format!("{name}.{p}.adam_m"), s))
                 .collect::<Result<Vec<_>, _>>()?;
             let v = names
                 .iter()
-                .map(|p| t.take(&format!("{name}.{p}.adam_v")))
+                .zip(&shapes)
+                .map(|(p, s)| t.take_shaped(&format!("{name}.{p}.adam_v"), s))
                 .collect::<Result<Vec<_>, _>>()?;
             Ok(Some(Adam::from_host(cfg, net, steps, m, v, &dev.plain)))
         }

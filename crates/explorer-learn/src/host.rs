@@ -291,24 +291,13 @@ impl HostMlp {
 }
 
 /// Removes tensor `name` from `t`, with an error naming it and both shapes when its shape is
-/// not `[rows, cols]` (a checkpoint of another network size).
+/// not `[rows, cols]` ([`TensorMap::take_shaped`]).
 pub fn take_shaped(
     t: &mut TensorMap,
     name: &str,
-    &[rows, cols]: &[usize; 2],
+    shape: &[usize; 2],
 ) -> Result<Vec<f32>, LearnError> {
-    let (shape, data) = t
-        .tensors
-        .remove(name)
-        .ok_or_else(|| LearnError::Checkpoint(format!("tensor `{name}` missing")))?;
-    let want = [rows, cols];
-    if shape != want || data.len() != rows * cols {
-        return Err(LearnError::Checkpoint(format!(
-            "tensor `{name}` has shape {shape:?}, the settings need {want:?} (a checkpoint of \
-             other network sizes: check `hidden` and the observation in config.json)"
-        )));
-    }
-    Ok(data)
+    t.take_shaped(name, shape)
 }
 
 /// Adam over host parameter buffers: the same update as [`crate::optim::Adam`], in `f32`.

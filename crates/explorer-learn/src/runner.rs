@@ -116,7 +116,9 @@ pub fn train<E: Environment>(
 ) -> Result<TrainSummary, LearnError> {
     let (mut log, restored) = RunLog::open(opts)?;
     if let Some((mut tensors, json)) = restored {
-        agent.load(&mut tensors, &json["agent"])?;
+        agent
+            .load(&mut tensors, &json["agent"])
+            .map_err(|e| in_checkpoint(&opts.out.join(CHECKPOINT_DIR), e))?;
         restore_memory(memory, &mut tensors, &json["memory"])?;
     }
     let mut session_episodes = 0;
@@ -428,8 +430,18 @@ pub fn load_agent_from(dir: &Path, agent: &mut dyn Agent) -> Result<u64, LearnEr
     let found = checkpoint::find_checkpoint(dir)
         .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", run.display())))?;
     let (mut tensors, json) = checkpoint::load(&found)?;
-    agent.load(&mut tensors, &json["agent"])?;
+    agent
+        .load(&mut tensors, &json["agent"])
+        .map_err(|e| in_checkpoint(&found, e))?;
     Ok(json["episode"].as_u64().unwrap_or(0))
+}
+
+/// A checkpoint error with the checkpoint folder it came from.
+pub(crate) fn in_checkpoint(dir: &Path, e: LearnError) -> LearnError {
+    match e {
+        LearnError::Checkpoint(m) => LearnError::Checkpoint(format!("{}: {m}", dir.display())),
+        other => other,
+    }
 }
 
 /// Training episodes behind a run folder's checkpoint.

@@ -47,7 +47,9 @@ pub fn train<E: Environment + Send>(
     let (mut log, restored) = RunLog::open(opts)?;
     let mut pending = Vec::new();
     if let Some((mut t, json)) = restored {
-        ppo.load(&mut t, &json["agent"])?;
+        ppo.load(&mut t, &json["agent"]).map_err(|e| {
+            crate::runner::in_checkpoint(&opts.out.join(crate::runner::CHECKPOINT_DIR), e)
+        })?;
         pending = load_pending(&mut t, &json["pending"], obs_dim, act_dim)?;
     }
     let session_end = opts.stop_after.map_or(opts.episodes, |n| {
