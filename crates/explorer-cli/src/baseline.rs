@@ -8,7 +8,7 @@ use serde_json::json;
 
 use crate::game_args::GameArgs;
 use crate::rates_report::{print_rates, rates_json};
-use crate::usage::usage;
+use crate::usage::{check_threads, usage};
 
 /// Options of `explorer baseline`.
 #[derive(Args, Debug)]
@@ -40,9 +40,7 @@ pub fn run(args: BaselineArgs) -> Result<()> {
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if threads == 0 {
-        return Err(usage("--threads must be at least 1"));
-    }
+    check_threads("--threads", threads)?;
     let config = args.game.config(ObsSpec::paper());
     let settings = config.resolve()?;
     let (name, expert) = match args.policy.as_str() {

@@ -47,9 +47,14 @@ pub fn run(cmd: BenchCommand) -> Result<()> {
 }
 
 fn env(args: EnvBenchArgs) -> Result<()> {
-    if args.envs == 0 || args.threads == 0 {
-        return Err(usage("--envs and --threads must be at least 1"));
+    if args.envs == 0 || args.envs > crate::usage::MAX_ENVS {
+        return Err(usage(format!(
+            "--envs {}: give 1 to {} environments (about 1 KB each)",
+            args.envs,
+            crate::usage::MAX_ENVS
+        )));
     }
+    crate::usage::check_threads("--threads", args.threads)?;
     if !(args.seconds.is_finite() && args.seconds > 0.0) {
         return Err(usage("--seconds must be a positive number"));
     }

@@ -53,10 +53,12 @@ pub struct BenchLearnArgs {
 
 /// Run `explorer bench-learn`.
 pub fn run(args: BenchLearnArgs) -> Result<()> {
-    if args.threads == 0 || args.updates == 0 || args.obs_dim == 0 {
-        return Err(usage(
-            "--threads, --updates and --obs-dim must be at least 1",
-        ));
+    if args.updates == 0 || args.obs_dim == 0 {
+        return Err(usage("--updates and --obs-dim must be at least 1"));
+    }
+    crate::usage::check_threads("--threads", args.threads)?;
+    if let Some(w) = args.workers {
+        crate::usage::check_threads("--workers", w)?;
     }
     let algo: Algo = args.algo.parse().map_err(learn_err)?;
     let preset: Preset = args.preset.parse().map_err(learn_err)?;

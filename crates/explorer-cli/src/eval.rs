@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 use crate::rates_report::{print_rates, rates_json};
 use crate::train::{RunConfig, learn_err};
-use crate::usage::usage;
+use crate::usage::{check_threads, usage};
 
 /// Options of `explorer eval`.
 #[derive(Args, Debug)]
@@ -53,9 +53,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if args.episodes == 0 {
         return Err(usage("--episodes must be at least 1"));
     }
-    if args.threads == 0 {
-        return Err(usage("--threads must be at least 1"));
-    }
+    check_threads("--threads", args.threads)?;
     let cfg = RunConfig::load(&args.run)?;
     let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
     let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.learner_side())?;

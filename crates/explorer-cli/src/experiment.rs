@@ -575,9 +575,7 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     let jobs = args
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    if jobs == 0 {
-        return Err(usage("--jobs must be at least 1"));
-    }
+    crate::usage::check_threads("--jobs", jobs)?;
     if args.max_minutes.is_some_and(|m| m.is_nan() || m <= 0.0) {
         return Err(usage("--max-minutes must be positive"));
     }

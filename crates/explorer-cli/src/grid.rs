@@ -298,9 +298,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
     if args.steps == 0 {
         return Err(usage("--steps must be at least 1"));
     }
-    if args.threads == 0 {
-        return Err(usage("--threads must be at least 1"));
-    }
+    crate::usage::check_threads("--threads", args.threads)?;
     let mut model = if args.resume {
         load_model(&args.out)?
     } else {

@@ -280,9 +280,7 @@ pub fn learn_err(e: LearnError) -> anyhow::Error {
 
 /// Run `explorer train`.
 pub fn run(args: TrainArgs) -> Result<()> {
-    if args.threads == 0 {
-        return Err(usage("--threads must be at least 1"));
-    }
+    crate::usage::check_threads("--threads", args.threads)?;
     if args.episodes == Some(0) {
         return Err(usage("--episodes must be at least 1"));
     }
@@ -368,8 +366,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     };
     if let Some(w) = args.workers {
         match &mut run.learn {
-            AlgoConfig::A3c(a) if w > 0 => a.workers = w,
-            AlgoConfig::A3c(_) => return Err(usage("--workers must be at least 1")),
+            AlgoConfig::A3c(a) => a.workers = crate::usage::check_threads("--workers", w)?,
             other => {
                 return Err(usage(format!(
                     "--workers applies to a3c only, not {}",

@@ -21,6 +21,30 @@ pub fn usage(message: impl Into<String>) -> anyhow::Error {
     anyhow::Error::new(UsageError(message.into()))
 }
 
+/// Threads (or A3C workers) per core that a command may ask for: more only slows a run down
+/// and, far more, takes the machine down.
+pub const THREADS_PER_CORE: usize = 4;
+
+/// Checks a thread or worker count `n` given as `flag`: at least 1 and at most
+/// [`THREADS_PER_CORE`] per core of this machine, with an error that names the limit.
+pub fn check_threads(flag: &str, n: usize) -> anyhow::Result<usize> {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let max = THREADS_PER_CORE * cores;
+    if n == 0 {
+        return Err(usage(format!("{flag} must be at least 1")));
+    }
+    if n > max {
+        return Err(usage(format!(
+            "{flag} {n}: at most {max} on this machine ({THREADS_PER_CORE} per core, {cores} \
+             cores); more threads than cores make a run slower, not faster"
+        )));
+    }
+    Ok(n)
+}
+
+/// The most environments one batch may hold (about 1 KB each: 1 GB).
+pub const MAX_ENVS: usize = 1_000_000;
+
 /// Print `err` and choose the exit code.
 pub fn report(err: anyhow::Error) -> ExitCode {
     let broken_pipe = err.chain().any(|cause| {

@@ -365,3 +365,29 @@ fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
         let _ = std::fs::remove_dir_all(out);
     }
 }
+
+/// Issue 17, item 5: thread, worker and environment counts are bounded, with errors that
+/// name the limit (no abort, no machine-wide thread storm).
+#[test]
+fn thread_worker_and_environment_counts_are_bounded() {
+    let out = run_dir("limits");
+    let d = out.to_str().unwrap();
+    for args in [
+        vec!["train", "--threads", "100000", "--out", d],
+        vec!["train", "--algo", "a3c", "--workers", "100000", "--out", d],
+        vec!["eval", "--run", d, "--threads", "100000"],
+        vec!["bench", "env", "--envs", "100000000"],
+        vec!["bench", "env", "--threads", "100000"],
+        vec!["baseline", "--threads", "100000"],
+        vec!["experiment", "--jobs", "100000", "--out", d],
+    ] {
+        let o = explorer(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains("at most") || err.contains("1 to 1000000"),
+            "{args:?}: {err}"
+        );
+        assert!(!out.exists(), "{args:?} wrote into {d}");
+    }
+}

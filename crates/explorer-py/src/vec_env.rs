@@ -72,6 +72,20 @@ impl PyVecEnv {
             spawn_distance,
         }
         .config()?;
+        // Bounds, so that a typo cannot take the machine down (issue 17): about 1 KB an
+        // environment, and a few threads per core.
+        const MAX_ENVS: usize = 1_000_000;
+        if num_envs == 0 || num_envs > MAX_ENVS {
+            return Err(value_error(format!(
+                "invalid argument `num_envs`: {num_envs}; give 1 to {MAX_ENVS} environments (about 1 KB each)"
+            )));
+        }
+        let max_threads = 4 * std::thread::available_parallelism().map_or(1, |c| c.get());
+        if threads > max_threads {
+            return Err(value_error(format!(
+                "invalid argument `threads`: {threads}; at most {max_threads} on this machine (4 per core)"
+            )));
+        }
         let inner = VecEnv::new(&config, num_envs, seed, threads)
             .map_err(|e| value_error(format!("invalid argument `{}`: {}", e.field, e.message)))?;
         Ok(Self {

@@ -127,3 +127,17 @@ def test_vector_reset_options_are_refused() -> None:
         VectorEnv(2).reset(seed=[1, 2, 3])
     # The list Gymnasium's own vector envs derive from one seed is accepted.
     np.testing.assert_array_equal(VectorEnv(2).reset(seed=[4, 5])[0], VectorEnv(2).reset(seed=4)[0])
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(num_envs=10**8), r"`num_envs`.*1 to 1000000"),
+        (dict(num_envs=2**62), r"`num_envs`"),
+        (dict(num_envs=4, threads=100000), r"`threads`.*at most"),
+    ],
+)
+def test_vector_env_sizes_are_bounded(kwargs: dict, message: str) -> None:
+    """Issue 17: a huge batch or thread count is a ValueError, never an abort."""
+    with pytest.raises(ValueError, match=message):
+        VectorEnv(**kwargs)
