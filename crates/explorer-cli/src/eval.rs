@@ -56,7 +56,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     check_threads("--threads", args.threads)?;
     let cfg = RunConfig::load(&args.run)?;
     let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
-    let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.learner_side())?;
+    let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.side)?;
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
     let mut agent = session::load_agent(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
     let trained_episodes = runner::trained_episodes(&args.run).map_err(learn_err)?;

@@ -24,12 +24,11 @@ use explorer_game::{
 };
 use explorer_learn::LearnError;
 use explorer_learn::common::derive_seed;
-use explorer_learn::decision::DecisionConfig;
 use explorer_learn::env::{Environment, EpisodeSummary, Outcome};
 use explorer_learn::game::{GameEnv, LearnerSide};
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, EpisodeRow, EvalSummary, TrainOptions};
-use explorer_learn::session;
+use explorer_learn::session::{self, Validation};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -39,8 +38,8 @@ use std::time::Instant;
 
 use crate::files::{write_atomic, write_json_atomic};
 use crate::grid::TrainEnv;
-use crate::recipe::{Recipe, RecipeName};
-use crate::train::{CONFIG_FILE, RunConfig, check_search_bonus, is_zero, learn_err};
+use crate::recipe::{Recipe, RecipeArgs, RecipeName};
+use crate::train::{CONFIG_FILE, RunConfig, learn_err};
 use crate::usage::usage;
 
 /// The settings file of an experiment folder.
@@ -77,38 +76,12 @@ pub struct ExperimentArgs {
     /// train`'s default). Options given below override it.
     #[arg(long, default_value = "paper")]
     recipe: String,
-    /// Hyper-parameter preset of the learners: paper (Table 2) or fast (both recipes'
-    /// default).
-    #[arg(long)]
-    preset: Option<String>,
-    /// Exploration reward for the learners (ours): this much per 3 km search cell the radar
-    /// sweeps for the first time in an episode; metrics stay the game's reward. 0 = off
-    /// (both recipes' default).
-    #[arg(long)]
-    search_bonus: Option<f64>,
-    /// Extra reward for the learners on the ramming step (ours; metrics stay the game's).
-    /// 0 = off (both recipes' default).
-    #[arg(long)]
-    win_bonus: Option<f64>,
+    #[command(flatten)]
+    recipe_args: RecipeArgs,
     /// Replace one of the learners' preset settings, NAME=VALUE (repeatable; every learner
     /// of the experiment must have it), e.g. `--set gamma=0.99`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     settings: Vec<String>,
-    /// The learners decide once every this many seconds of game time and hold the action
-    /// in between (a whole multiple of every level's cycle), or `cycle` for every cycle.
-    /// The game and every metric stay the game's. Default: the recipe's (paper: cycle;
-    /// ours: 1 s).
-    #[arg(long, value_name = "SECONDS|cycle")]
-    decision_interval: Option<String>,
-    /// How the game's per-cycle rewards enter the learners' signal: cycle (as paid) or
-    /// second (weighted by τ / 1 s, events in full). Default: the recipe's (paper: cycle;
-    /// ours: second).
-    #[arg(long)]
-    reward_scale: Option<String>,
-    /// The frame of the learners' actions: world (the game's) or velocity (relative to the
-    /// flight direction). Default: the recipe's.
-    #[arg(long)]
-    actions: Option<String>,
     /// Body sizes: table1 (60 m cylinders) or reference (the released game's sprites, which
     /// the paper's numbers came from).
     #[arg(long, default_value = "table1")]
@@ -116,12 +89,6 @@ pub struct ExperimentArgs {
     /// Ramming test: swept or discrete.
     #[arg(long, default_value = "swept")]
     collision: CollisionMode,
-    /// The learners' observation blocks: `paper` (pos,vel,target: S_t(pre) of Eq. 8, the
-    /// paper's protocol) or a comma-separated list of pos, vel, target, track, time,
-    /// search, goal. Default: the recipe's (paper: paper; ours: pos,vel,goal,track,time).
-    /// The Random agent and the Expert do not read observations.
-    #[arg(long)]
-    obs: Option<String>,
     /// Seeds, comma-separated (one cell per seed).
     #[arg(long, default_value = "1")]
     seeds: String,
@@ -216,19 +183,16 @@ pub struct ExperimentSpec {
     /// The learners' observation (experiments before this field used `paper`).
     #[serde(default)]
     pub obs: ObsSpec,
-    /// The learners' search bonus per newly swept cell (0: none).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub search_bonus: f64,
     /// Settings replaced in every learner's preset (`NAME=VALUE`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub settings: Vec<String>,
-    /// The learners' decision interval and reward scale (default: every cycle, the game's
-    /// rewards).
-    #[serde(default, skip_serializing_if = "DecisionConfig::is_default")]
-    pub decision: DecisionConfig,
-    /// The learners' extra reward on the ramming step (0: none).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub win_bonus: f64,
+    /// What the learners' environment adds to the game (`search_bonus`, `win_bonus`,
+    /// `decision` in the file).
+    #[serde(flatten)]
+    pub side: LearnerSide,
+    /// Checkpoint selection on validation games (none: the last checkpoint is tested).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation: Option<Validation>,
     /// The recipe the defaults came from (experiments before recipes: `paper`).
     #[serde(default = "paper_recipe")]
     pub recipe: RecipeName,
@@ -440,11 +404,9 @@ impl ExperimentSpec {
             )));
         }
         let recipe = Recipe::of(args.recipe.parse()?);
-        let preset: Preset = match &args.preset {
-            Some(p) => p.parse().map_err(learn_err)?,
-            None => recipe.preset,
-        };
-        let obs_text = args.obs.as_deref().unwrap_or(recipe.obs);
+        let ra = &args.recipe_args;
+        let preset = ra.preset(&recipe)?;
+        let obs_text = ra.obs(&recipe);
         let obs = ObsSpec::parse(obs_text).map_err(|e| {
             usage(format!(
                 "--obs {obs_text}: {} (`explorer experiment` runs the game's own blocks; train \
@@ -452,14 +414,7 @@ impl ExperimentSpec {
                 e.message
             ))
         })?;
-        let interval_s = match &args.decision_interval {
-            Some(t) => crate::train::parse_decision_interval(t)?,
-            None => recipe.decision_interval_s,
-        };
-        let reward_scale = match &args.reward_scale {
-            Some(t) => t.parse().map_err(learn_err)?,
-            None => recipe.reward_scale,
-        };
+        let side = ra.learner_side(&recipe)?;
         Bodies::preset(&args.bodies)
             .map_err(|e| usage(format!("--bodies {}: {}", args.bodies, e.message)))?;
         let spec = ExperimentSpec {
@@ -475,16 +430,8 @@ impl ExperimentSpec {
             train_minutes: args.train_minutes,
             obs,
             settings: args.settings.clone(),
-            search_bonus: check_search_bonus(args.search_bonus.unwrap_or(recipe.search_bonus))?,
-            decision: DecisionConfig {
-                interval_s,
-                reward_scale,
-                actions: match &args.actions {
-                    Some(t) => t.parse().map_err(learn_err)?,
-                    None => recipe.actions,
-                },
-            },
-            win_bonus: check_search_bonus(args.win_bonus.unwrap_or(recipe.win_bonus))?,
+            side,
+            validation: ra.validation(&recipe)?,
             recipe: recipe.name,
             version: env!("CARGO_PKG_VERSION").to_string(),
         };
@@ -493,7 +440,8 @@ impl ExperimentSpec {
             let tau = Level::from_index(level)
                 .map_err(|e| anyhow::anyhow!(e.message))?
                 .tau();
-            spec.decision
+            spec.side
+                .decision
                 .cycles(tau)
                 .map_err(|e| usage(format!("--decision-interval at level {level}: {e}")))?;
         }
@@ -504,15 +452,6 @@ impl ExperimentSpec {
             }
         }
         Ok(spec)
-    }
-
-    /// What the learners' environment adds to the game.
-    pub fn learner_side(&self) -> LearnerSide {
-        LearnerSide {
-            search_bonus: self.search_bonus,
-            win_bonus: self.win_bonus,
-            decision: self.decision,
-        }
     }
 
     /// Every cell, reward-major (the order of Table 3).
@@ -843,10 +782,8 @@ fn train_and_test(
         checkpoint_every: opts.checkpoint_every,
         version: env!("CARGO_PKG_VERSION").to_string(),
         grid: false,
-        search_bonus: spec.search_bonus,
-        decision: spec.decision,
-        win_bonus: spec.win_bonus,
-        validation: None,
+        side: spec.side,
+        validation: spec.validation,
         recipe: None,
     };
     write_json_atomic(&run_dir.join(CONFIG_FILE), &run_config)?;
@@ -873,7 +810,7 @@ fn train_and_test(
     bar.set_message("test");
 
     // The frozen policy on the rest of the stream.
-    let mut env = TrainEnv::new(game, None, &spec.learner_side())?;
+    let mut env = TrainEnv::new(game, None, &spec.side)?;
     let obs_dim = env.obs_dim();
     let mut agent = session::load_agent(learn, obs_dim, 2, &run_dir).map_err(learn_err)?;
     let start = Instant::now();
@@ -911,12 +848,15 @@ fn train_learner(
     on_episode: &mut (dyn FnMut(&EpisodeRow) + Send),
 ) -> Result<runner::TrainSummary> {
     let make_env = |_slot: usize| {
-        TrainEnv::new(game, None, &spec.learner_side())
+        TrainEnv::new(game, None, &spec.side)
             .map_err(|e| LearnError::config("game", format!("{e:#}")))
     };
-    runner::with_threads(1, || session::train(&make_env, learn, opts, on_episode))
-        .map_err(learn_err)?
-        .map_err(learn_err)
+    runner::with_threads(1, || match &spec.validation {
+        Some(v) => session::train_validated(&make_env, learn, opts, v, on_episode),
+        None => session::train(&make_env, learn, opts, on_episode),
+    })
+    .map_err(learn_err)?
+    .map_err(learn_err)
 }
 
 /// The training rows of a run's `metrics.csv` as episode lines.

@@ -90,6 +90,7 @@ impl PolicyChoice {
                     );
                 }
                 let hold = cfg
+                    .side
                     .decision
                     .cycles(cfg.game.resolve()?.tau)
                     .map_err(crate::train::learn_err)?;
@@ -99,7 +100,7 @@ impl PolicyChoice {
                         agent,
                         hold,
                         action: [0.0; 2],
-                        relative: cfg.decision.actions
+                        relative: cfg.side.decision.actions
                             == explorer_learn::decision::ActionFrame::Velocity,
                     }),
                 })

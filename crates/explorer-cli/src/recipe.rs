@@ -11,7 +11,10 @@
 //!   Table 2's).
 
 use anyhow::Result;
+use clap::Args;
+use explorer_learn::decision::DecisionConfig;
 use explorer_learn::decision::{ActionFrame, RewardScale};
+use explorer_learn::game::LearnerSide;
 use explorer_learn::preset::{Algo, Preset};
 use explorer_learn::session::Validation;
 
@@ -129,5 +132,142 @@ impl Recipe {
                 validation_games: 300,
             },
         }
+    }
+}
+
+/// The options a recipe sets, as `explorer train` and `explorer experiment` take them: each
+/// one left out takes the recipe's value.
+#[derive(Args, Debug, Default)]
+pub struct RecipeArgs {
+    /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores). Default: the
+    /// recipe's (fast).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Observation blocks, e.g. `paper` (pos,vel,target) or a comma-separated list of pos,
+    /// vel, target, track, time, search, goal, cover, fix, aim, ahead (`explorer train`
+    /// also takes `grid`: pos,vel + 512 grid-cell features, Eq. 8, with --grid-model).
+    /// Default: the recipe's (ours: pos,vel,ahead,track,time; paper: paper).
+    #[arg(long)]
+    pub obs: Option<String>,
+    /// Exploration reward for the learner (ours): this much per 3 km search cell's worth of
+    /// newly searched area in an episode. Metrics stay the game's reward. 0 = off. Default:
+    /// the recipe's (ours: 10; paper: 0).
+    #[arg(long)]
+    pub search_bonus: Option<f64>,
+    /// Extra reward for the learner on the ramming step, beside the game's +100 (ours; the
+    /// metrics stay the game's). 0 = off (both recipes' default).
+    #[arg(long)]
+    pub win_bonus: Option<f64>,
+    /// Decide once every this many seconds of game time and hold the action in between (a
+    /// whole multiple of the level's cycle τ), or `cycle` for every cycle. The game, its
+    /// cycle and every metric stay the game's; the learner's transitions span the interval.
+    /// Default: the recipe's (ours: 1 s; paper: cycle).
+    #[arg(long, value_name = "SECONDS|cycle")]
+    pub decision_interval: Option<String>,
+    /// How the game's per-cycle rewards enter the learner's signal: cycle (as paid) or
+    /// second (escape and tracking weighted by τ / 1 s, events in full). Default: the
+    /// recipe's (ours: second; paper: cycle).
+    #[arg(long)]
+    pub reward_scale: Option<String>,
+    /// The frame of the learner's actions: world (the game's absolute direction) or velocity
+    /// (heading and elevation relative to the flight direction). Default: the recipe's (ours:
+    /// velocity; paper: world).
+    #[arg(long)]
+    pub actions: Option<String>,
+    /// Keep the best checkpoint on validation games: validate every this many training
+    /// episodes (0: never, the last checkpoint is the policy). Default: the recipe's (ours:
+    /// 500; paper: 0).
+    #[arg(long, value_name = "EPISODES")]
+    pub validate_every: Option<u64>,
+    /// Validation games each time (default: the recipe's, 300).
+    #[arg(long, value_name = "GAMES")]
+    pub validation_games: Option<u64>,
+}
+
+impl RecipeArgs {
+    /// The options given, by flag (for refusing them on `--resume`).
+    pub fn given(&self) -> Vec<&'static str> {
+        [
+            ("--preset", self.preset.is_some()),
+            ("--obs", self.obs.is_some()),
+            ("--search-bonus", self.search_bonus.is_some()),
+            ("--win-bonus", self.win_bonus.is_some()),
+            ("--decision-interval", self.decision_interval.is_some()),
+            ("--reward-scale", self.reward_scale.is_some()),
+            ("--actions", self.actions.is_some()),
+            ("--validate-every", self.validate_every.is_some()),
+            ("--validation-games", self.validation_games.is_some()),
+        ]
+        .into_iter()
+        .filter(|g| g.1)
+        .map(|g| g.0)
+        .collect()
+    }
+
+    /// The preset: the option's, else `recipe`'s.
+    pub fn preset(&self, recipe: &Recipe) -> Result<Preset> {
+        match &self.preset {
+            Some(p) => p.parse().map_err(crate::train::learn_err),
+            None => Ok(recipe.preset),
+        }
+    }
+
+    /// The observation text: the option's, else `recipe`'s.
+    pub fn obs<'a>(&'a self, recipe: &'a Recipe) -> &'a str {
+        self.obs.as_deref().unwrap_or(recipe.obs)
+    }
+
+    /// What the learner side adds to the game: the options', else `recipe`'s, validated.
+    pub fn learner_side(&self, recipe: &Recipe) -> Result<LearnerSide> {
+        let learn_err = crate::train::learn_err;
+        Ok(LearnerSide {
+            search_bonus: check_bonus(
+                "--search-bonus",
+                self.search_bonus.unwrap_or(recipe.search_bonus),
+            )?,
+            win_bonus: check_bonus("--win-bonus", self.win_bonus.unwrap_or(recipe.win_bonus))?,
+            decision: DecisionConfig {
+                interval_s: match &self.decision_interval {
+                    Some(t) => parse_decision_interval(t)?,
+                    None => recipe.decision_interval_s,
+                },
+                reward_scale: match &self.reward_scale {
+                    Some(t) => t.parse().map_err(learn_err)?,
+                    None => recipe.reward_scale,
+                },
+                actions: match &self.actions {
+                    Some(t) => t.parse().map_err(learn_err)?,
+                    None => recipe.actions,
+                },
+            },
+        })
+    }
+
+    /// The checkpoint selection: the options', else `recipe`'s.
+    pub fn validation(&self, recipe: &Recipe) -> Result<Option<Validation>> {
+        recipe.validation(self.validate_every, self.validation_games)
+    }
+}
+
+/// Checks a bonus given as `flag`: finite and ≥ 0.
+pub fn check_bonus(flag: &str, bonus: f64) -> Result<f64> {
+    if bonus.is_finite() && bonus >= 0.0 {
+        Ok(bonus)
+    } else {
+        Err(usage(format!(
+            "{flag} {bonus}: give a reward of 0 or more (0 turns it off)"
+        )))
+    }
+}
+
+/// Parses `--decision-interval`: `cycle` (every cycle) or a number of seconds.
+pub fn parse_decision_interval(text: &str) -> Result<Option<f64>> {
+    match text.trim() {
+        "cycle" => Ok(None),
+        t => t.parse::<f64>().map(Some).map_err(|_| {
+            usage(format!(
+                "--decision-interval {t}: give seconds of game time (e.g. 1 or 0.5) or `cycle`"
+            ))
+        }),
     }
 }

@@ -291,19 +291,29 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             format!(" with `{}`", spec.settings.join(" "))
         },
         spec.obs,
-        if spec.search_bonus > 0.0 {
+        if spec.side.search_bonus > 0.0 {
             format!(
                 ", search bonus {} per newly swept cell (training signal only)",
-                spec.search_bonus
+                spec.side.search_bonus
             )
         } else {
             String::new()
         },
-        match spec.decision.interval_s {
+        match spec.side.decision.interval_s {
             Some(s) => format!(
                 ", one decision every {s} s (the action held between; rewards per {} in the \
                  training signal)",
-                spec.decision.reward_scale.name()
+                spec.side.decision.reward_scale.name()
+            ),
+            None => String::new(),
+        } + if spec.side.decision.actions == explorer_learn::decision::ActionFrame::Velocity {
+            ", actions relative to the flight direction"
+        } else {
+            ""
+        } + &match spec.validation {
+            Some(v) => format!(
+                ", the best checkpoint on {} validation games every {} episodes tested",
+                v.games, v.every
             ),
             None => String::new(),
         },

@@ -7,7 +7,6 @@ use anyhow::{Context, Result};
 use clap::Args;
 use explorer_game::{GameConfig, SpawnRule};
 use explorer_learn::LearnError;
-use explorer_learn::decision::DecisionConfig;
 use explorer_learn::game::LearnerSide;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::runner::{self, TrainOptions};
@@ -17,7 +16,7 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 use crate::game_args::GameArgs;
-use crate::recipe::{Recipe, RecipeName};
+use crate::recipe::{Recipe, RecipeArgs, RecipeName};
 use crate::usage::usage;
 
 /// The run folder's configuration file.
@@ -38,55 +37,16 @@ pub struct TrainArgs {
     algo: Option<String>,
     #[command(flatten)]
     game: GameArgs,
-    /// Observation blocks, e.g. `paper` (pos,vel,target) or `pos,vel,target,track`, or
-    /// `grid` (pos,vel + 512 grid-cell features, Eq. 8; needs --grid-model). Default: the
-    /// recipe's (ours: pos,vel,goal,track,time; paper: paper).
-    #[arg(long)]
-    obs: Option<String>,
     /// Grid-cell model for `--obs grid` (a file of `explorer grid train`; copied into the
     /// run folder).
     #[arg(long)]
     grid_model: Option<PathBuf>,
-    /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores). Default: the
-    /// recipe's (ours: fast; paper: paper).
-    #[arg(long)]
-    preset: Option<String>,
-    /// Exploration reward for the learner (ours): this much per 3 km search cell the radar
-    /// sweeps for the first time in an episode. Metrics stay the game's reward. 0 = off
-    /// (the default of both recipes).
-    #[arg(long)]
-    search_bonus: Option<f64>,
-    /// Extra reward for the learner on the ramming step, beside the game's +100 (ours; the
-    /// metrics stay the game's). 0 = off. Default: the recipe's.
-    #[arg(long)]
-    win_bonus: Option<f64>,
     /// Replace one of the preset's settings, NAME=VALUE (repeatable; the names of
     /// config.json's `learn` object), e.g. `--set gamma=0.99 --set hidden=[128,128]`.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     settings: Vec<String>,
-    /// Decide once every this many seconds of game time and hold the action in between (a
-    /// whole multiple of the level's cycle τ), or `cycle` for every cycle. The game, its
-    /// cycle and every metric stay the game's; the learner's transitions span the interval.
-    /// Default: the recipe's (ours: 1 s; paper: cycle).
-    #[arg(long, value_name = "SECONDS|cycle")]
-    decision_interval: Option<String>,
-    /// How the game's per-cycle rewards enter the learner's signal: cycle (as paid) or
-    /// second (escape and tracking weighted by τ / 1 s, events in full). Default: the
-    /// recipe's (ours: second; paper: cycle).
-    #[arg(long)]
-    reward_scale: Option<String>,
-    /// The frame of the learner's actions: world (the game's absolute direction) or velocity
-    /// (heading and elevation relative to the flight direction). Default: the recipe's.
-    #[arg(long)]
-    actions: Option<String>,
-    /// Keep the best checkpoint on validation games: validate every this many training
-    /// episodes (0: never, the last checkpoint is the policy). Default: the recipe's (ours:
-    /// 500; paper: 0).
-    #[arg(long, value_name = "EPISODES")]
-    validate_every: Option<u64>,
-    /// Validation games each time (default: the recipe's, 300).
-    #[arg(long, value_name = "GAMES")]
-    validation_games: Option<u64>,
+    #[command(flatten)]
+    recipe_args: RecipeArgs,
     /// Training episodes in total (the paper trains 7,500; default: the recipe's).
     #[arg(long)]
     episodes: Option<u64>,
@@ -177,18 +137,6 @@ fn clear_run_folder(dir: &Path, overwrite: bool) -> Result<()> {
     Ok(())
 }
 
-/// Parses `--decision-interval`: `cycle` (every cycle) or a number of seconds.
-pub fn parse_decision_interval(text: &str) -> Result<Option<f64>> {
-    match text.trim() {
-        "cycle" => Ok(None),
-        t => t.parse::<f64>().map(Some).map_err(|_| {
-            usage(format!(
-                "--decision-interval {t}: give seconds of game time (e.g. 1 or 0.5) or `cycle`"
-            ))
-        }),
-    }
-}
-
 /// Everything that defines a run, saved as `config.json`.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RunConfig {
@@ -210,17 +158,12 @@ pub struct RunConfig {
     /// `grid-model.safetensors`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub grid: bool,
-    /// The learner's search bonus per newly swept search cell (0: the game's reward only;
-    /// `explorer_learn::game`).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub search_bonus: f64,
-    /// The learner's decision interval and reward scale (default: every cycle, the game's
-    /// rewards; `explorer_learn::decision`). Eval, render and watch replay it.
-    #[serde(default, skip_serializing_if = "DecisionConfig::is_default")]
-    pub decision: DecisionConfig,
-    /// The learner's extra reward on the ramming step (0: none; `explorer_learn::game`).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub win_bonus: f64,
+    /// What the learner side adds to the game: search and win bonuses, the decision
+    /// interval, reward scale and action frame (`search_bonus`, `win_bonus` and `decision`
+    /// in the file; defaults: none, every cycle, the game's rewards and actions). Eval,
+    /// render and watch replay it.
+    #[serde(flatten)]
+    pub side: LearnerSide,
     /// Checkpoint selection on validation games (none: the last checkpoint is the policy).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub validation: Option<Validation>,
@@ -230,33 +173,7 @@ pub struct RunConfig {
     pub recipe: Option<RecipeName>,
 }
 
-/// Whether a setting is zero (serde's `skip_serializing_if` for the search bonus).
-pub fn is_zero(x: &f64) -> bool {
-    *x == 0.0
-}
-
-/// Checks a `--search-bonus` value.
-pub fn check_search_bonus(bonus: f64) -> Result<f64> {
-    if bonus.is_finite() && bonus >= 0.0 {
-        Ok(bonus)
-    } else {
-        Err(usage(format!(
-            "--search-bonus {bonus}: give a reward of 0 or more per newly swept search cell \
-             (0 turns it off)"
-        )))
-    }
-}
-
 impl RunConfig {
-    /// What the run's learner environment adds to the game.
-    pub fn learner_side(&self) -> LearnerSide {
-        LearnerSide {
-            search_bonus: self.search_bonus,
-            win_bonus: self.win_bonus,
-            decision: self.decision,
-        }
-    }
-
     /// Reads `DIR/config.json`.
     pub fn load(dir: &Path) -> Result<Self> {
         let path = dir.join(CONFIG_FILE);
@@ -289,20 +206,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
         clear_run_folder(&args.out, args.overwrite)?;
     }
     let mut run = if args.resume {
-        let given = [
-            ("--algo", args.algo.is_some()),
-            ("--obs", args.obs.is_some()),
-            ("--preset", args.preset.is_some()),
-            ("--set", !args.settings.is_empty()),
-            ("--search-bonus", args.search_bonus.is_some()),
-            ("--win-bonus", args.win_bonus.is_some()),
-            ("--decision-interval", args.decision_interval.is_some()),
-            ("--reward-scale", args.reward_scale.is_some()),
-            ("--actions", args.actions.is_some()),
-            ("--validate-every", args.validate_every.is_some()),
-            ("--validation-games", args.validation_games.is_some()),
-        ];
-        let named: Vec<&str> = given.iter().filter(|g| g.1).map(|g| g.0).collect();
+        let mut named = args.recipe_args.given();
+        if args.algo.is_some() {
+            named.insert(0, "--algo");
+        }
+        if !args.settings.is_empty() {
+            named.push("--set");
+        }
         if !named.is_empty() {
             return Err(usage(format!(
                 "{} cannot change a run on --resume (its config.json is kept); start a new \
@@ -320,25 +230,15 @@ pub fn run(args: TrainArgs) -> Result<()> {
             Some(a) => a.parse().map_err(learn_err)?,
             None => recipe.algo,
         };
-        let preset: Preset = match &args.preset {
-            Some(p) => p.parse().map_err(learn_err)?,
-            None => recipe.preset,
-        };
-        let obs_text = args.obs.as_deref().unwrap_or(recipe.obs);
+        let ra = &args.recipe_args;
+        let preset = ra.preset(&recipe)?;
         let (obs, grid_model) =
-            crate::grid::resolve_obs(obs_text, args.grid_model.as_deref(), &args.out)?;
+            crate::grid::resolve_obs(ra.obs(&recipe), args.grid_model.as_deref(), &args.out)?;
         let mut game = args.game.config(obs);
         if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
             game.spawn = SpawnRule::Distance { min_km, max_km };
         }
-        let interval_s = match &args.decision_interval {
-            Some(t) => parse_decision_interval(t)?,
-            None => recipe.decision_interval_s,
-        };
-        let reward_scale = match &args.reward_scale {
-            Some(t) => t.parse().map_err(learn_err)?,
-            None => recipe.reward_scale,
-        };
+        let side = ra.learner_side(&recipe)?;
         RunConfig {
             game,
             learn: AlgoConfig::preset(algo, preset)
@@ -350,17 +250,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
             checkpoint_every: args.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: grid_model.is_some(),
-            search_bonus: check_search_bonus(args.search_bonus.unwrap_or(recipe.search_bonus))?,
-            decision: DecisionConfig {
-                interval_s,
-                reward_scale,
-                actions: match &args.actions {
-                    Some(t) => t.parse().map_err(learn_err)?,
-                    None => recipe.actions,
-                },
-            },
-            win_bonus: check_search_bonus(args.win_bonus.unwrap_or(recipe.win_bonus))?,
-            validation: recipe.validation(args.validate_every, args.validation_games)?,
+            side,
+            validation: ra.validation(&recipe)?,
             recipe: Some(recipe.name),
         }
     };
@@ -378,7 +269,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     run.learn.validate().map_err(learn_err)?;
     let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
     // Fail on a bad game before writing anything.
-    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref(), &run.learner_side())?;
+    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref(), &run.side)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);
@@ -386,7 +277,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         .with_context(|| format!("cannot write {}", config_path.display()))?;
 
     let game = run.game.clone();
-    let side = run.learner_side();
+    let side = run.side;
     let make_env = move |_slot: usize| {
         crate::grid::TrainEnv::new(&game, grid_model.as_ref(), &side)
             .map_err(|e| LearnError::config("game", e.to_string()))

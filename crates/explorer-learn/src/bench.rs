@@ -15,7 +15,7 @@
 
 use crate::LearnError;
 use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng};
-use crate::env::{EnvError, Environment, EpisodeSummary, Outcome, StepResult};
+use crate::env::{EnvError, Environment, EpisodeSummary, StepResult};
 use crate::nn::{Devices, matrix, to_host};
 use crate::preset::{Algo, AlgoConfig};
 use crate::runner::{self, TrainOptions};
@@ -76,14 +76,8 @@ impl Environment for DummyEnv {
             terminated: false,
             truncated,
             episode: truncated.then_some(EpisodeSummary {
-                outcome: Outcome::Miss,
                 steps: self.steps,
-                episode_return: 0.0,
-                mean_accumulated_reward: 0.0,
-                bha: 0.0,
-                facing_angle: 0.0,
-                steps_in_range: 0,
-                min_distance: 0.0,
+                ..crate::env::unfinished()
             }),
         })
     }

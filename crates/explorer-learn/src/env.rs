@@ -13,6 +13,21 @@ use rand_chacha::ChaCha8Rng;
 /// report is exactly what the game measured.
 pub use explorer_game::{EpisodeSummary, Outcome};
 
+/// The summary of an episode still being played (a miss of no steps), to be replaced by the
+/// environment's report when it ends.
+pub fn unfinished() -> EpisodeSummary {
+    EpisodeSummary {
+        outcome: Outcome::Miss,
+        steps: 0,
+        episode_return: 0.0,
+        mean_accumulated_reward: 0.0,
+        bha: 0.0,
+        facing_angle: 0.0,
+        steps_in_range: 0,
+        min_distance: 0.0,
+    }
+}
+
 /// What one step returns.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepResult {

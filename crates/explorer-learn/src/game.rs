@@ -21,16 +21,20 @@ use explorer_game::{Env, GameConfig, ResetOptions, SearchMemory};
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LearnerSide {
     /// Reward per newly swept search cell (0: none).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub search_bonus: f64,
     /// Reward added to the game's +100 on the ramming step (0: none). Under R′ with
     /// γ = 0.99, circling the station facing it pays about as much as ramming it; this
     /// makes the win worth more than hovering.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub win_bonus: f64,
     /// When the learner decides, how its rewards are scaled, its action frame.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "DecisionConfig::is_default")]
     pub decision: DecisionConfig,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// Coverage cells per coarse search cell, for the bonus's scale (400 cells against 25).

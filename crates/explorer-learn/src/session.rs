@@ -159,8 +159,12 @@ pub fn train_validated<E: Environment + Send>(
         if done > validated && (done % validation.every == 0 || done == opts.episodes) {
             let t = Instant::now();
             let mut env = make_env(0)?;
-            let mut agent =
-                load_checkpoint_agent(learn, env.obs_dim(), env.action_dim(), &opts.out)?;
+            let mut agent = load_agent_in(
+                learn,
+                env.obs_dim(),
+                env.action_dim(),
+                &opts.out.join(runner::CHECKPOINT_DIR),
+            )?;
             let r = runner::EvalSummary::of(&runner::evaluate_agent(
                 &mut env,
                 agent.as_mut(),
@@ -255,14 +259,13 @@ pub fn load_agent(
     act_dim: usize,
     run_dir: &Path,
 ) -> Result<Box<dyn Agent>, LearnError> {
-    let mut agent = fresh_agent(learn, obs_dim, act_dim)?;
     let policy = run_dir.join(POLICY_DIR);
-    if checkpoint::find_checkpoint(&policy).is_some() {
-        runner::load_agent_from(&policy, agent.as_mut())?;
+    let dir = if checkpoint::find_checkpoint(&policy).is_some() {
+        policy
     } else {
-        runner::load_agent(run_dir, agent.as_mut())?;
-    }
-    Ok(agent)
+        run_dir.join(runner::CHECKPOINT_DIR)
+    };
+    load_agent_in(learn, obs_dim, act_dim, &dir)
 }
 
 /// An untrained agent of `learn`, to load a checkpoint into.
@@ -296,14 +299,14 @@ fn fresh_agent(
     Ok(agent)
 }
 
-/// The agent of the run folder's last checkpoint (not its selected policy).
-fn load_checkpoint_agent(
+/// The agent of the checkpoint folder `dir`.
+fn load_agent_in(
     learn: &AlgoConfig,
     obs_dim: usize,
     act_dim: usize,
-    run_dir: &Path,
+    dir: &Path,
 ) -> Result<Box<dyn Agent>, LearnError> {
     let mut agent = fresh_agent(learn, obs_dim, act_dim)?;
-    runner::load_agent(run_dir, agent.as_mut())?;
+    runner::load_agent_from(dir, agent.as_mut())?;
     Ok(agent)
 }

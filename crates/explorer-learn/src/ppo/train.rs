@@ -6,7 +6,7 @@ use super::{Objective, Ppo, PpoConfig};
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{Agent, derive_seed};
-use crate::env::{Environment, EpisodeSummary};
+use crate::env::Environment;
 use crate::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
 use crate::runner::{EpisodeRow, RunLog, TrainOptions, TrainSummary, episode_report};
 use rand_chacha::ChaCha8Rng;
@@ -36,14 +36,8 @@ pub fn train<E: Environment + Send>(
 ) -> Result<TrainSummary, LearnError> {
     let k = cfg.episodes_per_batch;
     let mut envs = (0..k).map(make_env).collect::<Result<Vec<E>, _>>()?;
-    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
-    let mut ppo = Ppo::new(
-        cfg.clone(),
-        objective,
-        obs_dim,
-        act_dim,
-        crate::common::stream_rng(opts.seed, 0),
-    )?;
+    let mut ppo = learner_for(&envs, cfg, objective, opts.seed)?;
+    let (obs_dim, act_dim) = (ppo.obs_dim, ppo.act_dim);
     let (mut log, restored) = RunLog::open(opts)?;
     let mut pending = Vec::new();
     if let Some((mut t, json)) = restored {
@@ -101,6 +95,23 @@ pub fn train<E: Environment + Send>(
     log.finish(ppo.updates)
 }
 
+/// A fresh learner for environments like `envs` (networks drawn from stream 0 of `seed`).
+fn learner_for<E: Environment>(
+    envs: &[E],
+    cfg: &PpoConfig,
+    objective: Objective,
+    seed: u64,
+) -> Result<Ppo, LearnError> {
+    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
+    Ppo::new(
+        cfg.clone(),
+        objective,
+        obs_dim,
+        act_dim,
+        crate::common::stream_rng(seed, 0),
+    )
+}
+
 /// One step of every playing slot with one batched policy evaluation (`x` is the `[K, obs]`
 /// scratch matrix, idle slots zero rows); returns the episodes that ended.
 fn step_slots<E: Environment>(
@@ -155,16 +166,7 @@ fn start_episode<E: Environment>(
             rewards: Vec::new(),
             terminated: false,
             final_obs: Vec::new(),
-            report: EpisodeSummary {
-                outcome: crate::env::Outcome::Miss,
-                steps: 0,
-                episode_return: 0.0,
-                mean_accumulated_reward: 0.0,
-                bha: 0.0,
-                facing_angle: 0.0,
-                steps_in_range: 0,
-                min_distance: 0.0,
-            },
+            report: crate::env::unfinished(),
         },
     })
 }
@@ -177,15 +179,8 @@ pub fn bench<E: Environment>(
     objective: Objective,
     batches: usize,
 ) -> Result<(f64, f64, u64), LearnError> {
-    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
-    let mut ppo = Ppo::new(
-        cfg.clone(),
-        objective,
-        obs_dim,
-        act_dim,
-        crate::common::stream_rng(0, 0),
-    )?;
-    let k = envs.len();
+    let mut ppo = learner_for(envs, cfg, objective, 0)?;
+    let (k, obs_dim) = (envs.len(), ppo.obs_dim);
     let mut x = vec![0.0f32; k * obs_dim];
     let (mut collect_s, mut update_s, mut samples) = (0.0, 0.0, 0u64);
     for b in 0..=batches {
@@ -287,6 +282,7 @@ pub(crate) fn load_pending(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::EpisodeSummary;
 
     #[test]
     fn pending_episodes_round_trip() {
