@@ -414,7 +414,7 @@ impl ExperimentSpec {
                 e.message
             ))
         })?;
-        let side = ra.learner_side(&recipe)?;
+        let side = ra.learner_side(&recipe, false)?;
         Bodies::preset(&args.bodies)
             .map_err(|e| usage(format!("--bodies {}: {}", args.bodies, e.message)))?;
         let spec = ExperimentSpec {

@@ -185,25 +185,6 @@ pub struct RecipeArgs {
 }
 
 impl RecipeArgs {
-    /// The options given, by flag (for refusing them on `--resume`).
-    pub fn given(&self) -> Vec<&'static str> {
-        [
-            ("--preset", self.preset.is_some()),
-            ("--obs", self.obs.is_some()),
-            ("--search-bonus", self.search_bonus.is_some()),
-            ("--win-bonus", self.win_bonus.is_some()),
-            ("--decision-interval", self.decision_interval.is_some()),
-            ("--reward-scale", self.reward_scale.is_some()),
-            ("--actions", self.actions.is_some()),
-            ("--validate-every", self.validate_every.is_some()),
-            ("--validation-games", self.validation_games.is_some()),
-        ]
-        .into_iter()
-        .filter(|g| g.1)
-        .map(|g| g.0)
-        .collect()
-    }
-
     /// The preset: the option's, else `recipe`'s.
     pub fn preset(&self, recipe: &Recipe) -> Result<Preset> {
         match &self.preset {
@@ -218,13 +199,13 @@ impl RecipeArgs {
     }
 
     /// What the learner side adds to the game: the options', else `recipe`'s, validated.
-    pub fn learner_side(&self, recipe: &Recipe) -> Result<LearnerSide> {
+    /// With the grid observation (`grid`) the recipe's search bonus is left out: the
+    /// bonus needs the game's search memory, which the grid block replaces.
+    pub fn learner_side(&self, recipe: &Recipe, grid: bool) -> Result<LearnerSide> {
         let learn_err = crate::train::learn_err;
+        let recipe_bonus = if grid { 0.0 } else { recipe.search_bonus };
         Ok(LearnerSide {
-            search_bonus: check_bonus(
-                "--search-bonus",
-                self.search_bonus.unwrap_or(recipe.search_bonus),
-            )?,
+            search_bonus: check_bonus("--search-bonus", self.search_bonus.unwrap_or(recipe_bonus))?,
             win_bonus: check_bonus("--win-bonus", self.win_bonus.unwrap_or(recipe.win_bonus))?,
             decision: DecisionConfig {
                 interval_s: match &self.decision_interval {

@@ -195,6 +195,86 @@ pub fn learn_err(e: LearnError) -> anyhow::Error {
     }
 }
 
+/// The options of `args` that would change the stored run `stored` on `--resume` (options
+/// that repeat its stored values are accepted; `--set` is always refused).
+fn resume_conflicts(
+    args: &TrainArgs,
+    recipe: &Recipe,
+    stored: &RunConfig,
+) -> Result<Vec<&'static str>> {
+    let ra = &args.recipe_args;
+    let side = ra.learner_side(recipe, stored.grid)?;
+    let decision = &stored.side.decision;
+    let validation = stored.validation.unwrap_or(Validation {
+        every: 0,
+        games: 0,
+        seed: 0,
+    });
+    let same_obs = |o: &str| -> Result<bool> {
+        Ok(if o.trim() == "grid" {
+            stored.grid
+        } else {
+            !stored.grid && explorer_game::ObsSpec::parse(o)? == stored.game.observation
+        })
+    };
+    let same_algo = |a: &str| -> Result<bool> {
+        Ok(a.parse::<Algo>().map_err(learn_err)? == stored.learn.algo())
+    };
+    let checks = [
+        ("--algo", args.algo.as_deref().map(same_algo).transpose()?),
+        (
+            "--preset",
+            ra.preset
+                .as_ref()
+                .map(|_| -> Result<bool> { Ok(ra.preset(recipe)? == stored.preset) })
+                .transpose()?,
+        ),
+        ("--obs", ra.obs.as_deref().map(same_obs).transpose()?),
+        (
+            "--search-bonus",
+            ra.search_bonus
+                .map(|_| side.search_bonus == stored.side.search_bonus),
+        ),
+        (
+            "--win-bonus",
+            ra.win_bonus
+                .map(|_| side.win_bonus == stored.side.win_bonus),
+        ),
+        (
+            "--decision-interval",
+            ra.decision_interval
+                .as_ref()
+                .map(|_| side.decision.interval_s == decision.interval_s),
+        ),
+        (
+            "--reward-scale",
+            ra.reward_scale
+                .as_ref()
+                .map(|_| side.decision.reward_scale == decision.reward_scale),
+        ),
+        (
+            "--actions",
+            ra.actions
+                .as_ref()
+                .map(|_| side.decision.actions == decision.actions),
+        ),
+        (
+            "--validate-every",
+            ra.validate_every.map(|e| e == validation.every),
+        ),
+        (
+            "--validation-games",
+            ra.validation_games.map(|g| g == validation.games),
+        ),
+        ("--set", (!args.settings.is_empty()).then_some(false)),
+    ];
+    Ok(checks
+        .into_iter()
+        .filter(|c| c.1 == Some(false))
+        .map(|c| c.0)
+        .collect())
+}
+
 /// Run `explorer train`.
 pub fn run(args: TrainArgs) -> Result<()> {
     crate::usage::check_threads("--threads", args.threads)?;
@@ -206,13 +286,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
         clear_run_folder(&args.out, args.overwrite)?;
     }
     let mut run = if args.resume {
-        let mut named = args.recipe_args.given();
-        if args.algo.is_some() {
-            named.insert(0, "--algo");
-        }
-        if !args.settings.is_empty() {
-            named.push("--set");
-        }
+        let mut stored = RunConfig::load(&args.out)?;
+        let named = resume_conflicts(&args, &recipe, &stored)?;
         if !named.is_empty() {
             return Err(usage(format!(
                 "{} cannot change a run on --resume (its config.json is kept); start a new \
@@ -220,7 +295,6 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 named.join(", ")
             )));
         }
-        let mut stored = RunConfig::load(&args.out)?;
         if let Some(e) = args.episodes {
             stored.episodes = e;
         }
@@ -238,7 +312,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
             game.spawn = SpawnRule::Distance { min_km, max_km };
         }
-        let side = ra.learner_side(&recipe)?;
+        let side = ra.learner_side(&recipe, grid_model.is_some())?;
         RunConfig {
             game,
             learn: AlgoConfig::preset(algo, preset)

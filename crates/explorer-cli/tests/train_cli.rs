@@ -89,6 +89,27 @@ fn train_resume_and_eval_for_every_algorithm() {
         ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(without_wall(&part), rows);
+        // Options that would change the stored run are refused on --resume, naming them.
+        let other = if algo == "sac" { "ddpg" } else { "sac" };
+        let o = explorer(&[
+            "train",
+            "--algo",
+            other,
+            "--search-bonus",
+            "3",
+            "--episodes",
+            "7",
+            "--resume",
+            "--out",
+            part.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("--algo, --search-bonus cannot change a run on --resume"),
+            "{err}"
+        );
+        assert_eq!(without_wall(&part), rows, "a refused resume leaves the run");
 
         let o = explorer(&[
             "eval",

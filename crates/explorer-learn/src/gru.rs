@@ -50,8 +50,9 @@ impl GruTape {
     }
 }
 
+/// The logistic function, `½ (1 + tanh(x/2))` with the host `tanh`.
 fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+    0.5 + 0.5 * crate::host::tanh(0.5 * x)
 }
 
 impl HostGru {
@@ -164,7 +165,7 @@ impl HostGru {
                     let r = sigmoid(gxr[j] + ghr[j]);
                     let z = sigmoid(gxr[hd + j] + ghr[hd + j]);
                     let hn = ghr[2 * hd + j];
-                    let n = (gxr[2 * hd + j] + r * hn).tanh();
+                    let n = crate::host::tanh(gxr[2 * hd + j] + r * hn);
                     tape.r[k + j] = r;
                     tape.z[k + j] = z;
                     tape.n[k + j] = n;

@@ -20,6 +20,32 @@ use crate::nn::{Activation, Init, init_host};
 use crate::optim::AdamConfig;
 use rand_chacha::ChaCha8Rng;
 
+/// `tanh(x)` in `f32` as a 13/6-degree rational function of `x` (Eigen's
+/// `generic_fast_tanh_float`; within a few ulp of the exact value on `[−9, 9]`, ±1 outside),
+/// made of multiplications, additions and one division only. `f32::tanh` (libm's `tanhf`,
+/// through `expm1f`) was three quarters of PPO's training time at 64 units
+/// (docs/PERFORMANCE.md), and being plain arithmetic this is also the same on every machine.
+/// NaN stays NaN.
+#[inline]
+#[allow(clippy::excessive_precision)] // Eigen's coefficients as published.
+pub fn tanh(x: f32) -> f32 {
+    if x.abs() < 4e-4 {
+        return x;
+    }
+    let x = x.clamp(-9.0, 9.0);
+    let x2 = x * x;
+    let mut p = x2 * -2.76076847742355e-16 + 2.00018790482477e-13;
+    p = x2 * p + -8.60467152213735e-11;
+    p = x2 * p + 5.12229709037114e-08;
+    p = x2 * p + 1.48572235717979e-05;
+    p = x2 * p + 6.37261928875436e-04;
+    p = x2 * p + 4.89352455891786e-03;
+    let mut q = x2 * 1.19825839466702e-06 + 1.18534705686654e-04;
+    q = x2 * q + 2.26843463243900e-03;
+    q = x2 * q + 4.89352518554385e-03;
+    (x * p / q).clamp(-1.0, 1.0)
+}
+
 /// `C ← A B + β C` for row-major `A` (`m × k`, or `k × m` read transposed when `a_t`), `B`
 /// (`k × n`, or `n × k` read transposed when `b_t`) and `C` (`m × n`).
 #[allow(clippy::too_many_arguments)]
@@ -192,7 +218,7 @@ impl HostMlp {
             if l + 1 < layers {
                 match self.activation {
                     Activation::Relu => h.iter_mut().for_each(|v| *v = v.max(0.0)),
-                    Activation::Tanh => h.iter_mut().for_each(|v| *v = v.tanh()),
+                    Activation::Tanh => h.iter_mut().for_each(|v| *v = tanh(*v)),
                 }
             }
         }
@@ -390,6 +416,22 @@ impl HostAdam {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn tanh_is_within_a_few_ulp_of_the_exact_value() {
+        let mut worst = 0.0f64;
+        for i in -200_000..=200_000 {
+            let x = i as f32 * 1e-4;
+            let exact = f64::from(x).tanh();
+            let err = (f64::from(super::tanh(x)) - exact).abs();
+            worst = worst.max(err / exact.abs().max(1e-30) * f64::from(1u32 << 23));
+        }
+        assert!(worst < 8.0, "worst relative error {worst} ulp");
+        assert_eq!(super::tanh(30.0), 1.0);
+        assert_eq!(super::tanh(-30.0), -1.0);
+        assert_eq!(super::tanh(0.0), 0.0);
+        assert!(super::tanh(f32::NAN).is_nan());
+    }
+
     use super::*;
     use crate::nn::{Devices, Mlp, matrix, to_host};
     use crate::optim::grads_of;
