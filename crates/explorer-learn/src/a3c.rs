@@ -593,57 +593,65 @@ pub fn train<E: Environment + Send>(
             });
         }
         drop(tx);
-        let mut buffered: BTreeMap<u64, (EpisodeSummary, u64, UpdateStats)> = BTreeMap::new();
-        let mut stopping = false;
-        while !sched.lock().closed {
-            let limit = sched.lock().limit;
-            if log.state.episode >= limit {
-                // Every episode handed out is written: a checkpoint or the end is due.
-                if stopping || log.checkpoint_due(opts) {
-                    save_checkpoint(&mut log, &a3c)?;
+        // The loop runs in a closure so that the scheduler is closed on every path out of
+        // it: the workers wait in `Scheduler::take` until it is, and an error returned
+        // early (a failed CSV or checkpoint write) must fail the run, not hang it.
+        let result = (|| -> Result<(), LearnError> {
+            let mut buffered: BTreeMap<u64, (EpisodeSummary, u64, UpdateStats)> = BTreeMap::new();
+            let mut stopping = false;
+            while !sched.lock().closed {
+                let limit = sched.lock().limit;
+                if log.state.episode >= limit {
+                    // Every episode handed out is written: a checkpoint or the end is due.
+                    if stopping || log.checkpoint_due(opts) {
+                        save_checkpoint(&mut log, &a3c)?;
+                    }
+                    if stopping || log.state.episode >= session_end {
+                        break;
+                    }
+                    sched.set_limit(next_stop(log.state.episode));
+                    continue;
                 }
-                if stopping || log.state.episode >= session_end {
-                    break;
+                if !stopping && log.time_up(opts) {
+                    stopping = true;
+                    let mut s = sched.lock();
+                    s.limit = s.next;
+                    continue;
                 }
-                sched.set_limit(next_stop(log.state.episode));
-                continue;
-            }
-            if !stopping && log.time_up(opts) {
-                stopping = true;
-                let mut s = sched.lock();
-                s.limit = s.next;
-                continue;
-            }
-            match rx.recv_timeout(Duration::from_millis(100)) {
-                Ok(Msg::Finished {
-                    episode,
-                    report,
-                    updates,
-                    stats,
-                }) => {
-                    buffered.insert(episode, (report, updates, stats));
-                    while let Some((report, updates, stats)) = buffered.remove(&log.state.episode) {
-                        log.state.total_steps += report.steps as u64;
-                        let row = log.row(report, updates, stats);
-                        log.write(&row)?;
-                        on_episode(&row);
+                match rx.recv_timeout(Duration::from_millis(100)) {
+                    Ok(Msg::Finished {
+                        episode,
+                        report,
+                        updates,
+                        stats,
+                    }) => {
+                        buffered.insert(episode, (report, updates, stats));
+                        while let Some((report, updates, stats)) =
+                            buffered.remove(&log.state.episode)
+                        {
+                            log.state.total_steps += report.steps as u64;
+                            let row = log.row(report, updates, stats);
+                            log.write(&row)?;
+                            on_episode(&row);
+                        }
+                    }
+                    Ok(Msg::Failed(e)) => {
+                        failure = Some(e);
+                        break;
+                    }
+                    Err(mpsc::RecvTimeoutError::Timeout) => {}
+                    Err(mpsc::RecvTimeoutError::Disconnected) => {
+                        failure = Some(LearnError::Checkpoint(
+                            "a3c: every worker stopped before the run ended".into(),
+                        ));
+                        break;
                     }
                 }
-                Ok(Msg::Failed(e)) => {
-                    failure = Some(e);
-                    break;
-                }
-                Err(mpsc::RecvTimeoutError::Timeout) => {}
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    failure = Some(LearnError::Checkpoint(
-                        "a3c: every worker stopped before the run ended".into(),
-                    ));
-                    break;
-                }
             }
-        }
+            Ok(())
+        })();
         sched.close();
-        Ok(())
+        result
     })?;
     if let Some(e) = failure {
         return Err(e);

@@ -71,6 +71,9 @@ pub enum LearnError {
     /// A checkpoint is missing or malformed.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// A worker thread stopped without an error of its own.
+    #[error("worker: {0}")]
+    Worker(String),
 }
 
 impl LearnError {

@@ -270,3 +270,32 @@ fn validated_runs_resume_exactly_and_keep_the_best_checkpoint() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// A checkpoint that cannot be written fails the run with the file's error, for every
+/// on-policy learner — A3C's workers included, which once waited forever for a scheduler
+/// that the failed write never closed.
+#[test]
+fn a_failed_checkpoint_write_fails_the_run_instead_of_hanging() {
+    let mut cases = learners();
+    cases.push(("a3c-2".into(), config(Algo::A3c, 2)));
+    for (name, cfg) in cases {
+        let d = dir(&format!("{name}-unwritable"));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        // A plain file where the checkpoint's temporary folder must go.
+        std::fs::write(d.join("checkpoint.tmp"), b"in the way").unwrap();
+        let opts = options(&d, 25);
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let r = runner::with_threads(1, || session::train(&toy, &cfg, &opts, &mut |_| {}));
+            let _ = tx.send(r.map(|r| r.map(|s| s.episodes)));
+        });
+        let r = rx
+            .recv_timeout(std::time::Duration::from_secs(120))
+            .unwrap_or_else(|_| panic!("{name}: the run hung on a failed checkpoint write"))
+            .unwrap();
+        let err = r.expect_err(&format!("{name}: the run must fail")).to_string();
+        assert!(err.contains("checkpoint.tmp"), "{name}: {err}");
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
