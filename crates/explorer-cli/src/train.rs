@@ -64,8 +64,9 @@ pub struct TrainArgs {
     /// reproducible.
     #[arg(long)]
     workers: Option<usize>,
-    /// Continue the run in --out from its last checkpoint (its config.json wins over the
-    /// game and learner options given here; --episodes may extend the run).
+    /// Continue the run in --out from its last checkpoint with its config.json: game and
+    /// learner options may repeat its values, and any that contradict it are refused, by
+    /// name; --episodes may extend the run, --max-minutes and --threads apply to this session.
     #[arg(long)]
     resume: bool,
     /// Start afresh in an --out that already holds a run: delete its config.json,
@@ -268,11 +269,47 @@ fn resume_conflicts(
         ),
         ("--set", (!args.settings.is_empty()).then_some(false)),
     ];
-    Ok(checks
+    let mut named: Vec<&'static str> = checks
         .into_iter()
         .filter(|c| c.1 == Some(false))
         .map(|c| c.0)
-        .collect())
+        .collect();
+    // Options with a default count as given where they differ from it: one that differs
+    // from the default and from the stored run would silently not apply.
+    #[derive(clap::Parser)]
+    struct Defaults {
+        #[command(flatten)]
+        game: GameArgs,
+    }
+    let default = <Defaults as clap::Parser>::parse_from(["explorer"]).game;
+    let (given, stored_game) = (&args.game, &stored.game);
+    let game_checks = [
+        (
+            "--level",
+            given.level != default.level && given.level != stored_game.level,
+        ),
+        (
+            "--reward",
+            given.reward != default.reward && given.reward != stored_game.reward,
+        ),
+        (
+            "--collision",
+            given.collision != default.collision && given.collision != stored_game.collision,
+        ),
+        (
+            "--bodies",
+            given.bodies != default.bodies && given.bodies != stored_game.bodies,
+        ),
+        (
+            "--track-end-cycles",
+            given.track_end_cycles.is_some()
+                && given.track_end_cycles != stored_game.track_end_cycles,
+        ),
+        ("--seed", args.seed != 1 && args.seed != stored.seed),
+        ("--spawn-min-km/--spawn-max-km", args.spawn_min_km.is_some()),
+    ];
+    named.extend(game_checks.into_iter().filter(|c| c.1).map(|c| c.0));
+    Ok(named)
 }
 
 /// Run `explorer train`.

@@ -97,6 +97,10 @@ fn train_resume_and_eval_for_every_algorithm() {
             other,
             "--search-bonus",
             "3",
+            "--level",
+            "2",
+            "--seed",
+            "7",
             "--episodes",
             "7",
             "--resume",
@@ -106,7 +110,7 @@ fn train_resume_and_eval_for_every_algorithm() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(
-            err.contains("--algo, --search-bonus cannot change a run on --resume"),
+            err.contains("--algo, --search-bonus, --level, --seed cannot change a run on --resume"),
             "{err}"
         );
         assert_eq!(without_wall(&part), rows, "a refused resume leaves the run");

@@ -294,7 +294,9 @@ fn a_failed_checkpoint_write_fails_the_run_instead_of_hanging() {
             .recv_timeout(std::time::Duration::from_secs(120))
             .unwrap_or_else(|_| panic!("{name}: the run hung on a failed checkpoint write"))
             .unwrap();
-        let err = r.expect_err(&format!("{name}: the run must fail")).to_string();
+        let err = r
+            .expect_err(&format!("{name}: the run must fail"))
+            .to_string();
         assert!(err.contains("checkpoint.tmp"), "{name}: {err}");
         let _ = std::fs::remove_dir_all(d);
     }
