@@ -250,7 +250,7 @@ impl RunLog {
             })?;
             let (tensors, json) = checkpoint::load(&found)?;
             state = RunState::from_json(&json)?;
-            truncate_csv(&csv_path, state.episode)?;
+            resume_csv(&csv_path, state.episode)?;
             restored = Some((tensors, json));
         } else {
             std::fs::write(&csv_path, format!("{CSV_HEADER}\n"))
@@ -399,23 +399,55 @@ fn restore_memory(
     Ok(())
 }
 
-/// Keeps the header and the rows of episodes `< episodes`.
-fn truncate_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
+/// Checks `metrics.csv` against a checkpoint of `episodes` episodes and keeps the header and
+/// the rows of episodes `< episodes`: the rows after them (those of a session killed after its
+/// last checkpoint, a cut last row among them) are dropped, so the file is repaired. A file
+/// whose header is not [`CSV_HEADER`], or whose first `episodes` rows are not episodes
+/// `0 … episodes − 1`, whole and in order, is refused with what is wrong: resuming would
+/// append to a history that is not the checkpoint's. The file is rewritten atomically.
+fn resume_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
     let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
-    let mut out = String::new();
-    for (i, line) in text.lines().enumerate() {
-        if i == 0 {
-            out.push_str(line);
-            out.push('\n');
-            continue;
-        }
-        let ep: Option<u64> = line.split(',').next().and_then(|s| s.parse().ok());
-        if ep.is_some_and(|e| e < episodes) {
-            out.push_str(line);
-            out.push('\n');
-        }
+    let damaged = |what: String| {
+        LearnError::Checkpoint(format!(
+            "{}: {what}, but the checkpoint is at episode {episodes}; the file is damaged: \
+             restore it from a copy, or start the run again with --overwrite",
+            path.display()
+        ))
+    };
+    let fields = CSV_HEADER.split(',').count();
+    let mut lines = text.split_inclusive('\n');
+    if lines.next().map(str::trim_end) != Some(CSV_HEADER) {
+        return Err(damaged("the first line is not the metrics header".into()));
     }
-    std::fs::write(path, out).map_err(|e| LearnError::io(path, e))
+    let mut out = format!("{CSV_HEADER}\n");
+    for want in 0..episodes {
+        let line = match lines.next() {
+            Some(l) if l.ends_with('\n') => l,
+            _ => return Err(damaged(format!("it holds {want} whole rows"))),
+        };
+        let row = line.trim_end();
+        match row.split(',').next().map(str::parse::<u64>) {
+            Some(Ok(e)) if e == want => {}
+            _ => {
+                return Err(damaged(format!(
+                    "row {} is `{}`, not episode {want}",
+                    want + 1,
+                    row.chars().take(40).collect::<String>()
+                )));
+            }
+        }
+        if row.split(',').count() != fields {
+            return Err(damaged(format!(
+                "the row of episode {want} has {} fields, not {fields}",
+                row.split(',').count()
+            )));
+        }
+        out.push_str(row);
+        out.push('\n');
+    }
+    let tmp = path.with_extension("csv.tmp");
+    std::fs::write(&tmp, out).map_err(|e| LearnError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
 }
 
 /// Restores only the agent (networks) from a run's checkpoint, for evaluation.

@@ -301,3 +301,98 @@ fn a_failed_checkpoint_write_fails_the_run_instead_of_hanging() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// `metrics.csv` is checked against the checkpoint on resume: missing, repeated or garbled
+/// rows, a wrong header, an empty file and a checkpoint ahead of the file are refused with
+/// what is wrong; rows after the checkpoint, a cut last row among them, are dropped and the
+/// run resumes as if uninterrupted.
+#[test]
+fn a_damaged_metrics_file_is_refused_on_resume_and_a_cut_last_row_repaired() {
+    let cfg = config(Algo::PpoClip, 1);
+    let full = dir("csv-full");
+    let _ = std::fs::remove_dir_all(&full);
+    train(&cfg, &options(&full, 30));
+    let want = csv_without_wall(&full);
+
+    let d = dir("csv-damaged");
+    let resume = |episodes| {
+        let opts = TrainOptions {
+            resume: true,
+            ..options(&d, episodes)
+        };
+        runner::with_threads(1, || session::train(&toy, &cfg, &opts, &mut |_| {})).unwrap()
+    };
+    let csv = d.join(runner::METRICS_FILE);
+    let fresh = || {
+        let _ = std::fs::remove_dir_all(&d);
+        train(&cfg, &options(&d, 20));
+        std::fs::read_to_string(&csv).unwrap()
+    };
+    let lines = |t: &str| t.lines().map(|l| format!("{l}\n")).collect::<Vec<_>>();
+    let damages: Vec<(&str, Box<dyn Fn(&str) -> String>, &str)> = vec![
+        (
+            "rows 8-12 deleted",
+            Box::new(move |t| {
+                let l = lines(t);
+                [&l[..9], &l[14..]].concat().concat()
+            }),
+            "row 9 is `13,",
+        ),
+        (
+            "a repeated row",
+            Box::new(move |t| {
+                let mut l = lines(t);
+                l.insert(5, l[4].clone());
+                l.concat()
+            }),
+            "row 5 is `3,",
+        ),
+        (
+            "a garbled header",
+            Box::new(|t| t.replacen("episode", "epsiode", 1)),
+            "not the metrics header",
+        ),
+        (
+            "an empty file",
+            Box::new(|_| String::new()),
+            "not the metrics header",
+        ),
+        (
+            "a cut row inside the checkpoint's episodes",
+            Box::new(move |t| {
+                let l = lines(t);
+                l[..20].concat() + &l[20][..5]
+            }),
+            "it holds 19 whole rows",
+        ),
+    ];
+    for (what, damage, says) in &damages {
+        let text = fresh();
+        std::fs::write(&csv, damage(&text)).unwrap();
+        let err = resume(25).expect_err(what).to_string();
+        assert!(
+            err.contains(says) && err.contains("--overwrite"),
+            "{what}: {err}"
+        );
+    }
+    // A checkpoint ahead of the file.
+    fresh();
+    let state = d.join(runner::CHECKPOINT_DIR).join("state.json");
+    let json = std::fs::read_to_string(&state).unwrap();
+    std::fs::write(
+        &state,
+        json.replacen("\"episode\": 20", "\"episode\": 999", 1),
+    )
+    .unwrap();
+    let err = resume(1000).expect_err("episode 999").to_string();
+    assert!(err.contains("it holds 20 whole rows"), "{err}");
+
+    // A row cut after the checkpoint (a kill mid-write) is dropped: the run resumes exactly.
+    let text = fresh();
+    std::fs::write(&csv, text + "20,113,4.5,wi").unwrap();
+    assert_eq!(resume(30).unwrap().episodes, 30);
+    assert_eq!(csv_without_wall(&d), want);
+    for x in [full, d] {
+        let _ = std::fs::remove_dir_all(x);
+    }
+}
