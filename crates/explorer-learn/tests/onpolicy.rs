@@ -329,7 +329,8 @@ fn a_damaged_metrics_file_is_refused_on_resume_and_a_cut_last_row_repaired() {
         std::fs::read_to_string(&csv).unwrap()
     };
     let lines = |t: &str| t.lines().map(|l| format!("{l}\n")).collect::<Vec<_>>();
-    let damages: Vec<(&str, Box<dyn Fn(&str) -> String>, &str)> = vec![
+    type Damage = Box<dyn Fn(&str) -> String>;
+    let damages: Vec<(&str, Damage, &str)> = vec![
         (
             "rows 8-12 deleted",
             Box::new(move |t| {
