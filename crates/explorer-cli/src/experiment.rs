@@ -515,12 +515,8 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
         .jobs
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     crate::usage::check_threads("--jobs", jobs)?;
-    if args.max_minutes.is_some_and(|m| m.is_nan() || m <= 0.0) {
-        return Err(usage("--max-minutes must be positive"));
-    }
-    if args.train_minutes.is_some_and(|m| m.is_nan() || m <= 0.0) {
-        return Err(usage("--train-minutes must be positive"));
-    }
+    crate::usage::check_minutes("--max-minutes", args.max_minutes)?;
+    crate::usage::check_minutes("--train-minutes", args.train_minutes)?;
     let spec_path = args.out.join(EXPERIMENT_FILE);
     let spec = if args.resume {
         ExperimentSpec::load(&args.out)?

@@ -299,6 +299,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
         return Err(usage("--steps must be at least 1"));
     }
     crate::usage::check_threads("--threads", args.threads)?;
+    crate::usage::check_minutes("--max-minutes", args.max_minutes)?;
     let mut model = if args.resume {
         load_model(&args.out)?
     } else {

@@ -113,6 +113,12 @@ pub fn run(args: RolloutArgs) -> Result<()> {
         ))
     })?;
     let actions = parse_actions(&text, &args.actions)?;
+    if actions.is_empty() {
+        return Err(usage(format!(
+            "{}: no actions (one `a0,a1` per line; `#` lines and blank lines are skipped)",
+            args.actions.display()
+        )));
+    }
     let [x, y, h] = args.ucav;
     let [sx, sy, sh] = args.station;
     let initial = InitialState::new(

@@ -315,6 +315,7 @@ fn resume_conflicts(
 /// Run `explorer train`.
 pub fn run(args: TrainArgs) -> Result<()> {
     crate::usage::check_threads("--threads", args.threads)?;
+    crate::usage::check_minutes("--max-minutes", args.max_minutes)?;
     if args.episodes == Some(0) {
         return Err(usage("--episodes must be at least 1"));
     }

@@ -42,6 +42,17 @@ pub fn check_threads(flag: &str, n: usize) -> anyhow::Result<usize> {
     Ok(n)
 }
 
+/// Checks a time budget in minutes given as `flag`: finite and positive (`nan` or `inf`
+/// would silently mean no limit).
+pub fn check_minutes(flag: &str, minutes: Option<f64>) -> anyhow::Result<Option<f64>> {
+    match minutes {
+        Some(m) if !(m.is_finite() && m > 0.0) => Err(usage(format!(
+            "{flag} {m}: give a positive number of minutes (leave it out for no limit)"
+        ))),
+        m => Ok(m),
+    }
+}
+
 /// The most environments one batch may hold (about 1 KB each: 1 GB).
 pub const MAX_ENVS: usize = 1_000_000;
 

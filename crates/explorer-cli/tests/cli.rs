@@ -161,6 +161,17 @@ fn rollout_names_the_bad_line_of_an_action_file() {
     );
     // The step before the bad line was printed.
     assert_eq!(stdout(&o).lines().count(), 1);
+
+    // A file without actions is an error, not an empty output.
+    let actions = action_file("empty.txt", "# nothing\n\n");
+    let o = rollout("0", &actions, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("empty.txt: no actions"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stdout(&o).is_empty());
 }
 
 #[test]

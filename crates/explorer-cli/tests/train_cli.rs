@@ -175,6 +175,14 @@ fn bad_settings_are_usage_errors() {
         (&["--set", "gamma=2"][..], "gamma"),
         (&["--search-bonus=-1"][..], "--search-bonus -1"),
         (&["--obs", "pos,radar"][..], "search, goal"),
+        (
+            &["--max-minutes", "nan"][..],
+            "--max-minutes NaN: give a positive number",
+        ),
+        (
+            &["--max-minutes", "0"][..],
+            "--max-minutes 0: give a positive number",
+        ),
     ] {
         let o = train("sac", &out, "2", extra);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -387,6 +395,37 @@ fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
             err.contains("--overwrite: deleted") && err.contains("checkpoint"),
             "{err}"
         );
+
+        // NaN weights (a diverged run): eval and render refuse the policy by file and tensor.
+        for sub in ["checkpoint", "policy"] {
+            let file = out.join(sub).join("tensors.safetensors");
+            if let Ok(mut bytes) = std::fs::read(&file) {
+                // safetensors: an 8-byte header length, the JSON header, then the data.
+                let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+                bytes[8 + n..12 + n].copy_from_slice(&f32::NAN.to_le_bytes());
+                std::fs::write(&file, bytes).unwrap();
+            }
+        }
+        for args in [
+            vec!["eval", "--run", dir, "--episodes", "1"],
+            vec![
+                "render",
+                "--policy",
+                dir,
+                "--step",
+                "1",
+                "--out",
+                "/tmp/never.png",
+            ],
+        ] {
+            let o = explorer(&args);
+            let err = String::from_utf8_lossy(&o.stderr).to_string();
+            assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+            assert!(
+                err.contains("non-finite values") && err.contains("tensors.safetensors"),
+                "{args:?}: {err}"
+            );
+        }
         let _ = std::fs::remove_dir_all(out);
     }
 }
@@ -415,4 +454,26 @@ fn thread_worker_and_environment_counts_are_bounded() {
         );
         assert!(!out.exists(), "{args:?} wrote into {d}");
     }
+}
+
+/// Issue 17: a run folder that lost its metrics.csv is refused on resume with the file's
+/// error, said once.
+#[test]
+fn a_missing_metrics_file_is_named_once() {
+    let out = run_dir("no-metrics");
+    assert!(train("ppo-clip", &out, "2", &[]).status.success());
+    std::fs::remove_file(out.join("metrics.csv")).unwrap();
+    let o = explorer(&[
+        "train",
+        "--resume",
+        "--episodes",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("metrics.csv"), "{err}");
+    assert_eq!(err.matches("No such file").count(), 1, "{err}");
+    let _ = std::fs::remove_dir_all(out);
 }

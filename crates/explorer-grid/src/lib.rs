@@ -47,12 +47,13 @@ pub enum GridError {
     #[error("grid model: {0}")]
     Model(String),
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: String,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause, shown in the message (not also as the error's source, which printed
+        /// it twice).
+        cause: std::io::Error,
     },
     /// A picture could not be written.
     #[error("picture: {0}")]
@@ -72,7 +73,7 @@ impl GridError {
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         GridError::Io {
             path: path.display().to_string(),
-            source,
+            cause: source,
         }
     }
 }

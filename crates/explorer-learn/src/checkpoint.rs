@@ -89,7 +89,8 @@ impl TensorMap {
         for (name, view) in st.tensors() {
             if view.dtype() != Dtype::F32 {
                 return Err(LearnError::Checkpoint(format!(
-                    "tensor `{name}` is not f32"
+                    "{}: tensor `{name}` is not f32",
+                    path.display()
                 )));
             }
             let data = view
@@ -153,7 +154,8 @@ pub fn load(dir: &Path) -> Result<(TensorMap, serde_json::Value), LearnError> {
     let tensors = TensorMap::load(&dir.join(TENSORS_FILE))?;
     let p = dir.join(STATE_FILE);
     let text = std::fs::read_to_string(&p).map_err(|e| LearnError::io(&p, e))?;
-    let state = serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint(e.to_string()))?;
+    let state = serde_json::from_str(&text)
+        .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", p.display())))?;
     Ok((tensors, state))
 }
 

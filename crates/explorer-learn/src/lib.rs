@@ -61,12 +61,13 @@ pub enum LearnError {
     #[error(transparent)]
     Env(#[from] env::EnvError),
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Io {
         /// The file.
         path: String,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause, shown in the message (not also as the error's source, which printed
+        /// it twice).
+        cause: std::io::Error,
     },
     /// A checkpoint is missing or malformed.
     #[error("checkpoint: {0}")]
@@ -89,7 +90,7 @@ impl LearnError {
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         LearnError::Io {
             path: path.display().to_string(),
-            source,
+            cause: source,
         }
     }
 }

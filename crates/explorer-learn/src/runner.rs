@@ -249,7 +249,7 @@ impl RunLog {
                 LearnError::Checkpoint(format!("no checkpoint in {}", opts.out.display()))
             })?;
             let (tensors, json) = checkpoint::load(&found)?;
-            state = RunState::from_json(&json)?;
+            state = RunState::from_json(&json).map_err(|e| in_checkpoint(&found, e))?;
             resume_csv(&csv_path, state.episode)?;
             restored = Some((tensors, json));
         } else {
@@ -462,6 +462,19 @@ pub fn load_agent_from(dir: &Path, agent: &mut dyn Agent) -> Result<u64, LearnEr
     let found = checkpoint::find_checkpoint(dir)
         .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", run.display())))?;
     let (mut tensors, json) = checkpoint::load(&found)?;
+    // A diverged run's weights would fly NaN actions: refuse them here, by name.
+    if let Some((name, _)) = tensors
+        .tensors
+        .iter()
+        .find(|(_, (_, data))| data.iter().any(|v| !v.is_finite()))
+    {
+        return Err(LearnError::Checkpoint(format!(
+            "{}: tensor `{name}` holds non-finite values (NaN or infinity): the policy cannot \
+             act; the run diverged or the file is damaged (an earlier checkpoint or a new run \
+             is needed)",
+            found.join(checkpoint::TENSORS_FILE).display()
+        )));
+    }
     agent
         .load(&mut tensors, &json["agent"])
         .map_err(|e| in_checkpoint(&found, e))?;
@@ -482,8 +495,8 @@ pub fn trained_episodes(run: &Path) -> Result<u64, LearnError> {
         .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", run.display())))?;
     let p = dir.join(checkpoint::STATE_FILE);
     let text = std::fs::read_to_string(&p).map_err(|e| LearnError::io(&p, e))?;
-    let json: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| LearnError::Checkpoint(e.to_string()))?;
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", p.display())))?;
     Ok(json["episode"].as_u64().unwrap_or(0))
 }
 

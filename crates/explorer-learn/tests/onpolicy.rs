@@ -387,6 +387,16 @@ fn a_damaged_metrics_file_is_refused_on_resume_and_a_cut_last_row_repaired() {
     .unwrap();
     let err = resume(1000).expect_err("episode 999").to_string();
     assert!(err.contains("it holds 20 whole rows"), "{err}");
+    // A state.json that is not JSON, or lacks a counter: the error names the file.
+    for (text, says) in [("{ cut", "state.json: "), ("{}", "bad `episode`")] {
+        std::fs::write(&state, text).unwrap();
+        let err = resume(25).expect_err(text).to_string();
+        assert!(err.contains("checkpoint") && err.contains(says), "{err}");
+        assert!(
+            err.contains(&d.display().to_string()),
+            "names the folder: {err}"
+        );
+    }
 
     // A row cut after the checkpoint (a kill mid-write) is dropped: the run resumes exactly.
     let text = fresh();

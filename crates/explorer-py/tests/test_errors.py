@@ -141,3 +141,18 @@ def test_vector_env_sizes_are_bounded(kwargs: dict, message: str) -> None:
     """Issue 17: a huge batch or thread count is a ValueError, never an abort."""
     with pytest.raises(ValueError, match=message):
         VectorEnv(**kwargs)
+
+
+def test_step_before_reset_raises_reset_needed() -> None:
+    from explorer_gym.env import ExplorerEnv
+
+    env = ExplorerEnv(level=0)
+    with pytest.raises(gym.error.ResetNeeded, match="before reset"):
+        env.step(np.zeros(2))
+    env.reset(seed=1)
+    env.step(np.zeros(2))
+    envs = VectorEnv(2)
+    with pytest.raises(gym.error.ResetNeeded, match="before reset"):
+        envs.step(np.zeros((2, 2)))
+    envs.reset(seed=1)
+    envs.step(np.zeros((2, 2)))

@@ -324,6 +324,10 @@ class ExplorerEnv(gym.Env[np.ndarray, np.ndarray]):
         self, action: np.ndarray
     ) -> tuple[np.ndarray, SupportsFloat, bool, bool, dict[str, Any]]:
         """Play one cycle with ``action = (rotation, pitch)``."""
+        if not self._seeded:
+            raise gym.error.ResetNeeded(
+                "step() before reset(): call env.reset(seed=...) to start an episode"
+            )
         a = np.asarray(action, dtype=np.float64)
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,) (rotation, pitch), got shape {a.shape}")

@@ -152,6 +152,10 @@ class VectorEnv(gym.vector.VectorEnv):
         self, actions: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every environment with its ``(rotation, pitch)`` row of ``actions``."""
+        if not self._seeded:
+            raise gym.error.ResetNeeded(
+                "step() before reset(): call envs.reset(seed=...) to start the episodes"
+            )
         a = np.ascontiguousarray(actions, dtype=np.float64)
         if a.shape != (self.num_envs, 2):
             raise ValueError(
