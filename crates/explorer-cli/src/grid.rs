@@ -205,6 +205,10 @@ pub struct TrainArgs {
     /// Continue training the model in --out (its stored settings win; --steps may extend).
     #[arg(long)]
     resume: bool,
+    /// Replace the model file --out if it exists (without --resume an existing model is
+    /// refused rather than overwritten).
+    #[arg(long, conflicts_with = "resume")]
+    overwrite: bool,
     /// Trajectories per minibatch.
     #[arg(long)]
     batch: Option<usize>,
@@ -300,6 +304,13 @@ fn run_train(args: TrainArgs) -> Result<()> {
     }
     crate::usage::check_threads("--threads", args.threads)?;
     crate::usage::check_minutes("--max-minutes", args.max_minutes)?;
+    if !args.resume && !args.overwrite && args.out.exists() {
+        return Err(usage(format!(
+            "{} already exists: add --resume to continue training it, --overwrite to replace \
+             it, or choose another --out",
+            args.out.display()
+        )));
+    }
     let mut model = if args.resume {
         load_model(&args.out)?
     } else {

@@ -114,6 +114,12 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("held-out error"), "{}", stderr(&o));
+    // An existing model is not overwritten without --overwrite.
+    let before = std::fs::read(&model).unwrap();
+    let o = explorer(&["grid", "train", "--steps", "1", "--out", m]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("already exists") && stderr(&o).contains("--overwrite"));
+    assert_eq!(std::fs::read(&model).unwrap(), before);
     // --resume continues to a larger step count.
     let o = explorer(&["grid", "train", "--steps", "3", "--resume", "--out", m]);
     assert!(o.status.success(), "{}", stderr(&o));
