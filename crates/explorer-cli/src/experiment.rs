@@ -98,8 +98,9 @@ pub struct ExperimentArgs {
     /// The experiment folder.
     #[arg(long)]
     out: PathBuf,
-    /// Continue the experiment in --out (its experiment.json wins over the options here,
-    /// except --jobs and --max-minutes); finished cells are never rerun.
+    /// Continue the experiment in --out with its experiment.json: options that repeat its
+    /// values are fine, options that contradict them are refused by name (--jobs and
+    /// --max-minutes apply to this session); finished cells are never rerun.
     #[arg(long)]
     resume: bool,
     /// A tiny version of the whole pipeline (levels 0,1, reward facing, every algorithm,
@@ -509,6 +510,51 @@ impl ExperimentSpec {
     }
 }
 
+/// The options on this command line whose values differ from the stored experiment's
+/// (`fresh` is the spec the command line describes; options left out take defaults, which
+/// are not compared).
+fn resume_conflicts(stored: &ExperimentSpec, fresh: &ExperimentSpec) -> Vec<&'static str> {
+    let given =
+        |flag: &str| std::env::args().any(|a| a == flag || a.starts_with(&format!("{flag}=")));
+    let (a, b) = (stored, fresh);
+    let side_flags = [
+        "--search-bonus",
+        "--win-bonus",
+        "--decision-interval",
+        "--reward-scale",
+        "--actions",
+    ];
+    let checks: [(&[&'static str], bool); 13] = [
+        (&["--levels"], a.levels != b.levels),
+        (&["--rewards"], a.rewards != b.rewards),
+        (&["--algos"], a.algos != b.algos),
+        (&["--episodes"], a.episodes != b.episodes),
+        (&["--train"], a.train != b.train),
+        (&["--preset"], a.preset != b.preset),
+        (&["--bodies"], a.bodies != b.bodies),
+        (&["--collision"], a.collision != b.collision),
+        (&["--seeds"], a.seeds != b.seeds),
+        (&["--train-minutes"], a.train_minutes != b.train_minutes),
+        (&["--obs"], a.obs != b.obs),
+        (&["--set"], a.settings != b.settings),
+        (&side_flags, a.side != b.side),
+    ];
+    let mut named: Vec<&'static str> = checks
+        .iter()
+        .filter(|(_, differs)| *differs)
+        .flat_map(|(flags, _)| flags.iter().copied().filter(|f| given(f)))
+        .collect();
+    for flag in ["--validate-every", "--validation-games"] {
+        if a.validation != b.validation && given(flag) {
+            named.push(flag);
+        }
+    }
+    if a.recipe != b.recipe && given("--recipe") {
+        named.push("--recipe");
+    }
+    named
+}
+
 /// Run `explorer experiment`.
 pub fn run(args: ExperimentArgs) -> Result<()> {
     let jobs = args
@@ -519,7 +565,16 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     crate::usage::check_minutes("--train-minutes", args.train_minutes)?;
     let spec_path = args.out.join(EXPERIMENT_FILE);
     let spec = if args.resume {
-        ExperimentSpec::load(&args.out)?
+        let stored = ExperimentSpec::load(&args.out)?;
+        let named = resume_conflicts(&stored, &ExperimentSpec::from_args(&args)?);
+        if !named.is_empty() {
+            return Err(usage(format!(
+                "{} cannot change an experiment on --resume (its experiment.json is kept); \
+                 start a new experiment in another --out to try other settings",
+                named.join(", ")
+            )));
+        }
+        stored
     } else {
         if spec_path.exists() {
             return Err(usage(format!(

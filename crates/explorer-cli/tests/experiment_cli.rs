@@ -175,6 +175,33 @@ fn quick_experiment_writes_every_file_and_resumes_without_rerunning() {
     ok(&explorer(&["experiment", "--resume", "--out", d]));
     assert_eq!(read(&cell.join("cell.json")), before);
     assert_eq!(read(&cell.join("episodes.csv")), episodes_before);
+    // Options that contradict experiment.json are refused by name; repeating its values is
+    // fine.
+    let o = explorer(&[
+        "experiment",
+        "--resume",
+        "--levels",
+        "1,2",
+        "--seeds",
+        "7",
+        "--out",
+        d,
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--levels, --seeds cannot change an experiment on --resume"),
+        "{err}"
+    );
+    ok(&explorer(&[
+        "experiment",
+        "--resume",
+        "--levels",
+        "0,1",
+        "--out",
+        d,
+    ]));
+    assert_eq!(read(&cell.join("cell.json")), before);
 
     // An interrupted cell (its summary lost) is finished from its checkpoint and replays
     // the same episodes.
