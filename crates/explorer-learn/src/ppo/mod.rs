@@ -124,6 +124,10 @@ pub struct PpoConfig {
     /// Steps per training sequence of a recurrent learner (default 16).
     #[serde(default = "default_sequence_length")]
     pub sequence_length: usize,
+    /// With `normalize_advantage`: normalise over each minibatch instead of each batch
+    /// (Stable-Baselines3's and CleanRL's way). Default off.
+    #[serde(default)]
+    pub normalize_per_minibatch: bool,
 }
 
 fn default_sequence_length() -> usize {
@@ -161,6 +165,7 @@ impl PpoConfig {
             anneal_lr: false,
             recurrent: None,
             sequence_length: default_sequence_length(),
+            normalize_per_minibatch: false,
         }
     }
 
@@ -195,6 +200,7 @@ impl PpoConfig {
             anneal_lr: false,
             recurrent: None,
             sequence_length: default_sequence_length(),
+            normalize_per_minibatch: false,
         }
     }
 
@@ -645,13 +651,25 @@ impl Ppo {
             c.gamma,
             c.gae_lambda,
         );
-        if self.cfg.normalize_advantage && n > 1 {
+        if self.cfg.normalize_advantage && !self.cfg.normalize_per_minibatch && n > 1 {
             let mean = adv.iter().sum::<f64>() / n as f64;
             let std = (adv.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
             adv.iter_mut().for_each(|a| *a = (*a - mean) / (std + 1e-8));
         }
         (adv, returns)
     }
+}
+
+/// The advantages of a minibatch's `rows`, normalised over the minibatch where `cfg` says so.
+fn minibatch_advantages(cfg: &PpoConfig, rows: &[usize], adv: &[f64]) -> Vec<f64> {
+    let mut a: Vec<f64> = rows.iter().map(|&r| adv[r]).collect();
+    let n = a.len();
+    if cfg.normalize_advantage && cfg.normalize_per_minibatch && n > 1 {
+        let mean = a.iter().sum::<f64>() / n as f64;
+        let std = (a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        a.iter_mut().for_each(|x| *x = (*x - mean) / (std + 1e-8));
+    }
+    a
 }
 
 impl Actor {
@@ -690,7 +708,7 @@ impl Actor {
                     &gather(&rows, &data.old_mean, ad),
                     &data.old_log_std,
                     &rows.iter().map(|&r| data.old_logp[r]).collect::<Vec<_>>(),
-                    &rows.iter().map(|&r| data.adv[r]).collect::<Vec<_>>(),
+                    &minibatch_advantages(cfg, &rows, &data.adv),
                 );
                 loss_sum += loss.loss;
                 let last = grads.len() - 1;
@@ -989,6 +1007,24 @@ struct PpoState {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn advantages_are_normalised_per_minibatch_only_when_asked() {
+        let adv = [1.0, 2.0, 3.0, 10.0, -4.0];
+        let rows = [0, 1, 3];
+        let mut cfg = PpoConfig::fast();
+        cfg.normalize_advantage = true;
+        assert_eq!(
+            minibatch_advantages(&cfg, &rows, &adv),
+            vec![1.0, 2.0, 10.0]
+        );
+        cfg.normalize_per_minibatch = true;
+        let a = minibatch_advantages(&cfg, &rows, &adv);
+        let mean = a.iter().sum::<f64>() / 3.0;
+        let var = a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 3.0;
+        assert!(mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-6, "{a:?}");
+        assert!(a[2] > a[1] && a[1] > a[0]);
+    }
     use crate::dist::{gaussian_entropy, gaussian_log_prob};
     use crate::nn::{Devices, Params, matrix, to_host};
     use crate::optim::grads_of;
