@@ -514,8 +514,7 @@ impl ExperimentSpec {
 /// (`fresh` is the spec the command line describes; options left out take defaults, which
 /// are not compared).
 fn resume_conflicts(stored: &ExperimentSpec, fresh: &ExperimentSpec) -> Vec<&'static str> {
-    let given =
-        |flag: &str| std::env::args().any(|a| a == flag || a.starts_with(&format!("{flag}=")));
+    let given = crate::usage::given_on_command_line;
     let (a, b) = (stored, fresh);
     let side_flags = [
         "--search-bonus",

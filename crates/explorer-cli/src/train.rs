@@ -274,40 +274,27 @@ fn resume_conflicts(
         .filter(|c| c.1 == Some(false))
         .map(|c| c.0)
         .collect();
-    // Options with a default count as given where they differ from it: one that differs
-    // from the default and from the stored run would silently not apply.
-    #[derive(clap::Parser)]
-    struct Defaults {
-        #[command(flatten)]
-        game: GameArgs,
-    }
-    let default = <Defaults as clap::Parser>::parse_from(["explorer"]).game;
-    let (given, stored_game) = (&args.game, &stored.game);
+    // Game options and the seed have defaults, so whether they were given is read from
+    // the command line; one given with another value than the stored run's is refused.
+    let given = crate::usage::given_on_command_line;
+    let (game, stored_game) = (&args.game, &stored.game);
+    let spawn = match (args.spawn_min_km, args.spawn_max_km) {
+        (Some(min_km), Some(max_km)) => SpawnRule::Distance { min_km, max_km },
+        _ => stored_game.spawn,
+    };
     let game_checks = [
-        (
-            "--level",
-            given.level != default.level && given.level != stored_game.level,
-        ),
-        (
-            "--reward",
-            given.reward != default.reward && given.reward != stored_game.reward,
-        ),
-        (
-            "--collision",
-            given.collision != default.collision && given.collision != stored_game.collision,
-        ),
-        (
-            "--bodies",
-            given.bodies != default.bodies && given.bodies != stored_game.bodies,
-        ),
+        ("--level", game.level != stored_game.level),
+        ("--reward", game.reward != stored_game.reward),
+        ("--collision", game.collision != stored_game.collision),
+        ("--bodies", game.bodies != stored_game.bodies),
         (
             "--track-end-cycles",
-            given.track_end_cycles.is_some()
-                && given.track_end_cycles != stored_game.track_end_cycles,
+            game.track_end_cycles != stored_game.track_end_cycles,
         ),
-        ("--seed", args.seed != 1 && args.seed != stored.seed),
-        ("--spawn-min-km/--spawn-max-km", args.spawn_min_km.is_some()),
+        ("--seed", args.seed != stored.seed),
+        ("--spawn-min-km", spawn != stored_game.spawn),
     ];
+    let game_checks = game_checks.map(|(flag, differs)| (flag, differs && given(flag)));
     named.extend(game_checks.into_iter().filter(|c| c.1).map(|c| c.0));
     Ok(named)
 }

@@ -42,6 +42,13 @@ pub fn check_threads(flag: &str, n: usize) -> anyhow::Result<usize> {
     Ok(n)
 }
 
+/// Whether `flag` (e.g. `--levels`) was given on this process's command line, as `--flag
+/// VALUE` or `--flag=VALUE`: for options with defaults, whose parsed value cannot tell
+/// (`--resume` refuses given options that contradict a stored run).
+pub fn given_on_command_line(flag: &str) -> bool {
+    std::env::args().any(|a| a == flag || a.strip_prefix(flag).is_some_and(|r| r.starts_with('=')))
+}
+
 /// Checks a time budget in minutes given as `flag`: finite and positive (`nan` or `inf`
 /// would silently mean no limit).
 pub fn check_minutes(flag: &str, minutes: Option<f64>) -> anyhow::Result<Option<f64>> {

@@ -337,10 +337,37 @@ fn the_recipe_learns_to_win_in_seconds() {
     let _ = std::fs::remove_dir_all(out);
 }
 
+/// `eval`, `render` (and `extra`, if given) on the run `dir` fail (exit 1) with an error
+/// that holds every one of `needles`.
+fn every_load_fails(dir: &str, extra: Option<&[&str]>, needles: &[&str]) {
+    let eval = ["eval", "--run", dir, "--episodes", "1"];
+    let render = [
+        "render",
+        "--policy",
+        dir,
+        "--step",
+        "1",
+        "--out",
+        "/tmp/never.png",
+    ];
+    for args in [&eval[..], &render[..]].into_iter().chain(extra) {
+        let o = explorer(args);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        for needle in needles {
+            assert!(
+                err.contains(needle),
+                "{args:?}: `{needle}` missing from {err}"
+            );
+        }
+    }
+}
+
 /// Issue 17, items 1 and 2: a folder that holds a run is not overwritten by a new `train`
 /// without `--overwrite` (which says what it deletes); a `config.json` whose network sizes do
 /// not match the checkpoint is refused by eval, resume and render with a message that names
-/// the tensor, both shapes and the checkpoint folder — never a panic.
+/// the tensor, both shapes and the checkpoint folder — never a panic; NaN weights are refused
+/// by eval and render, naming the file.
 #[test]
 fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
     for algo in ["ppo-clip", "ddpg"] {
@@ -366,27 +393,8 @@ fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
         cfg["learn"]["hidden"] = serde_json::json!([32, 32]);
         std::fs::write(&path, serde_json::to_string(&cfg).unwrap()).unwrap();
         let dir = out.to_str().unwrap();
-        for args in [
-            vec!["eval", "--run", dir, "--episodes", "1"],
-            vec!["train", "--resume", "--episodes", "4", "--out", dir],
-            vec![
-                "render",
-                "--policy",
-                dir,
-                "--step",
-                "1",
-                "--out",
-                "/tmp/never.png",
-            ],
-        ] {
-            let o = explorer(&args);
-            let err = String::from_utf8_lossy(&o.stderr).to_string();
-            assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
-            assert!(
-                err.contains("has shape") && err.contains("32]") && err.contains("checkpoint"),
-                "{args:?}: {err}"
-            );
-        }
+        let resume = ["train", "--resume", "--episodes", "4", "--out", dir];
+        every_load_fails(dir, Some(&resume), &["has shape", "32]", "checkpoint"]);
 
         let o = train(algo, &out, "3", &["--overwrite"]);
         let err = String::from_utf8_lossy(&o.stderr).to_string();
@@ -406,26 +414,7 @@ fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
                 std::fs::write(&file, bytes).unwrap();
             }
         }
-        for args in [
-            vec!["eval", "--run", dir, "--episodes", "1"],
-            vec![
-                "render",
-                "--policy",
-                dir,
-                "--step",
-                "1",
-                "--out",
-                "/tmp/never.png",
-            ],
-        ] {
-            let o = explorer(&args);
-            let err = String::from_utf8_lossy(&o.stderr).to_string();
-            assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
-            assert!(
-                err.contains("non-finite values") && err.contains("tensors.safetensors"),
-                "{args:?}: {err}"
-            );
-        }
+        every_load_fails(dir, None, &["non-finite values", "tensors.safetensors"]);
         let _ = std::fs::remove_dir_all(out);
     }
 }
