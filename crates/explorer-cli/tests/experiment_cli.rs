@@ -2,6 +2,9 @@
 //! pipeline writes every file with the right contents, a resumed experiment never reruns a
 //! finished cell and replays an interrupted one identically, and bad input exits with 2.
 
+#[path = "common/golden.rs"]
+mod golden;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -51,6 +54,8 @@ fn quick_experiment_writes_every_file_and_resumes_without_rerunning() {
         "--out",
         d,
     ]));
+    // Every cell as recorded before the training loops became one (issue 14).
+    golden::check("experiment-quick", &golden::experiment_fingerprint(&dir));
 
     let spec: serde_json::Value =
         serde_json::from_str(&read(&dir.join("experiment.json"))).unwrap();

@@ -1,0 +1,97 @@
+//! Short runs of the five learners, compared line by line with the runs recorded before the
+//! training loops became one (issue 14): `metrics.csv` and `validation.csv` but their wall
+//! times, and every tensor of the last checkpoint and of the kept policy. See
+//! `common/golden.rs` for how a record is made and when it is skipped.
+
+#[path = "common/golden.rs"]
+mod golden;
+
+use std::process::Command;
+
+fn train(name: &str, args: &[&str]) {
+    let dir = std::env::temp_dir().join(format!("explorer-golden-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let o = Command::new(env!("CARGO_BIN_EXE_explorer"))
+        .arg("train")
+        .args(args)
+        .args(["--seed", "3", "--checkpoint-every", "7", "--out"])
+        .arg(&dir)
+        .output()
+        .expect("the explorer binary runs");
+    assert!(
+        o.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    golden::check(&format!("train-{name}"), &golden::run_fingerprint(&dir));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Our recipe (decision interval, relative actions, bonus, validation) with each learner.
+const RECIPE: [&str; 6] = [
+    "--episodes",
+    "24",
+    "--validate-every",
+    "12",
+    "--validation-games",
+    "10",
+];
+
+#[test]
+fn ppo_clip_matches_its_record() {
+    train(
+        "ppo-clip",
+        &[
+            &RECIPE[..],
+            &["--algo", "ppo-clip", "--set", "episodes_per_batch=8"],
+        ]
+        .concat(),
+    );
+}
+
+#[test]
+fn ppo_kl_matches_its_record() {
+    train(
+        "ppo-kl",
+        &[
+            &RECIPE[..],
+            &["--algo", "ppo-kl", "--set", "episodes_per_batch=8"],
+        ]
+        .concat(),
+    );
+}
+
+#[test]
+fn ppo_with_a_gru_under_the_papers_protocol_matches_its_record() {
+    train(
+        "ppo-paper-gru",
+        &[
+            "--recipe",
+            "paper",
+            "--episodes",
+            "6",
+            "--set",
+            "recurrent=8",
+            "--set",
+            "episodes_per_batch=4",
+        ],
+    );
+}
+
+#[test]
+fn a3c_matches_its_record() {
+    train(
+        "a3c",
+        &[&RECIPE[..], &["--algo", "a3c", "--workers", "1"]].concat(),
+    );
+}
+
+#[test]
+fn sac_matches_its_record() {
+    train("sac", &[&RECIPE[..], &["--algo", "sac"]].concat());
+}
+
+#[test]
+fn ddpg_matches_its_record() {
+    train("ddpg", &[&RECIPE[..], &["--algo", "ddpg"]].concat());
+}
