@@ -5,7 +5,6 @@ use anyhow::Result;
 use clap::Args;
 use explorer_learn::bench;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::runner;
 use serde_json::json;
 
 use crate::train::learn_err;
@@ -102,7 +101,7 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
     let batch = cfg.off_policy().map_or(0, |c| c.batch_size);
     let first = *hidden.first().expect("validated");
     let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
-    let (upd, mm, train) = runner::with_threads(args.threads, || -> Result<_> {
+    let (upd, mm, train) = explorer_learn::trainer::with_threads(args.threads, || -> Result<_> {
         let upd = bench::bench_updates(&cfg, args.obs_dim, args.updates).map_err(learn_err)?;
         let mm = bench::bench_matmul(batch, args.obs_dim + 2, first, 50);
         let train = if args.episodes > 0 {
@@ -162,7 +161,7 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
 fn on_policy(args: &BenchLearnArgs, cfg: &mut AlgoConfig) -> Result<()> {
     let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
     let rounds = args.episodes.max(1);
-    let r = runner::with_threads(args.threads, || {
+    let r = explorer_learn::trainer::with_threads(args.threads, || {
         bench::bench_on_policy(cfg, args.obs_dim, rounds, &dir)
     })
     .map_err(learn_err)?

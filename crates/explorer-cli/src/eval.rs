@@ -5,7 +5,7 @@
 use anyhow::Result;
 use clap::Args;
 use explorer_game::Rates;
-use explorer_learn::runner::{self, EvalSummary};
+use explorer_learn::eval::EvalSummary;
 use explorer_learn::session;
 use serde_json::json;
 use std::path::PathBuf;
@@ -59,13 +59,14 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.side)?;
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
     let mut agent = session::load_agent(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
-    let trained_episodes = runner::trained_episodes(&args.run).map_err(learn_err)?;
+    let trained_episodes =
+        explorer_learn::run_folder::trained_episodes(&args.run).map_err(learn_err)?;
     let policy_episode = session::selected_episode(&args.run).unwrap_or(trained_episodes);
-    let reports = runner::with_threads(args.threads, || {
+    let reports = explorer_learn::trainer::with_threads(args.threads, || {
         if args.random {
-            runner::evaluate_random(&mut env, args.episodes, args.seed)
+            explorer_learn::eval::evaluate_random(&mut env, args.episodes, args.seed)
         } else {
-            runner::evaluate_agent_with(
+            explorer_learn::eval::evaluate_agent_with(
                 &mut env,
                 agent.as_mut(),
                 args.explore,
@@ -83,7 +84,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         for (j, r) in reports.iter().enumerate() {
             csv.push_str(&format!(
                 "{j},{},{},{},{},{},{},{},{}\n",
-                runner::eval_game_seed(args.seed, j as u64),
+                explorer_learn::eval::eval_game_seed(args.seed, j as u64),
                 r.outcome.name(),
                 r.steps,
                 r.episode_return,

@@ -25,10 +25,12 @@ use explorer_game::{
 use explorer_learn::LearnError;
 use explorer_learn::common::derive_seed;
 use explorer_learn::env::{Environment, EpisodeSummary, Outcome};
+use explorer_learn::eval::EvalSummary;
 use explorer_learn::game::{GameEnv, LearnerSide};
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::runner::{self, EpisodeRow, EvalSummary, TrainOptions};
+use explorer_learn::run_folder::EpisodeRow;
 use explorer_learn::session::{self, Validation};
+use explorer_learn::trainer::TrainOptions;
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -792,14 +794,16 @@ fn train_and_test(
     bar: &ProgressBar,
 ) -> Result<Option<Vec<EpisodeLine>>> {
     let run_dir = dir.join("run");
-    let resume = explorer_learn::checkpoint::find_checkpoint(&run_dir.join(runner::CHECKPOINT_DIR))
-        .is_some();
+    let resume = explorer_learn::checkpoint::find_checkpoint(
+        &run_dir.join(explorer_learn::run_folder::CHECKPOINT_DIR),
+    )
+    .is_some();
     // Two limits on this session's training: the experiment's deadline (a stop leaves the
     // cell unfinished) and the cell's training budget (a stop ends training: test next).
     let to_deadline = deadline.map(|d| d.saturating_duration_since(Instant::now()).as_secs_f64());
     let budget_left = spec.train_minutes.map(|m| {
         let trained_s = if resume {
-            last_wall_s(&run_dir.join(runner::METRICS_FILE))
+            last_wall_s(&run_dir.join(explorer_learn::run_folder::METRICS_FILE))
         } else {
             0.0
         };
@@ -854,7 +858,10 @@ fn train_and_test(
     if summary.episodes < spec.train && !budget_binds {
         return Ok(None);
     }
-    let mut lines = read_training_rows(&run_dir.join(runner::METRICS_FILE), summary.episodes)?;
+    let mut lines = read_training_rows(
+        &run_dir.join(explorer_learn::run_folder::METRICS_FILE),
+        summary.episodes,
+    )?;
     let ct = lines.last().map_or(0.0, |l| l.wall_s);
     bar.set_position(spec.train);
     bar.set_message("test");
@@ -864,7 +871,7 @@ fn train_and_test(
     let obs_dim = env.obs_dim();
     let mut agent = session::load_agent(learn, obs_dim, 2, &run_dir).map_err(learn_err)?;
     let start = Instant::now();
-    runner::with_threads(1, || -> Result<()> {
+    explorer_learn::trainer::with_threads(1, || -> Result<()> {
         for e in spec.train..spec.episodes {
             env.reset(derive_seed(seed, e))?;
             agent.start_episode();
@@ -896,12 +903,12 @@ fn train_learner(
     spec: &ExperimentSpec,
     opts: &TrainOptions,
     on_episode: &mut (dyn FnMut(&EpisodeRow) + Send),
-) -> Result<runner::TrainSummary> {
+) -> Result<explorer_learn::trainer::TrainSummary> {
     let make_env = |_slot: usize| {
         TrainEnv::new(game, None, &spec.side)
             .map_err(|e| LearnError::config("game", format!("{e:#}")))
     };
-    runner::with_threads(1, || match &spec.validation {
+    explorer_learn::trainer::with_threads(1, || match &spec.validation {
         Some(v) => session::train_validated(&make_env, learn, opts, v, on_episode),
         None => session::train(&make_env, learn, opts, on_episode),
     })

@@ -362,7 +362,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
     );
     bar.set_position(model.training.steps);
     let mut smooth: Option<(f64, f64)> = None;
-    let summary = explorer_learn::runner::with_threads(args.threads, || {
+    let summary = explorer_learn::trainer::with_threads(args.threads, || {
         train(&mut model, &opts, |p| {
             let (l, e) = smooth.map_or((p.loss, p.train_error_km), |(l, e)| {
                 (0.95 * l + 0.05 * p.loss, 0.95 * e + 0.05 * p.train_error_km)

@@ -9,8 +9,8 @@ use explorer_game::{GameConfig, SpawnRule};
 use explorer_learn::LearnError;
 use explorer_learn::game::LearnerSide;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::runner::{self, TrainOptions};
 use explorer_learn::session::{self, Validation};
+use explorer_learn::trainer::TrainOptions;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -93,9 +93,9 @@ pub struct TrainArgs {
 /// What a run folder holds that a fresh run would replace.
 const RUN_FILES: [&str; 8] = [
     CONFIG_FILE,
-    runner::METRICS_FILE,
+    explorer_learn::run_folder::METRICS_FILE,
     session::VALIDATION_FILE,
-    runner::CHECKPOINT_DIR,
+    explorer_learn::run_folder::CHECKPOINT_DIR,
     "checkpoint.old",
     "checkpoint.tmp",
     session::POLICY_DIR,
@@ -401,8 +401,8 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let mut last = (0u64, 0.0f64);
     let algo = run.learn.algo();
     let validation = run.validation;
-    let summary = runner::with_threads(args.threads, || {
-        let mut on_episode = |row: &explorer_learn::runner::EpisodeRow| {
+    let summary = explorer_learn::trainer::with_threads(args.threads, || {
+        let mut on_episode = |row: &explorer_learn::run_folder::EpisodeRow| {
             if bar.position() == 0 {
                 bar.set_position(row.episode);
                 last = (row.total_steps - row.report.steps as u64, row.wall_s);

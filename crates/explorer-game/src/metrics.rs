@@ -26,6 +26,13 @@ impl Outcome {
             Outcome::Miss => "miss",
         }
     }
+
+    /// The outcome named `name` (the inverse of [`Outcome::name`]).
+    pub fn from_name(name: &str) -> Option<Outcome> {
+        [Outcome::Win, Outcome::Track, Outcome::Miss]
+            .into_iter()
+            .find(|o| o.name() == name)
+    }
 }
 
 impl fmt::Display for Outcome {

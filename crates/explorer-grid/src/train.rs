@@ -8,7 +8,7 @@
 //! resumed run sees the same data as an uninterrupted one.
 
 use burn::tensor::Tensor;
-use explorer_learn::common::{derive_seed, stream_rng};
+use explorer_learn::common::{derive_seed, stream_rng, streams};
 use explorer_learn::nn::{Devices, matrix, to_host};
 use explorer_learn::optim::{Adam, AdamConfig, grads_of};
 use std::path::PathBuf;
@@ -189,7 +189,10 @@ pub fn train(
         let batch = batch_of(model, &generator, k);
         let rows = batch.batch * batch.len;
         let mask = (model.config.dropout > 0.0).then(|| {
-            let mut rng = stream_rng(derive_seed(model.seed ^ TRAIN_SALT, k), 3);
+            let mut rng = stream_rng(
+                derive_seed(model.seed ^ TRAIN_SALT, k),
+                streams::GRID_DROPOUT,
+            );
             let m = dropout_mask(rows, dims.bottleneck, model.config.dropout, &mut rng);
             matrix(m, rows, dims.bottleneck, &devices.grad)
         });

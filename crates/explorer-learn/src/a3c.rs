@@ -26,7 +26,7 @@ use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{Agent, UpdateStats, derive_seed};
 use crate::dist::{gaussian_entropy, gaussian_log_prob};
-use crate::env::{Environment, EpisodeSummary};
+use crate::env::Environment;
 use crate::nn::{
     Activation, Devices, Mlp, Params, matrix, params_to_host, set_params_from_host, to_host,
 };
@@ -35,10 +35,10 @@ use crate::onpolicy::{
     sample_action,
 };
 use crate::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm, grads_of};
-use crate::runner::{EpisodeRow, RunLog, TrainOptions, TrainSummary, episode_report, with_threads};
+use crate::trainer::{Finished, Learner, Run, episode_report, with_threads};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::collections::BTreeMap;
+use std::ops::Range;
 use std::sync::mpsc;
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
@@ -267,52 +267,52 @@ impl Agent for A3c {
                 t.insert(format!("{name}.{p}.rmsprop_v"), shape, v.clone());
             }
         }
-        serde_json::json!({
-            "updates": g.updates,
-            "rmsprop_steps": [g.actor_opt.steps, g.critic_opt.steps],
-            "rng": crate::common::rng_to_json(&self.rng),
+        serde_json::to_value(A3cState {
+            updates: g.updates,
+            rmsprop_steps: [g.actor_opt.steps, g.critic_opt.steps],
+            rng: crate::common::rng_to_json(&self.rng),
         })
+        .expect("the A3C state serialises")
     }
 
     fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
-        let bad = |what: &str| LearnError::Checkpoint(format!("a3c state: bad `{what}`"));
-        let steps: [u64; 2] = serde_json::from_value(state["rmsprop_steps"].clone())
-            .map_err(|_| bad("rmsprop_steps"))?;
-        let mut take = |name: &str, names: Vec<String>, suffix: &str| {
-            names
+        let s: A3cState = serde_json::from_value(state.clone())
+            .map_err(|e| LearnError::Checkpoint(format!("a3c state: {e}")))?;
+        // Every tensor with the shape of the settings' networks.
+        let mut take = |name: &str, net: &dyn Params, suffix: &str| {
+            net.param_names()
                 .iter()
-                .map(|p| t.take(&format!("{name}.{p}{suffix}")))
+                .zip(net.params())
+                .map(|(p, tensor)| t.take_shaped(&format!("{name}.{p}{suffix}"), &tensor.dims()))
                 .collect::<Result<Vec<_>, _>>()
         };
-        let (an, cn) = (self.policy.param_names(), self.critic.param_names());
-        let actor = take("actor", an.clone(), "")?;
-        let actor_v = take("actor", an, ".rmsprop_v")?;
-        let critic = take("critic", cn.clone(), "")?;
-        let critic_v = take("critic", cn, ".rmsprop_v")?;
-        let check = |host: &[Vec<f32>], net: &[burn::tensor::Tensor<2>]| {
-            host.len() == net.len()
-                && host
-                    .iter()
-                    .zip(net)
-                    .all(|(h, p)| h.len() == p.dims().iter().product::<usize>())
-        };
-        if !check(&actor, self.policy.params()) || !check(&critic, self.critic.params()) {
-            return Err(bad("network shapes"));
-        }
+        let actor = take("actor", &self.policy, "")?;
+        let actor_v = take("actor", &self.policy, ".rmsprop_v")?;
+        let critic = take("critic", &self.critic, "")?;
+        let critic_v = take("critic", &self.critic, ".rmsprop_v")?;
         {
             let mut g = self.global();
             g.actor = actor;
             g.critic = critic;
             g.actor_opt.square_avg = actor_v;
-            g.actor_opt.steps = steps[0];
+            g.actor_opt.steps = s.rmsprop_steps[0];
             g.critic_opt.square_avg = critic_v;
-            g.critic_opt.steps = steps[1];
-            g.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
+            g.critic_opt.steps = s.rmsprop_steps[1];
+            g.updates = s.updates;
         }
-        self.rng = crate::common::rng_from_json(&state["rng"])?;
+        self.rng = crate::common::rng_from_json(&s.rng)?;
         self.refresh_policy();
         Ok(())
     }
+}
+
+/// What an A3C checkpoint's `state.json` holds for the learner (tensors aside).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct A3cState {
+    updates: u64,
+    /// The actor's, then the critic's RMSProp steps.
+    rmsprop_steps: [u64; 2],
+    rng: serde_json::Value,
 }
 
 /// Hands out training episodes to the workers, up to a limit the coordinator moves.
@@ -348,11 +348,6 @@ impl Scheduler {
         }
     }
 
-    fn set_limit(&self, limit: u64) {
-        self.lock().limit = limit;
-        self.wake.notify_all();
-    }
-
     fn close(&self) {
         self.lock().closed = true;
         self.wake.notify_all();
@@ -361,12 +356,7 @@ impl Scheduler {
 
 /// A worker's message to the coordinator.
 enum Msg {
-    Finished {
-        episode: u64,
-        report: EpisodeSummary,
-        updates: u64,
-        stats: UpdateStats,
-    },
+    Finished(Finished<()>),
     Failed(LearnError),
 }
 
@@ -488,16 +478,19 @@ fn worker<E: Environment>(
             }
             if step.done() {
                 let k = rounds as f64;
-                let msg = Msg::Finished {
+                let report = episode_report(&step)?;
+                let msg = Msg::Finished(Finished {
                     episode: e,
-                    report: episode_report(&step)?,
+                    report,
+                    steps: u64::from(report.steps),
                     updates: lock().updates,
                     stats: UpdateStats {
                         critic_loss: sum.critic_loss / k,
                         actor_loss: sum.actor_loss / k,
                         alpha: 0.0,
                     },
-                };
+                    payload: (),
+                });
                 if tx.send(msg).is_err() {
                     return Ok(());
                 }
@@ -525,144 +518,127 @@ fn grads_of_dyn(net: &dyn Params, grads: &burn::tensor::Gradients) -> Vec<burn::
     grads_of(&View(net), grads)
 }
 
-/// The A3C training loop (see [`crate::session::train`] for the contract): the calling
-/// thread coordinates — it hands out episodes, writes the rows in episode order and takes
-/// the checkpoints — while `W` workers, each in a one-thread tensor pool with the
-/// environment of its slot, learn.
+/// A3C as the [`trainer`](crate::trainer) drives it: the calling thread coordinates — it
+/// hands out the episodes of a range and passes each finished one to the trainer — while
+/// `W` workers, each in a one-thread tensor pool with the environment of its slot, learn.
 ///
-/// Checkpoints fall between episodes: when one is due the coordinator stops handing out
-/// episodes, waits for those in flight, saves, and continues.
-pub fn train<E: Environment + Send>(
-    make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
-    cfg: &A3cConfig,
-    opts: &TrainOptions,
-    on_episode: &mut dyn FnMut(&EpisodeRow),
-) -> Result<TrainSummary, LearnError> {
-    let w = cfg.resolved_workers();
-    let mut envs = (0..w).map(make_env).collect::<Result<Vec<E>, _>>()?;
-    let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
-    let mut a3c = A3c::new(
-        cfg.clone(),
-        obs_dim,
-        act_dim,
-        crate::common::stream_rng(opts.seed, 0),
-        Devices::flex(),
-    )?;
-    let (mut log, restored) = RunLog::open(opts)?;
-    if let Some((mut t, json)) = restored {
-        a3c.load(&mut t, &json["agent"]).map_err(|e| {
-            crate::runner::in_checkpoint(&opts.out.join(crate::runner::CHECKPOINT_DIR), e)
-        })?;
-    }
-    let session_end = opts.stop_after.map_or(opts.episodes, |n| {
-        (log.state.episode + n).min(opts.episodes)
-    });
-    let next_stop = |from: u64| -> u64 {
-        let every = opts.checkpoint_every;
-        let ckpt = from
-            .checked_div(every)
-            .map_or(u64::MAX, |q| (q + 1) * every);
-        ckpt.min(session_end)
-    };
-    let sched = Scheduler {
-        state: Mutex::new(Sched {
-            next: log.state.episode,
-            limit: next_stop(log.state.episode),
-            closed: log.state.episode >= session_end,
-        }),
-        wake: Condvar::new(),
-    };
-    let shared = Shared {
-        global: &a3c.global,
-        sched: &sched,
-        cfg,
-        seed: opts.seed,
-        obs_dim,
-        act_dim,
-    };
-    let (tx, rx) = mpsc::channel::<Msg>();
-    let mut failure: Option<LearnError> = None;
-    std::thread::scope(|scope| -> Result<(), LearnError> {
-        for env in envs.iter_mut() {
-            let (tx, sh) = (tx.clone(), &shared);
-            scope.spawn(move || {
-                let r = with_threads(1, || worker(env, sh, &tx)).and_then(|r| r);
-                if let Err(e) = r {
-                    let _ = tx.send(Msg::Failed(e));
-                }
-            });
-        }
-        drop(tx);
-        // The loop runs in a closure so that the scheduler is closed on every path out of
-        // it: the workers wait in `Scheduler::take` until it is, and an error returned
-        // early (a failed CSV or checkpoint write) must fail the run, not hang it.
-        let result = (|| -> Result<(), LearnError> {
-            let mut buffered: BTreeMap<u64, (EpisodeSummary, u64, UpdateStats)> = BTreeMap::new();
-            let mut stopping = false;
-            while !sched.lock().closed {
-                let limit = sched.lock().limit;
-                if log.state.episode >= limit {
-                    // Every episode handed out is written: a checkpoint or the end is due.
-                    if stopping || log.checkpoint_due(opts) {
-                        save_checkpoint(&mut log, &a3c)?;
-                    }
-                    if stopping || log.state.episode >= session_end {
-                        break;
-                    }
-                    sched.set_limit(next_stop(log.state.episode));
-                    continue;
-                }
-                if !stopping && log.time_up(opts) {
-                    stopping = true;
-                    let mut s = sched.lock();
-                    s.limit = s.next;
-                    continue;
-                }
-                match rx.recv_timeout(Duration::from_millis(100)) {
-                    Ok(Msg::Finished {
-                        episode,
-                        report,
-                        updates,
-                        stats,
-                    }) => {
-                        buffered.insert(episode, (report, updates, stats));
-                        while let Some((report, updates, stats)) =
-                            buffered.remove(&log.state.episode)
-                        {
-                            log.state.total_steps += report.steps as u64;
-                            let row = log.row(report, updates, stats);
-                            log.write(&row)?;
-                            on_episode(&row);
-                        }
-                    }
-                    Ok(Msg::Failed(e)) => {
-                        failure = Some(e);
-                        break;
-                    }
-                    Err(mpsc::RecvTimeoutError::Timeout) => {}
-                    Err(mpsc::RecvTimeoutError::Disconnected) => {
-                        failure = Some(LearnError::Checkpoint(
-                            "a3c: every worker stopped before the run ended".into(),
-                        ));
-                        break;
-                    }
-                }
-            }
-            Ok(())
-        })();
-        sched.close();
-        result
-    })?;
-    if let Some(e) = failure {
-        return Err(e);
-    }
-    let updates = a3c.updates();
-    a3c.refresh_policy();
-    log.finish(updates)
+/// Checkpoints fall between episodes: a range ends at a checkpoint, so the workers stop
+/// taking episodes there, and the range is over once those in flight are written. When
+/// time is up the coordinator stops handing out episodes and waits for those in flight.
+pub struct A3cRun<E> {
+    envs: Vec<E>,
+    a3c: A3c,
 }
 
-fn save_checkpoint(log: &mut RunLog, a3c: &A3c) -> Result<(), LearnError> {
-    let mut t = TensorMap::default();
-    let agent = a3c.save(&mut t);
-    log.save(&t, serde_json::json!({ "agent": agent }))
+impl<E: Environment + Send> A3cRun<E> {
+    /// A fresh learner (networks from stream 0 of `seed`) with one environment per worker.
+    pub fn new(
+        make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
+        cfg: &A3cConfig,
+        seed: u64,
+    ) -> Result<Self, LearnError> {
+        let envs = (0..cfg.resolved_workers())
+            .map(make_env)
+            .collect::<Result<Vec<E>, _>>()?;
+        let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
+        let a3c = A3c::new(
+            cfg.clone(),
+            obs_dim,
+            act_dim,
+            crate::common::stream_rng(seed, crate::common::streams::LEARNER),
+            Devices::flex(),
+        )?;
+        Ok(Self { envs, a3c })
+    }
+}
+
+impl<E: Environment + Send> Learner for A3cRun<E> {
+    type Episode = ();
+
+    fn play(&mut self, episodes: Range<u64>, run: &mut Run<'_, ()>) -> Result<(), LearnError> {
+        let sched = Scheduler {
+            state: Mutex::new(Sched {
+                next: episodes.start,
+                limit: episodes.end,
+                closed: false,
+            }),
+            wake: Condvar::new(),
+        };
+        let a3c = &self.a3c;
+        let shared = Shared {
+            global: &a3c.global,
+            sched: &sched,
+            cfg: &a3c.cfg,
+            seed: run.seed(),
+            obs_dim: a3c.obs_dim,
+            act_dim: a3c.act_dim,
+        };
+        let (tx, rx) = mpsc::channel::<Msg>();
+        std::thread::scope(|scope| {
+            for env in self.envs.iter_mut() {
+                let (tx, sh) = (tx.clone(), &shared);
+                scope.spawn(move || {
+                    let r = with_threads(1, || worker(env, sh, &tx)).and_then(|r| r);
+                    if let Err(e) = r {
+                        let _ = tx.send(Msg::Failed(e));
+                    }
+                });
+            }
+            drop(tx);
+            // The scheduler is closed on every path out of `coordinate`: the workers wait in
+            // `Scheduler::take` until it is, so an error returned early (a failed CSV
+            // write) fails the run instead of hanging it.
+            let result = coordinate(&sched, &rx, run);
+            sched.close();
+            result
+        })
+    }
+
+    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
+        serde_json::json!({ "agent": self.a3c.save(t) })
+    }
+
+    fn restore(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
+        self.a3c.load(t, &state["agent"])
+    }
+
+    fn updates(&self) -> u64 {
+        self.a3c.updates()
+    }
+
+    fn end_session(&mut self) {
+        self.a3c.refresh_policy();
+    }
+}
+
+/// The coordinator's loop over one range: receives the workers' episodes and passes them to
+/// the trainer until every episode handed out is written; once time is up it hands out no
+/// more.
+fn coordinate(
+    sched: &Scheduler,
+    rx: &mpsc::Receiver<Msg>,
+    run: &mut Run<'_, ()>,
+) -> Result<(), LearnError> {
+    let mut stopping = false;
+    while run.next_row() < sched.lock().limit {
+        if !stopping && run.time_up() {
+            stopping = true;
+            let mut s = sched.lock();
+            s.limit = s.next;
+            continue;
+        }
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(Msg::Finished(f)) => {
+                run.finished(f)?;
+            }
+            Ok(Msg::Failed(e)) => return Err(e),
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                return Err(LearnError::Worker(
+                    "a3c: every worker stopped before the run ended".into(),
+                ));
+            }
+        }
+    }
+    Ok(())
 }

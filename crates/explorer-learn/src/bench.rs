@@ -14,11 +14,12 @@
 //!   forward/backward (3), frozen critic in the actor loss (2) → `2B(4·M_a + 6·M_c)`.
 
 use crate::LearnError;
-use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng};
+use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng, streams};
 use crate::env::{EnvError, Environment, EpisodeSummary, StepResult};
 use crate::nn::{Devices, matrix, to_host};
+use crate::offpolicy::OffPolicy;
 use crate::preset::{Algo, AlgoConfig};
-use crate::runner::{self, TrainOptions};
+use crate::trainer::{self, TrainOptions};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -37,7 +38,7 @@ impl DummyEnv {
     pub fn new(obs_dim: usize) -> Self {
         Self {
             obs: vec![0.0; obs_dim],
-            rng: stream_rng(0, 99),
+            rng: stream_rng(0, streams::BENCH_ENVIRONMENT),
             steps: 0,
         }
     }
@@ -53,7 +54,7 @@ impl Environment for DummyEnv {
     }
 
     fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
-        self.rng = stream_rng(seed, 99);
+        self.rng = stream_rng(seed, streams::BENCH_ENVIRONMENT);
         self.steps = 0;
         for x in &mut self.obs {
             *x = self.rng.random_range(-1.0..1.0);
@@ -124,9 +125,9 @@ pub fn bench_updates(
     updates: usize,
 ) -> Result<UpdateBench, LearnError> {
     let c = off_policy(cfg)?;
-    let mut agent = cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
+    let mut agent = cfg.build(obs_dim, 2, stream_rng(0, streams::LEARNER), Devices::flex())?;
     let mut memory = c.memory(obs_dim, 2);
-    let mut rng = stream_rng(0, 5);
+    let mut rng = stream_rng(0, streams::BENCH_BATCHES);
     let mut row = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
     for _ in 0..(4 * c.batch_size).min(c.memory_capacity) {
         let (o, a, n) = (row(obs_dim), row(2), row(obs_dim));
@@ -152,7 +153,7 @@ pub fn bench_updates(
 /// `reps` products, after a warm-up).
 pub fn bench_matmul(m: usize, k: usize, n: usize, reps: usize) -> f64 {
     let dev = Devices::flex();
-    let mut rng = stream_rng(0, 6);
+    let mut rng = stream_rng(0, streams::BENCH_OBSERVATIONS);
     let mut rand =
         |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
     let a = matrix(rand(m * k), m, k, &dev.plain);
@@ -197,11 +198,11 @@ pub fn bench_training(
         c.gradient_steps = 1;
         c.learning_starts = c.batch_size;
     }
-    let mut env = DummyEnv::new(obs_dim);
+    let env = DummyEnv::new(obs_dim);
     let c = off_policy(&cfg)?;
     let mut agent: Box<dyn OffPolicyAgent> =
-        cfg.build(obs_dim, 2, stream_rng(0, 0), Devices::flex())?;
-    let mut memory = c.memory(obs_dim, 2);
+        cfg.build(obs_dim, 2, stream_rng(0, streams::LEARNER), Devices::flex())?;
+    let mut family = OffPolicy::new(env, agent.as_mut(), c);
     let mut opts = TrainOptions {
         episodes: 1,
         seed: 0,
@@ -211,11 +212,11 @@ pub fn bench_training(
         stop_after: None,
         time_limit_s: None,
     };
-    runner::train(&mut env, agent.as_mut(), &mut memory, c, &opts, |_| {})?;
+    trainer::train(&mut family, &opts, &mut |_| {})?;
     opts.episodes = 1 + episodes;
     opts.resume = true;
     let t = Instant::now();
-    let s = runner::train(&mut env, agent.as_mut(), &mut memory, c, &opts, |_| {})?;
+    let s = trainer::train(&mut family, &opts, &mut |_| {})?;
     let secs = t.elapsed().as_secs_f64();
     let steps = s.total_steps - 400;
     Ok(TrainBench {

@@ -193,6 +193,28 @@ pub struct UpdateStats {
     pub alpha: f64,
 }
 
+impl UpdateStats {
+    /// Adds `other`'s statistics to these (to average them with [`UpdateStats::mean_of`]).
+    pub fn add(&mut self, other: &UpdateStats) {
+        self.critic_loss += other.critic_loss;
+        self.actor_loss += other.actor_loss;
+        self.alpha += other.alpha;
+    }
+
+    /// These sums divided by `rounds` (unchanged when there were none).
+    pub fn mean_of(self, rounds: u64) -> UpdateStats {
+        if rounds == 0 {
+            return self;
+        }
+        let k = rounds as f64;
+        UpdateStats {
+            critic_loss: self.critic_loss / k,
+            actor_loss: self.actor_loss / k,
+            alpha: self.alpha / k,
+        }
+    }
+}
+
 /// A trained or training policy as everything outside the learner sees it: acting,
 /// checkpointing and counters. Every algorithm implements it; [`crate::session::load_agent`]
 /// returns one for evaluation (`act(obs, false)`).
@@ -268,6 +290,23 @@ impl BatchTensors {
     }
 }
 
+/// Refuses a checkpoint whose observation normalisation (`stored`) does not match the
+/// learner's settings (`ours`): one of them normalises and the other not, or their widths
+/// differ.
+pub fn check_obs_norm(
+    learner: &str,
+    stored: Option<&ObsNorm>,
+    ours: Option<&ObsNorm>,
+) -> Result<(), LearnError> {
+    if stored.map(ObsNorm::dim) != ours.map(ObsNorm::dim) {
+        return Err(LearnError::Checkpoint(format!(
+            "{learner} state: the observation normalisation does not match the settings \
+             (`normalize_obs` or the observation width)"
+        )));
+    }
+    Ok(())
+}
+
 /// Generator state as JSON: ChaCha8's seed, stream and word position restore it exactly.
 pub fn rng_to_json(rng: &ChaCha8Rng) -> serde_json::Value {
     serde_json::json!({
@@ -293,7 +332,27 @@ pub fn rng_from_json(v: &serde_json::Value) -> Result<ChaCha8Rng, LearnError> {
     Ok(rng)
 }
 
-/// A generator for purpose `stream` of the run seeded by `seed` (independent streams).
+/// The generator streams of a seed, one per purpose, so that no two purposes ever draw
+/// from the same ChaCha8 stream ([`stream_rng`]).
+pub mod streams {
+    /// A learner's own generator: network initialisation, then its sampling (replay
+    /// minibatches, DDPG's noise, SAC's actions), saved in its checkpoints.
+    pub const LEARNER: u64 = 0;
+    /// The grid-cell trainer's dropout masks (of each block's own seed, `explorer-grid`).
+    pub const GRID_DROPOUT: u64 = 3;
+    /// The learner benchmark's minibatches.
+    pub const BENCH_BATCHES: u64 = 5;
+    /// The learner benchmark's observations.
+    pub const BENCH_OBSERVATIONS: u64 = 6;
+    /// The Random agent's actions in an evaluation.
+    pub const RANDOM_AGENT: u64 = 7;
+    /// An on-policy training episode's exploration noise (of the episode's own seed).
+    pub const EPISODE_NOISE: u64 = 11;
+    /// The benchmark's dummy environment.
+    pub const BENCH_ENVIRONMENT: u64 = 99;
+}
+
+/// A generator for purpose `stream` ([`streams`]) of the run seeded by `seed`.
 pub fn stream_rng(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(stream);

@@ -12,8 +12,8 @@
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
-    Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, rng_from_json,
-    rng_to_json,
+    Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm,
+    rng_from_json, rng_to_json,
 };
 use crate::dist::tanh_head;
 use crate::nn::{Devices, Mlp, matrix, to_host};
@@ -208,38 +208,49 @@ impl Agent for Ddpg {
         save_net(t, "critic", &self.critic, Some(&self.critic_opt));
         save_net(t, "target_actor", &self.target_actor, None);
         save_net(t, "target_critic", &self.target_critic, None);
-        serde_json::json!({
-            "rng": rng_to_json(&self.rng),
-            "updates": self.updates,
-            "obs_norm": self.norm,
-            "adam_steps": [self.actor_opt.steps(), self.critic_opt.steps()],
+        serde_json::to_value(DdpgState {
+            rng: rng_to_json(&self.rng),
+            updates: self.updates,
+            obs_norm: self.norm.clone(),
+            adam_steps: [self.actor_opt.steps(), self.critic_opt.steps()],
         })
+        .expect("the DDPG state serialises")
     }
 
     fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
-        let bad = |what: &str| LearnError::Checkpoint(format!("ddpg state: bad `{what}`"));
-        let steps: Vec<u64> =
-            serde_json::from_value(state["adam_steps"].clone()).map_err(|_| bad("adam_steps"))?;
+        let s: DdpgState = serde_json::from_value(state.clone())
+            .map_err(|e| LearnError::Checkpoint(format!("ddpg state: {e}")))?;
+        check_obs_norm("ddpg", s.obs_norm.as_ref(), self.norm.as_ref())?;
         let c = &self.cfg.common;
         let d = self.dev.clone();
         let (ac, cc) = (
             AdamConfig::with_lr(c.actor_lr),
             AdamConfig::with_lr(c.critic_lr),
         );
+        let steps = s.adam_steps;
         self.actor_opt =
             load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
         self.critic_opt =
             load_net(t, "critic", &mut self.critic, Some((cc, steps[1])), &d)?.expect("adam");
         load_net(t, "target_actor", &mut self.target_actor, None, &d)?;
         load_net(t, "target_critic", &mut self.target_critic, None, &d)?;
-        self.rng = rng_from_json(&state["rng"])?;
-        self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
-        self.norm =
-            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
+        self.rng = rng_from_json(&s.rng)?;
+        self.updates = s.updates;
+        self.norm = s.obs_norm;
         // The noise process restarts at every episode and checkpoints fall between episodes.
         self.noise.reset();
         Ok(())
     }
+}
+
+/// What a DDPG checkpoint's `state.json` holds for the learner (tensors aside).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct DdpgState {
+    rng: serde_json::Value,
+    updates: u64,
+    obs_norm: Option<ObsNorm>,
+    /// The actor's, then the critic's Adam steps.
+    adam_steps: [u64; 2],
 }
 
 impl OffPolicyAgent for Ddpg {

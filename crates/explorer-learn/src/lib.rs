@@ -30,19 +30,22 @@ pub mod ddpg;
 pub mod decision;
 pub mod dist;
 pub mod env;
+pub mod eval;
 pub mod game;
 pub mod gru;
 pub mod host;
 pub mod nn;
 pub mod noise;
+pub mod offpolicy;
 pub mod onpolicy;
 pub mod optim;
 pub mod ppo;
 pub mod preset;
 pub mod replay;
-pub mod runner;
+pub mod run_folder;
 pub mod sac;
 pub mod session;
+pub mod trainer;
 
 use std::path::Path;
 

@@ -8,7 +8,7 @@
 //! episodes side by side in several environments and still resume a killed run exactly.
 
 use crate::LearnError;
-use crate::common::{derive_seed, stream_rng, validate_actor_critic};
+use crate::common::{derive_seed, stream_rng, streams, validate_actor_critic};
 use crate::env::EpisodeSummary;
 use crate::nn::{Activation, Init, Mlp, Params, forward_layers, leaf, matrix, to_host};
 use burn::tensor::{Device, Tensor};
@@ -238,7 +238,7 @@ pub fn clip_action(raw: &[f32]) -> Vec<f32> {
 /// The exploration generator of training episode `episode` of the run seeded `seed`
 /// (stream 11 of the episode's seed; the game draws from stream 0 of the same seed).
 pub fn episode_rng(seed: u64, episode: u64) -> ChaCha8Rng {
-    stream_rng(derive_seed(seed, episode), 11)
+    stream_rng(derive_seed(seed, episode), streams::EPISODE_NOISE)
 }
 
 /// The deterministic action of a Gaussian policy: its mean, clipped to the action box.

@@ -5,6 +5,8 @@
 //! keeps its true final observation as `next_obs` and bootstraps from it, a terminated one does
 //! not bootstrap (see [`td_target`]).
 
+use crate::LearnError;
+use crate::checkpoint::TensorMap;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -287,77 +289,86 @@ impl ReplayMemory {
         self.priority.is_some()
     }
 
-    /// The raw columns, for checkpoints: `(pos, obs, actions, rewards, next_obs, terminated,
-    /// priorities p_i^α or empty)`.
-    pub fn columns(&self) -> ReplayColumns<'_> {
-        ReplayColumns {
+    /// Stores the memory in a checkpoint: its columns as the tensors `replay.obs`
+    /// `[n, obs]`, `replay.actions` `[n, act]`, `replay.rewards` `[n]`, `replay.next_obs`
+    /// `[n, obs]`, `replay.terminated` `[n]` and `replay.priorities` (`p_i^α`, `[n]`, or `[0]`
+    /// without prioritized replay); the ring position and the largest priority are returned
+    /// for `state.json`.
+    pub fn save(&self, t: &mut TensorMap) -> MemoryState {
+        let (n, o, a) = (self.len, self.obs_dim, self.act_dim);
+        t.insert("replay.obs", vec![n, o], self.obs.clone());
+        t.insert("replay.actions", vec![n, a], self.actions.clone());
+        t.insert("replay.rewards", vec![n], self.rewards.clone());
+        t.insert("replay.next_obs", vec![n, o], self.next_obs.clone());
+        t.insert("replay.terminated", vec![n], self.terminated.clone());
+        let priorities: Vec<f32> = self
+            .priority
+            .as_ref()
+            .map(|(_, tree)| (0..n).map(|i| tree.get(i) as f32).collect())
+            .unwrap_or_default();
+        t.insert("replay.priorities", vec![priorities.len()], priorities);
+        MemoryState {
             pos: self.pos,
-            obs: &self.obs,
-            actions: &self.actions,
-            rewards: &self.rewards,
-            next_obs: &self.next_obs,
-            terminated: &self.terminated,
-            priorities: self
-                .priority
-                .as_ref()
-                .map(|(_, t)| (0..self.len).map(|i| t.get(i) as f32).collect())
-                .unwrap_or_default(),
             max_priority: self
                 .priority
                 .as_ref()
-                .map(|(_, t)| t.max_priority)
-                .unwrap_or(1.0),
+                .map_or(1.0, |(_, tree)| tree.max_priority),
         }
     }
 
-    /// Rebuilds the memory from saved columns (see [`ReplayMemory::columns`]).
-    #[allow(clippy::too_many_arguments)]
-    pub fn restore(
-        &mut self,
-        pos: usize,
-        obs: Vec<f32>,
-        actions: Vec<f32>,
-        rewards: Vec<f32>,
-        next_obs: Vec<f32>,
-        terminated: Vec<f32>,
-        priorities: Vec<f32>,
-        max_priority: f64,
-    ) {
-        self.len = rewards.len();
-        self.pos = pos;
-        self.obs = obs;
-        self.actions = actions;
-        self.rewards = rewards;
-        self.next_obs = next_obs;
-        self.terminated = terminated;
+    /// Inverse of [`ReplayMemory::save`], checking every shape against this memory's
+    /// settings (a checkpoint of another observation, action width, capacity or priority
+    /// setting is refused by name).
+    pub fn load(&mut self, t: &mut TensorMap, state: &MemoryState) -> Result<(), LearnError> {
+        let n = t
+            .tensors
+            .get("replay.rewards")
+            .map(|(shape, _)| shape.first().copied().unwrap_or(0))
+            .ok_or_else(|| LearnError::Checkpoint("tensor `replay.rewards` missing".into()))?;
+        if n > self.capacity
+            || state.pos >= self.capacity.max(1)
+            || (n < self.capacity && state.pos != n)
+        {
+            return Err(LearnError::Checkpoint(format!(
+                "the replay memory holds {n} transitions at position {}, which a memory of \
+                 capacity {} cannot (check `buffer_size` in config.json)",
+                state.pos, self.capacity
+            )));
+        }
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let rows = if self.priority.is_some() { n } else { 0 };
+        self.obs = t.take_shaped("replay.obs", &[n, o])?;
+        self.actions = t.take_shaped("replay.actions", &[n, a])?;
+        self.rewards = t.take_shaped("replay.rewards", &[n])?;
+        self.next_obs = t.take_shaped("replay.next_obs", &[n, o])?;
+        self.terminated = t.take_shaped("replay.terminated", &[n])?;
+        let priorities = t.take_shaped("replay.priorities", &[rows])?;
+        self.len = n;
+        self.pos = state.pos;
         if let Some((_, tree)) = &mut self.priority {
             *tree = SumTree::new(self.capacity);
-            tree.max_priority = max_priority;
+            tree.max_priority = state.max_priority;
             for (i, &p) in priorities.iter().enumerate() {
                 tree.set(i, p as f64);
             }
         }
+        Ok(())
     }
 }
 
-/// Borrowed view of a memory's storage, for checkpoints.
-pub struct ReplayColumns<'a> {
-    /// Next slot to write.
+/// What a checkpoint's `state.json` holds for the replay memory (`memory`), beside its
+/// tensors.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct MemoryState {
+    /// The next slot to write.
     pub pos: usize,
-    /// Observations.
-    pub obs: &'a [f32],
-    /// Actions.
-    pub actions: &'a [f32],
-    /// Rewards.
-    pub rewards: &'a [f32],
-    /// Next observations.
-    pub next_obs: &'a [f32],
-    /// Termination flags.
-    pub terminated: &'a [f32],
-    /// Stored priorities `p_i^α` (prioritized replay), else empty.
-    pub priorities: Vec<f32>,
-    /// Largest priority seen.
+    /// The largest priority seen (1 without prioritized replay).
+    #[serde(default = "one")]
     pub max_priority: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 #[cfg(test)]

@@ -14,8 +14,8 @@
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
-    Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, normal_matrix,
-    rng_from_json, rng_to_json,
+    Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm,
+    normal_matrix, rng_from_json, rng_to_json,
 };
 use crate::dist::{bounded_log_std, tanh_gaussian_sample};
 use crate::nn::{Devices, Mlp, matrix, to_host};
@@ -275,26 +275,29 @@ impl Agent for Sac {
                 opt_steps.push(o.steps());
             }
         }
-        serde_json::json!({
-            "rng": rng_to_json(&self.rng),
-            "log_alpha": self.log_alpha,
-            "alpha_opt": self.alpha_opt,
-            "updates": self.updates,
-            "obs_norm": self.norm,
-            "adam_steps": opt_steps,
+        let adam_steps = [opt_steps[0], opt_steps[1], opt_steps[2]];
+        serde_json::to_value(SacState {
+            rng: rng_to_json(&self.rng),
+            log_alpha: self.log_alpha,
+            alpha_opt: self.alpha_opt,
+            updates: self.updates,
+            obs_norm: self.norm.clone(),
+            adam_steps,
         })
+        .expect("the SAC state serialises")
     }
 
     fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
-        let bad = |what: &str| LearnError::Checkpoint(format!("sac state: bad `{what}`"));
-        let steps: Vec<u64> =
-            serde_json::from_value(state["adam_steps"].clone()).map_err(|_| bad("adam_steps"))?;
+        let s: SacState = serde_json::from_value(state.clone())
+            .map_err(|e| LearnError::Checkpoint(format!("sac state: {e}")))?;
+        check_obs_norm("sac", s.obs_norm.as_ref(), self.norm.as_ref())?;
         let c = &self.cfg.common;
         let (ac, cc) = (
             AdamConfig::with_lr(c.actor_lr),
             AdamConfig::with_lr(c.critic_lr),
         );
         let d = self.dev.clone();
+        let steps = s.adam_steps;
         self.actor_opt =
             load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
         for k in 0..2 {
@@ -314,17 +317,25 @@ impl Agent for Sac {
                 &d,
             )?;
         }
-        self.rng = rng_from_json(&state["rng"])?;
-        self.log_alpha = state["log_alpha"]
-            .as_f64()
-            .ok_or_else(|| bad("log_alpha"))?;
-        self.alpha_opt =
-            serde_json::from_value(state["alpha_opt"].clone()).map_err(|_| bad("alpha_opt"))?;
-        self.updates = state["updates"].as_u64().ok_or_else(|| bad("updates"))?;
-        self.norm =
-            serde_json::from_value(state["obs_norm"].clone()).map_err(|_| bad("obs_norm"))?;
+        self.rng = rng_from_json(&s.rng)?;
+        self.log_alpha = s.log_alpha;
+        self.alpha_opt = s.alpha_opt;
+        self.updates = s.updates;
+        self.norm = s.obs_norm;
         Ok(())
     }
+}
+
+/// What a SAC checkpoint's `state.json` holds for the learner (tensors aside).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SacState {
+    rng: serde_json::Value,
+    log_alpha: f64,
+    alpha_opt: Option<ScalarAdam>,
+    updates: u64,
+    obs_norm: Option<ObsNorm>,
+    /// The actor's, then the two critics' Adam steps.
+    adam_steps: [u64; 3],
 }
 
 impl OffPolicyAgent for Sac {

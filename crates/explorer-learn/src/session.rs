@@ -5,21 +5,26 @@
 //! The contract every algorithm keeps:
 //! - training episode `e` resets its environment with `derive_seed(opts.seed, e)`, whichever
 //!   environment slot plays it;
-//! - `metrics.csv` has the columns of [`runner::CSV_HEADER`] and its rows in episode order;
+//! - `metrics.csv` has the columns of [`crate::run_folder::CSV_HEADER`] and its rows in episode order;
 //! - `opts.episodes`, `resume`, `checkpoint_every`, `time_limit_s` and `stop_after` mean the
 //!   same for all, and checkpoints are written atomically between episodes;
 //! - nothing assumes the game's observation width: the learners size their networks from
 //!   the environments `make_env` builds (e.g. 9 for `paper`, 518 with grid-cell features).
 
 use crate::LearnError;
-use crate::a3c::{self, A3c};
+use crate::a3c::{A3c, A3cRun};
 use crate::checkpoint;
-use crate::common::{Agent, stream_rng};
+use crate::common::{Agent, stream_rng, streams};
 use crate::env::Environment;
+use crate::eval::{EvalSummary, evaluate_agent};
 use crate::nn::Devices;
-use crate::ppo::{self, Objective, Ppo};
+use crate::offpolicy::OffPolicy;
+use crate::ppo::{Objective, Ppo, PpoRun};
 use crate::preset::AlgoConfig;
-use crate::runner::{self, EpisodeRow, TrainOptions, TrainSummary};
+use crate::run_folder::{
+    CHECKPOINT_DIR, EpisodeRow, load_agent_from, trained_episodes, write_atomic,
+};
+use crate::trainer::{self, TrainOptions, TrainSummary};
 use std::path::Path;
 use std::time::Instant;
 
@@ -30,7 +35,7 @@ use std::time::Instant;
 ///
 /// DDPG and SAC use one environment (slot 0); PPO one per episode of a batch (slots
 /// `0..episodes_per_batch`); A3C one per worker (slots `0..W`). The tensor kernels run on the
-/// current rayon pool (wrap the call in [`runner::with_threads`] to choose its size), except
+/// current rayon pool (wrap the call in [`trainer::with_threads`] to choose its size), except
 /// A3C's workers, which each run in a pool of one thread.
 pub fn train<E: Environment + Send>(
     make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
@@ -42,33 +47,33 @@ pub fn train<E: Environment + Send>(
     match learn {
         AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => {
             let common = learn.off_policy().expect("DDPG and SAC are off-policy");
-            let mut env = make_env(0)?;
+            let env = make_env(0)?;
             let (obs_dim, act_dim) = (env.obs_dim(), env.action_dim());
-            let mut agent =
-                learn.build(obs_dim, act_dim, stream_rng(opts.seed, 0), Devices::flex())?;
-            let mut memory = common.memory(obs_dim, act_dim);
-            runner::train(
-                &mut env,
-                agent.as_mut(),
-                &mut memory,
-                common,
-                opts,
-                on_episode,
-            )
+            let mut agent = learn.build(
+                obs_dim,
+                act_dim,
+                stream_rng(opts.seed, streams::LEARNER),
+                Devices::flex(),
+            )?;
+            let mut family = OffPolicy::new(env, agent.as_mut(), common);
+            trainer::train(&mut family, opts, on_episode)
         }
         AlgoConfig::PpoKl(c) => {
-            ppo::train(make_env, &c.ppo, Objective::Kl(c.penalty), opts, on_episode)
+            let objective = Objective::Kl(c.penalty);
+            let mut family = PpoRun::new(make_env, &c.ppo, objective, opts.seed)?;
+            trainer::train(&mut family, opts, on_episode)
         }
-        AlgoConfig::PpoClip(c) => ppo::train(
-            make_env,
-            &c.ppo,
-            Objective::Clip {
+        AlgoConfig::PpoClip(c) => {
+            let objective = Objective::Clip {
                 epsilon: c.clip_epsilon,
-            },
-            opts,
-            on_episode,
-        ),
-        AlgoConfig::A3c(c) => a3c::train(make_env, c, opts, on_episode),
+            };
+            let mut family = PpoRun::new(make_env, &c.ppo, objective, opts.seed)?;
+            trainer::train(&mut family, opts, on_episode)
+        }
+        AlgoConfig::A3c(c) => {
+            let mut family = A3cRun::new(make_env, c, opts.seed)?;
+            trainer::train(&mut family, opts, on_episode)
+        }
     }
 }
 
@@ -148,7 +153,7 @@ pub fn train_validated<E: Environment + Send>(
     }
     let start = Instant::now();
     let mut done = if opts.resume {
-        runner::trained_episodes(&opts.out)?
+        trained_episodes(&opts.out)?
     } else {
         0
     };
@@ -163,9 +168,9 @@ pub fn train_validated<E: Environment + Send>(
                 learn,
                 env.obs_dim(),
                 env.action_dim(),
-                &opts.out.join(runner::CHECKPOINT_DIR),
+                &opts.out.join(CHECKPOINT_DIR),
             )?;
-            let r = runner::EvalSummary::of(&runner::evaluate_agent(
+            let r = EvalSummary::of(&evaluate_agent(
                 &mut env,
                 agent.as_mut(),
                 validation.games,
@@ -176,7 +181,7 @@ pub fn train_validated<E: Environment + Send>(
             if better {
                 best = Some(key);
                 let (tensors, state) = checkpoint::load(
-                    &checkpoint::find_checkpoint(&opts.out.join(runner::CHECKPOINT_DIR))
+                    &checkpoint::find_checkpoint(&opts.out.join(CHECKPOINT_DIR))
                         .ok_or_else(|| LearnError::Checkpoint("no checkpoint to keep".into()))?,
                 )?;
                 checkpoint::save_atomic(&opts.out.join(POLICY_DIR), &tensors, &state)?;
@@ -244,12 +249,6 @@ pub fn selected_episode(run_dir: &Path) -> Option<u64> {
     serde_json::from_str::<serde_json::Value>(&text).ok()?["episode"].as_u64()
 }
 
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
-    let tmp = path.with_extension("csv.tmp");
-    std::fs::write(&tmp, bytes).map_err(|e| LearnError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
-}
-
 /// The trained agent of a run folder (deterministic `act(obs, false)` for evaluation): its
 /// selected policy (`policy/`, [`train_validated`]) when it has one, else its last
 /// checkpoint.
@@ -263,7 +262,7 @@ pub fn load_agent(
     let dir = if checkpoint::find_checkpoint(&policy).is_some() {
         policy
     } else {
-        run_dir.join(runner::CHECKPOINT_DIR)
+        run_dir.join(CHECKPOINT_DIR)
     };
     load_agent_in(learn, obs_dim, act_dim, &dir)
 }
@@ -275,7 +274,7 @@ fn fresh_agent(
     act_dim: usize,
 ) -> Result<Box<dyn Agent>, LearnError> {
     learn.validate()?;
-    let (rng, dev) = (stream_rng(0, 0), Devices::flex());
+    let (rng, dev) = (stream_rng(0, streams::LEARNER), Devices::flex());
     let agent: Box<dyn Agent> = match learn {
         AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => learn.build(obs_dim, act_dim, rng, dev)?,
         AlgoConfig::PpoKl(c) => Box::new(Ppo::new(
@@ -307,6 +306,6 @@ fn load_agent_in(
     dir: &Path,
 ) -> Result<Box<dyn Agent>, LearnError> {
     let mut agent = fresh_agent(learn, obs_dim, act_dim)?;
-    runner::load_agent_from(dir, agent.as_mut())?;
+    load_agent_from(dir, agent.as_mut())?;
     Ok(agent)
 }

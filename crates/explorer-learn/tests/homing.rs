@@ -7,10 +7,11 @@
 
 use explorer_game::{GameConfig, Level, RewardKind, SpawnRule};
 use explorer_learn::LearnError;
+use explorer_learn::eval::{self, EvalSummary};
 use explorer_learn::game::{GameEnv, LearnerSide};
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::runner::{self, EvalSummary, TrainOptions};
 use explorer_learn::session;
+use explorer_learn::trainer::{self, TrainOptions};
 use std::time::Instant;
 
 fn homing() -> GameConfig {
@@ -43,7 +44,7 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
         a.workers = 1;
     }
     let mut env = GameEnv::new(&homing()).unwrap();
-    let random = EvalSummary::of(&runner::evaluate_random(&mut env, 200, 77).unwrap());
+    let random = EvalSummary::of(&eval::evaluate_random(&mut env, 200, 77).unwrap());
     let out = std::env::temp_dir().join(format!("explorer-homing-{}-{algo}", std::process::id()));
     let opts = TrainOptions {
         episodes: episodes(algo),
@@ -64,7 +65,7 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
             .map_err(|e| LearnError::config("game", e.to_string()))
     };
     let t = Instant::now();
-    let s = runner::with_threads(1, || {
+    let s = trainer::with_threads(1, || {
         session::train(&make_env, &cfg, &opts, &mut |r| {
             if r.episode % 20 == 19 {
                 eprintln!(
@@ -79,7 +80,7 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
     let train_s = t.elapsed().as_secs_f64();
     let mut agent = session::load_agent(&cfg, 9, 2, &out).unwrap();
     let trained =
-        EvalSummary::of(&runner::evaluate_agent(&mut env, agent.as_mut(), 200, 77).unwrap());
+        EvalSummary::of(&eval::evaluate_agent(&mut env, agent.as_mut(), 200, 77).unwrap());
     eprintln!(
         "{algo}: {} episodes, {} steps, {} updates in {train_s:.1}s (eval {:.1}s); trained {trained:?}; random {random:?}",
         s.episodes,

@@ -5,9 +5,11 @@
 use explorer_learn::LearnError;
 use explorer_learn::bench::DummyEnv;
 use explorer_learn::env::ToyHoming;
+use explorer_learn::eval::{self, EvalSummary};
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::runner::{self, EvalSummary, TrainOptions};
+use explorer_learn::run_folder;
 use explorer_learn::session;
+use explorer_learn::trainer::{self, TrainOptions};
 use std::path::{Path, PathBuf};
 
 const ON_POLICY: [Algo; 3] = [Algo::PpoKl, Algo::PpoClip, Algo::A3c];
@@ -55,13 +57,13 @@ fn options(out: &Path, episodes: u64) -> TrainOptions {
 }
 
 fn train(cfg: &AlgoConfig, opts: &TrainOptions) -> u64 {
-    runner::with_threads(1, || session::train(&toy, cfg, opts, &mut |_| {}).unwrap())
+    trainer::with_threads(1, || session::train(&toy, cfg, opts, &mut |_| {}).unwrap())
         .unwrap()
         .episodes
 }
 
 fn csv_without_wall(dir: &Path) -> String {
-    let text = std::fs::read_to_string(dir.join(runner::METRICS_FILE)).unwrap();
+    let text = std::fs::read_to_string(dir.join(run_folder::METRICS_FILE)).unwrap();
     text.lines()
         .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
         .collect()
@@ -70,7 +72,7 @@ fn csv_without_wall(dir: &Path) -> String {
 fn evaluate(cfg: &AlgoConfig, dir: &Path) -> EvalSummary {
     let mut agent = session::load_agent(cfg, 4, 1, dir).unwrap();
     let mut env = ToyHoming::default();
-    EvalSummary::of(&runner::evaluate_agent(&mut env, agent.as_mut(), 50, 9).unwrap())
+    EvalSummary::of(&eval::evaluate_agent(&mut env, agent.as_mut(), 50, 9).unwrap())
 }
 
 /// Same seed, same CSV; stopped after 13 episodes (last checkpoint at 10, in the middle of
@@ -180,7 +182,7 @@ fn any_observation_width_trains_and_loads() {
             ..options(&d, 2)
         };
         let make = |_slot: usize| Ok(DummyEnv::new(518));
-        runner::with_threads(1, || {
+        trainer::with_threads(1, || {
             session::train(&make, &cfg, &opts, &mut |_| {}).unwrap()
         })
         .unwrap();
@@ -201,7 +203,7 @@ fn ppo_is_the_same_on_one_thread_and_on_two() {
         let (a, b) = (dir(&format!("{name}-t1")), dir(&format!("{name}-t2")));
         for (d, threads) in [(&a, 1), (&b, 2)] {
             let _ = std::fs::remove_dir_all(d);
-            runner::with_threads(threads, || {
+            trainer::with_threads(threads, || {
                 session::train(&toy, &cfg, &options(d, 20), &mut |_| {}).unwrap()
             })
             .unwrap();
@@ -230,7 +232,7 @@ fn validated_runs_resume_exactly_and_keep_the_best_checkpoint() {
         let _ = std::fs::remove_dir_all(d);
     }
     let run = |opts: &TrainOptions| {
-        runner::with_threads(1, || {
+        trainer::with_threads(1, || {
             session::train_validated(&toy, &cfg, opts, &v, &mut |_| {}).unwrap()
         })
         .unwrap()
@@ -287,7 +289,7 @@ fn a_failed_checkpoint_write_fails_the_run_instead_of_hanging() {
         let opts = options(&d, 25);
         let (tx, rx) = std::sync::mpsc::channel();
         std::thread::spawn(move || {
-            let r = runner::with_threads(1, || session::train(&toy, &cfg, &opts, &mut |_| {}));
+            let r = trainer::with_threads(1, || session::train(&toy, &cfg, &opts, &mut |_| {}));
             let _ = tx.send(r.map(|r| r.map(|s| s.episodes)));
         });
         let r = rx
@@ -320,9 +322,9 @@ fn a_damaged_metrics_file_is_refused_on_resume_and_a_cut_last_row_repaired() {
             resume: true,
             ..options(&d, episodes)
         };
-        runner::with_threads(1, || session::train(&toy, &cfg, &opts, &mut |_| {})).unwrap()
+        trainer::with_threads(1, || session::train(&toy, &cfg, &opts, &mut |_| {})).unwrap()
     };
-    let csv = d.join(runner::METRICS_FILE);
+    let csv = d.join(run_folder::METRICS_FILE);
     let fresh = || {
         let _ = std::fs::remove_dir_all(&d);
         train(&cfg, &options(&d, 20));
@@ -378,7 +380,7 @@ fn a_damaged_metrics_file_is_refused_on_resume_and_a_cut_last_row_repaired() {
     }
     // A checkpoint ahead of the file.
     fresh();
-    let state = d.join(runner::CHECKPOINT_DIR).join("state.json");
+    let state = d.join(run_folder::CHECKPOINT_DIR).join("state.json");
     let json = std::fs::read_to_string(&state).unwrap();
     std::fs::write(
         &state,
@@ -388,7 +390,7 @@ fn a_damaged_metrics_file_is_refused_on_resume_and_a_cut_last_row_repaired() {
     let err = resume(1000).expect_err("episode 999").to_string();
     assert!(err.contains("it holds 20 whole rows"), "{err}");
     // A state.json that is not JSON, or lacks a counter: the error names the file.
-    for (text, says) in [("{ cut", "state.json: "), ("{}", "bad `episode`")] {
+    for (text, says) in [("{ cut", "state.json: "), ("{}", "missing field `episode`")] {
         std::fs::write(&state, text).unwrap();
         let err = resume(25).expect_err(text).to_string();
         assert!(err.contains("checkpoint") && err.contains(says), "{err}");

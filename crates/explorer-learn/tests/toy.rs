@@ -2,9 +2,12 @@
 
 use explorer_learn::common::stream_rng;
 use explorer_learn::env::ToyHoming;
+use explorer_learn::eval::{self, EvalSummary};
 use explorer_learn::nn::Devices;
+use explorer_learn::offpolicy::OffPolicy;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::runner::{self, EvalSummary, TrainOptions};
+use explorer_learn::run_folder;
+use explorer_learn::trainer::{self, TrainOptions};
 use std::path::PathBuf;
 
 fn toy_config(algo: Algo) -> AlgoConfig {
@@ -49,9 +52,7 @@ fn run(
     } else {
         toy_config(algo)
     };
-    let mut env = ToyHoming::default();
     let mut agent = cfg.build(4, 1, stream_rng(1, 0), Devices::flex()).unwrap();
-    let mut memory = cfg.off_policy().unwrap().memory(4, 1);
     let opts = TrainOptions {
         episodes,
         seed: 1,
@@ -61,24 +62,19 @@ fn run(
         stop_after,
         time_limit_s: None,
     };
-    runner::with_threads(1, || {
-        runner::train(
-            &mut env,
-            agent.as_mut(),
-            &mut memory,
-            cfg.off_policy().unwrap(),
-            &opts,
-            |_| {},
-        )
-        .unwrap();
+    trainer::with_threads(1, || {
+        let common = cfg.off_policy().unwrap();
+        let mut family = OffPolicy::new(ToyHoming::default(), agent.as_mut(), common);
+        trainer::train(&mut family, &opts, &mut |_| {}).unwrap();
     })
     .unwrap();
-    let reports = runner::evaluate_agent(&mut env, agent.as_mut(), 100, 9).unwrap();
+    let mut env = ToyHoming::default();
+    let reports = eval::evaluate_agent(&mut env, agent.as_mut(), 100, 9).unwrap();
     (EvalSummary::of(&reports), out)
 }
 
 fn csv_without_wall(dir: &std::path::Path) -> String {
-    let text = std::fs::read_to_string(dir.join(runner::METRICS_FILE)).unwrap();
+    let text = std::fs::read_to_string(dir.join(run_folder::METRICS_FILE)).unwrap();
     text.lines()
         .map(|l| l.rsplit_once(',').unwrap().0.to_string() + "\n")
         .collect()
@@ -87,7 +83,7 @@ fn csv_without_wall(dir: &std::path::Path) -> String {
 #[test]
 fn sac_and_ddpg_learn_the_toy_task() {
     let mut env = ToyHoming::default();
-    let random = EvalSummary::of(&runner::evaluate_random(&mut env, 100, 9).unwrap());
+    let random = EvalSummary::of(&eval::evaluate_random(&mut env, 100, 9).unwrap());
     for algo in [Algo::Sac, Algo::Ddpg] {
         let (s, _) = run(algo, false, 60, &format!("learn-{algo:?}"), false, None);
         eprintln!("{algo:?}: {s:?} random {random:?}");

@@ -32,7 +32,7 @@
 mod batch;
 mod train;
 
-pub use train::{bench, train};
+pub use train::{PpoRun, bench};
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
@@ -956,13 +956,7 @@ impl Agent for Ppo {
     fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
         let s: PpoState = serde_json::from_value(state.clone())
             .map_err(|e| LearnError::Checkpoint(format!("ppo state: {e}")))?;
-        if s.obs_norm.as_ref().map(ObsNorm::dim) != self.norm.as_ref().map(ObsNorm::dim) {
-            return Err(LearnError::Checkpoint(
-                "ppo state: the observation normalisation does not match the settings \
-                 (`normalize_obs` or the observation width)"
-                    .into(),
-            ));
-        }
+        crate::common::check_obs_norm("ppo", s.obs_norm.as_ref(), self.norm.as_ref())?;
         let c = &self.cfg.common;
         self.actor.net.load(t, "actor")?;
         self.actor.log_std = take_shaped(t, "actor.log_std", &[1, self.act_dim])?;

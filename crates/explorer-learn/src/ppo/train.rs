@@ -1,6 +1,6 @@
-//! The PPO training loop: batches of whole episodes played side by side, one batched policy
-//! evaluation per step, rows written in episode order, the update when a batch is complete,
-//! and checkpoints that store the finished episodes of an unfinished batch.
+//! PPO as the trainer drives it: batches of whole episodes played side by side, one batched
+//! policy evaluation per step, the update when a batch is complete, and checkpoints that
+//! store the finished episodes of an unfinished batch.
 
 use super::{Objective, Ppo, PpoConfig};
 use crate::LearnError;
@@ -8,9 +8,9 @@ use crate::checkpoint::TensorMap;
 use crate::common::{Agent, derive_seed};
 use crate::env::Environment;
 use crate::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
-use crate::runner::{EpisodeRow, RunLog, TrainOptions, TrainSummary, episode_report};
+use crate::trainer::{Finished, Learner, Run, episode_report};
 use rand_chacha::ChaCha8Rng;
-use std::collections::BTreeMap;
+use std::ops::Range;
 
 /// An episode being played in one environment slot.
 struct Playing {
@@ -18,81 +18,127 @@ struct Playing {
     traj: Trajectory,
 }
 
-/// The PPO training loop (see [`crate::session::train`] for the contract).
+/// PPO's family as the [`trainer`](crate::trainer) drives it: batches of whole episodes
+/// played side by side, one batched policy evaluation per step, and the update once a
+/// batch's episodes are all written.
 ///
 /// Batch `b` holds training episodes `[bK, bK + K)`, `K = episodes_per_batch`; episode `e`
 /// plays in slot `e − bK` with its own exploration generator, and every step evaluates the
 /// policy on one `[K, obs]` matrix (idle slots are zero rows), so an episode's trajectory
-/// depends only on the policy and on `e`. Rows are written in episode order as soon as
-/// they are complete, and the update runs when the batch's last episode is written. A
-/// checkpoint stores the finished episodes of the unfinished batch; episodes still running
-/// when a session stops are dropped and replayed identically by `--resume`.
-pub fn train<E: Environment + Send>(
-    make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
-    cfg: &PpoConfig,
-    objective: Objective,
-    opts: &TrainOptions,
-    on_episode: &mut dyn FnMut(&EpisodeRow),
-) -> Result<TrainSummary, LearnError> {
-    let k = cfg.episodes_per_batch;
-    let mut envs = (0..k).map(make_env).collect::<Result<Vec<E>, _>>()?;
-    let mut ppo = learner_for(&envs, cfg, objective, opts.seed)?;
-    let (obs_dim, act_dim) = (ppo.obs_dim, ppo.act_dim);
-    let (mut log, restored) = RunLog::open(opts)?;
-    let mut pending = Vec::new();
-    if let Some((mut t, json)) = restored {
-        ppo.load(&mut t, &json["agent"]).map_err(|e| {
-            crate::runner::in_checkpoint(&opts.out.join(crate::runner::CHECKPOINT_DIR), e)
-        })?;
-        pending = load_pending(&mut t, &json["pending"], obs_dim, act_dim)?;
+/// depends only on the policy and on `e` — which is why a batch may be played in parts (a
+/// checkpoint inside it, a resumed session). The finished episodes of an unfinished batch
+/// (`pending`) are part of the checkpoint; episodes still running when a session stops are
+/// dropped and replayed identically by `--resume`.
+pub struct PpoRun<E> {
+    envs: Vec<E>,
+    ppo: Ppo,
+    pending: Vec<Trajectory>,
+}
+
+impl<E: Environment> PpoRun<E> {
+    /// A fresh learner (networks from stream 0 of `seed`) with one environment per slot.
+    pub fn new(
+        make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
+        cfg: &PpoConfig,
+        objective: Objective,
+        seed: u64,
+    ) -> Result<Self, LearnError> {
+        let envs = (0..cfg.episodes_per_batch)
+            .map(make_env)
+            .collect::<Result<Vec<E>, _>>()?;
+        let ppo = learner_for(&envs, cfg, objective, seed)?;
+        Ok(Self {
+            envs,
+            ppo,
+            pending: Vec::new(),
+        })
     }
-    let session_end = opts.stop_after.map_or(opts.episodes, |n| {
-        (log.state.episode + n).min(opts.episodes)
-    });
-    let u = k as u64;
-    let mut stopped = false;
-    while log.state.episode < session_end && !stopped {
-        let batch_start = log.state.episode / u * u;
-        let play_end = (batch_start + u).min(session_end);
+
+    /// The trained learner.
+    pub fn into_learner(self) -> Ppo {
+        self.ppo
+    }
+
+    /// Plays episodes `from..to` of one batch side by side until they end or time is up,
+    /// updating when the batch is complete.
+    fn play_batch(
+        &mut self,
+        from: u64,
+        to: u64,
+        run: &mut Run<'_, Trajectory>,
+    ) -> Result<(), LearnError> {
+        let k = self.envs.len();
+        let batch_start = from / k as u64 * k as u64;
         let mut slots: Vec<Option<Playing>> = (0..k).map(|_| None).collect();
-        for e in log.state.episode..play_end {
+        for e in from..to {
             let s = (e - batch_start) as usize;
-            slots[s] = Some(start_episode(&mut envs[s], opts.seed, e)?);
+            slots[s] = Some(start_episode(&mut self.envs[s], run.seed(), e)?);
         }
-        let mut done: BTreeMap<u64, Trajectory> = BTreeMap::new();
-        let mut x = vec![0.0f32; k * obs_dim];
-        // Every episode of the batch starts here, with a fresh recurrent state.
-        let mut h = vec![0.0f32; k * ppo.state_dim()];
+        let mut x = vec![0.0f32; k * self.ppo.obs_dim];
+        // Every episode of the part starts here, with a fresh recurrent state.
+        let mut h = vec![0.0f32; k * self.ppo.state_dim()];
         while slots.iter().any(Option::is_some) {
-            if log.time_up(opts) {
-                stopped = true;
-                break;
+            if run.time_up() {
+                return Ok(());
             }
-            for t in step_slots(&mut envs, &mut slots, &ppo, &mut x, &mut h)? {
-                done.insert(t.episode, t);
-            }
-            while let Some(t) = done.remove(&log.state.episode) {
-                log.state.total_steps += t.len() as u64;
-                let row = log.row(t.report, ppo.updates, ppo.last);
-                log.write(&row)?;
-                on_episode(&row);
-                pending.push(t);
-                if pending.len() == k {
-                    // The batch's first episode: how far the run had come when it began.
-                    let first = pending[0].episode as f64;
-                    ppo.update(&pending, first / opts.episodes.max(1) as f64);
-                    pending.clear();
-                }
-                if log.checkpoint_due(opts) {
-                    save_checkpoint(&mut log, &ppo, &pending)?;
+            for t in step_slots(&mut self.envs, &mut slots, &self.ppo, &mut x, &mut h)? {
+                let written = run.finished(Finished {
+                    episode: t.episode,
+                    report: t.report,
+                    steps: t.len() as u64,
+                    updates: self.ppo.updates,
+                    stats: self.ppo.last,
+                    payload: t,
+                })?;
+                for t in written {
+                    self.pending.push(t);
+                    if self.pending.len() == k {
+                        // The batch's first episode: how far the run had come when it began.
+                        let first = self.pending[0].episode as f64;
+                        self.ppo
+                            .update(&self.pending, first / run.episodes().max(1) as f64);
+                        self.pending.clear();
+                    }
                 }
             }
         }
+        Ok(())
     }
-    if stopped {
-        save_checkpoint(&mut log, &ppo, &pending)?;
+}
+
+impl<E: Environment> Learner for PpoRun<E> {
+    type Episode = Trajectory;
+
+    fn play(
+        &mut self,
+        episodes: Range<u64>,
+        run: &mut Run<'_, Trajectory>,
+    ) -> Result<(), LearnError> {
+        let k = self.envs.len() as u64;
+        while run.next_row() < episodes.end && !run.time_up() {
+            let from = run.next_row();
+            let to = ((from / k + 1) * k).min(episodes.end);
+            self.play_batch(from, to, run)?;
+        }
+        Ok(())
     }
-    log.finish(ppo.updates)
+
+    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
+        let agent = self.ppo.save(t);
+        let pending = save_pending(t, &self.pending, self.ppo.obs_dim, self.ppo.act_dim);
+        serde_json::json!({ "agent": agent, "pending": pending })
+    }
+
+    fn restore(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
+        self.ppo.load(t, &state["agent"])?;
+        let (od, ad) = (self.ppo.obs_dim, self.ppo.act_dim);
+        self.pending = load_pending(t, &state["pending"], od, ad)?;
+        Ok(())
+    }
+
+    fn updates(&self) -> u64 {
+        self.ppo.updates
+    }
 }
 
 /// A fresh learner for environments like `envs` (networks drawn from stream 0 of `seed`).
@@ -108,7 +154,7 @@ fn learner_for<E: Environment>(
         objective,
         obs_dim,
         act_dim,
-        crate::common::stream_rng(seed, 0),
+        crate::common::stream_rng(seed, crate::common::streams::LEARNER),
     )
 }
 
@@ -210,14 +256,14 @@ pub fn bench<E: Environment>(
     ))
 }
 
-fn save_checkpoint(log: &mut RunLog, ppo: &Ppo, pending: &[Trajectory]) -> Result<(), LearnError> {
-    let mut t = TensorMap::default();
-    let agent = ppo.save(&mut t);
-    let pending = save_pending(&mut t, pending, ppo.obs_dim, ppo.act_dim);
-    log.save(
-        &t,
-        serde_json::json!({ "agent": agent, "pending": pending }),
-    )
+/// One finished episode of an unfinished batch in `state.json` (`pending`); its steps are
+/// rows of the `pending.*` tensors.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct PendingEpisode {
+    episode: u64,
+    steps: usize,
+    terminated: bool,
+    report: crate::env::EpisodeSummary,
 }
 
 /// Stores the finished episodes of an unfinished batch as `pending.*` tensors plus JSON.
@@ -239,40 +285,44 @@ pub(crate) fn save_pending(
         vec![pending.len(), obs_dim],
         cat(|p| &p.final_obs),
     );
-    serde_json::json!(
-        pending
-            .iter()
-            .map(|p| serde_json::json!({
-                "episode": p.episode, "steps": p.len(), "terminated": p.terminated,
-                "report": p.report,
-            }))
-            .collect::<Vec<_>>()
-    )
+    let list: Vec<PendingEpisode> = pending
+        .iter()
+        .map(|p| PendingEpisode {
+            episode: p.episode,
+            steps: p.len(),
+            terminated: p.terminated,
+            report: p.report,
+        })
+        .collect();
+    serde_json::to_value(list).expect("pending episodes serialise")
 }
 
-/// Inverse of [`save_pending`].
+/// Inverse of [`save_pending`], checking every tensor's shape against the episodes' steps.
 pub(crate) fn load_pending(
     t: &mut TensorMap,
     json: &serde_json::Value,
     obs_dim: usize,
     act_dim: usize,
 ) -> Result<Vec<Trajectory>, LearnError> {
-    let bad = || LearnError::Checkpoint("bad `pending` episodes".into());
-    let list = json.as_array().ok_or_else(bad)?;
-    let (obs, actions) = (t.take("pending.obs")?, t.take("pending.actions")?);
-    let (rewards, finals) = (t.take("pending.rewards")?, t.take("pending.final_obs")?);
+    let list: Vec<PendingEpisode> = serde_json::from_value(json.clone())
+        .map_err(|e| LearnError::Checkpoint(format!("state.json `pending`: {e}")))?;
+    let steps: usize = list.iter().map(|p| p.steps).sum();
+    let obs = t.take_shaped("pending.obs", &[steps, obs_dim])?;
+    let actions = t.take_shaped("pending.actions", &[steps, act_dim])?;
+    let rewards = t.take_shaped("pending.rewards", &[steps])?;
+    let finals = t.take_shaped("pending.final_obs", &[list.len(), obs_dim])?;
     let mut out = Vec::with_capacity(list.len());
     let mut at = 0;
-    for (i, p) in list.iter().enumerate() {
-        let len = p["steps"].as_u64().ok_or_else(bad)? as usize;
+    for (i, p) in list.into_iter().enumerate() {
+        let len = p.steps;
         out.push(Trajectory {
-            episode: p["episode"].as_u64().ok_or_else(bad)?,
+            episode: p.episode,
             obs: obs[at * obs_dim..(at + len) * obs_dim].to_vec(),
             actions: actions[at * act_dim..(at + len) * act_dim].to_vec(),
             rewards: rewards[at..at + len].to_vec(),
-            terminated: p["terminated"].as_bool().ok_or_else(bad)?,
+            terminated: p.terminated,
             final_obs: finals[i * obs_dim..(i + 1) * obs_dim].to_vec(),
-            report: serde_json::from_value(p["report"].clone()).map_err(|_| bad())?,
+            report: p.report,
         });
         at += len;
     }

@@ -1,0 +1,113 @@
+//! The replay learners' family (DDPG, SAC) as the [`trainer`](crate::trainer) drives it: one
+//! environment, one episode at a time; every step's transition goes into the replay memory,
+//! and once `learning_starts` steps are in, every `train_every` steps the agent takes
+//! `gradient_steps` updates on minibatches drawn from it (§4.2, "Memory replay").
+
+use crate::LearnError;
+use crate::checkpoint::TensorMap;
+use crate::common::{OffPolicyAgent, OffPolicyConfig, UpdateStats, derive_seed};
+use crate::env::Environment;
+use crate::replay::{MemoryState, ReplayMemory};
+use crate::trainer::{Finished, Learner, Run, episode_report};
+use std::ops::Range;
+
+/// A replay learner with its environment and memory.
+pub struct OffPolicy<'a, E> {
+    env: E,
+    agent: &'a mut dyn OffPolicyAgent,
+    memory: ReplayMemory,
+    cfg: &'a OffPolicyConfig,
+}
+
+impl<'a, E: Environment> OffPolicy<'a, E> {
+    /// `agent` learning on `env` with an empty memory of `cfg`'s size.
+    pub fn new(env: E, agent: &'a mut dyn OffPolicyAgent, cfg: &'a OffPolicyConfig) -> Self {
+        let memory = cfg.memory(env.obs_dim(), env.action_dim());
+        Self {
+            env,
+            agent,
+            memory,
+            cfg,
+        }
+    }
+
+    /// Plays training episode `e` (its transitions stored, the updates taken as they fall
+    /// due); `total_steps` is the run's step count before it.
+    fn episode(&mut self, e: u64, seed: u64, total_steps: u64) -> Result<Finished<()>, LearnError> {
+        let (c, env, agent, memory) = (self.cfg, &mut self.env, &mut *self.agent, &mut self.memory);
+        env.reset(derive_seed(seed, e))?;
+        agent.start_episode();
+        agent.observe(env.observation());
+        let (mut sum, mut rounds, mut steps) = (UpdateStats::default(), 0u64, 0u64);
+        let report = loop {
+            let obs = env.observation().to_vec();
+            let action = if ((total_steps + steps) as usize) < c.learning_starts {
+                agent.random_action()
+            } else {
+                agent.act(&obs, true)
+            };
+            let step = env.step(&action)?;
+            memory.push(
+                &obs,
+                &action,
+                step.reward as f32,
+                env.observation(),
+                step.terminated,
+            );
+            steps += 1;
+            let t = total_steps + steps;
+            if t as usize >= c.learning_starts
+                && memory.len() >= c.batch_size
+                && t.is_multiple_of(c.train_every as u64)
+            {
+                for _ in 0..c.gradient_steps {
+                    sum.add(&agent.update(memory));
+                    rounds += 1;
+                }
+            }
+            if step.done() {
+                break episode_report(&step)?;
+            }
+        };
+        Ok(Finished {
+            episode: e,
+            report,
+            steps,
+            updates: agent.updates(),
+            stats: sum.mean_of(rounds),
+            payload: (),
+        })
+    }
+}
+
+impl<E: Environment> Learner for OffPolicy<'_, E> {
+    type Episode = ();
+
+    fn play(&mut self, episodes: Range<u64>, run: &mut Run<'_, ()>) -> Result<(), LearnError> {
+        for e in episodes {
+            if run.time_up() {
+                break;
+            }
+            let f = self.episode(e, run.seed(), run.total_steps())?;
+            run.finished(f)?;
+        }
+        Ok(())
+    }
+
+    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
+        let agent = self.agent.save(t);
+        let memory = self.memory.save(t);
+        serde_json::json!({ "agent": agent, "memory": memory })
+    }
+
+    fn restore(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
+        self.agent.load(t, &state["agent"])?;
+        let memory: MemoryState = serde_json::from_value(state["memory"].clone())
+            .map_err(|e| LearnError::Checkpoint(format!("state.json `memory`: {e}")))?;
+        self.memory.load(t, &memory)
+    }
+
+    fn updates(&self) -> u64 {
+        self.agent.updates()
+    }
+}

@@ -1,0 +1,403 @@
+//! The run folder, in one place: what every training run writes and what resuming, evaluating
+//! and the experiment protocol read back.
+//!
+//! A run folder holds `metrics.csv` (one row per training episode, in episode order, written
+//! by [`RunLog`]), `checkpoint/` (the last checkpoint, [`crate::checkpoint`]; `state.json`'s
+//! counters are a [`RunState`]), optionally `validation.csv` and `policy/` (checkpoint
+//! selection, [`crate::session::train_validated`]), and the caller's `config.json`
+//! ([`write_config`]). Every file but the append-only `metrics.csv` is written atomically
+//! (a temporary file, then a rename); `metrics.csv` is repaired on resume ([`resume_csv`]).
+
+use crate::LearnError;
+use crate::checkpoint::{self, TensorMap};
+use crate::common::{Agent, UpdateStats};
+use crate::env::{EpisodeSummary, Outcome};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// The metrics file of a run.
+pub const METRICS_FILE: &str = "metrics.csv";
+/// The checkpoint folder of a run.
+pub const CHECKPOINT_DIR: &str = "checkpoint";
+/// The resolved settings of a run, written by the caller with [`write_config`].
+pub const CONFIG_FILE: &str = "config.json";
+/// Header of `metrics.csv`. `wall_s` (seconds since the run started, summed over resumed
+/// sessions) is last, the only column that differs between identical runs.
+pub const CSV_HEADER: &str = "episode,steps,return,outcome,mar,bha,facing,total_steps,updates,critic_loss,actor_loss,alpha,wall_s";
+
+/// One row of `metrics.csv`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct EpisodeRow {
+    /// Episode index (0-based).
+    pub episode: u64,
+    /// The environment's report.
+    pub report: EpisodeSummary,
+    /// Environment steps so far in the run.
+    pub total_steps: u64,
+    /// Gradient updates so far.
+    pub updates: u64,
+    /// Mean update statistics over the episode.
+    pub stats: UpdateStats,
+    /// Seconds since the run started.
+    pub wall_s: f64,
+}
+
+impl EpisodeRow {
+    /// The CSV line (without newline).
+    pub fn csv(&self) -> String {
+        let r = &self.report;
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            self.episode,
+            r.steps,
+            r.episode_return,
+            r.outcome.name(),
+            r.mean_accumulated_reward,
+            r.bha,
+            r.facing_angle,
+            self.total_steps,
+            self.updates,
+            self.stats.critic_loss,
+            self.stats.actor_loss,
+            self.stats.alpha,
+            self.wall_s
+        )
+    }
+}
+
+/// A row of `metrics.csv` read back: the columns the file holds (the report's
+/// `steps_in_range` and `min_distance` are not written).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MetricsLine {
+    /// Episode index.
+    pub episode: u64,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Its steps.
+    pub steps: u32,
+    /// Its return.
+    pub episode_return: f64,
+    /// MAR (Eq. 23).
+    pub mar: f64,
+    /// Behaviour angle.
+    pub bha: f64,
+    /// Facing angle.
+    pub facing: f64,
+    /// Seconds since the run started, at its end.
+    pub wall_s: f64,
+}
+
+/// Reads the first `rows` rows of a `metrics.csv` by column name, with an error naming the
+/// file and what is wrong.
+pub fn read_metrics(path: &Path, rows: u64) -> Result<Vec<MetricsLine>, LearnError> {
+    let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
+    let bad = |what: String| LearnError::Checkpoint(format!("{}: {what}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|c| *c == name)
+            .ok_or_else(|| bad(format!("no column `{name}`")))
+    };
+    let cols = [
+        "episode", "outcome", "steps", "return", "mar", "bha", "facing", "wall_s",
+    ]
+    .map(col);
+    let [ep, outcome, steps, ret, mar, bha, facing, wall] = {
+        let mut out = [0usize; 8];
+        for (o, c) in out.iter_mut().zip(cols) {
+            *o = c?;
+        }
+        out
+    };
+    let mut out = Vec::with_capacity(rows as usize);
+    for (i, line) in lines.take(rows as usize).enumerate() {
+        let f: Vec<&str> = line.split(',').collect();
+        let row_err = || bad(format!("row {} is malformed: `{line}`", i + 1));
+        let get = |k: usize| f.get(k).copied().ok_or_else(row_err);
+        let num = |k: usize| get(k)?.parse::<f64>().map_err(|_| row_err());
+        out.push(MetricsLine {
+            episode: get(ep)?.parse().map_err(|_| row_err())?,
+            outcome: Outcome::from_name(get(outcome)?).ok_or_else(row_err)?,
+            steps: get(steps)?.parse().map_err(|_| row_err())?,
+            episode_return: num(ret)?,
+            mar: num(mar)?,
+            bha: num(bha)?,
+            facing: num(facing)?,
+            wall_s: num(wall)?,
+        });
+    }
+    if (out.len() as u64) < rows {
+        return Err(bad(format!("{} rows, {rows} expected", out.len())));
+    }
+    Ok(out)
+}
+
+/// The `wall_s` of a `metrics.csv`'s last row (0 when it has none or cannot be read).
+pub fn last_wall_s(path: &Path) -> f64 {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .skip(1)
+                .last()
+                .and_then(|l| l.rsplit(',').next().and_then(|w| w.parse().ok()))
+        })
+        .unwrap_or(0.0)
+}
+
+/// Counters of a run, stored in the checkpoint's `state.json` beside the learner's state.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RunState {
+    /// Next episode to run (= rows in `metrics.csv`).
+    pub episode: u64,
+    /// Environment steps of the run.
+    pub total_steps: u64,
+    /// Wall-clock seconds of the run at the last checkpoint.
+    pub wall_s: f64,
+}
+
+impl RunState {
+    fn from_json(v: &serde_json::Value) -> Result<Self, LearnError> {
+        serde_json::from_value(v.clone())
+            .map_err(|e| LearnError::Checkpoint(format!("state.json: {e}")))
+    }
+}
+
+/// `metrics.csv` as a run writes it (rows in episode order) and the atomic `checkpoint/`,
+/// with the run's counters and its wall clock across sessions.
+pub(crate) struct RunLog {
+    csv_path: PathBuf,
+    csv: std::fs::File,
+    ckpt_dir: PathBuf,
+    /// The run's counters.
+    pub state: RunState,
+    start: Instant,
+    wall_offset: f64,
+}
+
+impl RunLog {
+    /// Creates the run folder `out` (a fresh `metrics.csv`), or with `resume` loads its
+    /// checkpoint, repairs the CSV to match it and returns its tensors and state.
+    #[allow(clippy::type_complexity)]
+    pub fn open(
+        out: &Path,
+        resume: bool,
+    ) -> Result<(Self, Option<(TensorMap, serde_json::Value)>), LearnError> {
+        std::fs::create_dir_all(out).map_err(|e| LearnError::io(out, e))?;
+        let csv_path = out.join(METRICS_FILE);
+        let ckpt_dir = out.join(CHECKPOINT_DIR);
+        let mut state = RunState::default();
+        let mut restored = None;
+        if resume {
+            let found = checkpoint::find_checkpoint(&ckpt_dir).ok_or_else(|| {
+                LearnError::Checkpoint(format!("no checkpoint in {}", out.display()))
+            })?;
+            let (tensors, json) = checkpoint::load(&found)?;
+            state = RunState::from_json(&json).map_err(|e| in_checkpoint(&found, e))?;
+            resume_csv(&csv_path, state.episode)?;
+            restored = Some((tensors, json));
+        } else {
+            std::fs::write(&csv_path, format!("{CSV_HEADER}\n"))
+                .map_err(|e| LearnError::io(&csv_path, e))?;
+        }
+        let csv = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&csv_path)
+            .map_err(|e| LearnError::io(&csv_path, e))?;
+        Ok((
+            Self {
+                csv_path,
+                csv,
+                ckpt_dir,
+                wall_offset: state.wall_s,
+                state,
+                start: Instant::now(),
+            },
+            restored,
+        ))
+    }
+
+    /// The checkpoint folder.
+    pub fn checkpoint_dir(&self) -> &Path {
+        &self.ckpt_dir
+    }
+
+    /// Seconds since the run started (all sessions).
+    pub fn wall_s(&self) -> f64 {
+        self.wall_offset + self.start.elapsed().as_secs_f64()
+    }
+
+    /// Seconds of this session.
+    pub fn session_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// Appends the next episode's row to `metrics.csv` and counts the episode and its
+    /// `steps`; returns the row.
+    pub fn write(
+        &mut self,
+        report: EpisodeSummary,
+        steps: u64,
+        updates: u64,
+        stats: UpdateStats,
+    ) -> Result<EpisodeRow, LearnError> {
+        self.state.total_steps += steps;
+        let row = EpisodeRow {
+            episode: self.state.episode,
+            report,
+            total_steps: self.state.total_steps,
+            updates,
+            stats,
+            wall_s: self.wall_s(),
+        };
+        writeln!(self.csv, "{}", row.csv()).map_err(|e| LearnError::io(&self.csv_path, e))?;
+        self.state.episode += 1;
+        Ok(row)
+    }
+
+    /// Flushes the CSV and writes the checkpoint atomically: `tensors`, and `state.json` with
+    /// the run's counters plus the fields of `extra` (an object).
+    pub fn save(
+        &mut self,
+        tensors: &TensorMap,
+        extra: serde_json::Value,
+    ) -> Result<(), LearnError> {
+        self.flush()?;
+        self.state.wall_s = self.wall_s();
+        let mut json = serde_json::json!({
+            "episode": self.state.episode,
+            "total_steps": self.state.total_steps,
+            "wall_s": self.state.wall_s,
+            "version": env!("CARGO_PKG_VERSION"),
+        });
+        if let (Some(map), serde_json::Value::Object(more)) = (json.as_object_mut(), extra) {
+            map.extend(more);
+        }
+        checkpoint::save_atomic(&self.ckpt_dir, tensors, &json)
+    }
+
+    /// Flushes the CSV.
+    pub fn flush(&mut self) -> Result<(), LearnError> {
+        self.csv
+            .flush()
+            .map_err(|e| LearnError::io(&self.csv_path, e))
+    }
+}
+
+/// Checks `metrics.csv` against a checkpoint of `episodes` episodes and keeps the header and
+/// the rows of episodes `< episodes`: the rows after them (those of a session killed after its
+/// last checkpoint, a cut last row among them) are dropped, so the file is repaired. A file
+/// whose header is not [`CSV_HEADER`], or whose first `episodes` rows are not episodes
+/// `0 … episodes − 1`, whole and in order, is refused with what is wrong: resuming would
+/// append to a history that is not the checkpoint's. The file is rewritten atomically.
+pub(crate) fn resume_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
+    let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
+    let damaged = |what: String| {
+        LearnError::Checkpoint(format!(
+            "{}: {what}, but the checkpoint is at episode {episodes}; the file is damaged: \
+             restore it from a copy, or start the run again with --overwrite",
+            path.display()
+        ))
+    };
+    let fields = CSV_HEADER.split(',').count();
+    let mut lines = text.split_inclusive('\n');
+    if lines.next().map(str::trim_end) != Some(CSV_HEADER) {
+        return Err(damaged("the first line is not the metrics header".into()));
+    }
+    let mut out = format!("{CSV_HEADER}\n");
+    for want in 0..episodes {
+        let line = match lines.next() {
+            Some(l) if l.ends_with('\n') => l,
+            _ => return Err(damaged(format!("it holds {want} whole rows"))),
+        };
+        let row = line.trim_end();
+        match row.split(',').next().map(str::parse::<u64>) {
+            Some(Ok(e)) if e == want => {}
+            _ => {
+                return Err(damaged(format!(
+                    "row {} is `{}`, not episode {want}",
+                    want + 1,
+                    row.chars().take(40).collect::<String>()
+                )));
+            }
+        }
+        if row.split(',').count() != fields {
+            return Err(damaged(format!(
+                "the row of episode {want} has {} fields, not {fields}",
+                row.split(',').count()
+            )));
+        }
+        out.push_str(row);
+        out.push('\n');
+    }
+    write_atomic(path, out.as_bytes())
+}
+
+/// Writes `bytes` to `path` atomically (a temporary file beside it, then a rename), so a kill
+/// leaves the old file or the new one, never a part.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::write(&tmp, bytes).map_err(|e| LearnError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
+}
+
+/// Writes a run's resolved settings as `config.json` in `run` (pretty JSON, atomically).
+pub fn write_config(run: &Path, config: &impl serde::Serialize) -> Result<(), LearnError> {
+    let path = run.join(CONFIG_FILE);
+    let text = serde_json::to_string_pretty(config)
+        .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", path.display())))?;
+    write_atomic(&path, format!("{text}\n").as_bytes())
+}
+
+/// Loads the checkpoint folder `dir` (a run's `checkpoint/` or `policy/`) into `agent`;
+/// returns its episode count. Weights that are not finite are refused by tensor name.
+pub fn load_agent_from(dir: &Path, agent: &mut dyn Agent) -> Result<u64, LearnError> {
+    let found = checkpoint::find_checkpoint(dir)
+        .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", dir.display())))?;
+    let (mut tensors, json) = checkpoint::load(&found)?;
+    // A diverged run's weights would fly NaN actions: refuse them here, by name.
+    if let Some((name, _)) = tensors
+        .tensors
+        .iter()
+        .find(|(_, (_, data))| data.iter().any(|v| !v.is_finite()))
+    {
+        return Err(LearnError::Checkpoint(format!(
+            "{}: tensor `{name}` holds non-finite values (NaN or infinity): the policy cannot \
+             act; the run diverged or the file is damaged (an earlier checkpoint or a new run \
+             is needed)",
+            found.join(checkpoint::TENSORS_FILE).display()
+        )));
+    }
+    agent
+        .load(&mut tensors, &json["agent"])
+        .map_err(|e| in_checkpoint(&found, e))?;
+    Ok(RunState::from_json(&json)
+        .map_err(|e| in_checkpoint(&found, e))?
+        .episode)
+}
+
+/// A checkpoint error with the checkpoint folder it came from.
+pub(crate) fn in_checkpoint(dir: &Path, e: LearnError) -> LearnError {
+    match e {
+        LearnError::Checkpoint(m) => LearnError::Checkpoint(format!("{}: {m}", dir.display())),
+        other => other,
+    }
+}
+
+/// Training episodes behind a run folder's checkpoint.
+pub fn trained_episodes(run: &Path) -> Result<u64, LearnError> {
+    let dir = checkpoint::find_checkpoint(&run.join(CHECKPOINT_DIR))
+        .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", run.display())))?;
+    let p = dir.join(checkpoint::STATE_FILE);
+    let text = std::fs::read_to_string(&p).map_err(|e| LearnError::io(&p, e))?;
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", p.display())))?;
+    Ok(RunState::from_json(&json)
+        .map_err(|e| in_checkpoint(&dir, e))?
+        .episode)
+}
