@@ -11,8 +11,9 @@ use serde_json::json;
 use std::path::PathBuf;
 
 use crate::rates_report::{print_rates, rates_json};
-use crate::train::{RunConfig, learn_err};
+use crate::train::learn_err;
 use crate::usage::{check_threads, usage};
+use explorer_protocol::run_config::RunConfig;
 
 /// Options of `explorer eval`.
 #[derive(Args, Debug)]
@@ -56,7 +57,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     check_threads("--threads", args.threads)?;
     let cfg = RunConfig::load(&args.run)?;
     let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
-    let mut env = crate::grid::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.side)?;
+    let mut env = explorer_protocol::env::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.side)?;
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
     let mut agent = session::load_agent(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
     let trained_episodes =

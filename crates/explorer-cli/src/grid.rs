@@ -7,13 +7,12 @@
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use explorer_game::{GameConfig, Level};
-use explorer_grid::GridEnv;
 use explorer_grid::eval::{EvalReport, REPORT_STEPS, evaluate};
 use explorer_grid::train::{TrainOptions, train};
 use explorer_grid::{GridConfig, GridError, GridModel, InputMode};
-use explorer_learn::decision::Held;
-use explorer_learn::env::{EnvError, Environment, StepResult};
-use explorer_learn::game::{GameEnv, LearnerSide};
+use explorer_learn::env::Environment;
+use explorer_learn::game::LearnerSide;
+use explorer_protocol::env::TrainEnv;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 
@@ -21,108 +20,6 @@ use crate::usage::usage;
 
 /// The file name of the grid model copied into a training run's folder.
 pub const RUN_GRID_MODEL: &str = "grid-model.safetensors";
-
-/// The environment a learner trains and is tested on: the game's observation blocks or the
-/// `grid` block (`--obs grid --grid-model FILE`: the game's `pos,vel` plus 512 grid
-/// features), the learner's search bonus, and its decision interval and reward scale
-/// ([`explorer_learn::decision`]). The one factory behind `train`, `eval`, `experiment`
-/// and the trained policies of `render` and `watch`.
-#[derive(Clone, Debug)]
-pub struct TrainEnv(Held<GameOrGrid>);
-
-/// The per-cycle environment under the decision interval.
-#[derive(Clone, Debug)]
-#[allow(clippy::large_enum_variant)] // One per run; boxing would only add an indirection.
-pub enum GameOrGrid {
-    /// The game's observation blocks.
-    Game(GameEnv),
-    /// `pos,vel,grid` (518 values).
-    Grid(GridEnv<GameEnv>),
-}
-
-impl TrainEnv {
-    /// The game of `game`, with the grid block of `grid_model` if given, and everything
-    /// `side` adds for the learner ([`explorer_learn::game::LearnerSide`]).
-    pub fn new(
-        game: &GameConfig,
-        grid_model: Option<&GridModel>,
-        side: &LearnerSide,
-    ) -> Result<Self> {
-        let settings = game.resolve()?;
-        let cycles = side
-            .decision
-            .cycles(settings.tau)
-            .map_err(|e| usage(e.to_string()))?;
-        let inner = match grid_model {
-            Some(_) if side.search_bonus != 0.0 => {
-                return Err(usage(
-                    "--search-bonus does not combine with --obs grid yet; train the grid \
-                     observation without it",
-                ));
-            }
-            Some(model) => {
-                let kinematics = GameConfig {
-                    observation: explorer_game::ObsSpec::kinematics(),
-                    ..game.clone()
-                };
-                GameOrGrid::Grid(GridEnv::wrap(
-                    GameEnv::new(&kinematics)?.with_learner_side(side),
-                    model,
-                ))
-            }
-            None => GameOrGrid::Game(GameEnv::new(game)?.with_learner_side(side)),
-        };
-        Ok(Self(Held::new(inner, cycles)))
-    }
-}
-
-impl Environment for GameOrGrid {
-    fn obs_dim(&self) -> usize {
-        match self {
-            GameOrGrid::Game(e) => e.obs_dim(),
-            GameOrGrid::Grid(e) => e.obs_dim(),
-        }
-    }
-    fn action_dim(&self) -> usize {
-        2
-    }
-    fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
-        match self {
-            GameOrGrid::Game(e) => e.reset(seed),
-            GameOrGrid::Grid(e) => e.reset(seed),
-        }
-    }
-    fn observation(&self) -> &[f32] {
-        match self {
-            GameOrGrid::Game(e) => e.observation(),
-            GameOrGrid::Grid(e) => e.observation(),
-        }
-    }
-    fn step(&mut self, action: &[f32]) -> Result<StepResult, EnvError> {
-        match self {
-            GameOrGrid::Game(e) => e.step(action),
-            GameOrGrid::Grid(e) => e.step(action),
-        }
-    }
-}
-
-impl Environment for TrainEnv {
-    fn obs_dim(&self) -> usize {
-        self.0.obs_dim()
-    }
-    fn action_dim(&self) -> usize {
-        self.0.action_dim()
-    }
-    fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
-        self.0.reset(seed)
-    }
-    fn observation(&self) -> &[f32] {
-        self.0.observation()
-    }
-    fn step(&mut self, action: &[f32]) -> Result<StepResult, EnvError> {
-        self.0.step(action)
-    }
-}
 
 /// Resolves `--obs` for `explorer train`: `grid` needs `--grid-model`, which is copied into
 /// the run folder; the game then provides `pos,vel`. Returns the game's observation blocks

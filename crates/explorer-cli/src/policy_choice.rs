@@ -69,7 +69,7 @@ impl PolicyChoice {
                 })
             }
             PolicyChoice::RunDir(dir) if dir.is_dir() => {
-                let cfg = crate::train::RunConfig::load(dir)?;
+                let cfg = explorer_protocol::run_config::RunConfig::load(dir)?;
                 if cfg.grid {
                     return Err(usage(format!(
                         "--policy {}: runs with the grid observation cannot be replayed here yet \

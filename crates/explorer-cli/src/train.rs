@@ -5,10 +5,9 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use explorer_game::{GameConfig, SpawnRule};
+use explorer_game::SpawnRule;
 use explorer_learn::LearnError;
-use explorer_learn::game::LearnerSide;
-use explorer_learn::preset::{Algo, AlgoConfig, Preset};
+use explorer_learn::preset::{Algo, AlgoConfig};
 use explorer_learn::session::{self, Validation};
 use explorer_learn::trainer::TrainOptions;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -16,11 +15,12 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 use crate::game_args::GameArgs;
-use crate::recipe::{Recipe, RecipeArgs, RecipeName};
+use crate::recipe::RecipeArgs;
 use crate::usage::usage;
-
-/// The run folder's configuration file.
-pub const CONFIG_FILE: &str = "config.json";
+use explorer_learn::run_folder::CONFIG_FILE;
+use explorer_protocol::env::TrainEnv;
+use explorer_protocol::recipe::Recipe;
+use explorer_protocol::run_config::RunConfig;
 
 /// Options of `explorer train`. Options left out take the `--recipe`'s value
 /// ([`crate::recipe`]).
@@ -138,56 +138,6 @@ fn clear_run_folder(dir: &Path, overwrite: bool) -> Result<()> {
     Ok(())
 }
 
-/// Everything that defines a run, saved as `config.json`.
-#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
-pub struct RunConfig {
-    /// The game.
-    pub game: GameConfig,
-    /// The learner's resolved settings.
-    pub learn: AlgoConfig,
-    /// The preset the settings came from.
-    pub preset: Preset,
-    /// Run seed.
-    pub seed: u64,
-    /// Training episodes.
-    pub episodes: u64,
-    /// Checkpoint interval in episodes.
-    pub checkpoint_every: u64,
-    /// The `explorer` version that wrote the file.
-    pub version: String,
-    /// Whether the observation has the `grid` block (the model is the run folder's
-    /// `grid-model.safetensors`).
-    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
-    pub grid: bool,
-    /// What the learner side adds to the game: search and win bonuses, the decision
-    /// interval, reward scale and action frame (`search_bonus`, `win_bonus` and `decision`
-    /// in the file; defaults: none, every cycle, the game's rewards and actions). Eval,
-    /// render and watch replay it.
-    #[serde(flatten)]
-    pub side: LearnerSide,
-    /// Checkpoint selection on validation games (none: the last checkpoint is the policy).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub validation: Option<Validation>,
-    /// The recipe the defaults came from (`explorer train --recipe`; none for runs of
-    /// `explorer experiment` and of versions before recipes).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub recipe: Option<RecipeName>,
-}
-
-impl RunConfig {
-    /// Reads `DIR/config.json`.
-    pub fn load(dir: &Path) -> Result<Self> {
-        let path = dir.join(CONFIG_FILE);
-        let text = std::fs::read_to_string(&path).with_context(|| {
-            format!(
-                "cannot read {} (is it a training run folder?)",
-                path.display()
-            )
-        })?;
-        serde_json::from_str(&text).with_context(|| format!("malformed {}", path.display()))
-    }
-}
-
 /// A learner error as an input error (exit 2) when it is about a setting.
 pub fn learn_err(e: LearnError) -> anyhow::Error {
     match e {
@@ -203,7 +153,7 @@ fn resume_conflicts(
     recipe: &Recipe,
     stored: &RunConfig,
 ) -> Result<Vec<&'static str>> {
-    let ra = &args.recipe_args;
+    let ra = &args.recipe_args.options();
     let side = ra.learner_side(recipe, stored.grid)?;
     let decision = &stored.side.decision;
     let validation = stored.validation.unwrap_or(Validation {
@@ -329,7 +279,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             Some(a) => a.parse().map_err(learn_err)?,
             None => recipe.algo,
         };
-        let ra = &args.recipe_args;
+        let ra = &args.recipe_args.options();
         let preset = ra.preset(&recipe)?;
         let (obs, grid_model) =
             crate::grid::resolve_obs(ra.obs(&recipe), args.grid_model.as_deref(), &args.out)?;
@@ -368,7 +318,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     run.learn.validate().map_err(learn_err)?;
     let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
     // Fail on a bad game before writing anything.
-    crate::grid::TrainEnv::new(&run.game, grid_model.as_ref(), &run.side)?;
+    TrainEnv::new(&run.game, grid_model.as_ref(), &run.side)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let config_path = args.out.join(CONFIG_FILE);
@@ -378,7 +328,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let game = run.game.clone();
     let side = run.side;
     let make_env = move |_slot: usize| {
-        crate::grid::TrainEnv::new(&game, grid_model.as_ref(), &side)
+        TrainEnv::new(&game, grid_model.as_ref(), &side)
             .map_err(|e| LearnError::config("game", e.to_string()))
     };
     let opts = TrainOptions {

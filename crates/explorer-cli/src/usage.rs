@@ -74,9 +74,13 @@ pub fn report(err: anyhow::Error) -> ExitCode {
         return ExitCode::SUCCESS;
     }
     eprintln!("error: {err:#}");
-    let is_usage = err
-        .chain()
-        .any(|cause| cause.is::<UsageError>() || cause.is::<explorer_game::ConfigError>());
+    let is_usage = err.chain().any(|cause| {
+        cause.is::<UsageError>()
+            || cause.is::<explorer_game::ConfigError>()
+            || cause
+                .downcast_ref::<explorer_protocol::ProtocolError>()
+                .is_some_and(explorer_protocol::ProtocolError::is_usage)
+    });
     if is_usage {
         ExitCode::from(2)
     } else {

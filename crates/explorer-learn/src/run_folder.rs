@@ -337,11 +337,14 @@ pub(crate) fn resume_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
 }
 
 /// Writes `bytes` to `path` atomically (a temporary file beside it, then a rename), so a kill
-/// leaves the old file or the new one, never a part.
+/// leaves the old file or the new one, never a part. The temporary file's name holds the
+/// process id, so processes that share a folder never write the same one.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), LearnError> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.tmp{}", std::process::id()));
     std::fs::write(&tmp, bytes).map_err(|e| LearnError::io(&tmp, e))?;
     std::fs::rename(&tmp, path).map_err(|e| LearnError::io(path, e))
 }
