@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
+pub use crate::error::ConfigError;
 use crate::observation::ObsSpec;
 
 /// Table 1 of the paper: the physical and radar parameters. Units are km, s, km/s, km/s².
@@ -355,26 +356,6 @@ impl Default for GameConfig {
             track_end_cycles: None,
             observation: ObsSpec::paper(),
             params: Table1::default(),
-        }
-    }
-}
-
-/// A configuration field that failed validation, with what is wrong and how to fix it.
-#[derive(Clone, Debug, PartialEq, thiserror::Error)]
-#[error("invalid setting `{field}`: {message}")]
-pub struct ConfigError {
-    /// The offending field, as written in a config file (e.g. `params.v_max`).
-    pub field: String,
-    /// What is wrong and what to do instead.
-    pub message: String,
-}
-
-impl ConfigError {
-    /// A new error for `field`.
-    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
-        Self {
-            field: field.into(),
-            message: message.into(),
         }
     }
 }

@@ -81,6 +81,7 @@ pub mod bench;
 pub mod collision;
 pub mod config;
 pub mod env;
+pub mod error;
 pub mod expert;
 pub mod geometry;
 pub mod metrics;

@@ -11,6 +11,7 @@
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
+use crate::checkpoint::{load_net, save_net};
 use crate::common::{
     Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm,
     rng_from_json, rng_to_json,
@@ -20,7 +21,6 @@ use crate::nn::{Devices, Mlp, matrix, to_host};
 use crate::noise::{Noise, NoiseConfig};
 use crate::optim::{Adam, AdamConfig, grads_of, soft_update};
 use crate::replay::{ReplayMemory, td_target};
-use crate::sac::{load_net, save_net};
 use burn::tensor::Tensor;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -154,16 +154,6 @@ impl Ddpg {
             updates: 0,
             norm,
         })
-    }
-
-    /// The settings.
-    pub fn config(&self) -> &DdpgConfig {
-        &self.cfg
-    }
-
-    /// The actor network (its output passes through `tanh`).
-    pub fn actor(&self) -> &Mlp {
-        &self.actor
     }
 }
 

@@ -180,6 +180,9 @@ impl HostGru {
     /// for `t = 1 … T` (time-major, as [`GruTape::outputs`]) writes `∂L/∂θ` into `grads`
     /// (overwritten) and returns `∂L/∂x` (time-major). The initial states get no gradient
     /// (they are stored values).
+    ///
+    /// Long on purpose: the gate equations' derivatives, one per line, read beside each other
+    /// and beside `forward`'s; split into helpers they would be passed a dozen buffers each.
     pub fn backward(&self, tape: &GruTape, d_out: &[f32], grads: &mut [Vec<f32>]) -> Vec<f32> {
         let (hd, g) = (self.hidden, 3 * self.hidden);
         let (steps, batch) = (tape.steps, tape.batch);

@@ -191,11 +191,6 @@ impl HostMlp {
         self.params.iter().map(|p| vec![0.0; p.len()]).collect()
     }
 
-    /// Multiply-accumulate operations of one forward pass for one input row.
-    pub fn macs_per_row(&self) -> usize {
-        self.sizes.windows(2).map(|p| p[0] * p[1]).sum()
-    }
-
     /// The forward pass on `rows` input rows `x` (`[rows, in]`), keeping what the backward
     /// pass needs in `tape`; returns the output `[rows, out]`.
     pub fn forward<'t>(&self, x: &[f32], rows: usize, tape: &'t mut Tape) -> &'t [f32] {

@@ -258,11 +258,6 @@ impl Mlp {
             .sum()
     }
 
-    /// Multiply-accumulate operations of one forward pass for one input row.
-    pub fn macs_per_row(&self) -> usize {
-        self.sizes.windows(2).map(|p| p[0] * p[1]).sum()
-    }
-
     /// `x [batch, in] → [batch, out]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         forward_layers(&self.params, x, self.activation)

@@ -365,6 +365,7 @@ mod tests {
         );
     }
 
+    /// One case per line: a table of bad settings and the field each error must name.
     #[test]
     fn config_errors_name_the_field() {
         let check = |f: fn(&mut AlgoConfig), algo: Algo, field: &str| {

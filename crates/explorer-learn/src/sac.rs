@@ -12,7 +12,7 @@
 //! 5. **soft update** of both target critics.
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
+use crate::checkpoint::{TensorMap, load_net, save_net};
 use crate::common::{
     Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm,
     normal_matrix, rng_from_json, rng_to_json,
@@ -187,22 +187,12 @@ impl Sac {
         })
     }
 
-    /// The settings.
-    pub fn config(&self) -> &SacConfig {
-        &self.cfg
-    }
-
     /// Current temperature δ.
     pub fn alpha(&self) -> f64 {
         match self.cfg.temperature {
             Temperature::Fixed { alpha } => alpha,
             Temperature::Auto { .. } => self.log_alpha.exp(),
         }
-    }
-
-    /// The actor network.
-    pub fn actor(&self) -> &Mlp {
-        &self.actor
     }
 
     /// Splits the actor's output into mean and bounded log-std.
@@ -423,5 +413,3 @@ impl OffPolicyAgent for Sac {
         }
     }
 }
-
-pub use crate::checkpoint::{load_net, save_net};

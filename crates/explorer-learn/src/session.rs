@@ -129,28 +129,7 @@ pub fn train_validated<E: Environment + Send>(
     on_episode: &mut dyn FnMut(&EpisodeRow),
 ) -> Result<TrainSummary, LearnError> {
     validation.validate()?;
-    let log_path = opts.out.join(VALIDATION_FILE);
-    let mut log = if opts.resume {
-        std::fs::read_to_string(&log_path).unwrap_or_default()
-    } else {
-        String::new()
-    };
-    if log.is_empty() {
-        log = format!("{VALIDATION_HEADER}\n");
-    }
-    // The best so far: (wr, −mean steps) of the rows marked best.
-    let mut best: Option<(f64, f64)> = None;
-    let mut validated = 0u64;
-    for row in log.lines().skip(1) {
-        let f: Vec<&str> = row.split(',').collect();
-        let bad =
-            || LearnError::Checkpoint(format!("{}: malformed row `{row}`", log_path.display()));
-        let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad);
-        validated = validated.max(num(0)? as u64);
-        if f.get(6) == Some(&"1") {
-            best = Some((num(2)?, -num(4)?));
-        }
-    }
+    let mut log = ValidationLog::open(&opts.out, opts.resume)?;
     let start = Instant::now();
     let mut done = if opts.resume {
         trained_episodes(&opts.out)?
@@ -161,43 +140,8 @@ pub fn train_validated<E: Environment + Send>(
     let mut summary = None;
     loop {
         // Validate a checkpoint that a killed session left unvalidated, then train on.
-        if done > validated && (done % validation.every == 0 || done == opts.episodes) {
-            let t = Instant::now();
-            let mut env = make_env(0)?;
-            let mut agent = load_agent_in(
-                learn,
-                env.obs_dim(),
-                env.action_dim(),
-                &opts.out.join(CHECKPOINT_DIR),
-            )?;
-            let r = EvalSummary::of(&evaluate_agent(
-                &mut env,
-                agent.as_mut(),
-                validation.games,
-                validation.seed,
-            )?);
-            let key = (r.wr, -r.mean_steps);
-            let better = best.is_none_or(|b| key > b);
-            if better {
-                best = Some(key);
-                let (tensors, state) = checkpoint::load(
-                    &checkpoint::find_checkpoint(&opts.out.join(CHECKPOINT_DIR))
-                        .ok_or_else(|| LearnError::Checkpoint("no checkpoint to keep".into()))?,
-                )?;
-                checkpoint::save_atomic(&opts.out.join(POLICY_DIR), &tensors, &state)?;
-            }
-            log.push_str(&format!(
-                "{done},{},{},{},{},{},{},{:.3}\n",
-                validation.games,
-                r.wr,
-                r.tr,
-                r.mean_steps,
-                r.mean_return,
-                u8::from(better),
-                t.elapsed().as_secs_f64()
-            ));
-            write_atomic(&log_path, log.as_bytes())?;
-            validated = done;
+        if done > log.validated && (done % validation.every == 0 || done == opts.episodes) {
+            log.validate(done, make_env, learn, &opts.out, validation)?;
         }
         if done >= opts.episodes {
             break;
@@ -224,17 +168,101 @@ pub fn train_validated<E: Environment + Send>(
         }
         done = finished;
     }
-    match summary {
-        Some(s) => Ok(TrainSummary {
-            session_s: start.elapsed().as_secs_f64(),
-            ..s
-        }),
-        None => Ok(TrainSummary {
+    let session_s = start.elapsed().as_secs_f64();
+    Ok(match summary {
+        Some(s) => TrainSummary { session_s, ..s },
+        None => TrainSummary {
             episodes: done,
             total_steps: 0,
             updates: 0,
-            session_s: start.elapsed().as_secs_f64(),
-        }),
+            session_s,
+        },
+    })
+}
+
+/// `validation.csv` of a run folder, with the best validation so far.
+struct ValidationLog {
+    path: std::path::PathBuf,
+    text: String,
+    /// The best so far: (wr, −mean steps) of the rows marked best.
+    best: Option<(f64, f64)>,
+    /// The last validated episode count.
+    validated: u64,
+}
+
+impl ValidationLog {
+    /// The log of the run folder `out` (a fresh one unless `resume`).
+    fn open(out: &Path, resume: bool) -> Result<Self, LearnError> {
+        let path = out.join(VALIDATION_FILE);
+        let mut text = if resume {
+            std::fs::read_to_string(&path).unwrap_or_default()
+        } else {
+            String::new()
+        };
+        if text.is_empty() {
+            text = format!("{VALIDATION_HEADER}\n");
+        }
+        let (mut best, mut validated) = (None, 0u64);
+        for row in text.lines().skip(1) {
+            let f: Vec<&str> = row.split(',').collect();
+            let bad =
+                || LearnError::Checkpoint(format!("{}: malformed row `{row}`", path.display()));
+            let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).ok_or_else(bad);
+            validated = validated.max(num(0)? as u64);
+            if f.get(6) == Some(&"1") {
+                best = Some((num(2)?, -num(4)?));
+            }
+        }
+        Ok(Self {
+            path,
+            text,
+            best,
+            validated,
+        })
+    }
+
+    /// Validates the checkpoint of `done` episodes in the run folder `out`, keeps it as the
+    /// policy when it is the best so far, and logs the row.
+    fn validate<E: Environment + Send>(
+        &mut self,
+        done: u64,
+        make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
+        learn: &AlgoConfig,
+        out: &Path,
+        validation: &Validation,
+    ) -> Result<(), LearnError> {
+        let t = Instant::now();
+        let mut env = make_env(0)?;
+        let ckpt = out.join(CHECKPOINT_DIR);
+        let mut agent = load_agent_in(learn, env.obs_dim(), env.action_dim(), &ckpt)?;
+        let r = EvalSummary::of(&evaluate_agent(
+            &mut env,
+            agent.as_mut(),
+            validation.games,
+            validation.seed,
+        )?);
+        let key = (r.wr, -r.mean_steps);
+        let better = self.best.is_none_or(|b| key > b);
+        if better {
+            self.best = Some(key);
+            let found = checkpoint::find_checkpoint(&ckpt)
+                .ok_or_else(|| LearnError::Checkpoint("no checkpoint to keep".into()))?;
+            let (tensors, state) = checkpoint::load(&found)?;
+            checkpoint::save_atomic(&out.join(POLICY_DIR), &tensors, &state)?;
+        }
+        self.text.push_str(&format!(
+            "{done},{},{},{},{},{},{},{:.3}\n",
+            validation.games,
+            r.wr,
+            r.tr,
+            r.mean_steps,
+            r.mean_return,
+            u8::from(better),
+            t.elapsed().as_secs_f64()
+        ));
+        write_atomic(&self.path, self.text.as_bytes())?;
+        self.validated = done;
+        Ok(())
     }
 }
 

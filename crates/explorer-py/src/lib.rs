@@ -6,12 +6,16 @@
 //! `explorer_gym.VectorEnv`), their spaces, the seeding contract and the registration of
 //! `Explorer-v0` live in the pure-Python half (`python/explorer_gym`).
 //!
+//! [`protocol`] exposes the experiment protocol (`explorer_protocol`) as plain functions on
+//! paths, keys and JSON, for `explorer_gym.ray_experiment`.
+//!
 //! Errors: a bad setting, initial state or action raises `ValueError` with the game
 //! crate's message; stepping a finished episode raises `RuntimeError`.
 
 mod config;
 mod env;
 mod info;
+mod protocol;
 mod render;
 mod vec_env;
 
@@ -22,6 +26,11 @@ use pyo3::prelude::*;
 fn _explorer(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::PyEnv>()?;
     m.add_class::<vec_env::PyVecEnv>()?;
+    m.add_function(wrap_pyfunction!(protocol::prepare_experiment, m)?)?;
+    m.add_function(wrap_pyfunction!(protocol::cell_status, m)?)?;
+    m.add_function(wrap_pyfunction!(protocol::run_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(protocol::run_cells, m)?)?;
+    m.add_function(wrap_pyfunction!(protocol::write_report, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("RENDERER", render::RENDERER)?;
     m.add("FRAME_SHAPE", render::FRAME_SHAPE)?;

@@ -501,16 +501,6 @@ impl Ppo {
         })
     }
 
-    /// The current β (0 for PPO (CLIP)).
-    pub fn beta(&self) -> f64 {
-        self.beta
-    }
-
-    /// Statistics of the last update.
-    pub fn last_stats(&self) -> UpdateStats {
-        self.last
-    }
-
     /// Width of the actor's recurrent state (0: feed-forward).
     pub fn state_dim(&self) -> usize {
         self.actor.net.state_dim()
@@ -1026,7 +1016,8 @@ mod tests {
 
     /// The host gradients of the policy loss (written out in `Ppo::policy_loss`) equal burn's
     /// autodiff through the tensor forms of Eq. 18 / Eq. 19 above, to 1e-5, with an entropy
-    /// bonus and rows on both sides of the clipping interval.
+    /// bonus and rows on both sides of the clipping interval. (One long test: the burn side
+    /// and the host side of the same batch, set beside each other.)
     #[test]
     fn policy_gradients_match_burn_autodiff_for_both_objectives() {
         let d = Devices::flex();

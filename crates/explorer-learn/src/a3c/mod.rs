@@ -35,13 +35,10 @@ use crate::onpolicy::{
     sample_action,
 };
 use crate::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm, grads_of};
-use crate::trainer::{Finished, Learner, Run, episode_report, with_threads};
+use crate::trainer::{Finished, episode_report};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::ops::Range;
-use std::sync::mpsc;
-use std::sync::{Condvar, Mutex};
-use std::time::Duration;
+use std::sync::Mutex;
 
 /// A3C settings. Field docs give the `paper` preset's value (Table 2) where it states one.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -155,7 +152,7 @@ impl A3cConfig {
 
 /// The global networks θ^μ, θ^Q and their shared optimisers.
 #[derive(Clone, Debug)]
-struct Global {
+pub(crate) struct Global {
     actor: Vec<Vec<f32>>,
     critic: Vec<Vec<f32>>,
     actor_opt: RmsProp,
@@ -210,17 +207,12 @@ impl A3c {
         })
     }
 
-    /// The settings.
-    pub fn config(&self) -> &A3cConfig {
-        &self.cfg
-    }
-
     fn global(&self) -> std::sync::MutexGuard<'_, Global> {
         self.global.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// Copies the global policy into the acting copy.
-    fn refresh_policy(&mut self) {
+    pub(crate) fn refresh_policy(&mut self) {
         let host = self.global().actor.clone();
         set_params_from_host(&mut self.policy, host, &self.dev.plain);
     }
@@ -315,175 +307,100 @@ struct A3cState {
     rng: serde_json::Value,
 }
 
-/// Hands out training episodes to the workers, up to a limit the coordinator moves.
-struct Scheduler {
-    state: Mutex<Sched>,
-    wake: Condvar,
-}
-
-#[derive(Debug)]
-struct Sched {
-    next: u64,
-    limit: u64,
-    closed: bool,
-}
-
-impl Scheduler {
-    fn lock(&self) -> std::sync::MutexGuard<'_, Sched> {
-        self.state.lock().unwrap_or_else(|e| e.into_inner())
-    }
-
-    /// The next episode to play, waiting while none may start; `None` once closed.
-    fn take(&self) -> Option<u64> {
-        let mut s = self.lock();
-        loop {
-            if s.closed {
-                return None;
-            }
-            if s.next < s.limit {
-                s.next += 1;
-                return Some(s.next - 1);
-            }
-            s = self.wake.wait(s).unwrap_or_else(|e| e.into_inner());
-        }
-    }
-
-    fn close(&self) {
-        self.lock().closed = true;
-        self.wake.notify_all();
-    }
-}
-
-/// A worker's message to the coordinator.
-enum Msg {
-    Finished(Finished<()>),
-    Failed(LearnError),
-}
-
-/// What every worker shares.
-struct Shared<'a> {
+/// A worker's local networks `θ_i`.
+pub(crate) struct Local<'a> {
     global: &'a Mutex<Global>,
-    sched: &'a Scheduler,
     cfg: &'a A3cConfig,
     seed: u64,
     obs_dim: usize,
     act_dim: usize,
+    dev: Devices,
+    actor: GaussianActor,
+    critic: Mlp,
 }
 
-/// One worker thread: steps 1–6 of the module docs on the episodes the scheduler hands out.
-fn worker<E: Environment>(
-    env: &mut E,
-    sh: &Shared<'_>,
-    tx: &mpsc::Sender<Msg>,
-) -> Result<(), LearnError> {
-    let c = &sh.cfg.common;
-    let dev = Devices::flex();
-    let mut scratch = ChaCha8Rng::seed_from_u64(0);
-    let mut actor = c.actor(sh.obs_dim, sh.act_dim, &mut scratch, &dev.grad);
-    let mut critic = c.critic(sh.obs_dim, &mut scratch, &dev.grad);
-    let lock = || sh.global.lock().unwrap_or_else(|e| e.into_inner());
-    let (od, ad) = (sh.obs_dim, sh.act_dim);
-    while let Some(e) = sh.sched.take() {
-        // 1. sync
-        {
-            let g = lock();
-            set_params_from_host(&mut actor, g.actor.clone(), &dev.grad);
-            set_params_from_host(&mut critic, g.critic.clone(), &dev.grad);
+/// One rollout segment of up to `n_steps` steps (step 2).
+struct Segment {
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    rewards: Vec<f64>,
+}
+
+impl<'a> Local<'a> {
+    /// A worker's networks for the learner `a3c` of the run seeded `seed`.
+    pub(crate) fn new(a3c: &'a A3c, seed: u64) -> Self {
+        let c = &a3c.cfg.common;
+        let dev = Devices::flex();
+        let mut scratch = ChaCha8Rng::seed_from_u64(0);
+        let actor = c.actor(a3c.obs_dim, a3c.act_dim, &mut scratch, &dev.grad);
+        let critic = c.critic(a3c.obs_dim, &mut scratch, &dev.grad);
+        Self {
+            global: &a3c.global,
+            cfg: &a3c.cfg,
+            seed,
+            obs_dim: a3c.obs_dim,
+            act_dim: a3c.act_dim,
+            dev,
+            actor,
+            critic,
         }
-        env.reset(derive_seed(sh.seed, e))?;
-        let mut rng = episode_rng(sh.seed, e);
-        let (mut obs, mut acts, mut rewards) = (Vec::new(), Vec::new(), Vec::new());
-        let mut sum = UpdateStats::default();
-        let mut rounds = 0u64;
+    }
+
+    fn global(&self) -> std::sync::MutexGuard<'_, Global> {
+        self.global.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Step 1, sync: the global parameters into the local networks.
+    fn sync(&mut self) {
+        let (actor, critic) = {
+            let g = self.global();
+            (g.actor.clone(), g.critic.clone())
+        };
+        set_params_from_host(&mut self.actor, actor, &self.dev.grad);
+        set_params_from_host(&mut self.critic, critic, &self.dev.grad);
+    }
+
+    /// Plays training episode `e`, learning from every segment of it (steps 1–6).
+    pub(crate) fn episode<E: Environment>(
+        &mut self,
+        env: &mut E,
+        e: u64,
+    ) -> Result<Finished<()>, LearnError> {
+        self.sync();
+        env.reset(derive_seed(self.seed, e))?;
+        let mut rng = episode_rng(self.seed, e);
+        let mut seg = Segment {
+            obs: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+        };
+        let (mut sum, mut rounds) = (UpdateStats::default(), 0u64);
         loop {
             // 2. rollout
             let o = env.observation().to_vec();
-            let pol = actor.frozen();
-            let mean = to_host(pol.mean(matrix(o.clone(), 1, od, &dev.plain)));
+            let pol = self.actor.frozen();
+            let mean = to_host(pol.mean(matrix(o.clone(), 1, self.obs_dim, &self.dev.plain)));
             let raw = sample_action(&mean, &to_host(pol.log_std()), &mut rng);
             let step = env.step(&clip_action(&raw))?;
-            obs.extend_from_slice(&o);
-            acts.extend_from_slice(&raw);
-            rewards.push(step.reward);
-            if rewards.len() < sh.cfg.n_steps && !step.done() {
+            seg.obs.extend_from_slice(&o);
+            seg.actions.extend_from_slice(&raw);
+            seg.rewards.push(step.reward);
+            if seg.rewards.len() < self.cfg.n_steps && !step.done() {
                 continue;
             }
-            // 3. returns: bootstrap from V(S_{t+n}) unless the episode was won.
-            let n = rewards.len();
-            let boot = if step.terminated {
-                0.0
-            } else {
-                let x = matrix(env.observation().to_vec(), 1, od, &dev.plain);
-                to_host(critic.frozen().forward(x))[0] as f64
-            };
-            let x = matrix(std::mem::take(&mut obs), n, od, &dev.grad);
-            let v = critic.forward(x.clone());
-            let values: Vec<f64> = to_host(v.clone().inner())
-                .into_iter()
-                .map(f64::from)
-                .collect();
-            let mut next_values: Vec<f64> = values[1..].to_vec();
-            next_values.push(boot);
-            let mut terminated = vec![false; n];
-            terminated[n - 1] = step.terminated;
-            let mut end = vec![false; n];
-            end[n - 1] = true;
-            let (adv, ret) = gae(
-                &rewards,
-                &values,
-                &next_values,
-                &terminated,
-                &end,
-                c.gamma,
-                c.gae_lambda,
-            );
-            rewards.clear();
-            let f32s = |v: &[f64]| v.iter().map(|&a| a as f32).collect::<Vec<_>>();
-            // 4. actor gradient, Eq. 20 (ascent on log π · Â, plus the entropy bonus).
-            let a = matrix(std::mem::take(&mut acts), n, ad, &dev.grad);
-            let logp = gaussian_log_prob(actor.mean(x), actor.log_std(), a);
-            let adv_t = matrix(f32s(&adv), n, 1, &dev.grad);
-            let entropy = gaussian_entropy(actor.log_std()).mean();
-            let actor_loss = (logp * adv_t).mean().neg() - entropy.mul_scalar(c.entropy_coef);
-            // 5. critic gradient, Eq. 21.
-            let r = matrix(f32s(&ret), n, 1, &dev.grad);
-            let critic_loss = (v - r).square().mean().mul_scalar(c.value_coef);
-            sum.actor_loss += actor_loss.clone().into_scalar::<f32>() as f64;
-            sum.critic_loss += critic_loss.clone().into_scalar::<f32>() as f64;
+            let (actor_loss, critic_loss) =
+                self.learn(&mut seg, step.terminated, env.observation());
+            sum.actor_loss += actor_loss;
+            sum.critic_loss += critic_loss;
             rounds += 1;
-            let host_grads = |net: &dyn Params, g: &burn::tensor::Gradients| -> Vec<Vec<f32>> {
-                grads_of_dyn(net, g).into_iter().map(to_host).collect()
-            };
-            let mut ga = host_grads(&actor, &actor_loss.backward());
-            let mut gc = host_grads(&critic, &critic_loss.backward());
-            if let Some(max) = c.max_grad_norm {
-                clip_host_grad_norm(&mut ga, max);
-                clip_host_grad_norm(&mut gc, max);
-            }
-            // 6. global update with shared RMSProp, then sync.
-            {
-                let mut g = lock();
-                let Global {
-                    actor: ref mut pa,
-                    critic: ref mut pc,
-                    ref mut actor_opt,
-                    ref mut critic_opt,
-                    ref mut updates,
-                } = *g;
-                actor_opt.step(pa, &ga);
-                critic_opt.step(pc, &gc);
-                *updates += 1;
-                set_params_from_host(&mut actor, pa.clone(), &dev.grad);
-                set_params_from_host(&mut critic, pc.clone(), &dev.grad);
-            }
             if step.done() {
                 let k = rounds as f64;
                 let report = episode_report(&step)?;
-                let msg = Msg::Finished(Finished {
+                return Ok(Finished {
                     episode: e,
                     report,
                     steps: u64::from(report.steps),
-                    updates: lock().updates,
+                    updates: self.global().updates,
                     stats: UpdateStats {
                         critic_loss: sum.critic_loss / k,
                         actor_loss: sum.actor_loss / k,
@@ -491,14 +408,92 @@ fn worker<E: Environment>(
                     },
                     payload: (),
                 });
-                if tx.send(msg).is_err() {
-                    return Ok(());
-                }
-                break;
             }
         }
     }
-    Ok(())
+
+    /// Steps 3–6 on the segment just played (emptied): returns, both gradients, the global
+    /// update and the sync back. `terminated`: the segment ends in a win; `last_obs`: the
+    /// observation after it. Returns the actor's and the critic's loss.
+    fn learn(&mut self, seg: &mut Segment, terminated: bool, last_obs: &[f32]) -> (f64, f64) {
+        let (c, od, ad, dev) = (&self.cfg.common, self.obs_dim, self.act_dim, &self.dev);
+        // 3. returns: bootstrap from V(S_{t+n}) unless the episode was won.
+        let n = seg.rewards.len();
+        let boot = if terminated {
+            0.0
+        } else {
+            let x = matrix(last_obs.to_vec(), 1, od, &dev.plain);
+            to_host(self.critic.frozen().forward(x))[0] as f64
+        };
+        let x = matrix(std::mem::take(&mut seg.obs), n, od, &dev.grad);
+        let v = self.critic.forward(x.clone());
+        let values: Vec<f64> = to_host(v.clone().inner())
+            .into_iter()
+            .map(f64::from)
+            .collect();
+        let mut next_values: Vec<f64> = values[1..].to_vec();
+        next_values.push(boot);
+        let mut ends_won = vec![false; n];
+        ends_won[n - 1] = terminated;
+        let mut end = vec![false; n];
+        end[n - 1] = true;
+        let (adv, ret) = gae(
+            &seg.rewards,
+            &values,
+            &next_values,
+            &ends_won,
+            &end,
+            c.gamma,
+            c.gae_lambda,
+        );
+        seg.rewards.clear();
+        let f32s = |v: &[f64]| v.iter().map(|&a| a as f32).collect::<Vec<_>>();
+        // 4. actor gradient, Eq. 20 (ascent on log π · Â, plus the entropy bonus).
+        let a = matrix(std::mem::take(&mut seg.actions), n, ad, &dev.grad);
+        let logp = gaussian_log_prob(self.actor.mean(x), self.actor.log_std(), a);
+        let adv_t = matrix(f32s(&adv), n, 1, &dev.grad);
+        let entropy = gaussian_entropy(self.actor.log_std()).mean();
+        let actor_loss = (logp * adv_t).mean().neg() - entropy.mul_scalar(c.entropy_coef);
+        // 5. critic gradient, Eq. 21.
+        let r = matrix(f32s(&ret), n, 1, &dev.grad);
+        let critic_loss = (v - r).square().mean().mul_scalar(c.value_coef);
+        let losses = (
+            actor_loss.clone().into_scalar::<f32>() as f64,
+            critic_loss.clone().into_scalar::<f32>() as f64,
+        );
+        let host_grads = |net: &dyn Params, g: &burn::tensor::Gradients| -> Vec<Vec<f32>> {
+            grads_of_dyn(net, g).into_iter().map(to_host).collect()
+        };
+        let mut ga = host_grads(&self.actor, &actor_loss.backward());
+        let mut gc = host_grads(&self.critic, &critic_loss.backward());
+        if let Some(max) = c.max_grad_norm {
+            clip_host_grad_norm(&mut ga, max);
+            clip_host_grad_norm(&mut gc, max);
+        }
+        self.global_update(&ga, &gc);
+        losses
+    }
+
+    /// Step 6: under one lock, shared RMSProp steps the global networks with the local
+    /// gradients, and the result is copied back into the local networks.
+    fn global_update(&mut self, ga: &[Vec<f32>], gc: &[Vec<f32>]) {
+        let (actor, critic) = {
+            let mut g = self.global();
+            let Global {
+                actor: ref mut pa,
+                critic: ref mut pc,
+                ref mut actor_opt,
+                ref mut critic_opt,
+                ref mut updates,
+            } = *g;
+            actor_opt.step(pa, ga);
+            critic_opt.step(pc, gc);
+            *updates += 1;
+            (pa.clone(), pc.clone())
+        };
+        set_params_from_host(&mut self.actor, actor, &self.dev.grad);
+        set_params_from_host(&mut self.critic, critic, &self.dev.grad);
+    }
 }
 
 /// [`grads_of`] through a `dyn Params`.
@@ -518,127 +513,5 @@ fn grads_of_dyn(net: &dyn Params, grads: &burn::tensor::Gradients) -> Vec<burn::
     grads_of(&View(net), grads)
 }
 
-/// A3C as the [`trainer`](crate::trainer) drives it: the calling thread coordinates — it
-/// hands out the episodes of a range and passes each finished one to the trainer — while
-/// `W` workers, each in a one-thread tensor pool with the environment of its slot, learn.
-///
-/// Checkpoints fall between episodes: a range ends at a checkpoint, so the workers stop
-/// taking episodes there, and the range is over once those in flight are written. When
-/// time is up the coordinator stops handing out episodes and waits for those in flight.
-pub struct A3cRun<E> {
-    envs: Vec<E>,
-    a3c: A3c,
-}
-
-impl<E: Environment + Send> A3cRun<E> {
-    /// A fresh learner (networks from stream 0 of `seed`) with one environment per worker.
-    pub fn new(
-        make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
-        cfg: &A3cConfig,
-        seed: u64,
-    ) -> Result<Self, LearnError> {
-        let envs = (0..cfg.resolved_workers())
-            .map(make_env)
-            .collect::<Result<Vec<E>, _>>()?;
-        let (obs_dim, act_dim) = (envs[0].obs_dim(), envs[0].action_dim());
-        let a3c = A3c::new(
-            cfg.clone(),
-            obs_dim,
-            act_dim,
-            crate::common::stream_rng(seed, crate::common::streams::LEARNER),
-            Devices::flex(),
-        )?;
-        Ok(Self { envs, a3c })
-    }
-}
-
-impl<E: Environment + Send> Learner for A3cRun<E> {
-    type Episode = ();
-
-    fn play(&mut self, episodes: Range<u64>, run: &mut Run<'_, ()>) -> Result<(), LearnError> {
-        let sched = Scheduler {
-            state: Mutex::new(Sched {
-                next: episodes.start,
-                limit: episodes.end,
-                closed: false,
-            }),
-            wake: Condvar::new(),
-        };
-        let a3c = &self.a3c;
-        let shared = Shared {
-            global: &a3c.global,
-            sched: &sched,
-            cfg: &a3c.cfg,
-            seed: run.seed(),
-            obs_dim: a3c.obs_dim,
-            act_dim: a3c.act_dim,
-        };
-        let (tx, rx) = mpsc::channel::<Msg>();
-        std::thread::scope(|scope| {
-            for env in self.envs.iter_mut() {
-                let (tx, sh) = (tx.clone(), &shared);
-                scope.spawn(move || {
-                    let r = with_threads(1, || worker(env, sh, &tx)).and_then(|r| r);
-                    if let Err(e) = r {
-                        let _ = tx.send(Msg::Failed(e));
-                    }
-                });
-            }
-            drop(tx);
-            // The scheduler is closed on every path out of `coordinate`: the workers wait in
-            // `Scheduler::take` until it is, so an error returned early (a failed CSV
-            // write) fails the run instead of hanging it.
-            let result = coordinate(&sched, &rx, run);
-            sched.close();
-            result
-        })
-    }
-
-    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        serde_json::json!({ "agent": self.a3c.save(t) })
-    }
-
-    fn restore(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
-        self.a3c.load(t, &state["agent"])
-    }
-
-    fn updates(&self) -> u64 {
-        self.a3c.updates()
-    }
-
-    fn end_session(&mut self) {
-        self.a3c.refresh_policy();
-    }
-}
-
-/// The coordinator's loop over one range: receives the workers' episodes and passes them to
-/// the trainer until every episode handed out is written; once time is up it hands out no
-/// more.
-fn coordinate(
-    sched: &Scheduler,
-    rx: &mpsc::Receiver<Msg>,
-    run: &mut Run<'_, ()>,
-) -> Result<(), LearnError> {
-    let mut stopping = false;
-    while run.next_row() < sched.lock().limit {
-        if !stopping && run.time_up() {
-            stopping = true;
-            let mut s = sched.lock();
-            s.limit = s.next;
-            continue;
-        }
-        match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok(Msg::Finished(f)) => {
-                run.finished(f)?;
-            }
-            Ok(Msg::Failed(e)) => return Err(e),
-            Err(mpsc::RecvTimeoutError::Timeout) => {}
-            Err(mpsc::RecvTimeoutError::Disconnected) => {
-                return Err(LearnError::Worker(
-                    "a3c: every worker stopped before the run ended".into(),
-                ));
-            }
-        }
-    }
-    Ok(())
-}
+mod train;
+pub use train::A3cRun;
