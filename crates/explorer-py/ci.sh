@@ -26,6 +26,12 @@ export PIP_DISABLE_PIP_VERSION_CHECK=1
 echo "== python: pip install ./crates/explorer-py pytest"
 "$venv/bin/python" -m pip install --quiet ./crates/explorer-py pytest
 
+# The Ray experiment driver's tests need the optional extra; they are skipped (with the
+# reason) if Ray does not install here.
+echo "== python: pip install ./crates/explorer-py[ray] (optional, for the Ray tests)"
+"$venv/bin/python" -m pip install --quiet "./crates/explorer-py[ray]" \
+    || echo "ray did not install; the Ray experiment tests will be skipped"
+
 # RecordVideo needs moviepy; its test is skipped (with the reason) if it does not install
 # or if this build has no renderer.
 if "$venv/bin/python" -c 'import explorer_gym, sys; sys.exit(0 if explorer_gym.HAS_RENDERER else 1)'; then

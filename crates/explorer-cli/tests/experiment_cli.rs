@@ -342,3 +342,90 @@ fn bad_experiment_options_exit_2_with_a_clear_message() {
     assert_eq!(o.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 16: any scheduler can run the cells. `--plan` writes the spec and the cell list and
+/// runs nothing; `--cell KEY` runs exactly that cell (and leaves a finished one alone);
+/// `report` on a half-finished folder merges the finished cells and names the missing ones.
+#[test]
+fn plan_then_single_cells_then_a_report_that_names_the_missing_cells() {
+    let dir = out_dir("plan");
+    let d = dir.to_str().unwrap();
+    let spec = [
+        "--levels",
+        "0",
+        "--rewards",
+        "facing",
+        "--algos",
+        "random,expert",
+        "--episodes",
+        "6",
+        "--train",
+        "3",
+        "--seeds",
+        "1,2",
+    ];
+    let mut plan = vec!["experiment", "--out", d, "--plan"];
+    plan.extend(spec);
+    ok(&explorer(&plan));
+    let keys: Vec<String> = read(&dir.join("plan.txt"))
+        .lines()
+        .map(String::from)
+        .collect();
+    assert_eq!(
+        keys,
+        [
+            "facing-l0-random-s1",
+            "facing-l0-random-s2",
+            "facing-l0-expert-s1",
+            "facing-l0-expert-s2"
+        ]
+    );
+    assert!(dir.join("experiment.json").exists() && !dir.join("cells").exists());
+    // Planning again is refused: the folder holds an experiment.
+    let o = explorer(&plan);
+    assert_eq!(o.status.code(), Some(2));
+
+    // One cell, then the same cell again: the second run leaves it alone.
+    ok(&explorer(&[
+        "experiment",
+        "--out",
+        d,
+        "--cell",
+        "facing-l0-expert-s2",
+    ]));
+    let cell = dir.join("cells/facing-l0-expert-s2/cell.json");
+    let first = read(&cell);
+    ok(&explorer(&[
+        "experiment",
+        "--out",
+        d,
+        "--cell",
+        "facing-l0-expert-s2",
+    ]));
+    assert_eq!(read(&cell), first);
+    assert!(
+        !dir.join("cells/facing-l0-random-s1").exists(),
+        "only the one cell ran"
+    );
+    // A key that is not in the plan is refused, naming some that are.
+    let o = explorer(&["experiment", "--out", d, "--cell", "facing-l3-dqn-s9"]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no such cell") && err.contains("facing-l0-random-s1"),
+        "{err}"
+    );
+
+    // The report merges the finished cell and names the three missing ones.
+    let o = explorer(&["report", d]);
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(err.contains("3 of 4 cells are not finished"), "{err}");
+    for key in &keys[..3] {
+        assert!(err.contains(key.as_str()), "{key} not named: {err}");
+    }
+    let table = read(&dir.join("table3.md"));
+    assert!(table.contains("Not finished (3)"), "{table}");
+    assert!(table.contains("| R′ | 0 |"), "{table}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

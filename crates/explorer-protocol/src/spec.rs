@@ -389,8 +389,18 @@ impl ExperimentSpec {
     }
 
     /// The settings of a learner: its preset with the experiment's `--set` replacements.
+    ///
+    /// A cell is deterministic, so that it gives the same result on any machine and when run
+    /// again: A3C's "one worker per core" (`workers = 0`, both presets) is one worker here —
+    /// the cores run other cells instead. `--set workers=N` keeps N workers, whose update
+    /// order depends on thread timing.
     pub fn learner(&self, algo: Algo) -> Result<AlgoConfig> {
-        let learn = AlgoConfig::preset(algo, self.preset).with_settings(&self.settings)?;
+        let mut learn = AlgoConfig::preset(algo, self.preset).with_settings(&self.settings)?;
+        if let AlgoConfig::A3c(a) = &mut learn
+            && a.workers == 0
+        {
+            a.workers = 1;
+        }
         learn.validate()?;
         Ok(learn)
     }
