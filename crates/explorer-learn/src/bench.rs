@@ -125,7 +125,7 @@ pub fn bench_updates(
     updates: usize,
 ) -> Result<UpdateBench, LearnError> {
     let c = off_policy(cfg)?;
-    let mut agent = cfg.build(obs_dim, 2, stream_rng(0, streams::LEARNER), Devices::flex())?;
+    let mut agent = cfg.build(obs_dim, 2, stream_rng(0, streams::LEARNER))?;
     let mut memory = c.memory(obs_dim, 2);
     let mut rng = stream_rng(0, streams::BENCH_BATCHES);
     let mut row = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0..1.0)).collect() };
@@ -149,21 +149,31 @@ pub fn bench_updates(
     })
 }
 
-/// The backend's rate for a `[m, k] × [k, n]` matrix product, GFLOP/s (best of 3 rounds of
-/// `reps` products, after a warm-up).
-pub fn bench_matmul(m: usize, k: usize, n: usize, reps: usize) -> f64 {
+/// The rate of the matrix product the learner `algo` runs on, for a `[m, k] × [k, n]`
+/// product, GFLOP/s (best of 3 rounds of `reps` products, after a warm-up): the host kernel
+/// ([`crate::host::gemm`], `matrixmultiply`) for DDPG, SAC and PPO, burn's for A3C.
+pub fn bench_matmul(algo: crate::preset::Algo, m: usize, k: usize, n: usize, reps: usize) -> f64 {
     let dev = Devices::flex();
     let mut rng = stream_rng(0, streams::BENCH_OBSERVATIONS);
     let mut rand =
         |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
-    let a = matrix(rand(m * k), m, k, &dev.plain);
-    let b = matrix(rand(k * n), k, n, &dev.plain);
-    let _ = to_host(a.clone().matmul(b.clone()));
+    let (ha, hb) = (rand(m * k), rand(k * n));
+    let mut hc = vec![0.0f32; m * n];
+    let a = matrix(ha.clone(), m, k, &dev.plain);
+    let b = matrix(hb.clone(), k, n, &dev.plain);
+    let mut product = || {
+        if algo == crate::preset::Algo::A3c {
+            let _ = to_host(a.clone().matmul(b.clone()));
+        } else {
+            crate::host::gemm(m, k, n, &ha, false, &hb, false, 0.0, &mut hc);
+        }
+    };
+    product();
     let mut best: f64 = 0.0;
     for _ in 0..3 {
         let t = Instant::now();
         for _ in 0..reps {
-            let _ = to_host(a.clone().matmul(b.clone()));
+            product();
         }
         let rate = 2.0 * (m * k * n * reps) as f64 / t.elapsed().as_secs_f64() / 1e9;
         best = best.max(rate);
@@ -201,7 +211,7 @@ pub fn bench_training(
     let env = DummyEnv::new(obs_dim);
     let c = off_policy(&cfg)?;
     let mut agent: Box<dyn OffPolicyAgent> =
-        cfg.build(obs_dim, 2, stream_rng(0, streams::LEARNER), Devices::flex())?;
+        cfg.build(obs_dim, 2, stream_rng(0, streams::LEARNER))?;
     let mut family = OffPolicy::new(env, agent.as_mut(), c);
     let mut opts = TrainOptions {
         episodes: 1,

@@ -8,20 +8,22 @@
 //! 2. **actor loss**, Eq. 17 — ascend `∇_A Q(S, A)|_{A=μ(S)} ∇_θ μ(S)`, i.e. minimise
 //!    `−mean Q(S, μ(S))` with the critic frozen (every `policy_delay` updates);
 //! 3. **soft update** of both targets.
+//!
+//! The networks are host MLPs ([`crate::host`]) with their backward passes written out, the
+//! actor's gradient through the critic's input (`∂Q/∂A`) included; a test checks both
+//! losses' gradients against burn's autodiff.
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
-use crate::checkpoint::{load_net, save_net};
 use crate::common::{
-    Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm,
-    rng_from_json, rng_to_json,
+    Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
+    rng_to_json,
 };
-use crate::dist::tanh_head;
-use crate::nn::{Devices, Mlp, matrix, to_host};
+use crate::host::{HostAdam, HostMlp, Tape, tanh};
+use crate::nn::{Activation, Init};
 use crate::noise::{Noise, NoiseConfig};
-use crate::optim::{Adam, AdamConfig, grads_of, soft_update};
-use crate::replay::{ReplayMemory, td_target};
-use burn::tensor::Tensor;
+use crate::optim::{AdamConfig, clip_host_grad_norm};
+use crate::replay::{Batch, ReplayMemory, td_target};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -108,52 +110,206 @@ impl DdpgConfig {
 /// A DDPG learner.
 pub struct Ddpg {
     cfg: DdpgConfig,
-    dev: Devices,
     obs_dim: usize,
     act_dim: usize,
     rng: ChaCha8Rng,
-    actor: Mlp,
-    critic: Mlp,
-    target_actor: Mlp,
-    target_critic: Mlp,
-    actor_opt: Adam,
-    critic_opt: Adam,
+    actor: HostMlp,
+    critic: HostMlp,
+    target_actor: HostMlp,
+    target_critic: HostMlp,
+    actor_opt: HostAdam,
+    critic_opt: HostAdam,
     noise: Noise,
     updates: u64,
     norm: Option<ObsNorm>,
+    /// Scratch of the forward and backward passes, reused by every update.
+    scratch: Scratch,
+}
+
+/// Buffers an update reuses.
+#[derive(Default)]
+struct Scratch {
+    actor: Tape,
+    critic: Tape,
+    target: Tape,
+    input: Vec<f32>,
+    actor_grads: Vec<Vec<f32>>,
+    critic_grads: Vec<Vec<f32>>,
+}
+
+/// `[rows, a]` and `[rows, b]` side by side as `[rows, a + b]` (the critic's input `[S, A]`).
+pub(crate) fn concat_rows(x: &[f32], a: usize, y: &[f32], b: usize, out: &mut Vec<f32>) {
+    out.clear();
+    for (xr, yr) in x.chunks_exact(a).zip(y.chunks_exact(b)) {
+        out.extend_from_slice(xr);
+        out.extend_from_slice(yr);
+    }
+}
+
+/// Soft update, Eq. 14: `θ' ← σ θ + (1 − σ) θ'`.
+pub(crate) fn soft_update_host(online: &HostMlp, target: &mut HostMlp, sigma: f64) {
+    let (s, k) = (sigma as f32, (1.0 - sigma) as f32);
+    for (t, o) in target.params_mut().iter_mut().zip(online.params()) {
+        for (t, &o) in t.iter_mut().zip(o) {
+            *t = o * s + *t * k;
+        }
+    }
+}
+
+/// One Adam step of `net` along `grads`, clipped to a global norm of `max_grad_norm` first.
+pub(crate) fn adam_step(
+    opt: &mut HostAdam,
+    net: &mut HostMlp,
+    grads: &mut [Vec<f32>],
+    max_grad_norm: Option<f64>,
+) {
+    if let Some(max) = max_grad_norm {
+        clip_host_grad_norm(grads, max);
+    }
+    let mut params: Vec<&mut [f32]> = net.params_mut().iter_mut().map(|p| &mut p[..]).collect();
+    opt.step(&mut params, grads);
 }
 
 impl Ddpg {
-    /// A fresh learner; networks are initialised from `rng`, which then drives noise and
-    /// sampling.
+    /// A fresh learner; networks are initialised from `rng` (as the burn MLPs of
+    /// [`crate::nn::Mlp::new`] would be), which then drives noise and sampling.
     pub fn new(
         cfg: DdpgConfig,
         obs_dim: usize,
         act_dim: usize,
         mut rng: ChaCha8Rng,
-        dev: Devices,
     ) -> Result<Self, LearnError> {
         cfg.validate()?;
         let norm = cfg.common.normalize_obs.then(|| ObsNorm::new(obs_dim));
         let c = &cfg.common;
-        let actor = Mlp::new(&c.layers(obs_dim, act_dim), &mut rng, &dev.grad);
-        let critic = Mlp::new(&c.layers(obs_dim + act_dim, 1), &mut rng, &dev.grad);
+        let net = |sizes: Vec<usize>, rng: &mut ChaCha8Rng| {
+            HostMlp::new(&sizes, Activation::Relu, Init::Uniform, rng)
+        };
+        let actor = net(c.layers(obs_dim, act_dim), &mut rng);
+        let critic = net(c.layers(obs_dim + act_dim, 1), &mut rng);
         Ok(Self {
-            target_actor: actor.frozen(),
-            target_critic: critic.frozen(),
-            actor_opt: Adam::new(AdamConfig::with_lr(c.actor_lr), &actor, &dev.plain),
-            critic_opt: Adam::new(AdamConfig::with_lr(c.critic_lr), &critic, &dev.plain),
+            target_actor: actor.clone(),
+            target_critic: critic.clone(),
+            actor_opt: HostAdam::new(AdamConfig::with_lr(c.actor_lr), actor.params()),
+            critic_opt: HostAdam::new(AdamConfig::with_lr(c.critic_lr), critic.params()),
             noise: Noise::new(cfg.noise, act_dim),
             actor,
             critic,
             cfg,
-            dev,
             obs_dim,
             act_dim,
             rng,
             updates: 0,
             norm,
+            scratch: Scratch::default(),
         })
+    }
+
+    /// Step 1, Eq. 16: one critic step on `b`; returns the loss and the TD errors.
+    fn critic_step(&mut self, b: &Batch) -> (f64, Vec<f32>) {
+        let out = self.critic_grads(b);
+        let sc = &mut self.scratch;
+        let max = self.cfg.common.max_grad_norm;
+        adam_step(
+            &mut self.critic_opt,
+            &mut self.critic,
+            &mut sc.critic_grads,
+            max,
+        );
+        out
+    }
+
+    /// Eq. 16's loss on `b`, its gradient left in `scratch.critic_grads`; returns the loss
+    /// and the TD errors `Q(S, A) − y`.
+    fn critic_grads(&mut self, b: &Batch) -> (f64, Vec<f32>) {
+        let (c, n, od, ad) = (&self.cfg.common, b.size, self.obs_dim, self.act_dim);
+        let sc = &mut self.scratch;
+        // y = R + γ(1 − terminated) Q'(S', μ'(S')).
+        let next_a: Vec<f32> = self
+            .target_actor
+            .forward(&b.next_obs, n, &mut sc.target)
+            .iter()
+            .map(|&v| tanh(v))
+            .collect();
+        concat_rows(&b.next_obs, od, &next_a, ad, &mut sc.input);
+        let q_next = self
+            .target_critic
+            .forward(&sc.input, n, &mut sc.target)
+            .to_vec();
+        let y = td_target(&b.rewards, &b.terminated, &q_next, c.gamma);
+        concat_rows(&b.obs, od, &b.actions, ad, &mut sc.input);
+        let q = self.critic.forward(&sc.input, n, &mut sc.critic);
+        let td: Vec<f32> = q.iter().zip(&y).map(|(q, y)| q - y).collect();
+        let loss = td
+            .iter()
+            .zip(&b.weights)
+            .map(|(d, w)| d * d * w)
+            .sum::<f32>()
+            / n as f32;
+        let dq: Vec<f32> = td
+            .iter()
+            .zip(&b.weights)
+            .map(|(d, w)| 2.0 * d * w / n as f32)
+            .collect();
+        if sc.critic_grads.is_empty() {
+            sc.critic_grads = self.critic.zero_grads();
+        }
+        self.critic
+            .backward(&mut sc.critic, &dq, &mut sc.critic_grads);
+        (f64::from(loss), td)
+    }
+
+    /// Step 2, Eq. 17: one actor step on `b`'s observations; returns the loss.
+    fn actor_step(&mut self, b: &Batch) -> f64 {
+        let loss = self.actor_grads(b);
+        let sc = &mut self.scratch;
+        let max = self.cfg.common.max_grad_norm;
+        adam_step(
+            &mut self.actor_opt,
+            &mut self.actor,
+            &mut sc.actor_grads,
+            max,
+        );
+        loss
+    }
+
+    /// Eq. 17's loss `−mean Q(S, μ(S))` on `b`'s observations with the critic frozen, its
+    /// gradient (reaching the actor through `∂Q/∂A`) left in `scratch.actor_grads`.
+    fn actor_grads(&mut self, b: &Batch) -> f64 {
+        let (n, od, ad) = (b.size, self.obs_dim, self.act_dim);
+        let sc = &mut self.scratch;
+        let a: Vec<f32> = self
+            .actor
+            .forward(&b.obs, n, &mut sc.actor)
+            .iter()
+            .map(|&v| tanh(v))
+            .collect();
+        concat_rows(&b.obs, od, &a, ad, &mut sc.input);
+        let q = self.critic.forward(&sc.input, n, &mut sc.critic);
+        let loss = -q.iter().sum::<f32>() / n as f32;
+        let dq = vec![-1.0 / n as f32; n];
+        let mut unused = self.critic.zero_grads();
+        let dx = self
+            .critic
+            .backward_to_input(&mut sc.critic, &dq, &mut unused);
+        // ∂L/∂A, then through the tanh head: ∂A/∂raw = 1 − A².
+        let d_raw: Vec<f32> = dx
+            .chunks_exact(od + ad)
+            .zip(a.chunks_exact(ad))
+            .flat_map(|(row, a)| {
+                row[od..]
+                    .iter()
+                    .zip(a)
+                    .map(|(g, a)| g * (1.0 - a * a))
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        if sc.actor_grads.is_empty() {
+            sc.actor_grads = self.actor.zero_grads();
+        }
+        self.actor
+            .backward(&mut sc.actor, &d_raw, &mut sc.actor_grads);
+        f64::from(loss)
     }
 }
 
@@ -171,8 +327,12 @@ impl Agent for Ddpg {
         if let Some(n) = &self.norm {
             n.apply(&mut obs);
         }
-        let x = matrix(obs, 1, self.obs_dim, &self.dev.plain);
-        let mut a = to_host(tanh_head(self.actor.frozen().forward(x)));
+        let mut a: Vec<f32> = self
+            .actor
+            .forward(&obs, 1, &mut self.scratch.actor)
+            .iter()
+            .map(|&v| tanh(v))
+            .collect();
         if explore {
             self.noise.perturb(&mut a, &mut self.rng);
         }
@@ -194,15 +354,21 @@ impl Agent for Ddpg {
     }
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        save_net(t, "actor", &self.actor, Some(&self.actor_opt));
-        save_net(t, "critic", &self.critic, Some(&self.critic_opt));
-        save_net(t, "target_actor", &self.target_actor, None);
-        save_net(t, "target_critic", &self.target_critic, None);
+        for (name, net, opt) in [
+            ("actor", &self.actor, &self.actor_opt),
+            ("critic", &self.critic, &self.critic_opt),
+        ] {
+            net.save(t, name);
+            let shapes = HostMlp::shapes_of(net.sizes());
+            opt.save(t, name, &net.param_names(), &shapes);
+        }
+        self.target_actor.save(t, "target_actor");
+        self.target_critic.save(t, "target_critic");
         serde_json::to_value(DdpgState {
             rng: rng_to_json(&self.rng),
             updates: self.updates,
             obs_norm: self.norm.clone(),
-            adam_steps: [self.actor_opt.steps(), self.critic_opt.steps()],
+            adam_steps: [self.actor_opt.t, self.critic_opt.t],
         })
         .expect("the DDPG state serialises")
     }
@@ -212,18 +378,21 @@ impl Agent for Ddpg {
             .map_err(|e| LearnError::Checkpoint(format!("ddpg state: {e}")))?;
         check_obs_norm("ddpg", s.obs_norm.as_ref(), self.norm.as_ref())?;
         let c = &self.cfg.common;
-        let d = self.dev.clone();
-        let (ac, cc) = (
-            AdamConfig::with_lr(c.actor_lr),
-            AdamConfig::with_lr(c.critic_lr),
-        );
-        let steps = s.adam_steps;
-        self.actor_opt =
-            load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
-        self.critic_opt =
-            load_net(t, "critic", &mut self.critic, Some((cc, steps[1])), &d)?.expect("adam");
-        load_net(t, "target_actor", &mut self.target_actor, None, &d)?;
-        load_net(t, "target_critic", &mut self.target_critic, None, &d)?;
+        let lrs = [c.actor_lr, c.critic_lr];
+        for (k, (name, net, opt)) in [
+            ("actor", &mut self.actor, &mut self.actor_opt),
+            ("critic", &mut self.critic, &mut self.critic_opt),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            net.load(t, name)?;
+            let shapes = HostMlp::shapes_of(net.sizes());
+            let cfg = AdamConfig::with_lr(lrs[k]);
+            *opt = HostAdam::load(cfg, s.adam_steps[k], t, name, &net.param_names(), &shapes)?;
+        }
+        self.target_actor.load(t, "target_actor")?;
+        self.target_critic.load(t, "target_critic")?;
         self.rng = rng_from_json(&s.rng)?;
         self.updates = s.updates;
         self.norm = s.obs_norm;
@@ -257,58 +426,128 @@ impl OffPolicyAgent for Ddpg {
             norm.apply(&mut b.obs);
             norm.apply(&mut b.next_obs);
         }
-        let n = b.size;
-        let t = BatchTensors::new(&b, self.obs_dim, self.act_dim, &self.dev);
-
-        // critic loss, Eq. 16: y = R + γ(1 − terminated) Q'(S', μ'(S')).
-        let next_a = tanh_head(self.target_actor.forward(t.next_obs.clone()));
-        let q_next = to_host(
-            self.target_critic
-                .forward(Tensor::cat(vec![t.next_obs, next_a], 1)),
-        );
-        let y = matrix(
-            td_target(&b.rewards, &b.terminated, &q_next, c.gamma),
-            n,
-            1,
-            &self.dev.grad,
-        );
-        let q = self
-            .critic
-            .forward(Tensor::cat(vec![t.obs.clone(), t.actions], 1));
-        let td = q - y;
+        let (critic_loss, td) = self.critic_step(&b);
         if memory.is_prioritized() {
-            memory.update_priorities(&b.indices, &to_host(td.clone().inner()));
+            memory.update_priorities(&b.indices, &td);
         }
-        let critic_loss = (td.square() * t.weights).mean();
-        let critic_loss_value = critic_loss.clone().into_scalar::<f32>() as f64;
-        let g = grads_of(&self.critic, &critic_loss.backward());
-        self.critic_opt
-            .step(&mut self.critic, g, c.max_grad_norm, &self.dev.grad);
         self.updates += 1;
-
-        let mut actor_loss_value = 0.0;
+        let mut actor_loss = 0.0;
         if self.updates.is_multiple_of(self.cfg.policy_delay as u64) {
-            // actor loss, Eq. 17: −mean Q(S, μ(S)), critic frozen.
-            let a = tanh_head(self.actor.forward(t.obs.clone()));
-            let actor_loss = self
-                .critic
-                .frozen()
-                .forward(Tensor::cat(vec![t.obs, a], 1))
-                .mean()
-                .neg();
-            actor_loss_value = actor_loss.clone().into_scalar::<f32>() as f64;
-            let g = grads_of(&self.actor, &actor_loss.backward());
-            self.actor_opt
-                .step(&mut self.actor, g, c.max_grad_norm, &self.dev.grad);
-
-            // soft update, Eq. 14.
-            soft_update(&self.actor, &mut self.target_actor, c.sigma);
-            soft_update(&self.critic, &mut self.target_critic, c.sigma);
+            actor_loss = self.actor_step(&b);
+            // 3. soft update, Eq. 14.
+            let sigma = self.cfg.common.sigma;
+            soft_update_host(&self.actor, &mut self.target_actor, sigma);
+            soft_update_host(&self.critic, &mut self.target_critic, sigma);
         }
         UpdateStats {
-            critic_loss: critic_loss_value,
-            actor_loss: actor_loss_value,
+            critic_loss,
+            actor_loss,
             alpha: 0.0,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Devices, Mlp, matrix, set_params_from_host, to_host};
+    use crate::optim::grads_of;
+    use burn::tensor::Tensor;
+    use rand::SeedableRng;
+
+    /// A burn MLP with the parameters of `net`, on the autodiff device.
+    fn burn_copy(net: &HostMlp, dev: &Devices) -> Mlp {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut m = Mlp::new(net.sizes(), &mut rng, &dev.grad);
+        set_params_from_host(&mut m, net.params().to_vec(), &dev.grad);
+        m
+    }
+
+    fn batch(n: usize, od: usize, ad: usize, rng: &mut ChaCha8Rng) -> Batch {
+        let mut v = |k: usize, s: f32| {
+            (0..k)
+                .map(|_| rng.random_range(-s..s))
+                .collect::<Vec<f32>>()
+        };
+        Batch {
+            size: n,
+            obs: v(n * od, 1.0),
+            actions: v(n * ad, 1.0),
+            rewards: v(n, 2.0),
+            next_obs: v(n * od, 1.0),
+            terminated: (0..n).map(|i| (i % 5 == 0) as u8 as f32).collect(),
+            indices: (0..n).collect(),
+            weights: v(n, 1.0).into_iter().map(|w| 0.5 + w.abs()).collect(),
+        }
+    }
+
+    fn assert_close(host: &[Vec<f32>], burn: Vec<Tensor<2>>, what: &str) {
+        for (i, (h, b)) in host.iter().zip(burn).enumerate() {
+            let b = to_host(b);
+            for (x, y) in h.iter().zip(&b) {
+                assert!(
+                    (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
+                    "{what} param {i}: {x} vs {y}"
+                );
+            }
+        }
+    }
+
+    /// The written-out gradients of Eqs. 16 and 17 equal burn's autodiff through the same
+    /// losses, to 1e-5.
+    #[test]
+    fn host_gradients_match_burn_autodiff() {
+        let (od, ad, n) = (5, 2, 16);
+        let mut cfg = DdpgConfig::fast();
+        cfg.common.hidden = vec![8, 6];
+        let mut ddpg = Ddpg::new(cfg, od, ad, ChaCha8Rng::seed_from_u64(3)).unwrap();
+        // Targets that differ from the online networks.
+        soft_update_host(&ddpg.actor.clone(), &mut ddpg.target_actor, 1.0);
+        for p in ddpg.target_critic.params_mut() {
+            p.iter_mut().for_each(|v| *v *= 0.9);
+        }
+        let b = batch(n, od, ad, &mut ChaCha8Rng::seed_from_u64(4));
+        let dev = Devices::flex();
+        let (loss, _) = ddpg.critic_grads(&b);
+        let critic = burn_copy(&ddpg.critic, &dev);
+        let x = |v: &[f32], w: usize| matrix(v.to_vec(), n, w, &dev.grad);
+        let next_a: Vec<f32> = ddpg
+            .target_actor
+            .predict(&b.next_obs, n)
+            .iter()
+            .map(|v| v.tanh())
+            .collect();
+        let mut input = Vec::new();
+        concat_rows(&b.next_obs, od, &next_a, ad, &mut input);
+        let q_next = ddpg.target_critic.predict(&input, n);
+        let y = td_target(&b.rewards, &b.terminated, &q_next, ddpg.cfg.common.gamma);
+        let q = critic.forward(Tensor::cat(vec![x(&b.obs, od), x(&b.actions, ad)], 1));
+        let burn_loss = ((q - matrix(y, n, 1, &dev.grad)).square()
+            * matrix(b.weights.clone(), n, 1, &dev.grad))
+        .mean();
+        let burn_value = burn_loss.clone().into_scalar::<f32>() as f64;
+        assert!(
+            (loss - burn_value).abs() < 1e-4 * (1.0 + burn_value.abs()),
+            "{loss} vs {burn_value}"
+        );
+        let g = grads_of(&critic, &burn_loss.backward());
+        assert_close(&ddpg.scratch.critic_grads, g, "critic");
+
+        let loss = ddpg.actor_grads(&b);
+        let actor = burn_copy(&ddpg.actor, &dev);
+        let critic = burn_copy(&ddpg.critic, &dev);
+        let a = actor.forward(x(&b.obs, od)).tanh();
+        let burn_loss = critic
+            .frozen()
+            .forward(Tensor::cat(vec![x(&b.obs, od), a], 1))
+            .mean()
+            .neg();
+        let burn_value = burn_loss.clone().into_scalar::<f32>() as f64;
+        assert!(
+            (loss - burn_value).abs() < 1e-4 * (1.0 + burn_value.abs()),
+            "{loss} vs {burn_value}"
+        );
+        let g = grads_of(&actor, &burn_loss.backward());
+        assert_close(&ddpg.scratch.actor_grads, g, "actor");
     }
 }

@@ -4,7 +4,6 @@ use crate::LearnError;
 use crate::a3c::A3cConfig;
 use crate::common::OffPolicyAgent;
 use crate::ddpg::{Ddpg, DdpgConfig};
-use crate::nn::Devices;
 use crate::ppo::{PpoClipConfig, PpoKlConfig};
 use crate::sac::{Sac, SacConfig};
 use rand_chacha::ChaCha8Rng;
@@ -250,11 +249,10 @@ impl AlgoConfig {
         obs_dim: usize,
         act_dim: usize,
         rng: ChaCha8Rng,
-        dev: Devices,
     ) -> Result<Box<dyn OffPolicyAgent>, LearnError> {
         Ok(match self {
-            AlgoConfig::Ddpg(c) => Box::new(Ddpg::new(c.clone(), obs_dim, act_dim, rng, dev)?),
-            AlgoConfig::Sac(c) => Box::new(Sac::new(c.clone(), obs_dim, act_dim, rng, dev)?),
+            AlgoConfig::Ddpg(c) => Box::new(Ddpg::new(c.clone(), obs_dim, act_dim, rng)?),
+            AlgoConfig::Sac(c) => Box::new(Sac::new(c.clone(), obs_dim, act_dim, rng)?),
             other => {
                 return Err(LearnError::config(
                     "algo",

@@ -10,18 +10,24 @@
 //!    reparameterised sample;
 //! 4. **temperature loss** — `−δ · mean(log π + H̄)`, target entropy `H̄ = −|𝒜|` (auto mode);
 //! 5. **soft update** of both target critics.
+//!
+//! The networks are host MLPs ([`crate::host`]) with their backward passes written out:
+//! the critics' regression, and the policy's reparameterised gradient through the tanh
+//! squashing, the bounded log-std and the critics' input. A test checks both losses'
+//! gradients against burn's autodiff through [`crate::dist::tanh_gaussian_sample`].
 
 use crate::LearnError;
-use crate::checkpoint::{TensorMap, load_net, save_net};
+use crate::checkpoint::TensorMap;
 use crate::common::{
-    Agent, BatchTensors, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm,
-    normal_matrix, rng_from_json, rng_to_json,
+    Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
+    rng_to_json,
 };
-use crate::dist::{bounded_log_std, tanh_gaussian_sample};
-use crate::nn::{Devices, Mlp, matrix, to_host};
-use crate::optim::{Adam, AdamConfig, ScalarAdam, grads_of, soft_update};
-use crate::replay::{ReplayMemory, td_target};
-use burn::tensor::Tensor;
+use crate::ddpg::{adam_step, concat_rows, soft_update_host};
+use crate::dist::{LOG_STD_MAX, LOG_STD_MIN};
+use crate::host::{HostAdam, HostMlp, Tape, tanh};
+use crate::nn::{Activation, Init};
+use crate::optim::{AdamConfig, ScalarAdam};
+use crate::replay::{Batch, ReplayMemory, td_target};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -122,46 +128,108 @@ impl SacConfig {
 /// A SAC learner.
 pub struct Sac {
     cfg: SacConfig,
-    dev: Devices,
     obs_dim: usize,
     act_dim: usize,
     rng: ChaCha8Rng,
     /// π: obs → (mean ‖ raw log-std).
-    actor: Mlp,
-    critics: [Mlp; 2],
-    targets: [Mlp; 2],
-    actor_opt: Adam,
-    critic_opts: [Adam; 2],
+    actor: HostMlp,
+    critics: [HostMlp; 2],
+    targets: [HostMlp; 2],
+    actor_opt: HostAdam,
+    critic_opts: [HostAdam; 2],
     log_alpha: f64,
     alpha_opt: Option<ScalarAdam>,
     updates: u64,
     norm: Option<ObsNorm>,
+    scratch: Scratch,
+}
+
+/// Buffers an update reuses.
+#[derive(Default)]
+struct Scratch {
+    actor: Tape,
+    critics: [Tape; 2],
+    input: Vec<f32>,
+    actor_grads: Vec<Vec<f32>>,
+    critic_grads: [Vec<Vec<f32>>; 2],
+}
+
+/// `ln(2π)/2`.
+const HALF_LN_2PI: f32 = 0.918_938_5;
+
+/// `ln(1 + eˣ)`, without overflow.
+fn softplus(x: f32) -> f32 {
+    x.max(0.0) + (-x.abs()).exp().ln_1p()
+}
+
+/// A reparameterised tanh-Gaussian sample of a batch, with what its gradient needs
+/// ([`crate::dist::tanh_gaussian_sample`] on the host).
+struct Sample {
+    /// `a = tanh(μ + σ ε)`, `[n, act]`.
+    action: Vec<f32>,
+    /// `log π(a|s)` per row.
+    log_prob: Vec<f32>,
+    /// The bounded log-std's `tanh(raw)` and σ, `[n, act]` each.
+    tanh_raw: Vec<f32>,
+    std: Vec<f32>,
+    /// The noise ε, `[n, act]`.
+    eps: Vec<f32>,
+}
+
+/// The sample of the actor's output `out` (`[n, 2 act]`: mean ‖ raw log-std) with noise `eps`.
+fn tanh_gaussian(out: &[f32], act: usize, eps: Vec<f32>) -> Sample {
+    let n = out.len() / (2 * act);
+    let half = 0.5 * (LOG_STD_MAX - LOG_STD_MIN) as f32;
+    let (mut action, mut tanh_raw, mut std) =
+        (vec![0.0; n * act], vec![0.0; n * act], vec![0.0; n * act]);
+    let mut log_prob = vec![0.0; n];
+    for i in 0..n {
+        let row = &out[i * 2 * act..(i + 1) * 2 * act];
+        for j in 0..act {
+            let k = i * act + j;
+            let t = tanh(row[act + j]);
+            let log_std = (t + 1.0) * half + LOG_STD_MIN as f32;
+            let s = log_std.exp();
+            let u = row[j] + s * eps[k];
+            let log_normal = -0.5 * eps[k] * eps[k] - log_std - HALF_LN_2PI;
+            let log_det = 2.0 * (std::f32::consts::LN_2 - u - softplus(-2.0 * u));
+            log_prob[i] += log_normal - log_det;
+            (action[k], tanh_raw[k], std[k]) = (tanh(u), t, s);
+        }
+    }
+    Sample {
+        action,
+        log_prob,
+        tanh_raw,
+        std,
+        eps,
+    }
 }
 
 impl Sac {
-    /// A fresh learner; networks are initialised from `rng`, which the learner then keeps
-    /// for its sampling.
+    /// A fresh learner; networks are initialised from `rng` (as the burn MLPs of
+    /// [`crate::nn::Mlp::new`] would be), which the learner then keeps for its sampling.
     pub fn new(
         cfg: SacConfig,
         obs_dim: usize,
         act_dim: usize,
         mut rng: ChaCha8Rng,
-        dev: Devices,
     ) -> Result<Self, LearnError> {
         cfg.validate()?;
         let norm = cfg.common.normalize_obs.then(|| ObsNorm::new(obs_dim));
         let c = &cfg.common;
-        let actor = Mlp::new(&c.layers(obs_dim, 2 * act_dim), &mut rng, &dev.grad);
+        let net = |sizes: &[usize], rng: &mut ChaCha8Rng| {
+            HostMlp::new(sizes, Activation::Relu, Init::Uniform, rng)
+        };
+        let actor = net(&c.layers(obs_dim, 2 * act_dim), &mut rng);
         let critic_layers = c.layers(obs_dim + act_dim, 1);
-        let critics = [
-            Mlp::new(&critic_layers, &mut rng, &dev.grad),
-            Mlp::new(&critic_layers, &mut rng, &dev.grad),
-        ];
-        let targets = [critics[0].frozen(), critics[1].frozen()];
-        let actor_opt = Adam::new(AdamConfig::with_lr(c.actor_lr), &actor, &dev.plain);
+        let critics = [net(&critic_layers, &mut rng), net(&critic_layers, &mut rng)];
+        let targets = [critics[0].clone(), critics[1].clone()];
+        let adam = |lr: f64, n: &HostMlp| HostAdam::new(AdamConfig::with_lr(lr), n.params());
+        let actor_opt = adam(c.actor_lr, &actor);
         let critic_opts = [
-            Adam::new(AdamConfig::with_lr(c.critic_lr), &critics[0], &dev.plain),
-            Adam::new(AdamConfig::with_lr(c.critic_lr), &critics[1], &dev.plain),
+            adam(c.critic_lr, &critics[0]),
+            adam(c.critic_lr, &critics[1]),
         ];
         let (log_alpha, alpha_opt) = match cfg.temperature {
             Temperature::Fixed { alpha } => (alpha.max(1e-300).ln(), None),
@@ -171,7 +239,6 @@ impl Sac {
         };
         Ok(Self {
             cfg,
-            dev,
             obs_dim,
             act_dim,
             rng,
@@ -184,10 +251,11 @@ impl Sac {
             alpha_opt,
             updates: 0,
             norm,
+            scratch: Scratch::default(),
         })
     }
 
-    /// Current temperature δ.
+    /// The temperature δ now.
     pub fn alpha(&self) -> f64 {
         match self.cfg.temperature {
             Temperature::Fixed { alpha } => alpha,
@@ -195,13 +263,121 @@ impl Sac {
         }
     }
 
-    /// Splits the actor's output into mean and bounded log-std.
-    fn heads(&self, out: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
-        let [n, _] = out.dims();
-        let a = self.act_dim;
-        let mean = out.clone().slice([0..n, 0..a]);
-        let log_std = bounded_log_std(out.slice([0..n, a..2 * a]));
-        (mean, log_std)
+    /// `n × act` standard-normal draws from the learner's generator.
+    fn normals(&mut self, n: usize) -> Vec<f32> {
+        (0..n * self.act_dim)
+            .map(|_| {
+                let x: f64 = StandardNormal.sample(&mut self.rng);
+                x as f32
+            })
+            .collect()
+    }
+
+    /// Steps 1–2: the value target (a fresh sample `A' ~ π(·|S')`, clipped double-Q minus
+    /// δ log π) and both critics' regression on it; the gradients left in
+    /// `scratch.critic_grads`. Returns the loss and the first critic's TD errors.
+    fn critic_grads(&mut self, b: &Batch, alpha: f64) -> (f64, Vec<f32>) {
+        let (n, od, ad) = (b.size, self.obs_dim, self.act_dim);
+        let eps = self.normals(n);
+        let sc = &mut self.scratch;
+        let out = self.actor.forward(&b.next_obs, n, &mut sc.actor);
+        let next = tanh_gaussian(out, ad, eps);
+        concat_rows(&b.next_obs, od, &next.action, ad, &mut sc.input);
+        let q1 = self.targets[0]
+            .forward(&sc.input, n, &mut sc.critics[0])
+            .to_vec();
+        let q2 = self.targets[1].forward(&sc.input, n, &mut sc.critics[1]);
+        let v_next: Vec<f32> = q1
+            .iter()
+            .zip(q2)
+            .zip(&next.log_prob)
+            .map(|((a, b), lp)| a.min(*b) - lp * alpha as f32)
+            .collect();
+        let y = td_target(&b.rewards, &b.terminated, &v_next, self.cfg.common.gamma);
+        concat_rows(&b.obs, od, &b.actions, ad, &mut sc.input);
+        let mut loss = 0.0f32;
+        let mut td_first = Vec::new();
+        for k in 0..2 {
+            let q = self.critics[k].forward(&sc.input, n, &mut sc.critics[k]);
+            let td: Vec<f32> = q.iter().zip(&y).map(|(q, y)| q - y).collect();
+            loss += td
+                .iter()
+                .zip(&b.weights)
+                .map(|(d, w)| d * d * w)
+                .sum::<f32>()
+                / n as f32;
+            let dq: Vec<f32> = td
+                .iter()
+                .zip(&b.weights)
+                .map(|(d, w)| 2.0 * d * w / n as f32)
+                .collect();
+            if sc.critic_grads[k].is_empty() {
+                sc.critic_grads[k] = self.critics[k].zero_grads();
+            }
+            self.critics[k].backward(&mut sc.critics[k], &dq, &mut sc.critic_grads[k]);
+            if k == 0 {
+                td_first = td;
+            }
+        }
+        (f64::from(loss), td_first)
+    }
+
+    /// Step 3, Eq. 22: the policy loss `mean(δ log π(Ã|S) − min_k Q_k(S, Ã))` of a fresh
+    /// reparameterised sample, the critics frozen; its gradient left in
+    /// `scratch.actor_grads`. Returns the loss and the mean log π.
+    fn actor_grads(&mut self, b: &Batch, alpha: f64) -> (f64, f64) {
+        let (n, od, ad) = (b.size, self.obs_dim, self.act_dim);
+        let eps = self.normals(n);
+        let sc = &mut self.scratch;
+        let out = self.actor.forward(&b.obs, n, &mut sc.actor);
+        let pi = tanh_gaussian(out, ad, eps);
+        concat_rows(&b.obs, od, &pi.action, ad, &mut sc.input);
+        let q1 = self.critics[0]
+            .forward(&sc.input, n, &mut sc.critics[0])
+            .to_vec();
+        let q2 = self.critics[1]
+            .forward(&sc.input, n, &mut sc.critics[1])
+            .to_vec();
+        let alpha32 = alpha as f32;
+        let loss = (0..n)
+            .map(|i| pi.log_prob[i] * alpha32 - q1[i].min(q2[i]))
+            .sum::<f32>()
+            / n as f32;
+        // ∂L/∂Q: −1/n on the smaller of the two critics, row by row.
+        let inv = 1.0 / n as f32;
+        let dq1: Vec<f32> = (0..n)
+            .map(|i| if q1[i] <= q2[i] { -inv } else { 0.0 })
+            .collect();
+        let dq2: Vec<f32> = (0..n)
+            .map(|i| if q1[i] <= q2[i] { 0.0 } else { -inv })
+            .collect();
+        let mut unused = self.critics[0].zero_grads();
+        let dx1 = self.critics[0].backward_to_input(&mut sc.critics[0], &dq1, &mut unused);
+        let dx2 = self.critics[1].backward_to_input(&mut sc.critics[1], &dq2, &mut unused);
+        // Through a = tanh(u), u = μ + σ ε, log σ = min + (max − min)(tanh(raw) + 1)/2, and
+        // log π's own terms: ∂ log π/∂u = 2a (the tanh correction), ∂ log π/∂ log σ = −1.
+        let half = 0.5 * (LOG_STD_MAX - LOG_STD_MIN) as f32;
+        let d_lp = alpha32 * inv;
+        let mut d_out = vec![0.0f32; n * 2 * ad];
+        for i in 0..n {
+            for j in 0..ad {
+                let k = i * ad + j;
+                let a = pi.action[k];
+                let d_a = dx1[i * (od + ad) + od + j] + dx2[i * (od + ad) + od + j];
+                let d_u = d_a * (1.0 - a * a) + d_lp * 2.0 * a;
+                let d_log_std = d_u * pi.std[k] * pi.eps[k] - d_lp;
+                let t = pi.tanh_raw[k];
+                d_out[i * 2 * ad + j] = d_u;
+                d_out[i * 2 * ad + ad + j] = d_log_std * half * (1.0 - t * t);
+            }
+        }
+        if sc.actor_grads.is_empty() {
+            sc.actor_grads = self.actor.zero_grads();
+        }
+        self.actor
+            .backward(&mut sc.actor, &d_out, &mut sc.actor_grads);
+        let mean_log_prob = pi.log_prob.iter().map(|&x| f64::from(x)).sum::<f64>() / n as f64;
+        (f64::from(loss), mean_log_prob)
     }
 }
 
@@ -219,18 +395,18 @@ impl Agent for Sac {
         if let Some(n) = &self.norm {
             n.apply(&mut obs);
         }
-        let x = matrix(obs, 1, self.obs_dim, &self.dev.plain);
-        let out = to_host(self.actor.frozen().forward(x));
+        let out = self
+            .actor
+            .forward(&obs, 1, &mut self.scratch.actor)
+            .to_vec();
         let a = self.act_dim;
         (0..a)
             .map(|j| {
                 let mean = out[j] as f64;
                 if explore {
                     let raw = out[a + j] as f64;
-                    let log_std = crate::dist::LOG_STD_MIN
-                        + 0.5
-                            * (crate::dist::LOG_STD_MAX - crate::dist::LOG_STD_MIN)
-                            * (raw.tanh() + 1.0);
+                    let log_std =
+                        LOG_STD_MIN + 0.5 * (LOG_STD_MAX - LOG_STD_MIN) * (raw.tanh() + 1.0);
                     let eps: f64 = StandardNormal.sample(&mut self.rng);
                     (mean + log_std.exp() * eps).tanh() as f32
                 } else {
@@ -251,28 +427,33 @@ impl Agent for Sac {
     }
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        let mut opt_steps = Vec::new();
-        let nets: [(&str, &Mlp, Option<&Adam>); 5] = [
-            ("actor", &self.actor, Some(&self.actor_opt)),
-            ("critic1", &self.critics[0], Some(&self.critic_opts[0])),
-            ("critic2", &self.critics[1], Some(&self.critic_opts[1])),
-            ("target1", &self.targets[0], None),
-            ("target2", &self.targets[1], None),
+        let online = [
+            ("actor", &self.actor, &self.actor_opt),
+            ("critic1", &self.critics[0], &self.critic_opts[0]),
+            ("critic2", &self.critics[1], &self.critic_opts[1]),
         ];
-        for (name, net, opt) in nets {
-            save_net(t, name, net, opt);
-            if let Some(o) = opt {
-                opt_steps.push(o.steps());
-            }
+        for (name, net, opt) in online {
+            net.save(t, name);
+            opt.save(
+                t,
+                name,
+                &net.param_names(),
+                &HostMlp::shapes_of(net.sizes()),
+            );
         }
-        let adam_steps = [opt_steps[0], opt_steps[1], opt_steps[2]];
+        self.targets[0].save(t, "target1");
+        self.targets[1].save(t, "target2");
         serde_json::to_value(SacState {
             rng: rng_to_json(&self.rng),
             log_alpha: self.log_alpha,
             alpha_opt: self.alpha_opt,
             updates: self.updates,
             obs_norm: self.norm.clone(),
-            adam_steps,
+            adam_steps: [
+                self.actor_opt.t,
+                self.critic_opts[0].t,
+                self.critic_opts[1].t,
+            ],
         })
         .expect("the SAC state serialises")
     }
@@ -282,31 +463,21 @@ impl Agent for Sac {
             .map_err(|e| LearnError::Checkpoint(format!("sac state: {e}")))?;
         check_obs_norm("sac", s.obs_norm.as_ref(), self.norm.as_ref())?;
         let c = &self.cfg.common;
-        let (ac, cc) = (
-            AdamConfig::with_lr(c.actor_lr),
-            AdamConfig::with_lr(c.critic_lr),
-        );
-        let d = self.dev.clone();
-        let steps = s.adam_steps;
-        self.actor_opt =
-            load_net(t, "actor", &mut self.actor, Some((ac, steps[0])), &d)?.expect("adam");
-        for k in 0..2 {
-            self.critic_opts[k] = load_net(
-                t,
-                &format!("critic{}", k + 1),
-                &mut self.critics[k],
-                Some((cc, steps[k + 1])),
-                &d,
-            )?
-            .expect("adam");
-            load_net(
-                t,
-                &format!("target{}", k + 1),
-                &mut self.targets[k],
-                None,
-                &d,
-            )?;
+        let [c1, c2] = &mut self.critics;
+        let [o1, o2] = &mut self.critic_opts;
+        let online = [
+            ("actor", &mut self.actor, &mut self.actor_opt, c.actor_lr),
+            ("critic1", c1, o1, c.critic_lr),
+            ("critic2", c2, o2, c.critic_lr),
+        ];
+        for (k, (name, net, opt, lr)) in online.into_iter().enumerate() {
+            net.load(t, name)?;
+            let shapes = HostMlp::shapes_of(net.sizes());
+            let cfg = AdamConfig::with_lr(lr);
+            *opt = HostAdam::load(cfg, s.adam_steps[k], t, name, &net.param_names(), &shapes)?;
         }
+        self.targets[0].load(t, "target1")?;
+        self.targets[1].load(t, "target2")?;
         self.rng = rng_from_json(&s.rng)?;
         self.log_alpha = s.log_alpha;
         self.alpha_opt = s.alpha_opt;
@@ -337,79 +508,181 @@ impl OffPolicyAgent for Sac {
 
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats {
         let c = &self.cfg.common;
-        let mut b = memory.sample(c.batch_size, &mut self.rng);
+        let (batch, max) = (c.batch_size, c.max_grad_norm);
+        let mut b = memory.sample(batch, &mut self.rng);
         if let Some(norm) = &self.norm {
             norm.apply(&mut b.obs);
             norm.apply(&mut b.next_obs);
         }
-        let n = b.size;
-        let t = BatchTensors::new(&b, self.obs_dim, self.act_dim, &self.dev);
         let alpha = self.alpha();
-
-        // value target (no gradient): A' ~ π(·|S'), clipped double-Q minus δ log π.
-        let (mean, log_std) = self.heads(self.actor.frozen().forward(t.next_obs.clone()));
-        let eps = normal_matrix(&mut self.rng, n, self.act_dim, &self.dev.plain);
-        let next = tanh_gaussian_sample(mean, log_std, eps);
-        let next_in = Tensor::cat(vec![t.next_obs.clone(), next.action], 1);
-        let q_next = self.targets[0]
-            .forward(next_in.clone())
-            .min_pair(self.targets[1].forward(next_in));
-        let v_next = to_host(q_next - next.log_prob.mul_scalar(alpha));
-        let y = td_target(&b.rewards, &b.terminated, &v_next, c.gamma);
-        let y = matrix(y, n, 1, &self.dev.grad);
-
-        // critic loss: both critics regress on y (importance-weighted under prioritized replay).
-        let sa = Tensor::cat(vec![t.obs.clone(), t.actions.clone()], 1);
-        let q1 = self.critics[0].forward(sa.clone());
-        let q2 = self.critics[1].forward(sa);
-        let td1 = q1 - y.clone();
-        let td2 = q2 - y;
+        // 1–2. value target and critic loss.
+        let (critic_loss, td) = self.critic_grads(&b, alpha);
         if memory.is_prioritized() {
-            memory.update_priorities(&b.indices, &to_host(td1.clone().inner()));
+            memory.update_priorities(&b.indices, &td);
         }
-        let critic_loss =
-            (td1.square() * t.weights.clone()).mean() + (td2.square() * t.weights).mean();
-        let critic_loss_value = critic_loss.clone().into_scalar::<f32>() as f64;
-        let grads = critic_loss.backward();
+        let sc = &mut self.scratch;
         for k in 0..2 {
-            let g = grads_of(&self.critics[k], &grads);
-            self.critic_opts[k].step(&mut self.critics[k], g, c.max_grad_norm, &self.dev.grad);
+            let grads = &mut sc.critic_grads[k];
+            adam_step(&mut self.critic_opts[k], &mut self.critics[k], grads, max);
         }
-
-        // policy loss: δ log π(Ã|S) − min_k Q_k(S, Ã), critics frozen.
-        let (mean, log_std) = self.heads(self.actor.forward(t.obs.clone()));
-        let eps = normal_matrix(&mut self.rng, n, self.act_dim, &self.dev.grad);
-        let pi = tanh_gaussian_sample(mean, log_std, eps);
-        let s_pi = Tensor::cat(vec![t.obs, pi.action], 1);
-        let q_pi = self.critics[0]
-            .frozen()
-            .forward(s_pi.clone())
-            .min_pair(self.critics[1].frozen().forward(s_pi));
-        let log_probs = to_host(pi.log_prob.clone().inner());
-        let mean_log_prob = log_probs.iter().map(|&x| x as f64).sum::<f64>() / n as f64;
-        let actor_loss = (pi.log_prob.mul_scalar(alpha) - q_pi).mean();
-        let actor_loss_value = actor_loss.clone().into_scalar::<f32>() as f64;
-        let grads = actor_loss.backward();
-        let g = grads_of(&self.actor, &grads);
-        self.actor_opt
-            .step(&mut self.actor, g, c.max_grad_norm, &self.dev.grad);
-
-        // temperature loss: −δ (log π + H̄), H̄ = −|𝒜|; d/d log δ = −δ (mean log π + H̄).
+        // 3. policy loss.
+        let (actor_loss, mean_log_prob) = self.actor_grads(&b, alpha);
+        let sc = &mut self.scratch;
+        adam_step(
+            &mut self.actor_opt,
+            &mut self.actor,
+            &mut sc.actor_grads,
+            max,
+        );
+        // 4. temperature loss: −δ (log π + H̄), H̄ = −|𝒜|; d/d log δ = −δ (mean log π + H̄).
         if let Some(opt) = &mut self.alpha_opt {
             let target_entropy = -(self.act_dim as f64);
             let grad = -alpha * (mean_log_prob + target_entropy);
             self.log_alpha = opt.step(self.log_alpha, grad);
         }
-
-        // soft update, Eq. 14.
+        // 5. soft update, Eq. 14.
+        let sigma = self.cfg.common.sigma;
         for k in 0..2 {
-            soft_update(&self.critics[k], &mut self.targets[k], c.sigma);
+            soft_update_host(&self.critics[k], &mut self.targets[k], sigma);
         }
         self.updates += 1;
         UpdateStats {
-            critic_loss: critic_loss_value,
-            actor_loss: actor_loss_value,
+            critic_loss,
+            actor_loss,
             alpha,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dist::{bounded_log_std, tanh_gaussian_sample};
+    use crate::nn::{Devices, Mlp, matrix, set_params_from_host, to_host};
+    use crate::optim::grads_of;
+    use burn::tensor::Tensor;
+    use rand::SeedableRng;
+
+    fn burn_copy(net: &HostMlp, dev: &Devices) -> Mlp {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut m = Mlp::new(net.sizes(), &mut rng, &dev.grad);
+        set_params_from_host(&mut m, net.params().to_vec(), &dev.grad);
+        m
+    }
+
+    fn close(host: &[Vec<f32>], burn: Vec<Tensor<2>>, what: &str) {
+        for (i, (h, b)) in host.iter().zip(burn).enumerate() {
+            for (x, y) in h.iter().zip(&to_host(b)) {
+                assert!(
+                    (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
+                    "{what} param {i}: {x} vs {y}"
+                );
+            }
+        }
+    }
+
+    /// The written-out gradients of the critic and policy losses equal burn's autodiff
+    /// through the same losses and the same noise, to 1e-5.
+    #[test]
+    fn host_gradients_match_burn_autodiff() {
+        let (od, ad, n) = (5, 2, 16);
+        let mut cfg = SacConfig::fast();
+        cfg.common.hidden = vec![8, 6];
+        let mut sac = Sac::new(cfg, od, ad, ChaCha8Rng::seed_from_u64(3)).unwrap();
+        for p in sac.targets[1].params_mut() {
+            p.iter_mut().for_each(|v| *v *= 0.8);
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut v = |k: usize| {
+            (0..k)
+                .map(|_| rng.random_range(-1.0f32..1.0))
+                .collect::<Vec<_>>()
+        };
+        let b = Batch {
+            size: n,
+            obs: v(n * od),
+            actions: v(n * ad),
+            rewards: v(n),
+            next_obs: v(n * od),
+            terminated: (0..n).map(|i| (i % 4 == 0) as u8 as f32).collect(),
+            indices: (0..n).collect(),
+            weights: v(n).into_iter().map(|w| 0.5 + w.abs()).collect(),
+        };
+        let alpha = 0.3;
+        let dev = Devices::flex();
+        let x = |v: &[f32], w: usize| matrix(v.to_vec(), n, w, &dev.grad);
+        let heads = |out: Tensor<2>| {
+            let mean = out.clone().slice([0..n, 0..ad]);
+            (mean, bounded_log_std(out.slice([0..n, ad..2 * ad])))
+        };
+
+        // Critics: the same noise as the host update will draw next.
+        let mut probe = sac.rng.clone();
+        let eps: Vec<f32> = (0..n * ad)
+            .map(|_| {
+                let z: f64 = StandardNormal.sample(&mut probe);
+                z as f32
+            })
+            .collect();
+        let (loss, _) = sac.critic_grads(&b, alpha);
+        let actor = burn_copy(&sac.actor, &dev);
+        let (m, ls) = heads(actor.frozen().forward(x(&b.next_obs, od)));
+        let next = tanh_gaussian_sample(m, ls, matrix(eps, n, ad, &dev.plain));
+        let next_in = Tensor::cat(vec![x(&b.next_obs, od).inner(), next.action], 1);
+        let t: Vec<Mlp> = sac.targets.iter().map(|t| burn_copy(t, &dev)).collect();
+        let q_next = t[0]
+            .frozen()
+            .forward(next_in.clone())
+            .min_pair(t[1].frozen().forward(next_in));
+        let v_next = to_host(q_next - next.log_prob.mul_scalar(alpha));
+        let gamma = sac.cfg.common.gamma;
+        let y = matrix(
+            td_target(&b.rewards, &b.terminated, &v_next, gamma),
+            n,
+            1,
+            &dev.grad,
+        );
+        let w = matrix(b.weights.clone(), n, 1, &dev.grad);
+        let critics: Vec<Mlp> = sac.critics.iter().map(|c| burn_copy(c, &dev)).collect();
+        let sa = Tensor::cat(vec![x(&b.obs, od), x(&b.actions, ad)], 1);
+        let burn_loss = ((critics[0].forward(sa.clone()) - y.clone()).square() * w.clone()).mean()
+            + ((critics[1].forward(sa) - y).square() * w).mean();
+        let value = burn_loss.clone().into_scalar::<f32>() as f64;
+        assert!(
+            (loss - value).abs() < 1e-4 * (1.0 + value.abs()),
+            "{loss} vs {value}"
+        );
+        let grads = burn_loss.backward();
+        for (host, critic) in sac.scratch.critic_grads.iter().zip(&critics) {
+            close(host, grads_of(critic, &grads), "critic");
+        }
+
+        // Policy.
+        let mut probe = sac.rng.clone();
+        let eps: Vec<f32> = (0..n * ad)
+            .map(|_| {
+                let z: f64 = StandardNormal.sample(&mut probe);
+                z as f32
+            })
+            .collect();
+        let (loss, _) = sac.actor_grads(&b, alpha);
+        let (m, ls) = heads(actor.forward(x(&b.obs, od)));
+        let pi = tanh_gaussian_sample(m, ls, matrix(eps, n, ad, &dev.grad));
+        let s_pi = Tensor::cat(vec![x(&b.obs, od), pi.action], 1);
+        let q = critics[0]
+            .frozen()
+            .forward(s_pi.clone())
+            .min_pair(critics[1].frozen().forward(s_pi));
+        let burn_loss = (pi.log_prob.mul_scalar(alpha) - q).mean();
+        let value = burn_loss.clone().into_scalar::<f32>() as f64;
+        assert!(
+            (loss - value).abs() < 1e-4 * (1.0 + value.abs()),
+            "{loss} vs {value}"
+        );
+        close(
+            &sac.scratch.actor_grads,
+            grads_of(&actor, &burn_loss.backward()),
+            "actor",
+        );
     }
 }

@@ -49,12 +49,8 @@ pub fn train<E: Environment + Send>(
             let common = learn.off_policy().expect("DDPG and SAC are off-policy");
             let env = make_env(0)?;
             let (obs_dim, act_dim) = (env.obs_dim(), env.action_dim());
-            let mut agent = learn.build(
-                obs_dim,
-                act_dim,
-                stream_rng(opts.seed, streams::LEARNER),
-                Devices::flex(),
-            )?;
+            let rng = stream_rng(opts.seed, streams::LEARNER);
+            let mut agent = learn.build(obs_dim, act_dim, rng)?;
             let mut family = OffPolicy::new(env, agent.as_mut(), common);
             trainer::train(&mut family, opts, on_episode)
         }
@@ -304,7 +300,7 @@ fn fresh_agent(
     learn.validate()?;
     let (rng, dev) = (stream_rng(0, streams::LEARNER), Devices::flex());
     let agent: Box<dyn Agent> = match learn {
-        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => learn.build(obs_dim, act_dim, rng, dev)?,
+        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => learn.build(obs_dim, act_dim, rng)?,
         AlgoConfig::PpoKl(c) => Box::new(Ppo::new(
             c.ppo.clone(),
             Objective::Kl(c.penalty),

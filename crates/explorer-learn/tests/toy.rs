@@ -3,7 +3,6 @@
 use explorer_learn::common::stream_rng;
 use explorer_learn::env::ToyHoming;
 use explorer_learn::eval::{self, EvalSummary};
-use explorer_learn::nn::Devices;
 use explorer_learn::offpolicy::OffPolicy;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
 use explorer_learn::run_folder;
@@ -52,7 +51,7 @@ fn run(
     } else {
         toy_config(algo)
     };
-    let mut agent = cfg.build(4, 1, stream_rng(1, 0), Devices::flex()).unwrap();
+    let mut agent = cfg.build(4, 1, stream_rng(1, 0)).unwrap();
     let opts = TrainOptions {
         episodes,
         seed: 1,
