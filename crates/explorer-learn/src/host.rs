@@ -179,6 +179,15 @@ impl HostMlp {
         &mut self.params
     }
 
+    /// Replaces the parameters (in [`HostMlp::params`] order and shapes).
+    pub fn set_params(&mut self, params: Vec<Vec<f32>>) {
+        assert_eq!(params.len(), self.params.len(), "parameter count mismatch");
+        for (p, new) in self.params.iter_mut().zip(params) {
+            assert_eq!(p.len(), new.len(), "parameter size mismatch");
+            *p = new;
+        }
+    }
+
     /// Parameter names in order: `l0.w`, `l0.b`, `l1.w`, …
     pub fn param_names(&self) -> Vec<String> {
         (0..self.sizes.len() - 1)

@@ -5,9 +5,11 @@
 //! and the evaluation of a frozen policy. [`session::train`] and [`session::load_agent`] are
 //! the one entry point for every algorithm.
 //!
-//! Tensors and reverse-mode autograd come from burn 0.22 on its Flex CPU backend
-//! (docs/DECISIONS.md) for DDPG, SAC and A3C; PPO's small networks are written out on the
-//! host ([`host`], [`gru`]), checked against burn's autodiff in tests. The learners see the
+//! All five learners run on host networks with their backward passes written out ([`host`],
+//! [`gru`]: plain buffers, `matrixmultiply` products), each checked against burn 0.22's
+//! autodiff (Flex CPU backend, docs/DECISIONS.md) in a test; burn stays the reference of
+//! those tests, the home of the shared `nn`/`dist`/`optim` tensor code they use, and the
+//! engine of the grid-cell network. The learners see the
 //! game only through [`env::Environment`]; the adapter lives in [`game`], the decision
 //! interval in [`decision`].
 //!

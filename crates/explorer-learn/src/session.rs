@@ -17,7 +17,6 @@ use crate::checkpoint;
 use crate::common::{Agent, stream_rng, streams};
 use crate::env::Environment;
 use crate::eval::{EvalSummary, evaluate_agent};
-use crate::nn::Devices;
 use crate::offpolicy::OffPolicy;
 use crate::ppo::{Objective, Ppo, PpoRun};
 use crate::preset::AlgoConfig;
@@ -298,7 +297,7 @@ fn fresh_agent(
     act_dim: usize,
 ) -> Result<Box<dyn Agent>, LearnError> {
     learn.validate()?;
-    let (rng, dev) = (stream_rng(0, streams::LEARNER), Devices::flex());
+    let rng = stream_rng(0, streams::LEARNER);
     let agent: Box<dyn Agent> = match learn {
         AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => learn.build(obs_dim, act_dim, rng)?,
         AlgoConfig::PpoKl(c) => Box::new(Ppo::new(
@@ -317,7 +316,7 @@ fn fresh_agent(
             act_dim,
             rng,
         )?),
-        AlgoConfig::A3c(c) => Box::new(A3c::new(c.clone(), obs_dim, act_dim, rng, dev)?),
+        AlgoConfig::A3c(c) => Box::new(A3c::new(c.clone(), obs_dim, act_dim, rng)?),
     };
     Ok(agent)
 }

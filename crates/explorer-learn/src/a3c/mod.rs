@@ -15,6 +15,9 @@
 //! 6. **global update** — under one lock, shared RMSProp steps the global networks with the
 //!    local gradients, and the worker copies the result back (step 1).
 //!
+//! The networks are host MLPs ([`crate::host`]) with the gradients of Eqs. 20–21 written
+//! out; a test checks them against burn's autodiff.
+//!
 //! Reproducibility: with one worker a run is deterministic and a resumed run equals an
 //! uninterrupted one. With W > 1, which episode a worker plays and the order in which
 //! updates reach the global networks depend on thread timing, so runs differ; each update
@@ -25,16 +28,11 @@
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{Agent, UpdateStats, derive_seed};
-use crate::dist::{gaussian_entropy, gaussian_log_prob};
 use crate::env::Environment;
-use crate::nn::{
-    Activation, Devices, Mlp, Params, matrix, params_to_host, set_params_from_host, to_host,
-};
-use crate::onpolicy::{
-    GaussianActor, OnPolicyConfig, clip_action, deterministic_action, episode_rng, gae,
-    sample_action,
-};
-use crate::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm, grads_of};
+use crate::host::{HostMlp, Tape};
+use crate::nn::Activation;
+use crate::onpolicy::{OnPolicyConfig, clip_action, episode_rng, gae, sample_action};
+use crate::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm};
 use crate::trainer::{Finished, episode_report};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -166,11 +164,25 @@ pub struct A3c {
     obs_dim: usize,
     act_dim: usize,
     global: Mutex<Global>,
-    /// Template networks (shapes and names); `policy` also acts.
-    policy: GaussianActor,
-    critic: Mlp,
+    /// The acting copy of the global policy: its mean network and `log σ`.
+    policy: HostMlp,
+    log_std: Vec<f32>,
+    /// The critic's layer sizes (the shapes of its tensors).
+    critic_sizes: Vec<usize>,
     rng: ChaCha8Rng,
-    dev: Devices,
+}
+
+/// The policy's and the critic's host networks for `cfg`, drawn from `rng` as the burn
+/// networks of [`OnPolicyConfig::actor`] and [`OnPolicyConfig::critic`] would be.
+fn networks(
+    c: &OnPolicyConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    rng: &mut ChaCha8Rng,
+) -> (HostMlp, Vec<f32>, HostMlp) {
+    let mean = HostMlp::new(&c.layers(obs_dim, act_dim), c.activation, c.init(0.01), rng);
+    let critic = HostMlp::new(&c.layers(obs_dim, 1), c.activation, c.init(1.0), rng);
+    (mean, vec![c.log_std_init as f32; act_dim], critic)
 }
 
 impl A3c {
@@ -180,14 +192,13 @@ impl A3c {
         obs_dim: usize,
         act_dim: usize,
         mut rng: ChaCha8Rng,
-        dev: Devices,
     ) -> Result<Self, LearnError> {
         cfg.validate()?;
         let c = &cfg.common;
-        let policy = c.actor(obs_dim, act_dim, &mut rng, &dev.plain);
-        let critic = c.critic(obs_dim, &mut rng, &dev.plain);
-        let actor_host = params_to_host(&policy);
-        let critic_host = params_to_host(&critic);
+        let (policy, log_std, critic) = networks(c, obs_dim, act_dim, &mut rng);
+        let mut actor_host = policy.params().to_vec();
+        actor_host.push(log_std.clone());
+        let critic_host = critic.params().to_vec();
         let global = Global {
             actor_opt: RmsProp::new(cfg.rmsprop(c.actor_lr), actor_host.iter().map(Vec::len)),
             critic_opt: RmsProp::new(cfg.rmsprop(c.critic_lr), critic_host.iter().map(Vec::len)),
@@ -200,10 +211,10 @@ impl A3c {
             obs_dim,
             act_dim,
             global: Mutex::new(global),
+            critic_sizes: critic.sizes().to_vec(),
             policy,
-            critic,
+            log_std,
             rng,
-            dev,
         })
     }
 
@@ -213,8 +224,18 @@ impl A3c {
 
     /// Copies the global policy into the acting copy.
     pub(crate) fn refresh_policy(&mut self) {
-        let host = self.global().actor.clone();
-        set_params_from_host(&mut self.policy, host, &self.dev.plain);
+        let mut host = self.global().actor.clone();
+        self.log_std = host.pop().expect("the policy's parameters end with log σ");
+        self.policy.set_params(host);
+    }
+
+    /// The actor's tensor names and shapes: the mean network's, then `log_std` `[1, act]`.
+    fn actor_layout(&self) -> (Vec<String>, Vec<[usize; 2]>) {
+        let mut names = self.policy.param_names();
+        names.push("log_std".into());
+        let mut shapes = HostMlp::shapes_of(self.policy.sizes());
+        shapes.push([1, self.act_dim]);
+        (names, shapes)
     }
 }
 
@@ -228,13 +249,11 @@ impl Agent for A3c {
     }
 
     fn act(&mut self, obs: &[f32], explore: bool) -> Vec<f32> {
+        let mean = self.policy.predict(obs, 1);
         if explore {
-            let x = matrix(obs.to_vec(), 1, self.obs_dim, &self.dev.plain);
-            let mean = to_host(self.policy.mean(x));
-            let log_std = to_host(self.policy.log_std());
-            clip_action(&sample_action(&mean, &log_std, &mut self.rng))
+            clip_action(&sample_action(&mean, &self.log_std, &mut self.rng))
         } else {
-            deterministic_action(&self.policy, obs.to_vec(), self.obs_dim)
+            clip_action(&mean)
         }
     }
 
@@ -243,20 +262,23 @@ impl Agent for A3c {
     }
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
+        let (actor_names, actor_shapes) = self.actor_layout();
+        let critic_names = layer_names(&self.critic_sizes);
+        let critic_shapes = HostMlp::shapes_of(&self.critic_sizes);
         let g = self.global();
-        for (name, net, host, opt) in [
-            ("actor", self.policy.params(), &g.actor, &g.actor_opt),
-            ("critic", self.critic.params(), &g.critic, &g.critic_opt),
+        for (name, names, shapes, host, opt) in [
+            ("actor", &actor_names, &actor_shapes, &g.actor, &g.actor_opt),
+            (
+                "critic",
+                &critic_names,
+                &critic_shapes,
+                &g.critic,
+                &g.critic_opt,
+            ),
         ] {
-            let names = if name == "actor" {
-                self.policy.param_names()
-            } else {
-                self.critic.param_names()
-            };
-            for (((p, tensor), h), v) in names.iter().zip(net).zip(host).zip(&opt.square_avg) {
-                let shape = tensor.dims().to_vec();
-                t.insert(format!("{name}.{p}"), shape.clone(), h.clone());
-                t.insert(format!("{name}.{p}.rmsprop_v"), shape, v.clone());
+            for (((p, [r, c]), h), v) in names.iter().zip(shapes).zip(host).zip(&opt.square_avg) {
+                t.insert(format!("{name}.{p}"), vec![*r, *c], h.clone());
+                t.insert(format!("{name}.{p}.rmsprop_v"), vec![*r, *c], v.clone());
             }
         }
         serde_json::to_value(A3cState {
@@ -270,18 +292,21 @@ impl Agent for A3c {
     fn load(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
         let s: A3cState = serde_json::from_value(state.clone())
             .map_err(|e| LearnError::Checkpoint(format!("a3c state: {e}")))?;
+        let (actor_names, actor_shapes) = self.actor_layout();
+        let critic_shapes = HostMlp::shapes_of(&self.critic_sizes);
+        let critic_names = layer_names(&self.critic_sizes);
         // Every tensor with the shape of the settings' networks.
-        let mut take = |name: &str, net: &dyn Params, suffix: &str| {
-            net.param_names()
+        let mut take = |name: &str, names: &[String], shapes: &[[usize; 2]], suffix: &str| {
+            names
                 .iter()
-                .zip(net.params())
-                .map(|(p, tensor)| t.take_shaped(&format!("{name}.{p}{suffix}"), &tensor.dims()))
+                .zip(shapes)
+                .map(|(p, shape)| t.take_shaped(&format!("{name}.{p}{suffix}"), shape))
                 .collect::<Result<Vec<_>, _>>()
         };
-        let actor = take("actor", &self.policy, "")?;
-        let actor_v = take("actor", &self.policy, ".rmsprop_v")?;
-        let critic = take("critic", &self.critic, "")?;
-        let critic_v = take("critic", &self.critic, ".rmsprop_v")?;
+        let actor = take("actor", &actor_names, &actor_shapes, "")?;
+        let actor_v = take("actor", &actor_names, &actor_shapes, ".rmsprop_v")?;
+        let critic = take("critic", &critic_names, &critic_shapes, "")?;
+        let critic_v = take("critic", &critic_names, &critic_shapes, ".rmsprop_v")?;
         {
             let mut g = self.global();
             g.actor = actor;
@@ -298,6 +323,13 @@ impl Agent for A3c {
     }
 }
 
+/// The tensor names of an MLP of layer sizes `sizes` (`l0.w`, `l0.b`, …).
+fn layer_names(sizes: &[usize]) -> Vec<String> {
+    (0..sizes.len() - 1)
+        .flat_map(|i| [format!("l{i}.w"), format!("l{i}.b")])
+        .collect()
+}
+
 /// What an A3C checkpoint's `state.json` holds for the learner (tensors aside).
 #[derive(serde::Serialize, serde::Deserialize)]
 struct A3cState {
@@ -307,16 +339,18 @@ struct A3cState {
     rng: serde_json::Value,
 }
 
-/// A worker's local networks `θ_i`.
+/// A worker's local networks `θ_i` (host MLPs with written-out backward passes; a test
+/// checks Eqs. 20–21's gradients against burn's autodiff).
 pub(crate) struct Local<'a> {
     global: &'a Mutex<Global>,
     cfg: &'a A3cConfig,
     seed: u64,
-    obs_dim: usize,
     act_dim: usize,
-    dev: Devices,
-    actor: GaussianActor,
-    critic: Mlp,
+    mean: HostMlp,
+    log_std: Vec<f32>,
+    critic: HostMlp,
+    actor_tape: Tape,
+    critic_tape: Tape,
 }
 
 /// One rollout segment of up to `n_steps` steps (step 2).
@@ -327,22 +361,22 @@ struct Segment {
 }
 
 impl<'a> Local<'a> {
-    /// A worker's networks for the learner `a3c` of the run seeded `seed`.
+    /// A worker's networks for the learner `a3c` of the run seeded `seed` (their values
+    /// come from the global networks at every sync).
     pub(crate) fn new(a3c: &'a A3c, seed: u64) -> Self {
-        let c = &a3c.cfg.common;
-        let dev = Devices::flex();
         let mut scratch = ChaCha8Rng::seed_from_u64(0);
-        let actor = c.actor(a3c.obs_dim, a3c.act_dim, &mut scratch, &dev.grad);
-        let critic = c.critic(a3c.obs_dim, &mut scratch, &dev.grad);
+        let (mean, log_std, critic) =
+            networks(&a3c.cfg.common, a3c.obs_dim, a3c.act_dim, &mut scratch);
         Self {
             global: &a3c.global,
             cfg: &a3c.cfg,
             seed,
-            obs_dim: a3c.obs_dim,
             act_dim: a3c.act_dim,
-            dev,
-            actor,
+            mean,
+            log_std,
             critic,
+            actor_tape: Tape::default(),
+            critic_tape: Tape::default(),
         }
     }
 
@@ -356,8 +390,13 @@ impl<'a> Local<'a> {
             let g = self.global();
             (g.actor.clone(), g.critic.clone())
         };
-        set_params_from_host(&mut self.actor, actor, &self.dev.grad);
-        set_params_from_host(&mut self.critic, critic, &self.dev.grad);
+        self.set(actor, critic);
+    }
+
+    fn set(&mut self, mut actor: Vec<Vec<f32>>, critic: Vec<Vec<f32>>) {
+        self.log_std = actor.pop().expect("the policy's parameters end with log σ");
+        self.mean.set_params(actor);
+        self.critic.set_params(critic);
     }
 
     /// Plays training episode `e`, learning from every segment of it (steps 1–6).
@@ -378,9 +417,8 @@ impl<'a> Local<'a> {
         loop {
             // 2. rollout
             let o = env.observation().to_vec();
-            let pol = self.actor.frozen();
-            let mean = to_host(pol.mean(matrix(o.clone(), 1, self.obs_dim, &self.dev.plain)));
-            let raw = sample_action(&mean, &to_host(pol.log_std()), &mut rng);
+            let mean = self.mean.forward(&o, 1, &mut self.actor_tape).to_vec();
+            let raw = sample_action(&mean, &self.log_std, &mut rng);
             let step = env.step(&clip_action(&raw))?;
             seg.obs.extend_from_slice(&o);
             seg.actions.extend_from_slice(&raw);
@@ -416,21 +454,19 @@ impl<'a> Local<'a> {
     /// update and the sync back. `terminated`: the segment ends in a win; `last_obs`: the
     /// observation after it. Returns the actor's and the critic's loss.
     fn learn(&mut self, seg: &mut Segment, terminated: bool, last_obs: &[f32]) -> (f64, f64) {
-        let (c, od, ad, dev) = (&self.cfg.common, self.obs_dim, self.act_dim, &self.dev);
-        // 3. returns: bootstrap from V(S_{t+n}) unless the episode was won.
+        let c = &self.cfg.common;
         let n = seg.rewards.len();
+        // 3. returns: bootstrap from V(S_{t+n}) unless the episode was won.
         let boot = if terminated {
             0.0
         } else {
-            let x = matrix(last_obs.to_vec(), 1, od, &dev.plain);
-            to_host(self.critic.frozen().forward(x))[0] as f64
+            f64::from(self.critic.predict(last_obs, 1)[0])
         };
-        let x = matrix(std::mem::take(&mut seg.obs), n, od, &dev.grad);
-        let v = self.critic.forward(x.clone());
-        let values: Vec<f64> = to_host(v.clone().inner())
-            .into_iter()
-            .map(f64::from)
-            .collect();
+        let v = self
+            .critic
+            .forward(&seg.obs, n, &mut self.critic_tape)
+            .to_vec();
+        let values: Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
         let mut next_values: Vec<f64> = values[1..].to_vec();
         next_values.push(boot);
         let mut ends_won = vec![false; n];
@@ -446,32 +482,70 @@ impl<'a> Local<'a> {
             c.gamma,
             c.gae_lambda,
         );
-        seg.rewards.clear();
-        let f32s = |v: &[f64]| v.iter().map(|&a| a as f32).collect::<Vec<_>>();
-        // 4. actor gradient, Eq. 20 (ascent on log π · Â, plus the entropy bonus).
-        let a = matrix(std::mem::take(&mut seg.actions), n, ad, &dev.grad);
-        let logp = gaussian_log_prob(self.actor.mean(x), self.actor.log_std(), a);
-        let adv_t = matrix(f32s(&adv), n, 1, &dev.grad);
-        let entropy = gaussian_entropy(self.actor.log_std()).mean();
-        let actor_loss = (logp * adv_t).mean().neg() - entropy.mul_scalar(c.entropy_coef);
-        // 5. critic gradient, Eq. 21.
-        let r = matrix(f32s(&ret), n, 1, &dev.grad);
-        let critic_loss = (v - r).square().mean().mul_scalar(c.value_coef);
-        let losses = (
-            actor_loss.clone().into_scalar::<f32>() as f64,
-            critic_loss.clone().into_scalar::<f32>() as f64,
-        );
-        let host_grads = |net: &dyn Params, g: &burn::tensor::Gradients| -> Vec<Vec<f32>> {
-            grads_of_dyn(net, g).into_iter().map(to_host).collect()
-        };
-        let mut ga = host_grads(&self.actor, &actor_loss.backward());
-        let mut gc = host_grads(&self.critic, &critic_loss.backward());
+        // 4. actor gradient, Eq. 20: L = −mean(log π(A|S) Â) − c_H H(π).
+        let (actor_loss, mut ga) = self.actor_gradient(&seg.obs, &seg.actions, &adv);
+        // 5. critic gradient, Eq. 21: L = c_V mean (V(S) − R_φ)².
+        let coef = c.value_coef as f32;
+        let mut critic_loss = 0.0f32;
+        let dv: Vec<f32> = v
+            .iter()
+            .zip(&ret)
+            .map(|(&v, &r)| {
+                let d = v - r as f32;
+                critic_loss += d * d;
+                2.0 * d * coef / n as f32
+            })
+            .collect();
+        let critic_loss = critic_loss / n as f32 * coef;
+        let mut gc = self.critic.zero_grads();
+        self.critic.backward(&mut self.critic_tape, &dv, &mut gc);
         if let Some(max) = c.max_grad_norm {
             clip_host_grad_norm(&mut ga, max);
             clip_host_grad_norm(&mut gc, max);
         }
+        seg.obs.clear();
+        seg.actions.clear();
+        seg.rewards.clear();
         self.global_update(&ga, &gc);
-        losses
+        (actor_loss, f64::from(critic_loss))
+    }
+
+    /// Eq. 20's loss `−mean(log π(A|S) Â) − c_H H(π)` on `n` rows and its gradient (the mean
+    /// network's parameters, then `log σ` as `[1, act]`).
+    fn actor_gradient(
+        &mut self,
+        obs: &[f32],
+        actions: &[f32],
+        adv: &[f64],
+    ) -> (f64, Vec<Vec<f32>>) {
+        let (n, ad) = (adv.len(), self.act_dim);
+        let c_h = self.cfg.common.entropy_coef;
+        let mean = self.mean.forward(obs, n, &mut self.actor_tape).to_vec();
+        let log_std: Vec<f64> = self.log_std.iter().map(|&s| f64::from(s)).collect();
+        let inv_var: Vec<f64> = log_std.iter().map(|s| (-2.0 * s).exp()).collect();
+        let mut d_mean = vec![0.0f32; n * ad];
+        let mut d_log_std = vec![0.0f64; ad];
+        let mut sum = 0.0;
+        for (i, &a) in adv.iter().enumerate() {
+            let g = -a / n as f64;
+            let mut logp = 0.0;
+            for j in 0..ad {
+                let k = i * ad + j;
+                let diff = f64::from(actions[k]) - f64::from(mean[k]);
+                let z2 = diff * diff * inv_var[j];
+                logp += -0.5 * z2 - log_std[j] - HALF_LN_2PI;
+                d_mean[k] = (g * diff * inv_var[j]) as f32;
+                d_log_std[j] += g * (z2 - 1.0);
+            }
+            sum += logp * a;
+        }
+        let entropy: f64 = log_std.iter().map(|s| s + 0.5 + HALF_LN_2PI).sum();
+        let loss = -sum / n as f64 - c_h * entropy;
+        let mut grads = self.mean.zero_grads();
+        self.mean
+            .backward(&mut self.actor_tape, &d_mean, &mut grads);
+        grads.push(d_log_std.iter().map(|d| (d - c_h) as f32).collect());
+        (loss, grads)
     }
 
     /// Step 6: under one lock, shared RMSProp steps the global networks with the local
@@ -491,27 +565,105 @@ impl<'a> Local<'a> {
             *updates += 1;
             (pa.clone(), pc.clone())
         };
-        set_params_from_host(&mut self.actor, actor, &self.dev.grad);
-        set_params_from_host(&mut self.critic, critic, &self.dev.grad);
+        self.set(actor, critic);
     }
 }
 
-/// [`grads_of`] through a `dyn Params`.
-fn grads_of_dyn(net: &dyn Params, grads: &burn::tensor::Gradients) -> Vec<burn::tensor::Tensor<2>> {
-    struct View<'a>(&'a dyn Params);
-    impl Params for View<'_> {
-        fn params(&self) -> &[burn::tensor::Tensor<2>] {
-            self.0.params()
-        }
-        fn set_params(&mut self, _: Vec<burn::tensor::Tensor<2>>) {
-            unreachable!("read-only view")
-        }
-        fn param_names(&self) -> Vec<String> {
-            self.0.param_names()
-        }
-    }
-    grads_of(&View(net), grads)
-}
+/// `ln(2π)/2`.
+const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
 
 mod train;
 pub use train::A3cRun;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dist::{gaussian_entropy, gaussian_log_prob};
+    use crate::nn::{Devices, Mlp, matrix, set_params_from_host, to_host};
+    use crate::onpolicy::GaussianActor;
+    use crate::optim::grads_of;
+    use rand::Rng;
+
+    fn close(host: &[f32], burn: &[f32], what: &str) {
+        for (x, y) in host.iter().zip(burn) {
+            assert!(
+                (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
+                "{what}: {x} vs {y}"
+            );
+        }
+    }
+
+    /// The written-out gradients of Eqs. 20 and 21 equal burn's autodiff through
+    /// `dist::gaussian_log_prob` and the squared error, to 1e-5.
+    #[test]
+    fn host_gradients_match_burn_autodiff() {
+        let (od, ad, n) = (5, 2, 7);
+        let mut cfg = A3cConfig::fast();
+        cfg.common.hidden = vec![8, 6];
+        cfg.common.entropy_coef = 0.05;
+        cfg.common.log_std_init = -0.3;
+        let a3c = A3c::new(cfg, od, ad, ChaCha8Rng::seed_from_u64(3)).unwrap();
+        let mut local = Local::new(&a3c, 1);
+        local.sync();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut v = |k: usize| {
+            (0..k)
+                .map(|_| rng.random_range(-1.0f32..1.0))
+                .collect::<Vec<_>>()
+        };
+        let (obs, actions) = (v(n * od), v(n * ad));
+        let adv: Vec<f64> = v(n).iter().map(|&x| f64::from(x) * 2.0).collect();
+        let (loss, grads) = local.actor_gradient(&obs, &actions, &adv);
+
+        let dev = Devices::flex();
+        let c = &a3c.cfg.common;
+        let mut scratch = ChaCha8Rng::seed_from_u64(0);
+        let mut actor: GaussianActor = c.actor(od, ad, &mut scratch, &dev.grad);
+        let mut host = local.mean.params().to_vec();
+        host.push(local.log_std.clone());
+        set_params_from_host(&mut actor, host, &dev.grad);
+        let x = matrix(obs.clone(), n, od, &dev.grad);
+        let logp = gaussian_log_prob(
+            actor.mean(x),
+            actor.log_std(),
+            matrix(actions, n, ad, &dev.grad),
+        );
+        let adv_t = matrix(adv.iter().map(|&a| a as f32).collect(), n, 1, &dev.grad);
+        let entropy = gaussian_entropy(actor.log_std()).mean();
+        let burn_loss = (logp * adv_t).mean().neg() - entropy.mul_scalar(c.entropy_coef);
+        let value = burn_loss.clone().into_scalar::<f32>() as f64;
+        assert!(
+            (loss - value).abs() < 1e-4 * (1.0 + value.abs()),
+            "{loss} vs {value}"
+        );
+        let g = grads_of(&actor, &burn_loss.backward());
+        for (h, b) in grads.iter().zip(g) {
+            close(h, &to_host(b), "actor");
+        }
+
+        // Eq. 21 through the host critic's backward pass.
+        let ret: Vec<f32> = (0..n).map(|i| i as f32 * 0.3 - 1.0).collect();
+        let values = local
+            .critic
+            .forward(&obs, n, &mut local.critic_tape)
+            .to_vec();
+        let dv: Vec<f32> = values
+            .iter()
+            .zip(&ret)
+            .map(|(v, r)| 2.0 * (v - r) * c.value_coef as f32 / n as f32)
+            .collect();
+        let mut gc = local.critic.zero_grads();
+        local.critic.backward(&mut local.critic_tape, &dv, &mut gc);
+        let mut critic: Mlp = c.critic(od, &mut scratch, &dev.grad);
+        set_params_from_host(&mut critic, local.critic.params().to_vec(), &dev.grad);
+        let x = matrix(obs, n, od, &dev.grad);
+        let burn_loss = (critic.forward(x) - matrix(ret, n, 1, &dev.grad))
+            .square()
+            .mean()
+            .mul_scalar(c.value_coef);
+        let g = grads_of(&critic, &burn_loss.backward());
+        for (h, b) in gc.iter().zip(g) {
+            close(h, &to_host(b), "critic");
+        }
+    }
+}

@@ -7,7 +7,6 @@ use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::Agent;
 use crate::env::Environment;
-use crate::nn::Devices;
 use crate::trainer::{Finished, Learner, Run, with_threads};
 use std::ops::Range;
 use std::sync::mpsc;
@@ -110,7 +109,6 @@ impl<E: Environment + Send> A3cRun<E> {
             obs_dim,
             act_dim,
             crate::common::stream_rng(seed, crate::common::streams::LEARNER),
-            Devices::flex(),
         )?;
         Ok(Self { envs, a3c })
     }
