@@ -272,11 +272,10 @@ impl HostMlp {
                 // ∂Z = ∂H ⊙ act′(Z), from the stored H.
                 let h = &acts[l + 1];
                 match self.activation {
-                    Activation::Relu => dz.iter_mut().zip(h).for_each(|(d, &h)| {
-                        if h <= 0.0 {
-                            *d = 0.0;
-                        }
-                    }),
+                    Activation::Relu => dz
+                        .iter_mut()
+                        .zip(h)
+                        .for_each(|(d, &h)| *d = if h > 0.0 { *d } else { 0.0 }),
                     Activation::Tanh => dz.iter_mut().zip(h).for_each(|(d, &h)| *d *= 1.0 - h * h),
                 }
             }
@@ -366,17 +365,22 @@ impl HostAdam {
         let (c1, c2) = ((1.0 - beta1) as f32, (1.0 - beta2) as f32);
         let (inv_bc2, eps, step) = ((1.0 / bc2) as f32, eps as f32, (lr / bc1) as f32);
         assert_eq!(params.len(), grads.len(), "one gradient per parameter");
+        let k = AdamCoefficients {
+            b1,
+            b2,
+            c1,
+            c2,
+            inv_bc2,
+            eps,
+            step,
+        };
         for (((p, g), m), v) in params
             .iter_mut()
             .zip(grads)
             .zip(&mut self.m)
             .zip(&mut self.v)
         {
-            for (((p, &g), m), v) in p.iter_mut().zip(g).zip(m.iter_mut()).zip(v.iter_mut()) {
-                *m = *m * b1 + g * c1;
-                *v = *v * b2 + g * g * c2;
-                *p -= *m / ((*v * inv_bc2).sqrt() + eps) * step;
-            }
+            adam_update(p, g, m, v, &k);
         }
     }
 
@@ -415,6 +419,30 @@ impl HostAdam {
             m,
             v,
         })
+    }
+}
+
+/// The per-step constants of [`HostAdam::step_with_lr`].
+struct AdamCoefficients {
+    b1: f32,
+    b2: f32,
+    c1: f32,
+    c2: f32,
+    inv_bc2: f32,
+    eps: f32,
+    step: f32,
+}
+
+/// Adam on one parameter buffer: equal lengths and indexed, so the loop vectorises
+/// (square roots and divisions included).
+fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: &AdamCoefficients) {
+    let n = p.len();
+    let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
+    for i in 0..n {
+        let gi = g[i];
+        m[i] = m[i] * k.b1 + gi * k.c1;
+        v[i] = v[i] * k.b2 + gi * gi * k.c2;
+        p[i] -= m[i] / ((v[i] * k.inv_bc2).sqrt() + k.eps) * k.step;
     }
 }
 
