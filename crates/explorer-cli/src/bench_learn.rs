@@ -103,7 +103,7 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
     let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
     let (upd, mm, train) = explorer_learn::trainer::with_threads(args.threads, || -> Result<_> {
         let upd = bench::bench_updates(&cfg, args.obs_dim, args.updates).map_err(learn_err)?;
-        let mm = bench::bench_matmul(algo, batch, args.obs_dim + 2, first, 50);
+        let mm = bench::bench_matmul(batch, args.obs_dim + 2, first, 50);
         let train = if args.episodes > 0 {
             Some(
                 bench::bench_training(&cfg, args.obs_dim, args.episodes, &dir)

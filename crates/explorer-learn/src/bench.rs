@@ -16,7 +16,6 @@
 use crate::LearnError;
 use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng, streams};
 use crate::env::{EnvError, Environment, EpisodeSummary, StepResult};
-use crate::nn::{Devices, matrix, to_host};
 use crate::offpolicy::OffPolicy;
 use crate::preset::{Algo, AlgoConfig};
 use crate::trainer::{self, TrainOptions};
@@ -149,25 +148,16 @@ pub fn bench_updates(
     })
 }
 
-/// The rate of the matrix product the learner `algo` runs on, for a `[m, k] × [k, n]`
-/// product, GFLOP/s (best of 3 rounds of `reps` products, after a warm-up): the host kernel
-/// ([`crate::host::gemm`], `matrixmultiply`) for DDPG, SAC and PPO, burn's for A3C.
-pub fn bench_matmul(algo: crate::preset::Algo, m: usize, k: usize, n: usize, reps: usize) -> f64 {
-    let dev = Devices::flex();
+/// The rate of the matrix product every learner runs on ([`crate::host::gemm`],
+/// `matrixmultiply`) for a `[m, k] × [k, n]` product, GFLOP/s (best of 3 rounds of `reps`
+/// products, after a warm-up).
+pub fn bench_matmul(m: usize, k: usize, n: usize, reps: usize) -> f64 {
     let mut rng = stream_rng(0, streams::BENCH_OBSERVATIONS);
     let mut rand =
         |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
-    let (ha, hb) = (rand(m * k), rand(k * n));
-    let mut hc = vec![0.0f32; m * n];
-    let a = matrix(ha.clone(), m, k, &dev.plain);
-    let b = matrix(hb.clone(), k, n, &dev.plain);
-    let mut product = || {
-        if algo == crate::preset::Algo::A3c {
-            let _ = to_host(a.clone().matmul(b.clone()));
-        } else {
-            crate::host::gemm(m, k, n, &ha, false, &hb, false, 0.0, &mut hc);
-        }
-    };
+    let (a, b) = (rand(m * k), rand(k * n));
+    let mut c = vec![0.0f32; m * n];
+    let mut product = || crate::host::gemm(m, k, n, &a, false, &b, false, 0.0, &mut c);
     product();
     let mut best: f64 = 0.0;
     for _ in 0..3 {
