@@ -440,8 +440,16 @@ fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: &AdamC
     let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
     for i in 0..n {
         let gi = g[i];
-        m[i] = m[i] * k.b1 + gi * k.c1;
-        v[i] = v[i] * k.b2 + gi * gi * k.c2;
+        let mi = m[i] * k.b1 + gi * k.c1;
+        let vi = v[i] * k.b2 + gi * gi * k.c2;
+        // Moments below f32's smallest normal are flushed to zero: subnormal arithmetic
+        // costs ~100 cycles an operation, and dead ReLU units' moments decay into it.
+        m[i] = if mi.abs() < f32::MIN_POSITIVE {
+            0.0
+        } else {
+            mi
+        };
+        v[i] = if vi < f32::MIN_POSITIVE { 0.0 } else { vi };
         p[i] -= m[i] / ((v[i] * k.inv_bc2).sqrt() + k.eps) * k.step;
     }
 }
