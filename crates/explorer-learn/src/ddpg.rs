@@ -450,18 +450,11 @@ impl OffPolicyAgent for Ddpg {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::{Devices, Mlp, matrix, set_params_from_host, to_host};
+    use crate::host::testing::{assert_close, burn_copy};
+    use crate::nn::{Devices, matrix};
     use crate::optim::grads_of;
     use burn::tensor::Tensor;
     use rand::SeedableRng;
-
-    /// A burn MLP with the parameters of `net`, on the autodiff device.
-    fn burn_copy(net: &HostMlp, dev: &Devices) -> Mlp {
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut m = Mlp::new(net.sizes(), &mut rng, &dev.grad);
-        set_params_from_host(&mut m, net.params().to_vec(), &dev.grad);
-        m
-    }
 
     fn batch(n: usize, od: usize, ad: usize, rng: &mut ChaCha8Rng) -> Batch {
         let mut v = |k: usize, s: f32| {
@@ -478,18 +471,6 @@ mod tests {
             terminated: (0..n).map(|i| (i % 5 == 0) as u8 as f32).collect(),
             indices: (0..n).collect(),
             weights: v(n, 1.0).into_iter().map(|w| 0.5 + w.abs()).collect(),
-        }
-    }
-
-    fn assert_close(host: &[Vec<f32>], burn: Vec<Tensor<2>>, what: &str) {
-        for (i, (h, b)) in host.iter().zip(burn).enumerate() {
-            let b = to_host(b);
-            for (x, y) in h.iter().zip(&b) {
-                assert!(
-                    (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
-                    "{what} param {i}: {x} vs {y}"
-                );
-            }
         }
     }
 

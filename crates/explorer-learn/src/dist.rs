@@ -7,7 +7,7 @@
 use burn::tensor::{Tensor, activation};
 
 /// `ln(2π)/2`.
-const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+pub const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
 
 /// Bounds of SAC's log standard deviation (CleanRL / Haarnoja et al. use −5 and 2).
 pub const LOG_STD_MIN: f64 = -5.0;

@@ -190,7 +190,12 @@ impl HostMlp {
 
     /// Parameter names in order: `l0.w`, `l0.b`, `l1.w`, …
     pub fn param_names(&self) -> Vec<String> {
-        (0..self.sizes.len() - 1)
+        Self::names_of(&self.sizes)
+    }
+
+    /// The parameter names of a network of layer sizes `sizes` ([`HostMlp::param_names`]).
+    pub fn names_of(sizes: &[usize]) -> Vec<String> {
+        (0..sizes.len() - 1)
             .flat_map(|i| [format!("l{i}.w"), format!("l{i}.b")])
             .collect()
     }
@@ -451,6 +456,37 @@ fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: &AdamC
         };
         v[i] = if vi < f32::MIN_POSITIVE { 0.0 } else { vi };
         p[i] -= m[i] / ((v[i] * k.inv_bc2).sqrt() + k.eps) * k.step;
+    }
+}
+
+/// What the host learners' gradient tests share: a burn copy of a host network and the
+/// comparison of host gradients with burn's, to 1e-5.
+#[cfg(test)]
+pub(crate) mod testing {
+    use super::HostMlp;
+    use crate::nn::{Devices, Mlp, set_params_from_host, to_host};
+    use burn::tensor::Tensor;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    /// A burn MLP with the parameters of `net`, on the autodiff device.
+    pub fn burn_copy(net: &HostMlp, dev: &Devices) -> Mlp {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut m = Mlp::new(net.sizes(), &mut rng, &dev.grad);
+        set_params_from_host(&mut m, net.params().to_vec(), &dev.grad);
+        m
+    }
+
+    /// Every host gradient equals burn's, to 1e-5 relative.
+    pub fn assert_close(host: &[Vec<f32>], burn: Vec<Tensor<2>>, what: &str) {
+        for (i, (h, b)) in host.iter().zip(burn).enumerate() {
+            for (x, y) in h.iter().zip(&to_host(b)) {
+                assert!(
+                    (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
+                    "{what} param {i}: {x} vs {y}"
+                );
+            }
+        }
     }
 }
 

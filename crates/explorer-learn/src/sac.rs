@@ -154,8 +154,8 @@ struct Scratch {
     critic_grads: [Vec<Vec<f32>>; 2],
 }
 
-/// `ln(2π)/2`.
-const HALF_LN_2PI: f32 = 0.918_938_5;
+/// `ln(2π)/2` ([`crate::dist::HALF_LN_2PI`]).
+const HALF_LN_2PI: f32 = crate::dist::HALF_LN_2PI as f32;
 
 /// `ln(1 + eˣ)`, without overflow.
 fn softplus(x: f32) -> f32 {
@@ -558,28 +558,11 @@ impl OffPolicyAgent for Sac {
 mod tests {
     use super::*;
     use crate::dist::{bounded_log_std, tanh_gaussian_sample};
-    use crate::nn::{Devices, Mlp, matrix, set_params_from_host, to_host};
+    use crate::host::testing::{assert_close, burn_copy};
+    use crate::nn::{Devices, Mlp, matrix, to_host};
     use crate::optim::grads_of;
     use burn::tensor::Tensor;
     use rand::SeedableRng;
-
-    fn burn_copy(net: &HostMlp, dev: &Devices) -> Mlp {
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut m = Mlp::new(net.sizes(), &mut rng, &dev.grad);
-        set_params_from_host(&mut m, net.params().to_vec(), &dev.grad);
-        m
-    }
-
-    fn close(host: &[Vec<f32>], burn: Vec<Tensor<2>>, what: &str) {
-        for (i, (h, b)) in host.iter().zip(burn).enumerate() {
-            for (x, y) in h.iter().zip(&to_host(b)) {
-                assert!(
-                    (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
-                    "{what} param {i}: {x} vs {y}"
-                );
-            }
-        }
-    }
 
     /// The written-out gradients of the critic and policy losses equal burn's autodiff
     /// through the same losses and the same noise, to 1e-5.
@@ -654,7 +637,7 @@ mod tests {
         );
         let grads = burn_loss.backward();
         for (host, critic) in sac.scratch.critic_grads.iter().zip(&critics) {
-            close(host, grads_of(critic, &grads), "critic");
+            assert_close(host, grads_of(critic, &grads), "critic");
         }
 
         // Policy.
@@ -679,7 +662,7 @@ mod tests {
             (loss - value).abs() < 1e-4 * (1.0 + value.abs()),
             "{loss} vs {value}"
         );
-        close(
+        assert_close(
             &sac.scratch.actor_grads,
             grads_of(&actor, &burn_loss.backward()),
             "actor",

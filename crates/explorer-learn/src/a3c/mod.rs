@@ -263,7 +263,7 @@ impl Agent for A3c {
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
         let (actor_names, actor_shapes) = self.actor_layout();
-        let critic_names = layer_names(&self.critic_sizes);
+        let critic_names = HostMlp::names_of(&self.critic_sizes);
         let critic_shapes = HostMlp::shapes_of(&self.critic_sizes);
         let g = self.global();
         for (name, names, shapes, host, opt) in [
@@ -294,7 +294,7 @@ impl Agent for A3c {
             .map_err(|e| LearnError::Checkpoint(format!("a3c state: {e}")))?;
         let (actor_names, actor_shapes) = self.actor_layout();
         let critic_shapes = HostMlp::shapes_of(&self.critic_sizes);
-        let critic_names = layer_names(&self.critic_sizes);
+        let critic_names = HostMlp::names_of(&self.critic_sizes);
         // Every tensor with the shape of the settings' networks.
         let mut take = |name: &str, names: &[String], shapes: &[[usize; 2]], suffix: &str| {
             names
@@ -321,13 +321,6 @@ impl Agent for A3c {
         self.refresh_policy();
         Ok(())
     }
-}
-
-/// The tensor names of an MLP of layer sizes `sizes` (`l0.w`, `l0.b`, …).
-fn layer_names(sizes: &[usize]) -> Vec<String> {
-    (0..sizes.len() - 1)
-        .flat_map(|i| [format!("l{i}.w"), format!("l{i}.b")])
-        .collect()
 }
 
 /// What an A3C checkpoint's `state.json` holds for the learner (tensors aside).
@@ -569,8 +562,7 @@ impl<'a> Local<'a> {
     }
 }
 
-/// `ln(2π)/2`.
-const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+use crate::dist::HALF_LN_2PI;
 
 mod train;
 pub use train::A3cRun;
@@ -579,19 +571,11 @@ pub use train::A3cRun;
 mod tests {
     use super::*;
     use crate::dist::{gaussian_entropy, gaussian_log_prob};
-    use crate::nn::{Devices, Mlp, matrix, set_params_from_host, to_host};
+    use crate::host::testing::assert_close;
+    use crate::nn::{Devices, Mlp, matrix, set_params_from_host};
     use crate::onpolicy::GaussianActor;
     use crate::optim::grads_of;
     use rand::Rng;
-
-    fn close(host: &[f32], burn: &[f32], what: &str) {
-        for (x, y) in host.iter().zip(burn) {
-            assert!(
-                (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
-                "{what}: {x} vs {y}"
-            );
-        }
-    }
 
     /// The written-out gradients of Eqs. 20 and 21 equal burn's autodiff through
     /// `dist::gaussian_log_prob` and the squared error, to 1e-5.
@@ -637,9 +621,7 @@ mod tests {
             "{loss} vs {value}"
         );
         let g = grads_of(&actor, &burn_loss.backward());
-        for (h, b) in grads.iter().zip(g) {
-            close(h, &to_host(b), "actor");
-        }
+        assert_close(&grads, g, "actor");
 
         // Eq. 21 through the host critic's backward pass.
         let ret: Vec<f32> = (0..n).map(|i| i as f32 * 0.3 - 1.0).collect();
@@ -662,8 +644,6 @@ mod tests {
             .mean()
             .mul_scalar(c.value_coef);
         let g = grads_of(&critic, &burn_loss.backward());
-        for (h, b) in gc.iter().zip(g) {
-            close(h, &to_host(b), "critic");
-        }
+        assert_close(&gc, g, "critic");
     }
 }

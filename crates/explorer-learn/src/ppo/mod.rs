@@ -867,8 +867,7 @@ impl Critic {
     }
 }
 
-/// `ln(2π)/2`.
-const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
+use crate::dist::HALF_LN_2PI;
 
 /// `log N(a; μ, diag σ²)`, summed over the action dimension.
 fn gaussian_log_density(mean: &[f32], log_std: &[f32], action: &[f32]) -> f64 {
