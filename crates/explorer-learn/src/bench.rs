@@ -5,13 +5,16 @@
 //! of collection and of the update apart, for A3C those of a whole run with its workers.
 //!
 //! FLOP accounting (multiply-add = 2 FLOPs, `B` the batch, `M_a`, `M_c` the per-row
-//! multiply-adds of the actor and of one critic; a backward pass costs two forwards, one that
-//! only needs input gradients one forward):
+//! multiply-adds of the actor and of one critic; a backward pass costs two forwards; `G_c`
+//! the per-row multiply-adds of a frozen critic's action gradient,
+//! [`crate::host::HostMlp::input_gradient`]: its layers after the first whole, of the first
+//! only the action columns):
 //! - SAC: target actor forward (1·M_a) + actor forward/backward (3·M_a); per critic: target
-//!   forward (1), forward/backward (3), frozen forward + input gradient in the actor loss (2)
-//!   → `2B(4·M_a + 12·M_c)`.
+//!   forward (1), forward/backward (3), frozen forward (1) and action gradient (G_c) in the
+//!   actor loss → `2B(4·M_a + 10·M_c + 2·G_c)`.
 //! - DDPG: target actor (1) + actor forward/backward (3); target critic (1), critic
-//!   forward/backward (3), frozen critic in the actor loss (2) → `2B(4·M_a + 6·M_c)`.
+//!   forward/backward (3), frozen critic (1) and its action gradient in the actor loss →
+//!   `2B(4·M_a + 5·M_c + G_c)`.
 
 use crate::LearnError;
 use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng, streams};
@@ -90,16 +93,17 @@ pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
     };
     let macs = |sizes: Vec<usize>| sizes.windows(2).map(|p| p[0] * p[1]).sum::<usize>() as f64;
     let b = c.batch_size as f64;
+    let critic = c.layers(obs_dim + act_dim, 1);
+    let mc = macs(critic.clone());
+    let gc = mc - ((obs_dim + act_dim) * critic[1]) as f64 + (act_dim * critic[1]) as f64;
     match cfg.algo() {
         Algo::Sac => {
             let ma = macs(c.layers(obs_dim, 2 * act_dim));
-            let mc = macs(c.layers(obs_dim + act_dim, 1));
-            2.0 * b * (4.0 * ma + 12.0 * mc)
+            2.0 * b * (4.0 * ma + 10.0 * mc + 2.0 * gc)
         }
         Algo::Ddpg => {
             let ma = macs(c.layers(obs_dim, act_dim));
-            let mc = macs(c.layers(obs_dim + act_dim, 1));
-            2.0 * b * (4.0 * ma + 6.0 * mc)
+            2.0 * b * (4.0 * ma + 5.0 * mc + gc)
         }
         Algo::PpoKl | Algo::PpoClip | Algo::A3c => 0.0,
     }
@@ -148,8 +152,8 @@ pub fn bench_updates(
     })
 }
 
-/// The rate of the matrix product every learner runs on ([`crate::host::gemm`],
-/// `matrixmultiply`) for a `[m, k] × [k, n]` product, GFLOP/s (best of 3 rounds of `reps`
+/// The rate of the matrix product every learner runs on ([`crate::host::gemm`], the `gemm`
+/// crate) for a `[m, k] × [k, n]` product, GFLOP/s (best of 3 rounds of `reps`
 /// products, after a warm-up).
 pub fn bench_matmul(m: usize, k: usize, n: usize, reps: usize) -> f64 {
     let mut rng = stream_rng(0, streams::BENCH_OBSERVATIONS);

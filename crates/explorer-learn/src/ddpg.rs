@@ -288,22 +288,10 @@ impl Ddpg {
         let q = self.critic.forward(&sc.input, n, &mut sc.critic);
         let loss = -q.iter().sum::<f32>() / n as f32;
         let dq = vec![-1.0 / n as f32; n];
-        let mut unused = self.critic.zero_grads();
-        let dx = self
-            .critic
-            .backward_to_input(&mut sc.critic, &dq, &mut unused);
-        // ∂L/∂A, then through the tanh head: ∂A/∂raw = 1 − A².
-        let d_raw: Vec<f32> = dx
-            .chunks_exact(od + ad)
-            .zip(a.chunks_exact(ad))
-            .flat_map(|(row, a)| {
-                row[od..]
-                    .iter()
-                    .zip(a)
-                    .map(|(g, a)| g * (1.0 - a * a))
-                    .collect::<Vec<_>>()
-            })
-            .collect();
+        // ∂L/∂A (the critic frozen: no parameter gradient, no observation columns), then
+        // through the tanh head: ∂A/∂raw = 1 − A².
+        let da = self.critic.input_gradient(&mut sc.critic, &dq, od..od + ad);
+        let d_raw: Vec<f32> = da.iter().zip(&a).map(|(g, a)| g * (1.0 - a * a)).collect();
         if sc.actor_grads.is_empty() {
             sc.actor_grads = self.actor.zero_grads();
         }

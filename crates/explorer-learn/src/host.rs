@@ -4,8 +4,9 @@
 //! The on-policy learners update 64-wide networks on minibatches of 64 rows thousands of
 //! times per batch; there a tensor library's per-operation dispatch, allocation and autodiff
 //! bookkeeping cost more than the arithmetic (docs/PERFORMANCE.md). Here every product is one
-//! call of `matrixmultiply`'s `sgemm` (packed, SIMD kernels; fast for the Table-2 sizes too)
-//! on buffers that are allocated once, and the backward pass is written out: for a layer
+//! call of the `gemm` crate's kernel ([`gemm`]: AVX-512 on CPUs that have it, chosen at run
+//! time; fast for the Table-2 sizes too) on buffers that are allocated once, and the backward
+//! pass is written out: for a layer
 //! `Z = A W + b`, `H = act(Z)`,
 //! `∂W = Aᵀ ∂Z`, `∂b = Σ_rows ∂Z`, `∂A = ∂Z Wᵀ`, with `∂Z = ∂H ⊙ act′` (`1 − H²` for tanh,
 //! `[H > 0]` for ReLU). A test checks every gradient against burn's autodiff on the same
@@ -19,6 +20,7 @@ use crate::checkpoint::TensorMap;
 use crate::nn::{Activation, Init, init_host};
 use crate::optim::AdamConfig;
 use rand_chacha::ChaCha8Rng;
+use std::ops::Range;
 
 /// `tanh(x)` in `f32` as a 13/6-degree rational function of `x` (Eigen's
 /// `generic_fast_tanh_float`; within a few ulp of the exact value on `[−9, 9]`, ±1 outside),
@@ -47,7 +49,12 @@ pub fn tanh(x: f32) -> f32 {
 }
 
 /// `C ← A B + β C` for row-major `A` (`m × k`, or `k × m` read transposed when `a_t`), `B`
-/// (`k × n`, or `n × k` read transposed when `b_t`) and `C` (`m × n`).
+/// (`k × n`, or `n × k` read transposed when `b_t`) and `C` (`m × n`), on one thread.
+///
+/// The `gemm` crate with its `x86-v4` (AVX-512) kernels: on the learners' products 1.1–1.45×
+/// `matrixmultiply`, the kernel before it, and 9× on the one-column products of the critics'
+/// outputs (`cargo bench -p explorer-learn --bench gemm`, docs/PERFORMANCE.md). With `β = 0`
+/// `C` is overwritten, not read.
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(
     m: usize,
@@ -81,21 +88,26 @@ pub fn gemm(
     // SAFETY: the asserts above keep every index of A (m × k), B (k × n) and C (m × n)
     // inside its slice for these strides, and C's strides (n, 1) do not alias.
     unsafe {
-        matrixmultiply::sgemm(
+        ::gemm::gemm(
             m,
-            k,
             n,
-            1.0,
-            a.as_ptr(),
-            rsa,
-            csa,
-            b.as_ptr(),
-            rsb,
-            csb,
-            beta,
+            k,
             c.as_mut_ptr(),
-            n as isize,
             1,
+            n as isize,
+            beta != 0.0,
+            a.as_ptr(),
+            csa,
+            rsa,
+            b.as_ptr(),
+            csb,
+            rsb,
+            beta,
+            1.0,
+            false,
+            false,
+            false,
+            ::gemm::Parallelism::None,
         );
     }
 }
@@ -244,7 +256,7 @@ impl HostMlp {
     /// The backward pass of the last [`HostMlp::forward`] on `tape`: with `dout = ∂L/∂output`
     /// (`[rows, out]`) writes `∂L/∂θ` into `grads` (parameter order, overwritten).
     pub fn backward(&self, tape: &mut Tape, dout: &[f32], grads: &mut [Vec<f32>]) {
-        self.backward_impl(tape, dout, grads, false);
+        self.backward_impl(tape, dout, Some(grads), None);
     }
 
     /// [`HostMlp::backward`] that also returns `∂L/∂input` (`[rows, in]`), for a network
@@ -255,11 +267,31 @@ impl HostMlp {
         dout: &[f32],
         grads: &mut [Vec<f32>],
     ) -> Vec<f32> {
-        self.backward_impl(tape, dout, grads, true);
+        self.backward_impl(tape, dout, Some(grads), Some(0..self.input_dim()));
         std::mem::take(&mut tape.dz)
     }
 
-    fn backward_impl(&self, tape: &mut Tape, dout: &[f32], grads: &mut [Vec<f32>], input: bool) {
+    /// `∂L/∂input` of the last [`HostMlp::forward`] on `tape` for the input columns `cols`
+    /// only (`[rows, cols.len()]`), with `dout = ∂L/∂output`, and no parameter gradient: a
+    /// frozen critic's `∂Q/∂A` in the actor losses of DDPG (Eq. 17) and SAC, where the
+    /// action is the last columns of the critic's input. Its first layer's product is then
+    /// `∂Z W[cols]ᵀ` instead of `∂Z Wᵀ`, and no `∂W` is formed: at Table-2 size a quarter of
+    /// SAC's arithmetic.
+    pub fn input_gradient(&self, tape: &mut Tape, dout: &[f32], cols: Range<usize>) -> Vec<f32> {
+        assert!(cols.end <= self.input_dim(), "columns outside the input");
+        self.backward_impl(tape, dout, None, Some(cols));
+        std::mem::take(&mut tape.dz)
+    }
+
+    /// The backward pass: parameter gradients into `grads` when given, and `∂L/∂input` for
+    /// the input columns `input` (left in `tape.dz`) when given.
+    fn backward_impl(
+        &self,
+        tape: &mut Tape,
+        dout: &[f32],
+        mut grads: Option<&mut [Vec<f32>]>,
+        input: Option<Range<usize>>,
+    ) {
         let layers = self.sizes.len() - 1;
         let rows = tape.rows;
         assert_eq!(
@@ -267,7 +299,9 @@ impl HostMlp {
             rows * self.output_dim(),
             "dout is not [rows, out]"
         );
-        assert_eq!(grads.len(), self.params.len());
+        if let Some(g) = &grads {
+            assert_eq!(g.len(), self.params.len());
+        }
         let Tape { acts, dz, da, .. } = tape;
         dz.clear();
         dz.extend_from_slice(dout);
@@ -284,21 +318,37 @@ impl HostMlp {
                     Activation::Tanh => dz.iter_mut().zip(h).for_each(|(d, &h)| *d *= 1.0 - h * h),
                 }
             }
-            let a = &acts[l];
-            // ∂W = Aᵀ ∂Z  ([fi, rows] × [rows, fo]).
-            gemm(fi, rows, fo, a, true, dz, false, 0.0, &mut grads[2 * l]);
-            // ∂b = column sums of ∂Z.
-            let db = &mut grads[2 * l + 1];
-            db.iter_mut().for_each(|x| *x = 0.0);
-            for row in dz.chunks_exact(fo) {
-                db.iter_mut().zip(row).for_each(|(s, &d)| *s += d);
+            if let Some(grads) = grads.as_deref_mut() {
+                // ∂W = Aᵀ ∂Z  ([fi, rows] × [rows, fo]).
+                gemm(
+                    fi,
+                    rows,
+                    fo,
+                    &acts[l],
+                    true,
+                    dz,
+                    false,
+                    0.0,
+                    &mut grads[2 * l],
+                );
+                // ∂b = column sums of ∂Z.
+                let db = &mut grads[2 * l + 1];
+                db.iter_mut().for_each(|x| *x = 0.0);
+                for row in dz.chunks_exact(fo) {
+                    db.iter_mut().zip(row).for_each(|(s, &d)| *s += d);
+                }
             }
-            if l > 0 || input {
-                // ∂A = ∂Z Wᵀ  ([rows, fo] × [fo, fi]).
-                da.resize(rows * fi, 0.0);
-                gemm(rows, fo, fi, dz, false, &self.params[2 * l], true, 0.0, da);
-                std::mem::swap(dz, da);
-            }
+            // ∂A = ∂Z Wᵀ  ([rows, fo] × [fo, fi]); of the first layer only the wanted
+            // columns, ∂Z W[cols]ᵀ.
+            let cols = match (l, &input) {
+                (0, None) => break,
+                (0, Some(cols)) => cols.clone(),
+                _ => 0..fi,
+            };
+            let w = &self.params[2 * l][cols.start * fo..cols.end * fo];
+            da.resize(rows * cols.len(), 0.0);
+            gemm(rows, fo, cols.len(), dz, false, w, true, 0.0, da);
+            std::mem::swap(dz, da);
         }
     }
 
@@ -563,6 +613,27 @@ mod tests {
                     close(g, w, 1e-5, &format!("{act:?} {sizes:?} grad {i}"));
                 }
             }
+        }
+    }
+
+    /// The action gradient alone equals those columns of the full input gradient, and
+    /// leaves no parameter gradient behind.
+    #[test]
+    fn input_gradient_is_the_wanted_columns_of_the_full_one() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for sizes in [vec![6, 12, 10, 1], vec![6, 20, 1]] {
+            let net = HostMlp::new(&sizes, Activation::Relu, Init::Uniform, &mut rng);
+            let rows = 5;
+            let x: Vec<f32> = (0..rows * 6).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let dout: Vec<f32> = (0..rows).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let mut tape = Tape::default();
+            net.forward(&x, rows, &mut tape);
+            let mut grads = net.zero_grads();
+            let full = net.backward_to_input(&mut tape, &dout, &mut grads);
+            net.forward(&x, rows, &mut tape);
+            let part = net.input_gradient(&mut tape, &dout, 4..6);
+            let want: Vec<f32> = full.chunks_exact(6).flat_map(|r| r[4..].to_vec()).collect();
+            close(&part, &want, 1e-6, "action columns");
         }
     }
 

@@ -6,7 +6,7 @@
 //! the one entry point for every algorithm.
 //!
 //! All five learners run on host networks with their backward passes written out ([`host`],
-//! [`gru`]: plain buffers, `matrixmultiply` products), each checked against burn 0.22's
+//! [`gru`]: plain buffers, `gemm` crate products), each checked against burn 0.22's
 //! autodiff (Flex CPU backend, docs/DECISIONS.md) in a test; burn stays the reference of
 //! those tests, the home of the shared `nn`/`dist`/`optim` tensor code they use, and the
 //! engine of the grid-cell network. The learners see the

@@ -351,9 +351,10 @@ impl Sac {
         let dq2: Vec<f32> = (0..n)
             .map(|i| if q1[i] <= q2[i] { 0.0 } else { -inv })
             .collect();
-        let mut unused = self.critics[0].zero_grads();
-        let dx1 = self.critics[0].backward_to_input(&mut sc.critics[0], &dq1, &mut unused);
-        let dx2 = self.critics[1].backward_to_input(&mut sc.critics[1], &dq2, &mut unused);
+        // ∂Q/∂A only: the critics are frozen here, and the observation columns need none.
+        let cols = od..od + ad;
+        let dx1 = self.critics[0].input_gradient(&mut sc.critics[0], &dq1, cols.clone());
+        let dx2 = self.critics[1].input_gradient(&mut sc.critics[1], &dq2, cols);
         // Through a = tanh(u), u = μ + σ ε, log σ = min + (max − min)(tanh(raw) + 1)/2, and
         // log π's own terms: ∂ log π/∂u = 2a (the tanh correction), ∂ log π/∂ log σ = −1.
         let half = 0.5 * (LOG_STD_MAX - LOG_STD_MIN) as f32;
@@ -363,7 +364,7 @@ impl Sac {
             for j in 0..ad {
                 let k = i * ad + j;
                 let a = pi.action[k];
-                let d_a = dx1[i * (od + ad) + od + j] + dx2[i * (od + ad) + od + j];
+                let d_a = dx1[k] + dx2[k];
                 let d_u = d_a * (1.0 - a * a) + d_lp * 2.0 * a;
                 let d_log_std = d_u * pi.std[k] * pi.eps[k] - d_lp;
                 let t = pi.tanh_raw[k];
