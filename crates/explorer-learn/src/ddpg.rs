@@ -148,11 +148,8 @@ pub(crate) fn concat_rows(x: &[f32], a: usize, y: &[f32], b: usize, out: &mut Ve
 
 /// Soft update, Eq. 14: `θ' ← σ θ + (1 − σ) θ'`.
 pub(crate) fn soft_update_host(online: &HostMlp, target: &mut HostMlp, sigma: f64) {
-    let (s, k) = (sigma as f32, (1.0 - sigma) as f32);
     for (t, o) in target.params_mut().iter_mut().zip(online.params()) {
-        for (t, &o) in t.iter_mut().zip(o) {
-            *t = o * s + *t * k;
-        }
+        crate::host::soft_update(t, o, sigma);
     }
 }
 

@@ -20,6 +20,7 @@ use crate::checkpoint::TensorMap;
 use crate::nn::{Activation, Init, init_host};
 use crate::optim::AdamConfig;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use std::ops::Range;
 
 /// `tanh(x)` in `f32` as a 13/6-degree rational function of `x` (Eigen's
@@ -49,12 +50,18 @@ pub fn tanh(x: f32) -> f32 {
 }
 
 /// `C ← A B + β C` for row-major `A` (`m × k`, or `k × m` read transposed when `a_t`), `B`
-/// (`k × n`, or `n × k` read transposed when `b_t`) and `C` (`m × n`), on one thread.
+/// (`k × n`, or `n × k` read transposed when `b_t`) and `C` (`m × n`).
 ///
 /// The `gemm` crate with its `x86-v4` (AVX-512) kernels: on the learners' products 1.1–1.45×
 /// `matrixmultiply`, the kernel before it, and 9× on the one-column products of the critics'
 /// outputs (`cargo bench -p explorer-learn --bench gemm`, docs/PERFORMANCE.md). With `β = 0`
 /// `C` is overwritten, not read.
+///
+/// Products of at least [`PARALLEL_MACS`] multiply-adds are split over the threads of the
+/// current rayon pool (the Table-2 networks' layers; a 64-unit layer stays on one thread,
+/// where waking a second costs more than it saves). The split is over blocks of `C`, every
+/// element summed in the same order, so the result is bit for bit the same on any number
+/// of threads (`host_gemm_is_the_same_on_one_and_two_threads`).
 #[allow(clippy::too_many_arguments)]
 pub fn gemm(
     m: usize,
@@ -85,6 +92,12 @@ pub fn gemm(
     } else {
         (n as isize, 1)
     };
+    let threads = rayon::current_num_threads();
+    let parallelism = if threads > 1 && m * k * n >= PARALLEL_MACS {
+        ::gemm::Parallelism::Rayon(threads)
+    } else {
+        ::gemm::Parallelism::None
+    };
     // SAFETY: the asserts above keep every index of A (m × k), B (k × n) and C (m × n)
     // inside its slice for these strides, and C's strides (n, 1) do not alias.
     unsafe {
@@ -107,8 +120,38 @@ pub fn gemm(
             false,
             false,
             false,
-            ::gemm::Parallelism::None,
+            parallelism,
         );
+    }
+}
+
+/// The size (multiply-adds, `m·k·n`) from which [`gemm`] uses every thread of the pool.
+pub const PARALLEL_MACS: usize = 1 << 22;
+
+/// The buffer length from which element-wise updates (Adam, the targets' soft update) use
+/// every thread of the pool, in chunks of [`ELEMENT_CHUNK`]: the Table-2 layers (half a
+/// million weights), not the 64-unit ones.
+pub const PARALLEL_ELEMENTS: usize = 1 << 16;
+
+/// See [`PARALLEL_ELEMENTS`].
+const ELEMENT_CHUNK: usize = 1 << 14;
+
+/// `target ← σ·online + (1 − σ)·target`, element by element (Eq. 14's soft update), on every
+/// thread of the pool for big buffers ([`PARALLEL_ELEMENTS`]); the same bits either way.
+pub fn soft_update(target: &mut [f32], online: &[f32], sigma: f64) {
+    let (s, k) = (sigma as f32, (1.0 - sigma) as f32);
+    let blend = |t: &mut [f32], o: &[f32]| {
+        for (t, &o) in t.iter_mut().zip(o) {
+            *t = o * s + *t * k;
+        }
+    };
+    if target.len() >= PARALLEL_ELEMENTS && rayon::current_num_threads() > 1 {
+        target
+            .par_chunks_mut(ELEMENT_CHUNK)
+            .zip(online.par_chunks(ELEMENT_CHUNK))
+            .for_each(|(t, o)| blend(t, o));
+    } else {
+        blend(target, online);
     }
 }
 
@@ -435,7 +478,16 @@ impl HostAdam {
             .zip(&mut self.m)
             .zip(&mut self.v)
         {
-            adam_update(p, g, m, v, &k);
+            if p.len() >= PARALLEL_ELEMENTS && rayon::current_num_threads() > 1 {
+                // Element by element, so the same bits in any split.
+                p.par_chunks_mut(ELEMENT_CHUNK)
+                    .zip(g.par_chunks(ELEMENT_CHUNK))
+                    .zip(m.par_chunks_mut(ELEMENT_CHUNK))
+                    .zip(v.par_chunks_mut(ELEMENT_CHUNK))
+                    .for_each(|(((p, g), m), v)| adam_update(p, g, m, v, &k));
+            } else {
+                adam_update(p, g, m, v, &k);
+            }
         }
     }
 
@@ -634,6 +686,40 @@ mod tests {
             let part = net.input_gradient(&mut tape, &dout, 4..6);
             let want: Vec<f32> = full.chunks_exact(6).flat_map(|r| r[4..].to_vec()).collect();
             close(&part, &want, 1e-6, "action columns");
+        }
+    }
+
+    /// The products the learners run, above and below [`PARALLEL_MACS`], give the same bits
+    /// in a pool of one thread and of two.
+    #[test]
+    fn host_gemm_is_the_same_on_one_and_two_threads() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let shapes = [
+            (128, 520, 1024, false, false),
+            (520, 128, 1024, true, false),
+            (128, 1024, 520, false, true),
+            (128, 1024, 1, false, false),
+            (256, 518, 64, false, false),
+            (128, 64, 64, false, false),
+        ];
+        for (m, k, n, a_t, b_t) in shapes {
+            let a: Vec<f32> = (0..m * k).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let b: Vec<f32> = (0..k * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let product = |threads: usize| {
+                crate::trainer::with_threads(threads, || {
+                    let mut c = vec![0.5f32; m * n];
+                    gemm(m, k, n, &a, a_t, &b, b_t, 1.0, &mut c);
+                    c
+                })
+                .unwrap()
+            };
+            let (one, two) = (product(1), product(2));
+            assert!(
+                one.iter()
+                    .zip(&two)
+                    .all(|(x, y)| x.to_bits() == y.to_bits()),
+                "{m}×{k}×{n} differs between one and two threads"
+            );
         }
     }
 
