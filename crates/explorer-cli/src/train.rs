@@ -56,8 +56,9 @@ pub struct TrainArgs {
     /// Run folder (created).
     #[arg(long)]
     out: PathBuf,
-    /// Threads for the tensor kernels (1 is fastest for these network sizes; A3C's workers
-    /// use one each).
+    /// Threads for the learners' big matrix products (the `paper` preset's Table-2 networks
+    /// update ≈ 1.3× faster on 2; the `fast` ones gain nothing). The result is the same on any
+    /// number. A3C's workers use one each.
     #[arg(long, default_value_t = 1)]
     threads: usize,
     /// A3C worker threads (default: the preset's, i.e. one per core). Only one worker is

@@ -1,9 +1,11 @@
 //! `cargo bench -p explorer-learn --bench gemm`: the two matrix-multiply candidates for the
 //! host networks (docs/PERFORMANCE.md, "The matrix kernel"), on the products the learners
 //! run: [`explorer_learn::host::gemm`] (the `gemm` crate with its AVX-512 kernels, the one
-//! kept) against `matrixmultiply`'s `sgemm` (the kernel before it), one thread, best of five
-//! rounds. `C (m × n) = A B` with `A` or `B` read transposed as in the backward pass.
+//! kept) on one thread and on two (it splits products of `host::PARALLEL_MACS` and more)
+//! against `matrixmultiply`'s `sgemm` (the kernel before it) on one thread, best of 15
+//! rounds with the three taking turns. `C (m × n) = A B` with `A` or `B` read transposed as in the backward pass.
 
+use explorer_learn::host::operand_strides;
 use std::time::Instant;
 
 /// `C ← A B` with `matrixmultiply` (the replaced kernel), the strides as in `host::gemm`.
@@ -19,16 +21,8 @@ fn matrixmultiply_gemm(
     c: &mut [f32],
 ) {
     assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    let (rsa, csa) = if a_t {
-        (1, m as isize)
-    } else {
-        (k as isize, 1)
-    };
-    let (rsb, csb) = if b_t {
-        (1, k as isize)
-    } else {
-        (n as isize, 1)
-    };
+    let (rsa, csa) = operand_strides(m, k, a_t);
+    let (rsb, csb) = operand_strides(k, n, b_t);
     // SAFETY: the assert keeps every index inside its slice for these strides.
     unsafe {
         matrixmultiply::sgemm(
@@ -50,18 +44,34 @@ fn matrixmultiply_gemm(
     }
 }
 
-/// Seconds per call of `f`, best of five rounds of `reps` calls.
-fn time(reps: usize, mut f: impl FnMut()) -> f64 {
-    f();
-    (0..5)
-        .map(|_| {
+/// Seconds per call of each kernel of `fs`, the best of [`ROUNDS`] rounds of `reps` calls, the
+/// candidates taking turns within each round (so a slow spell of this shared machine
+/// touches all of them, and the best round of each is a quiet one).
+/// Each of `fs` makes `n` calls of its kernel when called with `n`.
+fn time(reps: usize, fs: &mut [&mut dyn FnMut(usize)]) -> Vec<f64> {
+    let mut best = vec![f64::INFINITY; fs.len()];
+    for f in fs.iter_mut() {
+        f(1);
+    }
+    for _ in 0..ROUNDS {
+        for (f, b) in fs.iter_mut().zip(&mut best) {
             let t = Instant::now();
-            for _ in 0..reps {
-                f();
-            }
-            t.elapsed().as_secs_f64() / reps as f64
-        })
-        .fold(f64::INFINITY, f64::min)
+            f(reps);
+            *b = b.min(t.elapsed().as_secs_f64() / reps as f64);
+        }
+    }
+    best
+}
+
+/// Rounds of [`time`].
+const ROUNDS: usize = 15;
+
+/// A rayon pool of `threads` threads.
+fn pool(threads: usize) -> rayon::ThreadPool {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a thread pool")
 }
 
 fn main() {
@@ -79,9 +89,11 @@ fn main() {
         ("PPO minibatch hidden", 256, 64, 64, false, false),
     ];
     println!(
-        "| product | m × k × n | operands | host::gemm GFLOP/s | matrixmultiply GFLOP/s | ratio |"
+        "| product | m × k × n | operands | host::gemm, 1 thread | host::gemm, 2 threads \
+         | matrixmultiply, 1 thread | 1-thread ratio |"
     );
-    println!("|---|---|---|---:|---:|---:|");
+    println!("|---|---|---|---:|---:|---:|---:|");
+    let (one, two) = (pool(1), pool(2));
     for (what, m, k, n, a_t, b_t) in shapes {
         let a: Vec<f32> = (0..m * k)
             .map(|i| ((i * 7 % 13) as f32 - 6.0) * 0.1)
@@ -91,21 +103,38 @@ fn main() {
             .collect();
         let mut c = vec![0.0f32; m * n];
         let flop = 2.0 * (m * k * n) as f64;
-        let reps = ((1e9 / flop) as usize).clamp(10, 100_000);
-        let host = time(reps, || {
-            explorer_learn::host::gemm(m, k, n, &a, a_t, &b, b_t, 0.0, &mut c)
-        });
-        let mm = time(reps, || {
-            matrixmultiply_gemm(m, k, n, &a, a_t, &b, b_t, &mut c)
-        });
+        let reps = ((1e8 / flop) as usize).clamp(5, 20_000);
+        let (c1, c2, c3) = (&mut c.clone(), &mut c.clone(), &mut c);
+        // Each batch of calls runs inside its pool (one hand-over per batch, not per call).
+        let gemm_on = |pool: &rayon::ThreadPool, c: &mut [f32], calls: usize| {
+            pool.install(|| {
+                for _ in 0..calls {
+                    explorer_learn::host::gemm(m, k, n, &a, a_t, &b, b_t, 0.0, c);
+                }
+            })
+        };
+        let secs = time(
+            reps,
+            &mut [
+                &mut |calls| gemm_on(&one, c1, calls),
+                &mut |calls| gemm_on(&two, c2, calls),
+                &mut |calls| {
+                    for _ in 0..calls {
+                        matrixmultiply_gemm(m, k, n, &a, a_t, &b, b_t, c3);
+                    }
+                },
+            ],
+        );
+        let (host1, host2, mm) = (secs[0], secs[1], secs[2]);
         let t = |x: bool| if x { "ᵀ" } else { "" };
         println!(
-            "| {what} | {m} × {k} × {n} | A{} B{} | {:.1} | {:.1} | {:.2} |",
+            "| {what} | {m} × {k} × {n} | A{} B{} | {:.1} | {:.1} | {:.1} | {:.2} |",
             t(a_t),
             t(b_t),
-            flop / host / 1e9,
+            flop / host1 / 1e9,
+            flop / host2 / 1e9,
             flop / mm / 1e9,
-            mm / host
+            mm / host1
         );
     }
 }

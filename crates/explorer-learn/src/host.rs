@@ -82,16 +82,8 @@ pub fn gemm(
         c[..m * n].iter_mut().for_each(|x| *x *= beta);
         return;
     }
-    let (rsa, csa) = if a_t {
-        (1, m as isize)
-    } else {
-        (k as isize, 1)
-    };
-    let (rsb, csb) = if b_t {
-        (1, k as isize)
-    } else {
-        (n as isize, 1)
-    };
+    let (rsa, csa) = operand_strides(m, k, a_t);
+    let (rsb, csb) = operand_strides(k, n, b_t);
     let threads = rayon::current_num_threads();
     let parallelism = if threads > 1 && m * k * n >= PARALLEL_MACS {
         ::gemm::Parallelism::Rayon(threads)
@@ -122,6 +114,16 @@ pub fn gemm(
             false,
             parallelism,
         );
+    }
+}
+
+/// The (row, column) strides of a `rows × cols` operand of [`gemm`] stored row-major, or,
+/// when `transposed`, stored as its `cols × rows` transpose.
+pub fn operand_strides(rows: usize, cols: usize, transposed: bool) -> (isize, isize) {
+    if transposed {
+        (1, rows as isize)
+    } else {
+        (cols as isize, 1)
     }
 }
 
