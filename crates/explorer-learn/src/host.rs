@@ -29,7 +29,7 @@ use std::ops::Range;
 /// through `expm1f`) was three quarters of PPO's training time at 64 units
 /// (docs/PERFORMANCE.md), and being plain arithmetic this is also the same on every machine.
 /// NaN stays NaN.
-#[inline]
+#[inline(always)]
 #[allow(clippy::excessive_precision)] // Eigen's coefficients as published.
 pub fn tanh(x: f32) -> f32 {
     if x.abs() < 4e-4 {
@@ -47,6 +47,33 @@ pub fn tanh(x: f32) -> f32 {
     q = x2 * q + 2.26843463243900e-03;
     q = x2 * q + 4.89352518554385e-03;
     (x * p / q).clamp(-1.0, 1.0)
+}
+
+/// [`tanh`] of every element of `h`, in place. The same per-element arithmetic is compiled a
+/// second time with AVX-512 enabled and chosen at run time, so the loop runs 16 lanes wide
+/// instead of SSE2's 4 on CPUs that have it (the build targets baseline x86-64); the results
+/// are the same bits either way (no fused operations, each lane the scalar's operations).
+pub fn tanh_in_place(h: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: the CPU has AVX-512F, checked just above.
+        unsafe { tanh_in_place_avx512(h) };
+        return;
+    }
+    tanh_each(h);
+}
+
+/// [`tanh_in_place`]'s loop.
+#[inline(always)]
+fn tanh_each(h: &mut [f32]) {
+    h.iter_mut().for_each(|v| *v = tanh(*v));
+}
+
+/// [`tanh_each`] compiled for AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn tanh_in_place_avx512(h: &mut [f32]) {
+    tanh_each(h);
 }
 
 /// `C ← A B + β C` for row-major `A` (`m × k`, or `k × m` read transposed when `a_t`), `B`
@@ -284,7 +311,7 @@ impl HostMlp {
             if l + 1 < layers {
                 match self.activation {
                     Activation::Relu => h.iter_mut().for_each(|v| *v = v.max(0.0)),
-                    Activation::Tanh => h.iter_mut().for_each(|v| *v = tanh(*v)),
+                    Activation::Tanh => tanh_in_place(h),
                 }
             }
         }
@@ -329,7 +356,8 @@ impl HostMlp {
     }
 
     /// The backward pass: parameter gradients into `grads` when given, and `∂L/∂input` for
-    /// the input columns `input` (left in `tape.dz`) when given.
+    /// the input columns `input` (left in `tape.dz`) when given. (An AVX-512 copy of it, as
+    /// for [`tanh_in_place`], measured no faster.)
     fn backward_impl(
         &self,
         tape: &mut Tape,
@@ -543,7 +571,8 @@ struct AdamCoefficients {
 }
 
 /// Adam on one parameter buffer: equal lengths and indexed, so the loop vectorises
-/// (square roots and divisions included).
+/// (square roots and divisions included). An AVX2 copy (session 6) and an AVX-512 one
+/// chosen at run time as for [`tanh_in_place`] (session 7) measured no faster.
 fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: &AdamCoefficients) {
     let n = p.len();
     let (g, m, v) = (&g[..n], &mut m[..n], &mut v[..n]);
@@ -610,6 +639,28 @@ mod tests {
         assert_eq!(super::tanh(-30.0), -1.0);
         assert_eq!(super::tanh(0.0), 0.0);
         assert!(super::tanh(f32::NAN).is_nan());
+    }
+
+    /// The vector loop (AVX-512 where the CPU has it) gives the scalar function's bits, on
+    /// every kind of value and a length that is no multiple of the vector width.
+    #[test]
+    fn tanh_in_place_is_the_scalar_tanh_bit_for_bit() {
+        let mut xs: Vec<f32> = (-40_000..=40_003).map(|i| i as f32 * 2.5e-4).collect();
+        xs.extend([
+            f32::NAN,
+            f32::INFINITY,
+            -f32::INFINITY,
+            3e-4,
+            -3e-4,
+            0.0,
+            -0.0,
+            1e30,
+        ]);
+        let mut ys = xs.clone();
+        super::tanh_in_place(&mut ys);
+        for (x, y) in xs.iter().zip(&ys) {
+            assert_eq!(super::tanh(*x).to_bits(), y.to_bits(), "tanh({x})");
+        }
     }
 
     use super::*;
