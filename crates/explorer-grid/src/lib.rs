@@ -1,7 +1,7 @@
 //! # Explorer — the grid-cell network
 //!
 //! The supervised path-integration network of the paper's §3.2 (after Banino et al. 2018,
-//! the paper's ref. [28]) and the `grid` observation block it feeds to the learners
+//! the paper's ref. \[28\]) and the `grid` observation block it feeds to the learners
 //! (Eq. 8): trajectories from the game's motion model ([`trajectory`]), place and
 //! head-direction cell targets (Eq. 5, Eq. 6; [`cells`]), the LSTM → bottleneck → softmax
 //! network and its loss (Eq. 7; [`network`]), training with BPTT over 200-step blocks

@@ -121,7 +121,7 @@ pub struct UpdateBench {
 }
 
 /// Times `updates` gradient updates (after 5 warm-up updates) on a memory of random
-/// transitions. Call inside [`runner::with_threads`] to choose the thread count.
+/// transitions. Call inside [`trainer::with_threads`] to choose the thread count.
 pub fn bench_updates(
     cfg: &AlgoConfig,
     obs_dim: usize,

@@ -242,7 +242,7 @@ pub trait Agent: Send {
     ) -> Result<(), LearnError>;
 }
 
-/// A replay-based learner (DDPG, SAC) as [`crate::runner::train`] drives it.
+/// A replay-based learner (DDPG, SAC) as [`crate::offpolicy::OffPolicy`] drives it.
 pub trait OffPolicyAgent: Agent {
     /// A uniformly random action in `[−1, 1]^act` from the agent's generator (warm-up).
     fn random_action(&mut self) -> Vec<f32>;

@@ -1,6 +1,6 @@
 //! The adapter from the Explorer game to [`Environment`]: one [`explorer_game::Env`], its
 //! `paper` (or any) observation, the action `[rotation, pitch]`, and the game's episode
-//! summary turned into an [`EpisodeSummary`].
+//! summary turned into an [`crate::env::EpisodeSummary`].
 //!
 //! Optionally the learner's reward gets a *search bonus* (ours, not the paper's): a fixed
 //! reward for every 3 km search cell ([`explorer_game::search`]) the radar sweeps for the

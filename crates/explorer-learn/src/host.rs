@@ -4,7 +4,7 @@
 //! The on-policy learners update 64-wide networks on minibatches of 64 rows thousands of
 //! times per batch; there a tensor library's per-operation dispatch, allocation and autodiff
 //! bookkeeping cost more than the arithmetic (docs/PERFORMANCE.md). Here every product is one
-//! call of the `gemm` crate's kernel ([`gemm`]: AVX-512 on CPUs that have it, chosen at run
+//! call of the `gemm` crate's kernel ([`fn@gemm`]: AVX-512 on CPUs that have it, chosen at run
 //! time; fast for the Table-2 sizes too) on buffers that are allocated once, and the backward
 //! pass is written out: for a layer
 //! `Z = A W + b`, `H = act(Z)`,
@@ -144,7 +144,7 @@ pub fn gemm(
     }
 }
 
-/// The (row, column) strides of a `rows × cols` operand of [`gemm`] stored row-major, or,
+/// The (row, column) strides of a `rows × cols` operand of [`fn@gemm`] stored row-major, or,
 /// when `transposed`, stored as its `cols × rows` transpose.
 pub fn operand_strides(rows: usize, cols: usize, transposed: bool) -> (isize, isize) {
     if transposed {
@@ -154,11 +154,11 @@ pub fn operand_strides(rows: usize, cols: usize, transposed: bool) -> (isize, is
     }
 }
 
-/// The size (multiply-adds, `m·k·n`) from which [`gemm`] uses every thread of the pool.
+/// The size (multiply-adds, `m·k·n`) from which [`fn@gemm`] uses every thread of the pool.
 pub const PARALLEL_MACS: usize = 1 << 22;
 
 /// The buffer length from which element-wise updates (Adam, the targets' soft update) use
-/// every thread of the pool, in chunks of [`ELEMENT_CHUNK`]: the Table-2 layers (half a
+/// every thread of the pool, in chunks of 16,384: the Table-2 layers (half a
 /// million weights), not the 64-unit ones.
 pub const PARALLEL_ELEMENTS: usize = 1 << 16;
 

@@ -18,8 +18,10 @@
 //! clipping, soft update), [`dist`] (tanh and Gaussian heads), [`replay`] (memory,
 //! bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings, the
 //! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian policy,
-//! GAE, trajectories), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`runner`] (the replay loop, the
-//! run folder, evaluation), [`checkpoint`] (files), [`preset`] (named settings), [`game`]
+//! GAE, trajectories), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`trainer`] (the one training
+//! loop and its `Learner` trait), [`offpolicy`] (the replay learners' family), [`run_folder`]
+//! (metrics, counters, settings, atomic writes), [`eval`] (frozen-policy evaluation),
+//! [`checkpoint`] (files), [`preset`] (named settings), [`game`]
 //! (the game as an environment, the learner side), [`decision`] (held actions, reward scale,
 //! action frame).
 #![deny(missing_docs)]

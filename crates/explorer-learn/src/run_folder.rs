@@ -2,11 +2,11 @@
 //! and the experiment protocol read back.
 //!
 //! A run folder holds `metrics.csv` (one row per training episode, in episode order, written
-//! by [`RunLog`]), `checkpoint/` (the last checkpoint, [`crate::checkpoint`]; `state.json`'s
+//! by `RunLog`), `checkpoint/` (the last checkpoint, [`crate::checkpoint`]; `state.json`'s
 //! counters are a [`RunState`]), optionally `validation.csv` and `policy/` (checkpoint
 //! selection, [`crate::session::train_validated`]), and the caller's `config.json`
 //! ([`write_config`]). Every file but the append-only `metrics.csv` is written atomically
-//! (a temporary file, then a rename); `metrics.csv` is repaired on resume ([`resume_csv`]).
+//! (a temporary file, then a rename); `metrics.csv` is repaired on resume (`resume_csv`).
 
 use crate::LearnError;
 use crate::checkpoint::{self, TensorMap};

@@ -3,7 +3,7 @@
 //!
 //! - [`recipe`]: the named defaults of a run (ours, the paper's) and the options that override
 //!   them;
-//! - [`env`]: [`env::TrainEnv`], the one environment factory of training, evaluation,
+//! - [`mod@env`]: [`env::TrainEnv`], the one environment factory of training, evaluation,
 //!   experiments and replays (the game's observation or the grid-cell block, the learner
 //!   side, the decision interval);
 //! - [`run_config`]: a training run's `config.json`;

@@ -11,6 +11,8 @@
 //!
 //! Errors: a bad setting, initial state or action raises `ValueError` with the game
 //! crate's message; stepping a finished episode raises `RuntimeError`.
+// The module docs are for the bindings' maintainers and name the private wrappers.
+#![allow(rustdoc::private_intra_doc_links)]
 
 mod config;
 mod env;

@@ -24,10 +24,10 @@
 //! Each pass runs over the batch in shuffled minibatches, or as one full-batch step when
 //! `minibatch_size` is `None`; with `target_kl` the policy passes stop once the batch's
 //! KL from `π_old` exceeds it. A recurrent learner (`recurrent`) trains on sequences of
-//! `sequence_length` steps from the states its networks had there ([`batch`]).
+//! `sequence_length` steps from the states its networks had there (`batch`).
 //!
-//! Code map: this file holds the settings, the objectives and the update; [`batch`] lays a
-//! batch out for minibatches; [`train`] is the training loop and its checkpoints.
+//! Code map: this file holds the settings, the objectives and the update; `batch` lays a
+//! batch out for minibatches; `train` is the training loop and its checkpoints.
 
 mod batch;
 mod train;
