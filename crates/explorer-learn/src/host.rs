@@ -49,31 +49,42 @@ pub fn tanh(x: f32) -> f32 {
     (x * p / q).clamp(-1.0, 1.0)
 }
 
-/// [`tanh`] of every element of `h`, in place. The same per-element arithmetic is compiled a
-/// second time with AVX-512 enabled and chosen at run time, so the loop runs 16 lanes wide
-/// instead of SSE2's 4 on CPUs that have it (the build targets baseline x86-64); the results
-/// are the same bits either way (no fused operations, each lane the scalar's operations).
-pub fn tanh_in_place(h: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        // SAFETY: the CPU has AVX-512F, checked just above.
-        unsafe { tanh_in_place_avx512(h) };
-        return;
-    }
-    tanh_each(h);
+/// Defines `fn NAME(args)` that calls `BODY(args)` (an `#[inline(always)]` function of plain
+/// arithmetic loops) from a copy of it compiled for AVX-512F when the CPU has it, else as
+/// the baseline x86-64 build compiles it (SSE2, 4 lanes of `f32`). The build targets baseline
+/// x86-64 so that its binaries and wheels run on any such CPU; the copy gives the same bits,
+/// each lane doing the scalar code's operations (no fused multiply-adds are formed, and
+/// division and square root are correctly rounded at any width).
+macro_rules! with_avx512 {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident = $body:ident($($arg:ident: $ty:ty),* $(,)?)) => {
+        $(#[$meta])*
+        $vis fn $name($($arg: $ty),*) {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                #[target_feature(enable = "avx512f")]
+                unsafe fn wide($($arg: $ty),*) {
+                    $body($($arg),*)
+                }
+                // SAFETY: the CPU has AVX-512F, checked just above.
+                unsafe { wide($($arg),*) };
+                return;
+            }
+            $body($($arg),*)
+        }
+    };
+}
+pub(crate) use with_avx512;
+
+with_avx512! {
+    /// [`tanh`] of every element of `h`, in place, 16 lanes wide on CPUs with AVX-512
+    /// ([`with_avx512`]; the same bits as the scalar function).
+    pub fn tanh_in_place = tanh_each(h: &mut [f32])
 }
 
 /// [`tanh_in_place`]'s loop.
 #[inline(always)]
 fn tanh_each(h: &mut [f32]) {
     h.iter_mut().for_each(|v| *v = tanh(*v));
-}
-
-/// [`tanh_each`] compiled for AVX-512F.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn tanh_in_place_avx512(h: &mut [f32]) {
-    tanh_each(h);
 }
 
 /// `C ← A B + β C` for row-major `A` (`m × k`, or `k × m` read transposed when `a_t`), `B`

@@ -213,16 +213,36 @@ impl RmsProp {
 
     /// One step of `params` along `grads` (same layout).
     pub fn step(&mut self, params: &mut [Vec<f32>], grads: &[Vec<f32>]) {
-        let RmsPropConfig { lr, alpha, eps } = self.config;
         for ((p, g), v) in params.iter_mut().zip(grads).zip(&mut self.square_avg) {
-            for ((p, &g), v) in p.iter_mut().zip(g).zip(v.iter_mut()) {
-                let g = g as f64;
-                let nv = alpha * *v as f64 + (1.0 - alpha) * g * g;
-                *v = nv as f32;
-                *p = (*p as f64 - lr * g / (nv.sqrt() + eps)) as f32;
-            }
+            rmsprop(p, g, v, &self.config);
         }
         self.steps += 1;
+    }
+}
+
+crate::host::with_avx512! {
+    /// [`rmsprop_update`] from its AVX-512 copy where the CPU has one (16 lanes of `f32`
+    /// instead of 4; the same bits). The shared RMSProp was a third of an A3C worker's time,
+    /// inside the global lock.
+    fn rmsprop = rmsprop_update(p: &mut [f32], g: &[f32], v: &mut [f32], c: &RmsPropConfig)
+}
+
+/// RMSProp on one parameter buffer, in `f32` as PyTorch's `RMSprop` computes it: equal
+/// lengths and indexed, so the loop vectorises (square roots and divisions included).
+#[inline(always)]
+fn rmsprop_update(p: &mut [f32], g: &[f32], v: &mut [f32], c: &RmsPropConfig) {
+    let (lr, alpha, eps) = (c.lr as f32, c.alpha as f32, c.eps as f32);
+    let decay = 1.0 - alpha;
+    let n = p.len().min(g.len()).min(v.len());
+    let (p, g, v) = (&mut p[..n], &g[..n], &mut v[..n]);
+    for i in 0..n {
+        let gi = g[i];
+        let nv = alpha * v[i] + decay * gi * gi;
+        // Below f32's smallest normal the average is stored as zero (as in `HostAdam`):
+        // dead ReLU units' averages decay into subnormals, whose arithmetic is slow.
+        let nv = if nv < f32::MIN_POSITIVE { 0.0 } else { nv };
+        v[i] = nv;
+        p[i] -= lr * gi / (nv.sqrt() + eps);
     }
 }
 
