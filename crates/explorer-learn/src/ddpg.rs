@@ -146,6 +146,17 @@ pub(crate) fn concat_rows(x: &[f32], a: usize, y: &[f32], b: usize, out: &mut Ve
     }
 }
 
+/// Eq. 16's regression of the critic's `q` on the targets `y` with the memory's importance
+/// weights `w` (all 1 without prioritised replay): the loss `mean w (q − y)²`, the TD errors
+/// `q − y`, and `∂loss/∂q = 2 w (q − y) / n`.
+pub(crate) fn weighted_td(q: &[f32], y: &[f32], w: &[f32]) -> (f32, Vec<f32>, Vec<f32>) {
+    let n = q.len() as f32;
+    let td: Vec<f32> = q.iter().zip(y).map(|(q, y)| q - y).collect();
+    let loss = td.iter().zip(w).map(|(d, w)| d * d * w).sum::<f32>() / n;
+    let dq = td.iter().zip(w).map(|(d, w)| 2.0 * d * w / n).collect();
+    (loss, td, dq)
+}
+
 /// Soft update, Eq. 14: `θ' ← σ θ + (1 − σ) θ'`.
 pub(crate) fn soft_update_host(online: &HostMlp, target: &mut HostMlp, sigma: f64) {
     for (t, o) in target.params_mut().iter_mut().zip(online.params()) {
@@ -236,18 +247,7 @@ impl Ddpg {
         let y = td_target(&b.rewards, &b.terminated, &q_next, c.gamma);
         concat_rows(&b.obs, od, &b.actions, ad, &mut sc.input);
         let q = self.critic.forward(&sc.input, n, &mut sc.critic);
-        let td: Vec<f32> = q.iter().zip(&y).map(|(q, y)| q - y).collect();
-        let loss = td
-            .iter()
-            .zip(&b.weights)
-            .map(|(d, w)| d * d * w)
-            .sum::<f32>()
-            / n as f32;
-        let dq: Vec<f32> = td
-            .iter()
-            .zip(&b.weights)
-            .map(|(d, w)| 2.0 * d * w / n as f32)
-            .collect();
+        let (loss, td, dq) = weighted_td(q, &y, &b.weights);
         if sc.critic_grads.is_empty() {
             sc.critic_grads = self.critic.zero_grads();
         }

@@ -176,6 +176,11 @@ pub const PARALLEL_ELEMENTS: usize = 1 << 16;
 /// See [`PARALLEL_ELEMENTS`].
 const ELEMENT_CHUNK: usize = 1 << 14;
 
+/// Whether an element-wise update of `len` weights is split over the pool's threads.
+fn split_elementwise(len: usize) -> bool {
+    len >= PARALLEL_ELEMENTS && rayon::current_num_threads() > 1
+}
+
 /// `target ← σ·online + (1 − σ)·target`, element by element (Eq. 14's soft update), on every
 /// thread of the pool for big buffers ([`PARALLEL_ELEMENTS`]); the same bits either way.
 pub fn soft_update(target: &mut [f32], online: &[f32], sigma: f64) {
@@ -185,7 +190,7 @@ pub fn soft_update(target: &mut [f32], online: &[f32], sigma: f64) {
             *t = o * s + *t * k;
         }
     };
-    if target.len() >= PARALLEL_ELEMENTS && rayon::current_num_threads() > 1 {
+    if split_elementwise(target.len()) {
         target
             .par_chunks_mut(ELEMENT_CHUNK)
             .zip(online.par_chunks(ELEMENT_CHUNK))
@@ -358,8 +363,8 @@ impl HostMlp {
     /// only (`[rows, cols.len()]`), with `dout = ∂L/∂output`, and no parameter gradient: a
     /// frozen critic's `∂Q/∂A` in the actor losses of DDPG (Eq. 17) and SAC, where the
     /// action is the last columns of the critic's input. Its first layer's product is then
-    /// `∂Z W[cols]ᵀ` instead of `∂Z Wᵀ`, and no `∂W` is formed: at Table-2 size a quarter of
-    /// SAC's arithmetic.
+    /// `∂Z W[cols]ᵀ` instead of `∂Z Wᵀ`, and no `∂W` is formed: at Table-2 size a fifth of a
+    /// SAC update's arithmetic.
     pub fn input_gradient(&self, tape: &mut Tape, dout: &[f32], cols: Range<usize>) -> Vec<f32> {
         assert!(cols.end <= self.input_dim(), "columns outside the input");
         self.backward_impl(tape, dout, None, Some(cols));
@@ -519,7 +524,7 @@ impl HostAdam {
             .zip(&mut self.m)
             .zip(&mut self.v)
         {
-            if p.len() >= PARALLEL_ELEMENTS && rayon::current_num_threads() > 1 {
+            if split_elementwise(p.len()) {
                 // Element by element, so the same bits in any split.
                 p.par_chunks_mut(ELEMENT_CHUNK)
                     .zip(g.par_chunks(ELEMENT_CHUNK))

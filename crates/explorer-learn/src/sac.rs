@@ -22,7 +22,7 @@ use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json,
 };
-use crate::ddpg::{adam_step, concat_rows, soft_update_host};
+use crate::ddpg::{adam_step, concat_rows, soft_update_host, weighted_td};
 use crate::dist::{LOG_STD_MAX, LOG_STD_MIN};
 use crate::host::{HostAdam, HostMlp, Tape, tanh};
 use crate::nn::{Activation, Init};
@@ -299,18 +299,8 @@ impl Sac {
         let mut td_first = Vec::new();
         for k in 0..2 {
             let q = self.critics[k].forward(&sc.input, n, &mut sc.critics[k]);
-            let td: Vec<f32> = q.iter().zip(&y).map(|(q, y)| q - y).collect();
-            loss += td
-                .iter()
-                .zip(&b.weights)
-                .map(|(d, w)| d * d * w)
-                .sum::<f32>()
-                / n as f32;
-            let dq: Vec<f32> = td
-                .iter()
-                .zip(&b.weights)
-                .map(|(d, w)| 2.0 * d * w / n as f32)
-                .collect();
+            let (critic_loss, td, dq) = weighted_td(q, &y, &b.weights);
+            loss += critic_loss;
             if sc.critic_grads[k].is_empty() {
                 sc.critic_grads[k] = self.critics[k].zero_grads();
             }
