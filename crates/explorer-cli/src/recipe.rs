@@ -8,8 +8,9 @@ use explorer_protocol::recipe::RecipeOptions;
 /// one left out takes the recipe's value.
 #[derive(Args, Clone, Debug, Default)]
 pub struct RecipeArgs {
-    /// Hyper-parameter preset: paper (Table 2) or fast (ours, for 2 cores). Default: the
-    /// recipe's (fast).
+    /// Hyper-parameter preset: paper (Table 2), fast (ours, for 2 cores) or standard
+    /// (Stable-Baselines3's PPO structure for ppo-clip and ppo-kl; fast for the others).
+    /// Default: the recipe's (ours: fast; paper: standard).
     #[arg(long)]
     pub preset: Option<String>,
     /// Observation blocks, e.g. `paper` (pos,vel,target) or a comma-separated list of pos,

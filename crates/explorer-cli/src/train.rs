@@ -50,6 +50,12 @@ pub struct TrainArgs {
     /// Training episodes in total (the paper trains 7,500; default: the recipe's).
     #[arg(long)]
     episodes: Option<u64>,
+    /// A budget of environment steps for the run: training stops at the first episode
+    /// boundary at or after it, even before --episodes (for comparisons at equal samples,
+    /// e.g. with Stable-Baselines3's `total_timesteps`). On --resume a larger budget extends
+    /// the run.
+    #[arg(long)]
+    max_steps: Option<u64>,
     /// Run seed (networks, sampling, noise and the episodes).
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -257,6 +263,11 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if args.episodes == Some(0) {
         return Err(usage("--episodes must be at least 1"));
     }
+    if args.max_steps == Some(0) {
+        return Err(usage(
+            "--max-steps must be at least 1 environment step (leave it out for no budget)",
+        ));
+    }
     let recipe = Recipe::of(args.recipe.parse()?);
     if !args.resume {
         clear_run_folder(&args.out, args.overwrite)?;
@@ -273,6 +284,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
         if let Some(e) = args.episodes {
             stored.episodes = e;
+        }
+        if args.max_steps.is_some() {
+            stored.max_steps = args.max_steps;
         }
         stored
     } else {
@@ -297,6 +311,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
             preset,
             seed: args.seed,
             episodes: args.episodes.unwrap_or(recipe.episodes),
+            max_steps: args.max_steps,
             checkpoint_every: args.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: grid_model.is_some(),
@@ -340,6 +355,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         resume: args.resume,
         stop_after: None,
         time_limit_s: args.max_minutes.map(|m| m * 60.0),
+        max_steps: run.max_steps,
     };
 
     let bar = ProgressBar::new(run.episodes);

@@ -68,6 +68,8 @@ fn ppo_with_a_gru_under_the_papers_protocol_matches_its_record() {
         &[
             "--recipe",
             "paper",
+            "--preset",
+            "fast",
             "--episodes",
             "6",
             "--set",

@@ -215,6 +215,7 @@ pub fn bench_training(
         resume: false,
         stop_after: None,
         time_limit_s: None,
+        max_steps: None,
     };
     trainer::train(&mut family, &opts, &mut |_| {})?;
     opts.episodes = 1 + episodes;
@@ -288,6 +289,7 @@ pub fn bench_on_policy(
                 resume: false,
                 stop_after: None,
                 time_limit_s: None,
+                max_steps: None,
             };
             let make = |_slot: usize| Ok(DummyEnv::new(obs_dim));
             let s = crate::session::train(&make, cfg, &opts, &mut |_| {})?;

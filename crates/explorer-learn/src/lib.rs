@@ -18,7 +18,8 @@
 //! clipping, soft update), [`dist`] (tanh and Gaussian heads), [`replay`] (memory,
 //! bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings, the
 //! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian policy,
-//! GAE, trajectories), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`trainer`] (the one training
+//! GAE, trajectories), [`rollout`] (the on-policy rollout buffer: segments, cuts,
+//! bootstrapping), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`trainer`] (the one training
 //! loop and its `Learner` trait), [`offpolicy`] (the replay learners' family), [`run_folder`]
 //! (metrics, counters, settings, atomic writes), [`eval`] (frozen-policy evaluation),
 //! [`checkpoint`] (files), [`preset`] (named settings), [`game`]
@@ -46,6 +47,7 @@ pub mod optim;
 pub mod ppo;
 pub mod preset;
 pub mod replay;
+pub mod rollout;
 pub mod run_folder;
 pub mod sac;
 pub mod session;

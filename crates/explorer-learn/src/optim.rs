@@ -249,15 +249,26 @@ fn rmsprop_update(p: &mut [f32], g: &[f32], v: &mut [f32], c: &RmsPropConfig) {
 /// Scales host gradients in place to a global L2 norm of at most `max_norm`; returns the
 /// norm before scaling.
 pub fn clip_host_grad_norm(grads: &mut [Vec<f32>], max_norm: f64) -> f64 {
-    let total = grads
+    clip_joint_grad_norm(&mut [grads], max_norm)
+}
+
+/// Scales the gradients of several networks together to one global L2 norm of at most
+/// `max_norm` (PyTorch's `clip_grad_norm_` over all their parameters: the scale is
+/// `max_norm / (norm + 10⁻⁶)`); returns the norm before scaling.
+pub fn clip_joint_grad_norm(nets: &mut [&mut [Vec<f32>]], max_norm: f64) -> f64 {
+    let total = nets
         .iter()
+        .flat_map(|n| n.iter())
         .flatten()
         .map(|&g| (g as f64) * (g as f64))
         .sum::<f64>()
         .sqrt();
     if total > max_norm {
         let scale = (max_norm / (total + 1e-6)) as f32;
-        grads.iter_mut().flatten().for_each(|g| *g *= scale);
+        nets.iter_mut()
+            .flat_map(|n| n.iter_mut())
+            .flatten()
+            .for_each(|g| *g *= scale);
     }
     total
 }
@@ -386,6 +397,23 @@ mod tests {
         let mut g = vec![vec![3.0f32], vec![4.0]];
         assert!((clip_host_grad_norm(&mut g, 1.0) - 5.0).abs() < 1e-9);
         assert!((g[0][0] - 0.6).abs() < 1e-5 && (g[1][0] - 0.8).abs() < 1e-5);
+    }
+
+    /// One norm over both networks (SB3's one `clip_grad_norm_` over all parameters): 3, 4
+    /// in one and 12 in the other have norm 13, and both are scaled by the same 1/13.
+    #[test]
+    fn clip_joint_grad_norm_scales_both_networks_by_one_factor() {
+        let (mut a, mut b) = (vec![vec![3.0f32, 4.0]], vec![vec![12.0f32]]);
+        let norm = clip_joint_grad_norm(&mut [&mut a, &mut b], 1.0);
+        assert!((norm - 13.0).abs() < 1e-9);
+        let k = 1.0 / (13.0 + 1e-6);
+        for (g, want) in [(a[0][0], 3.0), (a[0][1], 4.0), (b[0][0], 12.0)] {
+            assert!((f64::from(g) - want * k).abs() < 1e-6, "{g}");
+        }
+        // Under the limit nothing changes.
+        let (mut a, mut b) = (vec![vec![0.3f32]], vec![vec![0.4f32]]);
+        clip_joint_grad_norm(&mut [&mut a, &mut b], 1.0);
+        assert_eq!((a[0][0], b[0][0]), (0.3, 0.4));
     }
 
     #[test]

@@ -75,6 +75,25 @@ pub enum Preset {
     Paper,
     /// Our settings for learning quickly on 2 cores.
     Fast,
+    /// The structure and settings of the implementation RL users know, Stable-Baselines3's
+    /// defaults, where we have built it: PPO (CLIP) and PPO (KL) ([`PpoConfig::standard`]:
+    /// fixed-length rollouts over 8 environments, one Adam and one gradient clip over both
+    /// networks; hidden layers of 128, measured better than SB3's 64). The other learners
+    /// have no such twin yet and take their `fast` preset.
+    ///
+    /// [`PpoConfig::standard`]: crate::ppo::PpoConfig::standard
+    Standard,
+}
+
+impl Preset {
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Paper => "paper",
+            Preset::Fast => "fast",
+            Preset::Standard => "standard",
+        }
+    }
 }
 
 impl std::str::FromStr for Preset {
@@ -83,9 +102,10 @@ impl std::str::FromStr for Preset {
         match s {
             "paper" => Ok(Preset::Paper),
             "fast" => Ok(Preset::Fast),
+            "standard" => Ok(Preset::Standard),
             _ => Err(LearnError::config(
                 "preset",
-                format!("unknown preset `{s}` (paper, fast)"),
+                format!("unknown preset `{s}` (paper, fast, standard)"),
             )),
         }
     }
@@ -112,15 +132,17 @@ impl AlgoConfig {
     pub fn preset(algo: Algo, preset: Preset) -> Self {
         match (algo, preset) {
             (Algo::Ddpg, Preset::Paper) => AlgoConfig::Ddpg(DdpgConfig::paper()),
-            (Algo::Ddpg, Preset::Fast) => AlgoConfig::Ddpg(DdpgConfig::fast()),
+            (Algo::Ddpg, Preset::Fast | Preset::Standard) => AlgoConfig::Ddpg(DdpgConfig::fast()),
             (Algo::Sac, Preset::Paper) => AlgoConfig::Sac(SacConfig::paper()),
-            (Algo::Sac, Preset::Fast) => AlgoConfig::Sac(SacConfig::fast()),
+            (Algo::Sac, Preset::Fast | Preset::Standard) => AlgoConfig::Sac(SacConfig::fast()),
             (Algo::PpoKl, Preset::Paper) => AlgoConfig::PpoKl(PpoKlConfig::paper()),
             (Algo::PpoKl, Preset::Fast) => AlgoConfig::PpoKl(PpoKlConfig::fast()),
+            (Algo::PpoKl, Preset::Standard) => AlgoConfig::PpoKl(PpoKlConfig::standard()),
             (Algo::PpoClip, Preset::Paper) => AlgoConfig::PpoClip(PpoClipConfig::paper()),
             (Algo::PpoClip, Preset::Fast) => AlgoConfig::PpoClip(PpoClipConfig::fast()),
+            (Algo::PpoClip, Preset::Standard) => AlgoConfig::PpoClip(PpoClipConfig::standard()),
             (Algo::A3c, Preset::Paper) => AlgoConfig::A3c(A3cConfig::paper()),
-            (Algo::A3c, Preset::Fast) => AlgoConfig::A3c(A3cConfig::fast()),
+            (Algo::A3c, Preset::Fast | Preset::Standard) => AlgoConfig::A3c(A3cConfig::fast()),
         }
     }
 
@@ -170,6 +192,20 @@ impl AlgoConfig {
             AlgoConfig::PpoKl(c) => Some(&mut c.ppo.common),
             AlgoConfig::PpoClip(c) => Some(&mut c.ppo.common),
             AlgoConfig::A3c(c) => Some(&mut c.common),
+            _ => None,
+        }
+    }
+
+    /// The PPO settings of either variant and its objective (`None` for the others).
+    pub fn ppo(&self) -> Option<(&crate::ppo::PpoConfig, crate::ppo::Objective)> {
+        match self {
+            AlgoConfig::PpoKl(c) => Some((&c.ppo, crate::ppo::Objective::Kl(c.penalty))),
+            AlgoConfig::PpoClip(c) => Some((
+                &c.ppo,
+                crate::ppo::Objective::Clip {
+                    epsilon: c.clip_epsilon,
+                },
+            )),
             _ => None,
         }
     }

@@ -18,7 +18,7 @@ use crate::common::{Agent, stream_rng, streams};
 use crate::env::Environment;
 use crate::eval::{EvalSummary, evaluate_agent};
 use crate::offpolicy::OffPolicy;
-use crate::ppo::{Objective, Ppo, PpoRun};
+use crate::ppo::{Ppo, PpoRolloutRun, PpoRun};
 use crate::preset::AlgoConfig;
 use crate::run_folder::{
     CHECKPOINT_DIR, EpisodeRow, load_agent_from, trained_episodes, write_atomic,
@@ -53,17 +53,15 @@ pub fn train<E: Environment + Send>(
             let mut family = OffPolicy::new(env, agent.as_mut(), common);
             trainer::train(&mut family, opts, on_episode)
         }
-        AlgoConfig::PpoKl(c) => {
-            let objective = Objective::Kl(c.penalty);
-            let mut family = PpoRun::new(make_env, &c.ppo, objective, opts.seed)?;
-            trainer::train(&mut family, opts, on_episode)
-        }
-        AlgoConfig::PpoClip(c) => {
-            let objective = Objective::Clip {
-                epsilon: c.clip_epsilon,
-            };
-            let mut family = PpoRun::new(make_env, &c.ppo, objective, opts.seed)?;
-            trainer::train(&mut family, opts, on_episode)
+        AlgoConfig::PpoKl(_) | AlgoConfig::PpoClip(_) => {
+            let (cfg, objective) = learn.ppo().expect("a PPO variant");
+            if cfg.rollout_steps.is_some() {
+                let mut family = PpoRolloutRun::new(make_env, cfg, objective, opts.seed)?;
+                trainer::train(&mut family, opts, on_episode)
+            } else {
+                let mut family = PpoRun::new(make_env, cfg, objective, opts.seed)?;
+                trainer::train(&mut family, opts, on_episode)
+            }
         }
         AlgoConfig::A3c(c) => {
             let mut family = A3cRun::new(make_env, c, opts.seed)?;
@@ -157,9 +155,15 @@ pub fn train_validated<E: Environment + Send>(
         };
         let s = train(make_env, learn, &seg, on_episode)?;
         let finished = s.episodes;
+        let budget_spent = opts.max_steps.is_some_and(|max| s.total_steps >= max);
         summary = Some(s);
         if finished < target {
-            break; // stopped by the time limit or stop_after
+            // Stopped by the time limit or stop_after, or at the end of the step budget,
+            // which ends the run: its last checkpoint is validated too.
+            if budget_spent && finished > log.validated {
+                log.validate(finished, make_env, learn, &opts.out, validation)?;
+            }
+            break;
         }
         done = finished;
     }
@@ -300,22 +304,10 @@ fn fresh_agent(
     let rng = stream_rng(0, streams::LEARNER);
     let agent: Box<dyn Agent> = match learn {
         AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => learn.build(obs_dim, act_dim, rng)?,
-        AlgoConfig::PpoKl(c) => Box::new(Ppo::new(
-            c.ppo.clone(),
-            Objective::Kl(c.penalty),
-            obs_dim,
-            act_dim,
-            rng,
-        )?),
-        AlgoConfig::PpoClip(c) => Box::new(Ppo::new(
-            c.ppo.clone(),
-            Objective::Clip {
-                epsilon: c.clip_epsilon,
-            },
-            obs_dim,
-            act_dim,
-            rng,
-        )?),
+        AlgoConfig::PpoKl(_) | AlgoConfig::PpoClip(_) => {
+            let (cfg, objective) = learn.ppo().expect("a PPO variant");
+            Box::new(Ppo::new(cfg.clone(), objective, obs_dim, act_dim, rng)?)
+        }
         AlgoConfig::A3c(c) => Box::new(A3c::new(c.clone(), obs_dim, act_dim, rng)?),
     };
     Ok(agent)

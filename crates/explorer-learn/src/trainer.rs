@@ -44,6 +44,11 @@ pub struct TrainOptions {
     /// stops at once and drops the episodes still running, which a resumed run replays
     /// identically.
     pub time_limit_s: Option<f64>,
+    /// The run's budget of environment steps (`--max-steps`, for comparisons at equal
+    /// samples): training stops at the first episode boundary at or after it, as it stops
+    /// at the time limit (checkpointed; a resumed run with a larger budget continues).
+    /// `None`: no step budget.
+    pub max_steps: Option<u64>,
 }
 
 /// What a finished (or stopped) training session returns.
@@ -64,6 +69,12 @@ pub trait Learner {
     /// What a finished episode carries back to the learner once its row is written (PPO:
     /// its trajectory, for the batch; `()` for the others).
     type Episode;
+
+    /// Whether a resumed run replays, identically, the episodes this learner handed back
+    /// but the trainer did not write (PPO's: nothing of theirs is learned before their
+    /// rows are written). The step budget is exact for such learners. DDPG, SAC and A3C
+    /// learn inside an episode; they keep the default, `false`.
+    const REPLAYS_UNWRITTEN: bool = false;
 
     /// Plays training episodes `episodes`, handing each finished one to [`Run::finished`].
     /// It may stop early once [`Run::time_up`]; the episodes it has not handed back are
@@ -111,6 +122,8 @@ pub struct Run<'a, T> {
     opts: &'a TrainOptions,
     waiting: BTreeMap<u64, Finished<T>>,
     on_episode: &'a mut dyn FnMut(&EpisodeRow),
+    /// [`Learner::REPLAYS_UNWRITTEN`] of the learner playing.
+    strict_budget: bool,
 }
 
 impl<T> Run<'_, T> {
@@ -134,19 +147,45 @@ impl<T> Run<'_, T> {
         self.log.state.total_steps
     }
 
-    /// Whether this session has used up its time limit.
+    /// Whether this session has used up its time limit, or the run its step budget
+    /// ([`TrainOptions::max_steps`]).
     pub fn time_up(&self) -> bool {
         self.opts
             .time_limit_s
             .is_some_and(|limit| self.log.session_s() >= limit)
+            || self.steps_spent()
+    }
+
+    /// How far the run has come, in `[0, 1]`: the share of its episodes written, or of its
+    /// step budget used, whichever is larger (the learning-rate schedules' clock).
+    pub fn progress(&self) -> f64 {
+        let by_episodes = self.next_row() as f64 / self.episodes().max(1) as f64;
+        let by_steps = self
+            .opts
+            .max_steps
+            .map_or(0.0, |max| self.total_steps() as f64 / max.max(1) as f64);
+        by_episodes.max(by_steps).min(1.0)
+    }
+
+    /// Whether the rows written so far have used up the run's step budget. For a learner
+    /// that replays the episodes it handed back unwritten ([`Learner::REPLAYS_UNWRITTEN`]) no
+    /// row is written after that, so the budget ends the run at the first episode boundary
+    /// at or after it; the others write the episodes they had in flight.
+    pub fn steps_spent(&self) -> bool {
+        self.opts
+            .max_steps
+            .is_some_and(|max| self.log.state.total_steps >= max)
     }
 
     /// Takes a finished episode; writes the rows that are now due, in episode order, and
-    /// returns their payloads in that order.
+    /// returns their payloads in that order. Once the step budget is spent, nothing more is
+    /// written.
     pub fn finished(&mut self, episode: Finished<T>) -> Result<Vec<T>, LearnError> {
         self.waiting.insert(episode.episode, episode);
         let mut written = Vec::new();
-        while let Some(f) = self.waiting.remove(&self.log.state.episode) {
+        while !(self.strict_budget && self.steps_spent())
+            && let Some(f) = self.waiting.remove(&self.log.state.episode)
+        {
             let row = self.log.write(f.report, f.steps, f.updates, f.stats)?;
             (self.on_episode)(&row);
             written.push(f.payload);
@@ -179,6 +218,7 @@ pub fn train<L: Learner>(
         opts,
         waiting: BTreeMap::new(),
         on_episode,
+        strict_budget: L::REPLAYS_UNWRITTEN,
     };
     let session_end = opts
         .stop_after

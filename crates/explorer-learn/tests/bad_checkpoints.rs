@@ -41,6 +41,7 @@ fn options(out: &Path, episodes: u64, resume: bool) -> TrainOptions {
         resume,
         stop_after: None,
         time_limit_s: None,
+        max_steps: None,
     }
 }
 

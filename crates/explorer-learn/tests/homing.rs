@@ -24,13 +24,18 @@ fn homing() -> GameConfig {
     }
 }
 
-/// Training episodes (about 45–90 s each on one core), or `HOMING_EPISODES`.
-fn episodes(algo: Algo) -> u64 {
-    let default = match algo {
-        Algo::Sac => 100,
-        Algo::Ddpg => 200,
-        Algo::PpoClip | Algo::PpoKl => 2000,
-        Algo::A3c => 1500,
+/// Training episodes (about 45–90 s each on one core), or `HOMING_EPISODES`. The
+/// `standard` PPO (SB3's structure: 16,384 steps per update, one gradient clip over both
+/// networks) learns homing more slowly per sample than the `fast` one: 22.5 % of the test
+/// games after 4,000 episodes (1.4 M steps), against 13 % for `fast` after 2,000 and 0 % for
+/// `standard` after 2,000 (seed 3, docs/RESULTS.md).
+fn episodes(algo: Algo, preset: Preset) -> u64 {
+    let default = match (algo, preset) {
+        (Algo::Sac, _) => 100,
+        (Algo::Ddpg, _) => 200,
+        (Algo::PpoClip | Algo::PpoKl, Preset::Standard) => 4000,
+        (Algo::PpoClip | Algo::PpoKl, _) => 2000,
+        (Algo::A3c, _) => 1500,
     };
     std::env::var("HOMING_EPISODES")
         .ok()
@@ -38,22 +43,31 @@ fn episodes(algo: Algo) -> u64 {
         .unwrap_or(default)
 }
 
-fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
-    let mut cfg = AlgoConfig::preset(algo, Preset::Fast);
+fn learn(algo: Algo, preset: Preset) -> (EvalSummary, EvalSummary) {
+    let mut cfg = AlgoConfig::preset(algo, preset);
+    if preset == Preset::Standard {
+        // SB3's own 64-unit networks: a third of the preset's training time.
+        *cfg.hidden_mut() = vec![64, 64];
+    }
     if let AlgoConfig::A3c(a) = &mut cfg {
         a.workers = 1;
     }
     let mut env = GameEnv::new(&homing()).unwrap();
     let random = EvalSummary::of(&eval::evaluate_random(&mut env, 200, 77).unwrap());
-    let out = std::env::temp_dir().join(format!("explorer-homing-{}-{algo}", std::process::id()));
+    let out = std::env::temp_dir().join(format!(
+        "explorer-homing-{}-{algo}-{}",
+        std::process::id(),
+        preset.name()
+    ));
     let opts = TrainOptions {
-        episodes: episodes(algo),
+        episodes: episodes(algo, preset),
         seed: 3,
         checkpoint_every: 0,
         out: out.clone(),
         resume: false,
         stop_after: None,
         time_limit_s: None,
+        max_steps: None,
     };
     let side = LearnerSide {
         win_bonus: 200.0,
@@ -93,10 +107,15 @@ fn learn(algo: Algo) -> (EvalSummary, EvalSummary) {
 }
 
 fn check(algo: Algo) {
-    let (trained, random) = learn(algo);
+    check_preset(algo, Preset::Fast);
+}
+
+fn check_preset(algo: Algo, preset: Preset) {
+    let (trained, random) = learn(algo, preset);
     assert!(
         trained.wr >= 5.0 * random.wr.max(0.005),
-        "{algo} {trained:?} vs Random {random:?}"
+        "{algo} ({}) {trained:?} vs Random {random:?}",
+        preset.name()
     );
 }
 
@@ -113,6 +132,13 @@ fn ddpg_learns_homing() {
 #[test]
 fn ppo_clip_learns_homing() {
     check(Algo::PpoClip);
+}
+
+/// Stable-Baselines3's structure and settings (fixed-length rollouts over 8 environments, one
+/// Adam and one gradient clip over both networks, SB3's 64-unit networks).
+#[test]
+fn ppo_clip_standard_learns_homing() {
+    check_preset(Algo::PpoClip, Preset::Standard);
 }
 
 #[test]

@@ -25,7 +25,21 @@ fn learners() -> Vec<(String, AlgoConfig)> {
     p.recurrent = Some(8);
     p.sequence_length = 4;
     out.push(("ppo-clip-gru".into(), gru));
+    out.push(("ppo-clip-standard".into(), standard()));
     out
+}
+
+/// SB3's structure at toy sizes: 4 environments × rollouts of 24 steps (episodes of 50 steps
+/// are cut and bootstrapped), minibatches of 16, one Adam and one clip over both networks.
+fn standard() -> AlgoConfig {
+    let mut c = AlgoConfig::preset(Algo::PpoClip, Preset::Standard);
+    let p = c.ppo_mut().unwrap();
+    p.rollout_steps = Some(24);
+    p.envs = 4;
+    p.minibatch_size = Some(16);
+    p.actor_epochs = 4;
+    p.critic_epochs = 4;
+    c
 }
 
 fn config(algo: Algo, workers: usize) -> AlgoConfig {
@@ -53,6 +67,7 @@ fn options(out: &Path, episodes: u64) -> TrainOptions {
         resume: false,
         stop_after: None,
         time_limit_s: None,
+        max_steps: None,
     }
 }
 
@@ -126,8 +141,12 @@ fn same_seed_same_csv_and_resume_matches() {
 #[test]
 fn time_limited_sessions_resume_exactly() {
     const EPISODES: u64 = 400;
-    for algo in [Algo::PpoClip, Algo::A3c] {
-        let cfg = config(algo, 1);
+    let cases = [
+        ("ppo-clip", config(Algo::PpoClip, 1)),
+        ("a3c", config(Algo::A3c, 1)),
+        ("ppo-clip-standard", standard()),
+    ];
+    for (algo, cfg) in cases {
         let (a, c) = (dir(&format!("{algo}-tl-a")), dir(&format!("{algo}-tl-c")));
         for d in [&a, &c] {
             let _ = std::fs::remove_dir_all(d);
@@ -149,6 +168,62 @@ fn time_limited_sessions_resume_exactly() {
         assert!(sessions > 1, "{algo}: the time limit never hit");
         assert_eq!(csv_without_wall(&a), csv_without_wall(&c), "{algo}");
         for d in [a, c] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+/// A step budget stops the run at the first episode boundary at or after it, for every
+/// family; a resumed run with a larger budget equals one trained with it from the start.
+#[test]
+fn a_step_budget_stops_at_the_first_episode_boundary_after_it() {
+    let mut cases = vec![("ppo-clip-standard".to_string(), standard())];
+    cases.extend(
+        [Algo::PpoClip, Algo::A3c]
+            .iter()
+            .map(|&a| (a.to_string(), config(a, 1))),
+    );
+    for (name, cfg) in cases {
+        let (a, b) = (
+            dir(&format!("{name}-budget-a")),
+            dir(&format!("{name}-budget-b")),
+        );
+        for d in [&a, &b] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+        let budget = |out: &Path, max: u64, resume: bool| TrainOptions {
+            max_steps: Some(max),
+            resume,
+            ..options(out, 1000)
+        };
+        let done = train(&cfg, &budget(&a, 1000, false));
+        let csv = csv_without_wall(&a);
+        let totals: Vec<u64> = csv
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(7).unwrap().parse().unwrap())
+            .collect();
+        assert_eq!(totals.len() as u64, done, "{name}");
+        // PPO replays what it did not write: the budget is exact. A3C's worker may have the
+        // next episode in flight (learned from as it plays), and then writes it.
+        let crossed = totals
+            .iter()
+            .position(|&t| t >= 1000)
+            .expect("the budget is reached");
+        let after = totals.len() - 1 - crossed;
+        assert!(
+            crossed > 0 && after <= usize::from(name == "a3c"),
+            "{name}: {after} rows after the budget ({totals:?})"
+        );
+        // Extended on resume, the same as a run with the larger budget throughout.
+        train(&cfg, &budget(&b, 400, false));
+        train(&cfg, &budget(&b, 1000, true));
+        assert_eq!(
+            csv_without_wall(&b),
+            csv,
+            "{name}: resumed with a larger budget"
+        );
+        for d in [a, b] {
             let _ = std::fs::remove_dir_all(d);
         }
     }

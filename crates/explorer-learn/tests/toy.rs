@@ -60,6 +60,7 @@ fn run(
         resume,
         stop_after,
         time_limit_s: None,
+        max_steps: None,
     };
     trainer::with_threads(1, || {
         let common = cfg.off_policy().unwrap();

@@ -345,6 +345,7 @@ impl Learner<'_> {
             resume,
             stop_after: None,
             time_limit_s,
+            max_steps: None,
         };
         // The run folder reads like one of `explorer train`: `explorer eval --run`,
         // `render|watch --policy CELL/run` open the cell's trained agent.
@@ -355,6 +356,7 @@ impl Learner<'_> {
             preset: spec.preset,
             seed: self.seed,
             episodes: spec.train,
+            max_steps: None,
             checkpoint_every: opts.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: false,

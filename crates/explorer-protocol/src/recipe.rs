@@ -7,8 +7,9 @@
 //! - `ours` (the default of `explorer train`): our best recipe, measured in docs/RESULTS.md.
 //! - `paper` (the default of `explorer experiment`): the paper's protocol — every cycle is a
 //!   decision, the paper's 9-value observation `S_t(pre)` (Eq. 8), the game's reward alone,
-//!   7,500 training episodes — with our `fast` hyper-parameters (`--preset paper` gives
-//!   Table 2's).
+//!   7,500 training episodes — with the `standard` preset: Stable-Baselines3's PPO structure
+//!   for PPO (CLIP) and PPO (KL), our `fast` settings for the learners without a standard
+//!   twin yet (`--preset paper` gives Table 2's).
 
 use crate::{ProtocolError, Result};
 use explorer_learn::decision::DecisionConfig;
@@ -121,7 +122,7 @@ impl Recipe {
             RecipeName::Paper => Self {
                 name,
                 algo: Algo::PpoClip,
-                preset: Preset::Fast,
+                preset: Preset::Standard,
                 obs: "paper",
                 search_bonus: 0.0,
                 win_bonus: 0.0,

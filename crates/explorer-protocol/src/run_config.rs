@@ -24,6 +24,10 @@ pub struct RunConfig {
     pub seed: u64,
     /// Training episodes.
     pub episodes: u64,
+    /// The run's budget of environment steps (`explorer train --max-steps`): training
+    /// stops at the first episode boundary at or after it (none: the episodes alone).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_steps: Option<u64>,
     /// Checkpoint interval in episodes.
     pub checkpoint_every: u64,
     /// The `explorer` version that wrote the file.

@@ -3,10 +3,13 @@
 //! checkpoint and of the kept policy — compared with one written before the learners' loops
 //! were redesigned. A redesign that keeps behaviour keeps every line.
 //!
-//! `EXPLORER_BLESS=1 cargo test --release --test NAME` rewrites the files (only for a change
-//! of behaviour that is meant, said in the commit). Floating-point results depend on the
-//! matrix kernels the CPU selects, so a file records the CPU features it was made with, and
-//! a machine with others skips the comparison, saying why.
+//! `EXPLORER_BLESS=1 cargo test --release --test NAME` rewrites this machine's files (only for
+//! a change of behaviour that is meant, said in the commit). Floating-point results depend on
+//! the matrix kernels the CPU selects, so each CPU kind has its own record,
+//! `tests/golden/{name}.{kind}.txt` (`avx512`, `avx2`, `base`), which begins with the CPU
+//! features it was made with; a machine of a kind with no record skips the comparison,
+//! saying why. A meant change of behaviour re-records the kind at hand and deletes the
+//! records of the kinds it could not run on.
 
 #![allow(dead_code)]
 
@@ -17,6 +20,21 @@ use std::path::{Path, PathBuf};
 /// The folder of the recorded fingerprints.
 pub fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
+}
+
+/// The kind of CPU, as far as the matrix kernels are concerned: `avx512`, `avx2` or `base`.
+fn cpu_kind() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            return "avx512";
+        }
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            return "avx2";
+        }
+    }
+    "base"
 }
 
 /// The CPU features that choose the matrix kernels.
@@ -116,18 +134,25 @@ pub fn experiment_fingerprint(dir: &Path) -> String {
     out
 }
 
-/// Compares `got` with the recorded `tests/golden/{name}.txt` (or records it with
-/// `EXPLORER_BLESS=1`), naming the first line that differs.
+/// Compares `got` with this CPU kind's record `tests/golden/{name}.{kind}.txt` (or records
+/// it with `EXPLORER_BLESS=1`), naming the first line that differs.
 pub fn check(name: &str, got: &str) {
-    let path = golden_dir().join(format!("{name}.txt"));
+    let path = golden_dir().join(format!("{name}.{}.txt", cpu_kind()));
     let got = format!("{}\n{got}", cpu_line());
     if std::env::var_os("EXPLORER_BLESS").is_some() {
         std::fs::create_dir_all(golden_dir()).unwrap();
         std::fs::write(&path, &got).unwrap();
         return;
     }
-    let want = std::fs::read_to_string(&path)
-        .unwrap_or_else(|e| panic!("{}: {e} (record it with EXPLORER_BLESS=1)", path.display()));
+    let Ok(want) = std::fs::read_to_string(&path) else {
+        eprintln!(
+            "skipped the comparison: no record {} for this CPU kind (`{}`); record it with \
+             EXPLORER_BLESS=1",
+            path.display(),
+            cpu_line()
+        );
+        return;
+    };
     let cpu = want.lines().next().unwrap_or_default();
     if cpu != cpu_line() {
         eprintln!(

@@ -6,9 +6,12 @@
 //! One iteration, in the paper's order:
 //! 1. **rollout** — the current policy `π_old` plays a batch of `episodes_per_batch` whole
 //!    training episodes, side by side in as many environments (one batched forward pass per
-//!    step);
-//! 2. **advantages** — `Â_t` by GAE over the batch (λ = 1: Eq. 15), truncations bootstrapped
-//!    from their final observation, wins not; optionally normalised over the batch;
+//!    step); or, with `rollout_steps` (Stable-Baselines3's and CleanRL's structure, module
+//!    `rollouts`), `envs` environments play on across updates and each batch is their next
+//!    `rollout_steps` steps, episodes cut at its end;
+//! 2. **advantages** — `Â_t` by GAE over the batch (λ = 1: Eq. 15), truncations and cuts
+//!    bootstrapped from the value of the next observation, wins not
+//!    ([`crate::rollout`]); optionally normalised over the batch or each minibatch;
 //! 3. **policy loss** — `actor_epochs` passes (Table 2: 10) maximising Eq. 18
 //!    `E[r_t(θ) Â_t − β KL[π_old ‖ π_θ]]` or Eq. 19
 //!    `E[min(r_t(θ) Â_t, clip(r_t(θ), 1 − ε, 1 + ε) Â_t)]`, `r_t = π_θ(A_t|S_t) / π_old(A_t|S_t)`,
@@ -19,7 +22,9 @@
 //!
 //! Steps 3 and 4 touch disjoint networks, so they run side by side (`rayon::join`, when the
 //! pool has two threads) from their own generators: the result is the same with one thread
-//! or two.
+//! or two. With `joint_update` (Stable-Baselines3's update) they run together instead: each
+//! minibatch makes one step of the policy loss plus `value_coef` × the value loss, through one
+//! gradient-norm clip over both networks.
 //!
 //! Each pass runs over the batch in shuffled minibatches, or as one full-batch step when
 //! `minibatch_size` is `None`; with `target_kl` the policy passes stop once the batch's
@@ -27,11 +32,14 @@
 //! `sequence_length` steps from the states its networks had there (`batch`).
 //!
 //! Code map: this file holds the settings, the objectives and the update; `batch` lays a
-//! batch out for minibatches; `train` is the training loop and its checkpoints.
+//! batch out for minibatches; `train` is the whole-episode family and its checkpoints,
+//! `rollouts` the fixed-length one.
 
 mod batch;
+mod rollouts;
 mod train;
 
+pub use rollouts::PpoRolloutRun;
 pub use train::{PpoRun, bench};
 
 use crate::LearnError;
@@ -41,7 +49,7 @@ use crate::gru::{RecurrentMlp, RecurrentTape};
 use crate::host::{HostAdam, take_shaped};
 use crate::nn::Activation;
 use crate::onpolicy::{OnPolicyConfig, Trajectory, clip_action, gae, sample_action};
-use crate::optim::{AdamConfig, clip_host_grad_norm};
+use crate::optim::{AdamConfig, clip_host_grad_norm, clip_joint_grad_norm};
 use batch::{
     Chunk, ChunkBatch, EpisodePass, chunk_states, chunks, episode_pass, episode_rows, minibatches,
 };
@@ -128,10 +136,39 @@ pub struct PpoConfig {
     /// (Stable-Baselines3's and CleanRL's way). Default off.
     #[serde(default)]
     pub normalize_per_minibatch: bool,
+    /// Fixed-length rollouts (Stable-Baselines3's and CleanRL's `n_steps`): each update
+    /// trains on this many steps of each of `envs` environments, which play on across
+    /// updates; an episode cut at a rollout's end is bootstrapped from the value of the next
+    /// observation, as a time-limit truncation is from its final one (module `rollout`).
+    /// `None` (the default): batches of `episodes_per_batch` whole episodes.
+    #[serde(default)]
+    pub rollout_steps: Option<usize>,
+    /// Environments playing side by side with `rollout_steps` (SB3: 8).
+    #[serde(default = "default_envs")]
+    pub envs: usize,
+    /// Stable-Baselines3's and CleanRL's update: every minibatch makes one gradient step of
+    /// the policy loss plus `value_coef` × the value loss on the same rows, through one
+    /// gradient-norm clip over both networks (`max_grad_norm`) and one Adam step over both
+    /// (the two networks' Adam states step together, which is one Adam: it acts element by
+    /// element). `actor_epochs` passes; `critic_epochs` must equal it. Default off: the
+    /// policy and the value passes run apart, each network clipped on its own.
+    #[serde(default)]
+    pub joint_update: bool,
+    /// Adam's ε (PyTorch's default 10⁻⁸; SB3's PPO and CleanRL use 10⁻⁵).
+    #[serde(default = "default_adam_eps")]
+    pub adam_eps: f64,
 }
 
 fn default_sequence_length() -> usize {
     16
+}
+
+fn default_envs() -> usize {
+    8
+}
+
+fn default_adam_eps() -> f64 {
+    1e-8
 }
 
 impl PpoConfig {
@@ -166,6 +203,10 @@ impl PpoConfig {
             recurrent: None,
             sequence_length: default_sequence_length(),
             normalize_per_minibatch: false,
+            rollout_steps: None,
+            envs: default_envs(),
+            joint_update: false,
+            adam_eps: default_adam_eps(),
         }
     }
 
@@ -201,6 +242,48 @@ impl PpoConfig {
             recurrent: None,
             sequence_length: default_sequence_length(),
             normalize_per_minibatch: false,
+            rollout_steps: None,
+            envs: default_envs(),
+            joint_update: false,
+            adam_eps: default_adam_eps(),
+        }
+    }
+
+    /// The `standard` preset: Stable-Baselines3's `PPO("MlpPolicy")`, the structure RL
+    /// users know (CleanRL's `ppo_continuous_action` is the same but for its observation and
+    /// reward normalisation and its annealed step size; `../shared/notes/ppo-reference.md`):
+    /// 8 environments × rollouts of 2,048 steps, 10 epochs of minibatches of 64, one Adam
+    /// (3×10⁻⁴, ε = 10⁻⁵) over both networks through one gradient-norm clip of 0.5, value
+    /// loss × 0.5, γ = 0.99, λ = 0.95, advantages normalised per minibatch, tanh networks
+    /// with orthogonal initialisation (gains √2, 0.01 on the policy mean, 1 on the value), σ
+    /// starting at 1, no entropy bonus, no observation normalisation, no KL stop.
+    ///
+    /// One setting differs from SB3's defaults, measured on validation games under the
+    /// paper's protocol (docs/DECISIONS.md): two hidden layers of 128, not 64 (mean WR
+    /// 66.8 % against 55.1 % over four seeds). `--set hidden=[64,64]` gives SB3's defaults
+    /// exactly.
+    pub fn standard() -> Self {
+        let fast = Self::fast();
+        Self {
+            common: OnPolicyConfig {
+                hidden: vec![128, 128],
+                value_coef: 0.5,
+                ..fast.common
+            },
+            normalize_per_minibatch: true,
+            rollout_steps: Some(2048),
+            envs: 8,
+            joint_update: true,
+            adam_eps: 1e-5,
+            ..fast
+        }
+    }
+
+    /// Adam with step size `lr` and this config's ε.
+    fn adam(&self, lr: f64) -> AdamConfig {
+        AdamConfig {
+            eps: self.adam_eps,
+            ..AdamConfig::with_lr(lr)
         }
     }
 
@@ -235,6 +318,33 @@ impl PpoConfig {
         if self.sequence_length == 0 {
             return bad("sequence_length", "must be at least 1");
         }
+        if let Some(n) = self.rollout_steps {
+            if n == 0 || n > 1 << 20 {
+                return bad(
+                    "rollout_steps",
+                    "steps per environment per rollout, 1 to 1,048,576 (or null: whole episodes)",
+                );
+            }
+            if self.envs == 0 || self.envs > 4096 {
+                return bad("envs", "environments side by side, 1 to 4096");
+            }
+            if self.recurrent.is_some() {
+                return bad(
+                    "rollout_steps",
+                    "fixed-length rollouts are for feed-forward learners: a recurrent one \
+                     (`recurrent`) trains on whole episodes (set rollout_steps=null)",
+                );
+            }
+        }
+        if self.joint_update && self.critic_epochs != self.actor_epochs {
+            return bad(
+                "critic_epochs",
+                "must equal actor_epochs with joint_update (one pass trains both networks)",
+            );
+        }
+        if !(self.adam_eps.is_finite() && self.adam_eps > 0.0 && self.adam_eps < 1.0) {
+            return bad("adam_eps", "Adam's ε must lie in (0, 1), e.g. 1e-8 or 1e-5");
+        }
         Ok(())
     }
 }
@@ -266,6 +376,15 @@ impl PpoKlConfig {
     pub fn fast() -> Self {
         Self {
             ppo: PpoConfig::fast(),
+            ..Self::paper()
+        }
+    }
+
+    /// The `standard` preset: [`PpoConfig::standard`] (SB3's PPO has no KL variant; its
+    /// structure with Eq. 18's penalty), β adaptive from 0.5 towards 0.01.
+    pub fn standard() -> Self {
+        Self {
+            ppo: PpoConfig::standard(),
             ..Self::paper()
         }
     }
@@ -314,6 +433,15 @@ impl PpoClipConfig {
     pub fn fast() -> Self {
         Self {
             ppo: PpoConfig::fast(),
+            clip_epsilon: 0.2,
+        }
+    }
+
+    /// The `standard` preset: Stable-Baselines3's PPO defaults ([`PpoConfig::standard`]),
+    /// ε = 0.2.
+    pub fn standard() -> Self {
+        Self {
+            ppo: PpoConfig::standard(),
             clip_epsilon: 0.2,
         }
     }
@@ -471,12 +599,12 @@ impl Ppo {
         let mut actor_params: Vec<Vec<f32>> = actor_net.zero_grads();
         actor_params.push(log_std.clone());
         let actor = Actor {
-            opt: HostAdam::new(AdamConfig::with_lr(c.actor_lr), &actor_params),
+            opt: HostAdam::new(cfg.adam(c.actor_lr), &actor_params),
             net: actor_net,
             log_std,
         };
         let critic = Critic {
-            opt: HostAdam::new(AdamConfig::with_lr(c.critic_lr), &critic_net.zero_grads()),
+            opt: HostAdam::new(cfg.adam(c.critic_lr), &critic_net.zero_grads()),
             net: critic_net,
         };
         let beta = match objective {
@@ -531,14 +659,18 @@ impl Ppo {
             1.0
         };
         let data = self.prepare(batch);
-        let mut critic_rng = ChaCha8Rng::seed_from_u64(self.rng.next_u64());
-        let (objective, beta) = (self.objective, self.beta);
-        let (cfg, actor, critic, rng) =
-            (&self.cfg, &mut self.actor, &mut self.critic, &mut self.rng);
-        let ((actor_loss, actor_steps), critic_loss) = rayon::join(
-            || actor.train(cfg, objective, beta, &data, lr_frac, rng),
-            || critic.train(cfg, &data, lr_frac, &mut critic_rng),
-        );
+        let ((actor_loss, actor_steps), critic_loss) = if self.cfg.joint_update {
+            self.train_joint(&data, lr_frac)
+        } else {
+            let mut critic_rng = ChaCha8Rng::seed_from_u64(self.rng.next_u64());
+            let (objective, beta) = (self.objective, self.beta);
+            let (cfg, actor, critic, rng) =
+                (&self.cfg, &mut self.actor, &mut self.critic, &mut self.rng);
+            rayon::join(
+                || actor.train(cfg, objective, beta, &data, lr_frac, rng),
+                || critic.train(cfg, &data, lr_frac, &mut critic_rng),
+            )
+        };
         if let Objective::Kl(KlPenalty::Adaptive { target, .. }) = self.objective {
             let kl = self.actor.batch_kl(&data);
             self.beta = adapt_beta(self.beta, kl, target);
@@ -557,6 +689,50 @@ impl Ppo {
             alpha: self.beta,
         };
         self.last
+    }
+
+    /// Steps 3 and 4 together (`joint_update`, Stable-Baselines3's and CleanRL's update):
+    /// `actor_epochs` passes over the batch in minibatches, each one gradient step of the
+    /// policy loss plus `value_coef` × the value loss on the same rows, both networks'
+    /// gradients clipped to one global norm, one Adam step over both. Returns the mean
+    /// policy loss with the steps taken, and the mean value loss.
+    fn train_joint(&mut self, data: &BatchData, lr_frac: f64) -> ((f64, u64), f64) {
+        let (objective, beta) = (self.objective, self.beta);
+        let (cfg, actor, critic, rng) =
+            (&self.cfg, &mut self.actor, &mut self.critic, &mut self.rng);
+        let (actor_lr, critic_lr) = (
+            cfg.common.actor_lr * lr_frac,
+            cfg.common.critic_lr * lr_frac,
+        );
+        let (mut actor_tape, mut critic_tape) =
+            (RecurrentTape::default(), RecurrentTape::default());
+        let (mut actor_grads, mut critic_grads) = (actor.zero_grads(), critic.net.zero_grads());
+        let (mut actor_loss, mut critic_loss, mut steps) = (0.0, 0.0, 0u64);
+        for _ in 0..cfg.actor_epochs {
+            for mb in minibatches(cfg, &data.chunks, rng) {
+                actor_loss += actor.gradient(
+                    cfg,
+                    objective,
+                    beta,
+                    data,
+                    &mb,
+                    &mut actor_tape,
+                    &mut actor_grads,
+                );
+                critic_loss += critic.gradient(cfg, data, &mb, &mut critic_tape, &mut critic_grads);
+                if let Some(max) = cfg.common.max_grad_norm {
+                    clip_joint_grad_norm(&mut [&mut actor_grads, &mut critic_grads], max);
+                }
+                actor.step(&actor_grads, actor_lr);
+                critic.step(&critic_grads, critic_lr);
+                steps += 1;
+            }
+            if cfg.target_kl.is_some_and(|t| actor.batch_kl(data) > t) {
+                break;
+            }
+        }
+        let n = steps.max(1) as f64;
+        ((actor_loss / n, steps), critic_loss / n)
     }
 
     /// Step 2 and the old policy: the batch laid out for minibatches, `(Â, R)` by GAE from
@@ -675,43 +851,17 @@ impl Actor {
         lr_frac: f64,
         rng: &mut ChaCha8Rng,
     ) -> (f64, u64) {
-        let (ad, od) = (self.log_std.len(), data.obs_dim);
-        let (hd, lr) = (self.net.state_dim(), cfg.common.actor_lr * lr_frac);
+        let lr = cfg.common.actor_lr * lr_frac;
         let mut tape = RecurrentTape::default();
-        let mut grads = self.net.zero_grads();
-        grads.push(vec![0.0; ad]);
+        let mut grads = self.zero_grads();
         let (mut loss_sum, mut steps) = (0.0, 0u64);
         for _ in 0..cfg.actor_epochs {
             for mb in minibatches(cfg, &data.chunks, rng) {
-                let cb = ChunkBatch::of(&mb);
-                let x = cb.gather(&data.obs, od);
-                let h0 = chunk_states(&data.actor_states, hd, &mb);
-                let out = self.net.forward(&x, &h0, cb.steps, cb.chunks, &mut tape);
-                let mean = cb.compact(out, ad);
-                let rows: Vec<usize> = cb.rows.iter().map(|&(_, r)| r).collect();
-                let loss = self.policy_loss(
-                    objective,
-                    beta,
-                    cfg.common.entropy_coef,
-                    &mean,
-                    &gather(&rows, &data.actions, ad),
-                    &gather(&rows, &data.old_mean, ad),
-                    &data.old_log_std,
-                    &rows.iter().map(|&r| data.old_logp[r]).collect::<Vec<_>>(),
-                    &minibatch_advantages(cfg, &rows, &data.adv),
-                );
-                loss_sum += loss.loss;
-                let last = grads.len() - 1;
-                let (net, tail) = grads.split_at_mut(last);
-                self.net
-                    .backward(&mut tape, &cb.scatter(&loss.d_mean, ad), net);
-                tail[0].copy_from_slice(&loss.d_log_std);
+                loss_sum += self.gradient(cfg, objective, beta, data, &mb, &mut tape, &mut grads);
                 if let Some(max) = cfg.common.max_grad_norm {
                     clip_host_grad_norm(&mut grads, max);
                 }
-                let mut params = self.net.params_mut();
-                params.push(&mut self.log_std);
-                self.opt.step_with_lr(&mut params, &grads, lr);
+                self.step(&grads, lr);
                 steps += 1;
             }
             if cfg.target_kl.is_some_and(|t| self.batch_kl(data) > t) {
@@ -719,6 +869,58 @@ impl Actor {
             }
         }
         (loss_sum / steps.max(1) as f64, steps)
+    }
+
+    /// Zero gradients of the mean network's parameters, then `log σ`.
+    fn zero_grads(&self) -> Vec<Vec<f32>> {
+        let mut grads = self.net.zero_grads();
+        grads.push(vec![0.0; self.log_std.len()]);
+        grads
+    }
+
+    /// The policy loss (Eq. 18 or 19) of minibatch `mb` and its gradient, written into
+    /// `grads` (the mean network's parameters, then `log σ`); returns the loss.
+    #[allow(clippy::too_many_arguments)]
+    fn gradient(
+        &self,
+        cfg: &PpoConfig,
+        objective: Objective,
+        beta: f64,
+        data: &BatchData,
+        mb: &[Chunk],
+        tape: &mut RecurrentTape,
+        grads: &mut [Vec<f32>],
+    ) -> f64 {
+        let (ad, od, hd) = (self.log_std.len(), data.obs_dim, self.net.state_dim());
+        let cb = ChunkBatch::of(mb);
+        let x = cb.gather(&data.obs, od);
+        let h0 = chunk_states(&data.actor_states, hd, mb);
+        let out = self.net.forward(&x, &h0, cb.steps, cb.chunks, tape);
+        let mean = cb.compact(out, ad);
+        let rows: Vec<usize> = cb.rows.iter().map(|&(_, r)| r).collect();
+        let loss = self.policy_loss(
+            objective,
+            beta,
+            cfg.common.entropy_coef,
+            &mean,
+            &gather(&rows, &data.actions, ad),
+            &gather(&rows, &data.old_mean, ad),
+            &data.old_log_std,
+            &rows.iter().map(|&r| data.old_logp[r]).collect::<Vec<_>>(),
+            &minibatch_advantages(cfg, &rows, &data.adv),
+        );
+        let last = grads.len() - 1;
+        let (net, tail) = grads.split_at_mut(last);
+        self.net.backward(tape, &cb.scatter(&loss.d_mean, ad), net);
+        tail[0].copy_from_slice(&loss.d_log_std);
+        loss.loss
+    }
+
+    /// One Adam step of the mean network and `log σ` along `grads`, step size `lr`.
+    fn step(&mut self, grads: &[Vec<f32>], lr: f64) {
+        let mut params = self.net.params_mut();
+        params.push(&mut self.log_std);
+        self.opt.step_with_lr(&mut params, grads, lr);
     }
 
     /// Step 3 on one minibatch of `m` rows with policy means `mean`: the loss
@@ -828,42 +1030,55 @@ impl Critic {
         lr_frac: f64,
         rng: &mut ChaCha8Rng,
     ) -> f64 {
-        let od = data.obs_dim;
-        let (hd, lr, vc) = (
-            self.net.state_dim(),
-            cfg.common.critic_lr * lr_frac,
-            cfg.common.value_coef,
-        );
+        let lr = cfg.common.critic_lr * lr_frac;
         let mut tape = RecurrentTape::default();
         let mut grads = self.net.zero_grads();
         let (mut loss_sum, mut steps) = (0.0, 0u64);
         for _ in 0..cfg.critic_epochs {
             for mb in minibatches(cfg, &data.chunks, rng) {
-                let cb = ChunkBatch::of(&mb);
-                let x = cb.gather(&data.obs, od);
-                let h0 = chunk_states(&data.critic_states, hd, &mb);
-                let out = self.net.forward(&x, &h0, cb.steps, cb.chunks, &mut tape);
-                let v = cb.compact(out, 1);
-                let m = v.len();
-                let mut dv = vec![0.0f32; m];
-                let mut loss = 0.0;
-                for (j, &(_, r)) in cb.rows.iter().enumerate() {
-                    let e = f64::from(v[j]) - data.returns[r];
-                    loss += e * e;
-                    dv[j] = (2.0 * vc * e / m as f64) as f32;
-                }
-                loss_sum += vc * loss / m as f64;
-                self.net
-                    .backward(&mut tape, &cb.scatter(&dv, 1), &mut grads);
+                loss_sum += self.gradient(cfg, data, &mb, &mut tape, &mut grads);
                 if let Some(max) = cfg.common.max_grad_norm {
                     clip_host_grad_norm(&mut grads, max);
                 }
-                let mut params = self.net.params_mut();
-                self.opt.step_with_lr(&mut params, &grads, lr);
+                self.step(&grads, lr);
                 steps += 1;
             }
         }
         loss_sum / steps.max(1) as f64
+    }
+
+    /// The value loss `value_coef · mean (R − V)²` of minibatch `mb` and its gradient,
+    /// written into `grads`; returns the loss.
+    fn gradient(
+        &self,
+        cfg: &PpoConfig,
+        data: &BatchData,
+        mb: &[Chunk],
+        tape: &mut RecurrentTape,
+        grads: &mut [Vec<f32>],
+    ) -> f64 {
+        let (od, hd, vc) = (data.obs_dim, self.net.state_dim(), cfg.common.value_coef);
+        let cb = ChunkBatch::of(mb);
+        let x = cb.gather(&data.obs, od);
+        let h0 = chunk_states(&data.critic_states, hd, mb);
+        let out = self.net.forward(&x, &h0, cb.steps, cb.chunks, tape);
+        let v = cb.compact(out, 1);
+        let m = v.len();
+        let mut dv = vec![0.0f32; m];
+        let mut loss = 0.0;
+        for (j, &(_, r)) in cb.rows.iter().enumerate() {
+            let e = f64::from(v[j]) - data.returns[r];
+            loss += e * e;
+            dv[j] = (2.0 * vc * e / m as f64) as f32;
+        }
+        self.net.backward(tape, &cb.scatter(&dv, 1), grads);
+        vc * loss / m as f64
+    }
+
+    /// One Adam step of the value network along `grads`, step size `lr`.
+    fn step(&mut self, grads: &[Vec<f32>], lr: f64) {
+        let mut params = self.net.params_mut();
+        self.opt.step_with_lr(&mut params, grads, lr);
     }
 }
 
@@ -950,11 +1165,11 @@ impl Agent for Ppo {
         self.actor.net.load(t, "actor")?;
         self.actor.log_std = take_shaped(t, "actor.log_std", &[1, self.act_dim])?;
         let (names, shapes) = self.actor_layout();
-        let cfg = AdamConfig::with_lr(c.actor_lr);
+        let cfg = self.cfg.adam(c.actor_lr);
         self.actor.opt = HostAdam::load(cfg, s.adam_steps[0], t, "actor", &names, &shapes)?;
         self.critic.net.load(t, "critic")?;
         let (names, shapes) = self.critic.net.layout();
-        let cfg = AdamConfig::with_lr(c.critic_lr);
+        let cfg = self.cfg.adam(c.critic_lr);
         self.critic.opt = HostAdam::load(cfg, s.adam_steps[1], t, "critic", &names, &shapes)?;
         self.rng = rng_from_json(&s.rng)?;
         self.beta = s.beta;

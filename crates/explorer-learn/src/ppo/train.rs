@@ -8,6 +8,7 @@ use crate::checkpoint::TensorMap;
 use crate::common::{Agent, derive_seed};
 use crate::env::Environment;
 use crate::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
+use crate::rollout::{load_segments, save_segments};
 use crate::trainer::{Finished, Learner, Run, episode_report};
 use rand_chacha::ChaCha8Rng;
 use std::ops::Range;
@@ -108,6 +109,7 @@ impl<E: Environment> PpoRun<E> {
 
 impl<E: Environment> Learner for PpoRun<E> {
     type Episode = Trajectory;
+    const REPLAYS_UNWRITTEN: bool = true;
 
     fn play(
         &mut self,
@@ -125,14 +127,15 @@ impl<E: Environment> Learner for PpoRun<E> {
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
         let agent = self.ppo.save(t);
-        let pending = save_pending(t, &self.pending, self.ppo.obs_dim, self.ppo.act_dim);
+        let (od, ad) = (self.ppo.obs_dim, self.ppo.act_dim);
+        let pending = save_segments(t, "pending", &self.pending, od, ad);
         serde_json::json!({ "agent": agent, "pending": pending })
     }
 
     fn restore(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
         self.ppo.load(t, &state["agent"])?;
         let (od, ad) = (self.ppo.obs_dim, self.ppo.act_dim);
-        self.pending = load_pending(t, &state["pending"], od, ad)?;
+        self.pending = load_segments(t, &state["pending"], "pending", od, ad)?;
         Ok(())
     }
 
@@ -142,7 +145,7 @@ impl<E: Environment> Learner for PpoRun<E> {
 }
 
 /// A fresh learner for environments like `envs` (networks drawn from stream 0 of `seed`).
-fn learner_for<E: Environment>(
+pub(super) fn learner_for<E: Environment>(
     envs: &[E],
     cfg: &PpoConfig,
     objective: Objective,
@@ -254,116 +257,4 @@ pub fn bench<E: Environment>(
         samples as f64 / update_s,
         samples,
     ))
-}
-
-/// One finished episode of an unfinished batch in `state.json` (`pending`); its steps are
-/// rows of the `pending.*` tensors.
-#[derive(serde::Serialize, serde::Deserialize)]
-struct PendingEpisode {
-    episode: u64,
-    steps: usize,
-    terminated: bool,
-    report: crate::env::EpisodeSummary,
-}
-
-/// Stores the finished episodes of an unfinished batch as `pending.*` tensors plus JSON.
-pub(crate) fn save_pending(
-    t: &mut TensorMap,
-    pending: &[Trajectory],
-    obs_dim: usize,
-    act_dim: usize,
-) -> serde_json::Value {
-    let steps: usize = pending.iter().map(Trajectory::len).sum();
-    let cat = |f: fn(&Trajectory) -> &[f32]| -> Vec<f32> {
-        pending.iter().flat_map(|p| f(p).iter().copied()).collect()
-    };
-    t.insert("pending.obs", vec![steps, obs_dim], cat(|p| &p.obs));
-    t.insert("pending.actions", vec![steps, act_dim], cat(|p| &p.actions));
-    t.insert("pending.rewards", vec![steps], cat(|p| &p.rewards));
-    t.insert(
-        "pending.final_obs",
-        vec![pending.len(), obs_dim],
-        cat(|p| &p.final_obs),
-    );
-    let list: Vec<PendingEpisode> = pending
-        .iter()
-        .map(|p| PendingEpisode {
-            episode: p.episode,
-            steps: p.len(),
-            terminated: p.terminated,
-            report: p.report,
-        })
-        .collect();
-    serde_json::to_value(list).expect("pending episodes serialise")
-}
-
-/// Inverse of [`save_pending`], checking every tensor's shape against the episodes' steps.
-pub(crate) fn load_pending(
-    t: &mut TensorMap,
-    json: &serde_json::Value,
-    obs_dim: usize,
-    act_dim: usize,
-) -> Result<Vec<Trajectory>, LearnError> {
-    let list: Vec<PendingEpisode> = serde_json::from_value(json.clone())
-        .map_err(|e| LearnError::Checkpoint(format!("state.json `pending`: {e}")))?;
-    let steps: usize = list.iter().map(|p| p.steps).sum();
-    let obs = t.take_shaped("pending.obs", &[steps, obs_dim])?;
-    let actions = t.take_shaped("pending.actions", &[steps, act_dim])?;
-    let rewards = t.take_shaped("pending.rewards", &[steps])?;
-    let finals = t.take_shaped("pending.final_obs", &[list.len(), obs_dim])?;
-    let mut out = Vec::with_capacity(list.len());
-    let mut at = 0;
-    for (i, p) in list.into_iter().enumerate() {
-        let len = p.steps;
-        out.push(Trajectory {
-            episode: p.episode,
-            obs: obs[at * obs_dim..(at + len) * obs_dim].to_vec(),
-            actions: actions[at * act_dim..(at + len) * act_dim].to_vec(),
-            rewards: rewards[at..at + len].to_vec(),
-            terminated: p.terminated,
-            final_obs: finals[i * obs_dim..(i + 1) * obs_dim].to_vec(),
-            report: p.report,
-        });
-        at += len;
-    }
-    Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::env::EpisodeSummary;
-
-    #[test]
-    fn pending_episodes_round_trip() {
-        let rep = EpisodeSummary {
-            outcome: crate::env::Outcome::Win,
-            steps: 2,
-            episode_return: 1.25,
-            mean_accumulated_reward: 0.1,
-            bha: 0.3,
-            facing_angle: 0.4,
-            steps_in_range: 0,
-            min_distance: 0.0,
-        };
-        let a = Trajectory {
-            episode: 8,
-            obs: vec![1.0, 2.0, 3.0, 4.0],
-            actions: vec![0.5, -0.5],
-            rewards: vec![0.1, 0.2],
-            terminated: true,
-            final_obs: vec![5.0, 6.0],
-            report: rep,
-        };
-        let b = Trajectory {
-            episode: 9,
-            terminated: false,
-            ..a.clone()
-        };
-        let mut t = TensorMap::default();
-        let json = save_pending(&mut t, &[a.clone(), b.clone()], 2, 1);
-        let json: serde_json::Value =
-            serde_json::from_str(&serde_json::to_string(&json).unwrap()).unwrap();
-        assert_eq!(load_pending(&mut t, &json, 2, 1).unwrap(), vec![a, b]);
-    }
 }

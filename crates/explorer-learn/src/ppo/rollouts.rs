@@ -1,0 +1,297 @@
+//! PPO with fixed-length rollouts, as Stable-Baselines3 and CleanRL structure it
+//! (`rollout_steps`): `envs` environments play on across updates; every `rollout_steps` steps
+//! of each, the [`RolloutBuffer`]'s segments — episodes cut at the rollout's end and
+//! bootstrapped there — make one update.
+//!
+//! Episode numbering keeps the trainer's contract: an environment that finishes an episode
+//! resets at once with the next unplayed training episode `e` (the game seeded
+//! `derive_seed(seed, e)`, exploration from `e`'s own generator), the environments taking
+//! them in slot order at each step. Rows are handed to the trainer in episode order; an
+//! episode that ends before an earlier one is held until that one is written.
+//!
+//! A checkpoint falls between two steps, usually inside a rollout and inside every
+//! environment's episode. It stores the buffer, the held rows and, for each environment, its
+//! episode, its generator and the actions sent to the game since the episode's reset; a
+//! resumed run replays those actions from the reset (the game is deterministic given its
+//! seed and actions) and checks that they lead to the stored observation, so it continues
+//! exactly where the uninterrupted run would be.
+
+use super::{Objective, Ppo, PpoConfig};
+use crate::LearnError;
+use crate::checkpoint::TensorMap;
+use crate::common::{Agent, UpdateStats, derive_seed, rng_from_json, rng_to_json};
+use crate::env::{Environment, EpisodeSummary};
+use crate::onpolicy::{clip_action, episode_rng, sample_action};
+use crate::rollout::RolloutBuffer;
+use crate::trainer::{Finished, Learner, Run, episode_report};
+use rand_chacha::ChaCha8Rng;
+use std::collections::BTreeMap;
+use std::ops::Range;
+
+/// An environment's current episode.
+struct Playing {
+    episode: u64,
+    rng: ChaCha8Rng,
+    /// The (clipped) actions sent to the game since the episode's reset, `[steps, act]`.
+    sent: Vec<f32>,
+}
+
+/// A finished episode whose row is not written yet.
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
+struct HeldRow {
+    report: EpisodeSummary,
+    steps: u64,
+    updates: u64,
+    stats: UpdateStats,
+}
+
+/// PPO with fixed-length rollouts as the [`trainer`](crate::trainer) drives it (module docs).
+pub struct PpoRolloutRun<E> {
+    envs: Vec<E>,
+    ppo: Ppo,
+    rollout_steps: usize,
+    buffer: RolloutBuffer,
+    /// Steps of every environment in the current rollout.
+    steps_in_rollout: usize,
+    /// Each environment's episode (empty before the first step of a fresh run).
+    playing: Vec<Playing>,
+    /// The next training episode no environment has started.
+    next_episode: u64,
+    held: BTreeMap<u64, HeldRow>,
+    /// Restored from a checkpoint: the environments replay their episodes before playing on.
+    replay: Option<Vec<Vec<f32>>>,
+}
+
+impl<E: Environment> PpoRolloutRun<E> {
+    /// A fresh learner (networks from stream 0 of `seed`) with `cfg.envs` environments.
+    pub fn new(
+        make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),
+        cfg: &PpoConfig,
+        objective: Objective,
+        seed: u64,
+    ) -> Result<Self, LearnError> {
+        let rollout_steps = cfg.rollout_steps.ok_or_else(|| {
+            LearnError::config("ppo.rollout_steps", "fixed-length rollouts need a length")
+        })?;
+        let envs = (0..cfg.envs).map(make_env).collect::<Result<Vec<E>, _>>()?;
+        let ppo = super::train::learner_for(&envs, cfg, objective, seed)?;
+        Ok(Self {
+            buffer: RolloutBuffer::new(envs.len()),
+            envs,
+            ppo,
+            rollout_steps,
+            steps_in_rollout: 0,
+            playing: Vec::new(),
+            next_episode: 0,
+            held: BTreeMap::new(),
+            replay: None,
+        })
+    }
+
+    /// The trained learner.
+    pub fn into_learner(self) -> Ppo {
+        self.ppo
+    }
+
+    /// Resets environment `s` for the next unplayed episode.
+    fn start_next(&mut self, s: usize, seed: u64) -> Result<Playing, LearnError> {
+        let episode = self.next_episode;
+        self.next_episode += 1;
+        self.envs[s].reset(derive_seed(seed, episode))?;
+        self.buffer.start(s, episode);
+        Ok(Playing {
+            episode,
+            rng: episode_rng(seed, episode),
+            sent: Vec::new(),
+        })
+    }
+
+    /// Replays each environment's episode from its reset after a restore, checking that it
+    /// arrives at the observation the checkpoint stored.
+    fn replay(&mut self, seed: u64, observations: &[Vec<f32>]) -> Result<(), LearnError> {
+        let ad = self.ppo.act_dim;
+        for (s, p) in self.playing.iter().enumerate() {
+            let env = &mut self.envs[s];
+            env.reset(derive_seed(seed, p.episode))?;
+            for a in p.sent.chunks(ad) {
+                if env.step(a)?.done() {
+                    return Err(replay_error(s, p.episode, "ended before its stored steps"));
+                }
+            }
+            if env.observation() != observations[s].as_slice() {
+                return Err(replay_error(s, p.episode, "arrives elsewhere"));
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of every environment with one batched policy evaluation; an update when the
+    /// rollout is full.
+    fn step(&mut self, run: &Run<'_, ()>) -> Result<(), LearnError> {
+        let (k, od, ad) = (self.envs.len(), self.ppo.obs_dim, self.ppo.act_dim);
+        let mut x = Vec::with_capacity(k * od);
+        for env in &self.envs {
+            x.extend_from_slice(env.observation());
+        }
+        let (means, log_std) = self.ppo.policy(x.clone(), k, &mut []);
+        for s in 0..k {
+            let p = &mut self.playing[s];
+            let raw = sample_action(&means[s * ad..(s + 1) * ad], &log_std, &mut p.rng);
+            let sent = clip_action(&raw);
+            let step = self.envs[s].step(&sent)?;
+            p.sent.extend_from_slice(&sent);
+            self.buffer
+                .push(s, &x[s * od..(s + 1) * od], &raw, step.reward);
+            if step.done() {
+                let report = episode_report(&step)?;
+                let final_obs = self.envs[s].observation().to_vec();
+                self.buffer
+                    .end_episode(s, step.terminated, &final_obs, report);
+                let row = HeldRow {
+                    report,
+                    steps: (p.sent.len() / ad) as u64,
+                    updates: self.ppo.updates,
+                    stats: self.ppo.last,
+                };
+                self.held.insert(p.episode, row);
+                self.playing[s] = self.start_next(s, run.seed())?;
+            }
+        }
+        self.steps_in_rollout += 1;
+        if self.steps_in_rollout == self.rollout_steps {
+            for s in 0..k {
+                self.buffer.cut(s, self.envs[s].observation());
+            }
+            let batch = self.buffer.take();
+            self.ppo.update(&batch, run.progress());
+            self.steps_in_rollout = 0;
+        }
+        Ok(())
+    }
+
+    /// Hands the held rows that are due, in episode order, up to (not including) `end`.
+    fn hand_back(&mut self, run: &mut Run<'_, ()>, end: u64) -> Result<(), LearnError> {
+        while run.next_row() < end && !run.steps_spent() {
+            let Some(row) = self.held.remove(&run.next_row()) else {
+                break;
+            };
+            run.finished(Finished {
+                episode: run.next_row(),
+                report: row.report,
+                steps: row.steps,
+                updates: row.updates,
+                stats: row.stats,
+                payload: (),
+            })?;
+        }
+        Ok(())
+    }
+}
+
+fn replay_error(slot: usize, episode: u64, what: &str) -> LearnError {
+    LearnError::Checkpoint(format!(
+        "environment {slot}'s episode {episode} replayed from its reset {what} than the \
+         checkpoint stored: the checkpoint belongs to another game or another version of it"
+    ))
+}
+
+impl<E: Environment> Learner for PpoRolloutRun<E> {
+    type Episode = ();
+    const REPLAYS_UNWRITTEN: bool = true;
+
+    fn play(&mut self, episodes: Range<u64>, run: &mut Run<'_, ()>) -> Result<(), LearnError> {
+        if self.playing.is_empty() {
+            for s in 0..self.envs.len() {
+                let p = self.start_next(s, run.seed())?;
+                self.playing.push(p);
+            }
+        }
+        if let Some(observations) = self.replay.take() {
+            self.replay(run.seed(), &observations)?;
+        }
+        loop {
+            self.hand_back(run, episodes.end)?;
+            if run.next_row() >= episodes.end || run.time_up() {
+                return Ok(());
+            }
+            self.step(run)?;
+        }
+    }
+
+    fn save(&self, t: &mut TensorMap) -> serde_json::Value {
+        let (od, ad) = (self.ppo.obs_dim, self.ppo.act_dim);
+        let agent = self.ppo.save(t);
+        let buffer = self.buffer.save(t, "rollout", od, ad);
+        let mut envs = Vec::new();
+        for (s, p) in self.playing.iter().enumerate() {
+            t.insert(
+                format!("env{s}.sent"),
+                vec![p.sent.len() / ad, ad],
+                p.sent.clone(),
+            );
+            t.insert(
+                format!("env{s}.observation"),
+                vec![1, od],
+                self.envs[s].observation().to_vec(),
+            );
+            envs.push(serde_json::json!({
+                "episode": p.episode,
+                "steps": p.sent.len() / ad,
+                "rng": rng_to_json(&p.rng),
+            }));
+        }
+        let held: Vec<(u64, HeldRow)> = self.held.iter().map(|(&e, &r)| (e, r)).collect();
+        serde_json::json!({
+            "agent": agent,
+            "rollout": buffer,
+            "steps_in_rollout": self.steps_in_rollout,
+            "next_episode": self.next_episode,
+            "envs": envs,
+            "held": held,
+        })
+    }
+
+    fn restore(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
+        let (od, ad, k) = (self.ppo.obs_dim, self.ppo.act_dim, self.envs.len());
+        self.ppo.load(t, &state["agent"])?;
+        self.buffer = RolloutBuffer::load(t, &state["rollout"], "rollout", k, od, ad)?;
+        let bad = |what: &str| LearnError::Checkpoint(format!("state.json `{what}`"));
+        self.steps_in_rollout = state["steps_in_rollout"]
+            .as_u64()
+            .ok_or_else(|| bad("steps_in_rollout"))? as usize;
+        if self.steps_in_rollout >= self.rollout_steps {
+            return Err(bad("steps_in_rollout"));
+        }
+        self.next_episode = state["next_episode"]
+            .as_u64()
+            .ok_or_else(|| bad("next_episode"))?;
+        let envs = state["envs"].as_array().ok_or_else(|| bad("envs"))?;
+        // A checkpoint of a session stopped before its first step has no episodes yet.
+        if !envs.is_empty() && envs.len() != k {
+            return Err(LearnError::Checkpoint(format!(
+                "the checkpoint has {} environments, the settings {k}",
+                envs.len()
+            )));
+        }
+        let (mut playing, mut observations) = (Vec::new(), Vec::new());
+        for (s, e) in envs.iter().enumerate() {
+            let steps = e["steps"].as_u64().ok_or_else(|| bad("envs.steps"))? as usize;
+            playing.push(Playing {
+                episode: e["episode"].as_u64().ok_or_else(|| bad("envs.episode"))?,
+                rng: rng_from_json(&e["rng"])?,
+                sent: t.take_shaped(&format!("env{s}.sent"), &[steps, ad])?,
+            });
+            observations.push(t.take_shaped(&format!("env{s}.observation"), &[1, od])?);
+        }
+        let held: Vec<(u64, HeldRow)> = serde_json::from_value(state["held"].clone())
+            .map_err(|e| LearnError::Checkpoint(format!("state.json `held`: {e}")))?;
+        self.held = held.into_iter().collect();
+        self.replay = (!playing.is_empty()).then_some(observations);
+        self.playing = playing;
+        Ok(())
+    }
+
+    fn updates(&self) -> u64 {
+        self.ppo.updates
+    }
+}
