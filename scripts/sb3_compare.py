@@ -1,57 +1,83 @@
 #!/usr/bin/env python3
-"""Stable-Baselines3's PPO, with its default settings, on our own ``Explorer-v0``: the
-yardstick of issue 13 ("a PPO that learns at least as well per sample as a standard one").
+"""Each of our learners beside its Stable-Baselines3 twin, at equal environment steps, on the
+same test games: the yardstick of issue 22 ("learners as good as the standard
+implementations").
 
-It trains ``PPO("MlpPolicy", env)`` (8 environments, n_steps 2048, batch 64, 10 epochs,
-gamma 0.99, lambda 0.95, lr 3e-4, clip 0.2, tanh 64-64, orthogonal init) for a number of
-environment steps and plays its deterministic policy on fresh test games. Beside it, run our
-``ppo-clip`` on the same game and compare at equal environment steps (``total_steps`` in the
-run's metrics.csv).
+For every seed it trains SB3's learner with its default settings on our ``Explorer-v0``
+(``PPO``: 8 environments, n_steps 2048, batch 64, 10 epochs, tanh 64-64; ``A2C``, ``SAC``,
+``DDPG``, ``TD3``: one environment, SB3's defaults) for ``--steps`` environment steps, and
+with ``--ours`` also trains our twin with ``explorer train --recipe paper --algo ALGO
+--max-steps STEPS`` (the paper's protocol: every cycle, the ``paper`` observation, world
+actions, no bonus). Both frozen, deterministic policies then play the same test games: the
+games of ``explorer eval --seed TEST_SEED`` (the same game seeds, computed here as
+``explorer eval --episodes-csv`` lists them), so the two columns differ only by the learner.
 
     pip install ./crates/explorer-py stable-baselines3
-    python3 scripts/sb3_compare.py --obs paper --steps 2700000 --test 1000 --seed 1
-    python3 scripts/sb3_compare.py --obs pos,vel,goal,track,time --steps 2700000
+    python3 scripts/sb3_compare.py --algo ppo --obs paper --steps 2700000 --seeds 1,2,3 --ours
+    python3 scripts/sb3_compare.py --algo a2c --steps 1000000 --seeds 1,2,3 --ours
+    python3 scripts/sb3_compare.py --algo ppo --sb3-only --seed 1   # SB3 alone, as before
 
-Prints one JSON line: the settings, the training curve (win rate of training episodes per
-block of environment steps), the test WR/TR and the wall time. Test games are seeded from
-``10**6 + seed * 10**4 + j``, disjoint from the training environments' seeds.
+Prints one JSON line per run (``side`` = ``sb3`` or ``ours``): the settings, the training
+curve (win rate of training episodes per block of 100k steps), the test WR/TR, mean steps and
+the wall time; then a table of the means. Runs one after another on one thread each; SB3's
+SAC and DDPG make about 30 steps/s on one core, so give them days (``--save DIR`` keeps each
+finished SB3 run's JSON there, and a rerun skips the runs already saved).
 """
 import argparse
+import csv
 import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
-import gymnasium as gym
 import numpy as np
 
-import explorer_gym  # noqa: F401  (registers Explorer-v0)
+# Our learner beside each SB3 one (A2C is the synchronous form of A3C's loss; PPO (KL) has no
+# SB3 twin and is set beside SB3's PPO).
+OURS = {"ppo": "ppo-clip", "ppo-kl": "ppo-kl", "a2c": "a3c", "sac": "sac", "ddpg": "ddpg",
+        "td3": "td3"}
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--level", type=int, default=0)
-    ap.add_argument("--reward", default="facing")
-    ap.add_argument("--bodies", default="reference")
-    ap.add_argument("--obs", default="paper")
-    ap.add_argument("--decision-interval", type=float, default=None,
-                    help="seconds per decision (the action held in between)")
-    ap.add_argument("--reward-scale", default="cycle", choices=["cycle", "second"])
-    ap.add_argument("--steps", type=int, default=2_700_000, help="environment steps (decisions)")
-    ap.add_argument("--envs", type=int, default=8)
-    ap.add_argument("--test", type=int, default=1000, help="test games")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--threads", type=int, default=1, help="torch threads")
-    args = ap.parse_args()
-
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
-    from stable_baselines3.common.env_util import make_vec_env
-
-    torch.set_num_threads(args.threads)
+def game_kwargs(args):
     kwargs = dict(level=args.level, reward=args.reward, obs=args.obs, bodies=args.bodies)
     if args.decision_interval is not None:
         kwargs.update(decision_interval=args.decision_interval, reward_scale=args.reward_scale)
-    venv = make_vec_env("Explorer-v0", n_envs=args.envs, seed=args.seed, env_kwargs=kwargs)
+    return kwargs
+
+
+def derive_seed(seed, index):
+    """``explorer_learn::common::derive_seed`` (SplitMix64 of ``seed`` and ``index``)."""
+    m = 2**64 - 1
+    z = seed ^ (((index + 1) * 0x9E3779B97F4A7C15) & m)
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & m
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & m
+    return z ^ (z >> 31)
+
+
+def test_seeds(args):
+    """The game seeds of ``explorer eval --seed TEST_SEED``'s first ``--test`` games
+    (``explorer_learn::eval::eval_game_seed``; ``explorer eval --episodes-csv`` lists them)."""
+    salt = 0x5EED_E7A1_0000_0001
+    return [derive_seed(args.test_seed ^ salt, j) for j in range(args.test)]
+
+
+def sb3_run(args, seed, seeds):
+    import gymnasium as gym
+    import torch
+    import stable_baselines3 as sb3
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import explorer_gym  # noqa: F401  (registers Explorer-v0)
+
+    torch.set_num_threads(args.threads)
+    kwargs = game_kwargs(args)
+    learner = {"ppo": sb3.PPO, "ppo-kl": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC,
+               "ddpg": sb3.DDPG, "td3": sb3.TD3}[args.algo]
+    envs = args.envs if args.envs is not None else (8 if args.algo.startswith("ppo") else 1)
+    venv = make_vec_env("Explorer-v0", n_envs=envs, seed=seed, env_kwargs=kwargs)
 
     class Outcomes(BaseCallback):
         """Win rate of the training episodes per block of 100k environment steps."""
@@ -69,16 +95,14 @@ def main():
             return True
 
     cb = Outcomes()
-    model = PPO("MlpPolicy", venv, seed=args.seed, verbose=0)
+    model = learner("MlpPolicy", venv, seed=seed, verbose=0)
     t0 = time.time()
     model.learn(total_timesteps=args.steps, callback=cb)
     train_s = time.time() - t0
-
     env = gym.make("Explorer-v0", **kwargs)
-    outcomes = []
-    steps = []
-    for j in range(args.test):
-        obs, info = env.reset(seed=10**6 + args.seed * 10**4 + j)
+    outcomes, steps = [], []
+    for game_seed in seeds:
+        obs, info = env.reset(seed=game_seed)
         done = False
         while not done:
             action, _ = model.predict(obs, deterministic=True)
@@ -86,16 +110,103 @@ def main():
             done = term or trunc
         outcomes.append(info["outcome"])
         steps.append(info["summary"]["steps"])
-    out = dict(
-        settings=vars(args),
-        curve={str(b * 100_000): round(w / n, 4) for b, (w, n) in sorted(cb.blocks.items())},
-        test_wr=outcomes.count("win") / len(outcomes),
-        test_tr=outcomes.count("track") / len(outcomes),
-        test_mean_steps=float(np.mean(steps)),
-        train_s=round(train_s, 1),
-        steps_per_s=round(args.steps / train_s, 1),
-    )
-    print(json.dumps(out))
+    curve = {str(b * 100_000): round(w / n, 4) for b, (w, n) in sorted(cb.blocks.items())}
+    return dict(side="sb3", learner=learner.__name__, seed=seed, curve=curve,
+                test_wr=outcomes.count("win") / len(outcomes),
+                test_tr=outcomes.count("track") / len(outcomes),
+                test_mean_steps=float(np.mean(steps)), train_s=round(train_s, 1),
+                steps_per_s=round(args.steps / train_s, 1))
+
+
+def ours_run(args, seed, work):
+    run = os.path.join(work, f"ours-{args.algo}-s{seed}")
+    cmd = [args.explorer, "train", "--recipe", "paper", "--algo", OURS[args.algo], "--level",
+           str(args.level), "--reward", args.reward, "--bodies", args.bodies, "--obs", args.obs,
+           "--seed", str(seed), "--episodes", "100000000", "--max-steps", str(args.steps),
+           "--out", run, "--overwrite"]
+    if args.algo == "a2c":
+        cmd += ["--workers", "1"]
+    cmd += args.ours_args.split()
+    t0 = time.time()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    train_s = time.time() - t0
+    out = subprocess.run(
+        [args.explorer, "eval", "--run", run, "--episodes", str(args.test), "--seed",
+         str(args.test_seed), "--json"],
+        check=True, capture_output=True, text=True).stdout
+    r = json.loads(out)
+    blocks, total = {}, 0
+    with open(os.path.join(run, "metrics.csv")) as f:
+        for row in csv.DictReader(f):
+            total = int(row["total_steps"])
+            b = (total - int(row["steps"])) // 100_000
+            w, n = blocks.get(b, (0, 0))
+            blocks[b] = (w + (row["outcome"] == "win"), n + 1)
+    curve = {str(b * 100_000): round(w / n, 4) for b, (w, n) in sorted(blocks.items())}
+    return dict(side="ours", learner=OURS[args.algo], seed=seed, curve=curve,
+                test_wr=r["wr"], test_tr=r["tr"], test_mean_steps=r["mean_steps"],
+                train_s=round(train_s, 1), steps=total, run=run,
+                extra_args=args.ours_args)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--algo", default="ppo", choices=sorted(OURS))
+    ap.add_argument("--level", type=int, default=0)
+    ap.add_argument("--reward", default="facing")
+    ap.add_argument("--bodies", default="reference")
+    ap.add_argument("--obs", default="paper")
+    ap.add_argument("--decision-interval", type=float, default=None,
+                    help="seconds per decision (SB3 side; the action held in between)")
+    ap.add_argument("--reward-scale", default="cycle", choices=["cycle", "second"])
+    ap.add_argument("--steps", type=int, default=2_700_000, help="environment steps (decisions)")
+    ap.add_argument("--envs", type=int, default=None,
+                    help="SB3's environments (default: 8 for PPO, 1 for the others)")
+    ap.add_argument("--test", type=int, default=1000, help="test games")
+    ap.add_argument("--test-seed", type=int, default=1,
+                    help="seed of the test games (explorer eval --seed; default 1, eval's own)")
+    ap.add_argument("--seed", type=int, default=None, help="one seed (or --seeds)")
+    ap.add_argument("--seeds", default="1", help="comma-separated seeds")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads")
+    ap.add_argument("--ours", action="store_true", help="also train and test our twin")
+    ap.add_argument("--sb3-only", action="store_true", help="(the default without --ours)")
+    ap.add_argument("--ours-only", action="store_true", help="our twin alone")
+    ap.add_argument("--ours-args", default="", help="extra options for explorer train")
+    ap.add_argument("--explorer", default=os.path.join("target", "release", "explorer"),
+                    help="the explorer binary")
+    ap.add_argument("--save", default=None, help="folder for each run's JSON (reruns skip)")
+    ap.add_argument("--work", default=None, help="folder for our run folders (default: temp)")
+    args = ap.parse_args()
+    seeds = [args.seed] if args.seed is not None else [int(s) for s in args.seeds.split(",")]
+    if args.algo == "td3" and (args.ours or args.ours_only):
+        sys.exit("our TD3 does not exist yet (issue 26); compare TD3 with --sb3-only")
+    games = test_seeds(args)
+    work = args.work or tempfile.mkdtemp(prefix="sb3-compare-")
+    rows = []
+    sides = (["ours"] if args.ours_only else ["sb3"] + (["ours"] if args.ours else []))
+    for seed in seeds:
+        for side in sides:
+            tag = f"{side}-{args.algo}-{args.obs}-L{args.level}-{args.steps}-s{seed}"
+            saved = os.path.join(args.save, tag + ".json") if args.save else None
+            if saved and os.path.exists(saved):
+                with open(saved) as f:
+                    row = json.load(f)
+            else:
+                row = sb3_run(args, seed, games) if side == "sb3" else ours_run(args, seed, work)
+                row["settings"] = vars(args)
+                if saved:
+                    os.makedirs(args.save, exist_ok=True)
+                    with open(saved + ".tmp", "w") as f:
+                        json.dump(row, f)
+                    os.replace(saved + ".tmp", saved)
+            print(json.dumps(row), flush=True)
+            rows.append(row)
+    for side in sides:
+        got = [r for r in rows if r["side"] == side]
+        wr = [100 * r["test_wr"] for r in got]
+        secs = [r["train_s"] for r in got]
+        print(f"{side:5} {got[0]['learner']:10} WR % " + " / ".join(f"{w:.1f}" for w in wr)
+              + f"  mean {np.mean(wr):.1f}  train s {np.mean(secs):.0f}", file=sys.stderr)
 
 
 if __name__ == "__main__":
