@@ -269,6 +269,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
         ));
     }
     let recipe = Recipe::of(args.recipe.parse()?);
+    // One writer per run folder, from before the first look at it to the end of the run (a
+    // `--resume` of a folder that does not exist fails below without creating it).
+    let _writer = if args.resume && !args.out.is_dir() {
+        None
+    } else {
+        Some(explorer_learn::run_folder::FolderLock::acquire(&args.out)?)
+    };
     if !args.resume {
         clear_run_folder(&args.out, args.overwrite)?;
     }

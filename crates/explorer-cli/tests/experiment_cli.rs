@@ -407,6 +407,21 @@ fn plan_then_single_cells_then_a_report_that_names_the_missing_cells() {
         !dir.join("cells/facing-l0-random-s1").exists(),
         "only the one cell ran"
     );
+    // A cell that another process is writing is refused at once (exit 1), naming the
+    // holder, and left as it was.
+    let busy = dir.join("cells/facing-l0-random-s2");
+    let held = explorer_learn::run_folder::FolderLock::acquire(&busy).unwrap();
+    let o = explorer(&["experiment", "--out", d, "--cell", "facing-l0-random-s2"]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("being written by another process")
+            && err.contains(&format!("pid {}", std::process::id())),
+        "{err}"
+    );
+    assert!(!busy.join("cell.json").exists() && !busy.join("config.json").exists());
+    drop(held);
+    std::fs::remove_dir_all(&busy).unwrap();
     // A key that is not in the plan is refused, naming some that are.
     let o = explorer(&["experiment", "--out", d, "--cell", "facing-l3-dqn-s9"]);
     let err = String::from_utf8_lossy(&o.stderr).to_string();

@@ -369,6 +369,69 @@ fn every_load_fails(dir: &str, extra: Option<&[&str]>, needles: &[&str]) {
 /// the tensor, both shapes and the checkpoint folder — never a panic; NaN weights are refused
 /// by eval and render, naming the file.
 #[test]
+fn a_run_folder_has_one_writer() {
+    // While another process holds the folder, train (fresh, --overwrite or --resume) is
+    // refused at once with exit 1, naming the holder, and writes nothing.
+    let out = run_dir("one-writer");
+    let held = explorer_learn::run_folder::FolderLock::acquire(&out).unwrap();
+    for extra in [&[][..], &["--overwrite"], &["--resume"]] {
+        let o = train("ppo-clip", &out, "3", extra);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(1), "{extra:?}: {err}");
+        assert!(
+            err.contains("being written by another process")
+                && err.contains(&format!("pid {}", std::process::id())),
+            "{err}"
+        );
+        assert!(!out.join("config.json").exists() && !out.join("metrics.csv").exists());
+    }
+    drop(held);
+    // Two trains started together on one new folder, twenty times: exactly one run is
+    // written, whole, and the other is refused (busy, or the folder already holds a run).
+    for round in 0..20 {
+        let out = run_dir(&format!("two-writers-{round}"));
+        let start = || {
+            Command::new(env!("CARGO_BIN_EXE_explorer"))
+                .args([
+                    "train",
+                    "--algo",
+                    "ppo-clip",
+                    "--preset",
+                    "fast",
+                    "--episodes",
+                    "3",
+                ])
+                .args([
+                    "--seed",
+                    "4",
+                    "--threads",
+                    "1",
+                    "--out",
+                    out.to_str().unwrap(),
+                ])
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        };
+        let (a, b) = (start(), start());
+        let codes: Vec<Option<i32>> = [a, b]
+            .into_iter()
+            .map(|c| c.wait_with_output().unwrap().status.code())
+            .collect();
+        let won = codes.iter().filter(|c| **c == Some(0)).count();
+        assert_eq!(won, 1, "round {round}: exit codes {codes:?}");
+        assert!(codes.iter().all(|c| matches!(c, Some(0..=2))), "{codes:?}");
+        let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+        assert_eq!(
+            csv.lines().count(),
+            4,
+            "round {round}: one header and 3 episodes"
+        );
+    }
+}
+
+#[test]
 fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
     for algo in ["ppo-clip", "ddpg"] {
         let out = run_dir(&format!("guard-{algo}"));

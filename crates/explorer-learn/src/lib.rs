@@ -84,6 +84,18 @@ pub enum LearnError {
     /// A worker thread stopped without an error of its own.
     #[error("worker: {0}")]
     Worker(String),
+    /// Another process is writing the folder (it holds the folder's
+    /// [`run_folder::FolderLock`]).
+    #[error(
+        "{dir} is being written by another process ({holder}); wait for it to finish, or \
+         stop it first (its lock is released when it ends, however it ends)"
+    )]
+    Busy {
+        /// The folder.
+        dir: String,
+        /// Who holds it, as its lock file says (`pid N`), or that it did not say yet.
+        holder: String,
+    },
 }
 
 impl LearnError {

@@ -7,6 +7,7 @@
 //! selection, [`crate::session::train_validated`]), and the caller's `config.json`
 //! ([`write_config`]). Every file but the append-only `metrics.csv` is written atomically
 //! (a temporary file, then a rename); `metrics.csv` is repaired on resume (`resume_csv`).
+//! One process at a time writes a folder: it holds the folder's [`FolderLock`].
 
 use crate::LearnError;
 use crate::checkpoint::{self, TensorMap};
@@ -336,6 +337,59 @@ pub(crate) fn resume_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
     write_atomic(path, out.as_bytes())
 }
 
+/// The lock file of a folder that a process is writing (see [`FolderLock`]).
+pub const LOCK_FILE: &str = "writer.lock";
+
+/// The one writer of a run folder or an experiment cell: an exclusive OS advisory lock
+/// (`flock` on Unix, `LockFileEx` on Windows, through [`std::fs::File::try_lock`]) on the
+/// folder's [`LOCK_FILE`], held until the value is dropped. The OS releases it when the
+/// process ends, however it ends, so there is never a stale lock to delete; the file itself
+/// stays and only says who held it last (`pid N`). Readers (`eval`, `report`, `render`) take
+/// no lock: every file but the append-only `metrics.csv` is replaced atomically, and a cut
+/// last CSV row is dropped by its readers.
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: std::fs::File,
+}
+
+impl FolderLock {
+    /// Creates `dir` if need be and takes its lock, or refuses at once with
+    /// [`LearnError::Busy`] naming the folder and the holder's pid.
+    pub fn acquire(dir: &Path) -> Result<FolderLock, LearnError> {
+        std::fs::create_dir_all(dir).map_err(|e| LearnError::io(dir, e))?;
+        let path = dir.join(LOCK_FILE);
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| LearnError::io(&path, e))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let said = std::fs::read_to_string(&path).unwrap_or_default();
+                let said = said.trim();
+                return Err(LearnError::Busy {
+                    dir: dir.display().to_string(),
+                    holder: if said.is_empty() {
+                        "its pid is not written yet".to_string()
+                    } else {
+                        said.to_string()
+                    },
+                });
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(LearnError::io(&path, e)),
+        }
+        let written = file
+            .set_len(0)
+            .and_then(|()| writeln!(file, "pid {}", std::process::id()))
+            .and_then(|()| file.flush());
+        written.map_err(|e| LearnError::io(&path, e))?;
+        Ok(FolderLock { _file: file })
+    }
+}
+
 /// Writes `bytes` to `path` atomically (a temporary file beside it, then a rename), so a kill
 /// leaves the old file or the new one, never a part. The temporary file's name holds the
 /// process id, so processes that share a folder never write the same one.
@@ -403,4 +457,28 @@ pub fn trained_episodes(run: &Path) -> Result<u64, LearnError> {
     Ok(RunState::from_json(&json)
         .map_err(|e| in_checkpoint(&dir, e))?
         .episode)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_has_one_writer_until_its_lock_is_dropped() {
+        let dir = std::env::temp_dir().join(format!("explorer-lock-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let first = FolderLock::acquire(&dir).unwrap();
+        let refused = FolderLock::acquire(&dir).unwrap_err();
+        let message = refused.to_string();
+        assert!(matches!(refused, LearnError::Busy { .. }), "{message}");
+        assert!(
+            message.contains(&format!("pid {}", std::process::id())),
+            "{message}"
+        );
+        assert!(message.contains(&dir.display().to_string()), "{message}");
+        drop(first);
+        let again = FolderLock::acquire(&dir).unwrap();
+        drop(again);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }

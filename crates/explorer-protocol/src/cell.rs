@@ -181,7 +181,12 @@ pub fn run_cell(
         return Ok(CellOutcome::Finished(done));
     }
     let dir = cell_dir(out, cell);
-    std::fs::create_dir_all(&dir).map_err(|e| ProtocolError::io(&dir, e))?;
+    // One writer per cell (its folder holds the cell's files and its run folder); another
+    // process may have finished it while this one looked.
+    let _writer = run_folder::FolderLock::acquire(&dir)?;
+    if let Some(done) = CellSummary::load(out, cell)? {
+        return Ok(CellOutcome::Finished(done));
+    }
     let game = spec.game(cell)?;
     let start = Instant::now();
     let lines = match cell.algo {
