@@ -19,7 +19,7 @@ pub struct BaselineArgs {
     #[arg(long, default_value = "random")]
     policy: String,
     /// Number of episodes (the paper's test set has 2,500).
-    #[arg(long, default_value_t = 2500)]
+    #[arg(long, default_value_t = 2500, value_parser = crate::usage::held_episodes)]
     episodes: u64,
     /// Seed: episode k is played with game seed SEED + k.
     #[arg(long, default_value_t = 1)]

@@ -55,8 +55,10 @@ fn env(args: EnvBenchArgs) -> Result<()> {
         )));
     }
     crate::usage::check_threads("--threads", args.threads)?;
-    if !(args.seconds.is_finite() && args.seconds > 0.0) {
-        return Err(usage("--seconds must be a positive number"));
+    if !(args.seconds.is_finite() && args.seconds > 0.0 && args.seconds <= 86_400.0) {
+        return Err(usage(
+            "--seconds must be a positive number of seconds, at most 86400 (a day)",
+        ));
     }
     let obs = ObsSpec::parse(&args.obs)
         .map_err(|e| usage(format!("--obs {}: {}", args.obs, e.message)))?;

@@ -20,17 +20,17 @@ pub struct BenchLearnArgs {
     #[arg(long, default_value = "paper")]
     preset: String,
     /// Observation width (518 = the paper's grid observation, 9 = `paper`).
-    #[arg(long, default_value_t = 518)]
+    #[arg(long, default_value_t = 518, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     obs_dim: usize,
     /// Override the hidden widths, comma-separated (e.g. `256` or `64,64`).
     #[arg(long)]
     hidden: Option<String>,
     /// Override the batch size (PPO: the minibatch size).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=10_000_000))]
     batch: Option<usize>,
     /// PPO: exactly this many actor and critic passes per batch, without the KL early stop
     /// (for like-for-like comparisons).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     epochs: Option<usize>,
     /// A3C worker threads (default: the preset's, one per core).
     #[arg(long)]
@@ -39,11 +39,11 @@ pub struct BenchLearnArgs {
     #[arg(long, default_value_t = 1)]
     threads: usize,
     /// Gradient updates to time.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = 200, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=10_000_000))]
     updates: usize,
     /// Dummy-environment episodes (400 steps each) to time for steps/s; 0 skips it. PPO:
     /// batches of `episodes_per_batch` episodes; A3C: episodes of a whole run.
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(0..=1_000_000))]
     episodes: u64,
     /// Print one JSON object.
     #[arg(long)]

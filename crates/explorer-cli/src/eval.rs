@@ -22,7 +22,7 @@ pub struct EvalArgs {
     #[arg(long)]
     run: PathBuf,
     /// Test episodes (the paper's test set has 2,500).
-    #[arg(long, default_value_t = 2500)]
+    #[arg(long, default_value_t = 2500, value_parser = crate::usage::held_episodes)]
     episodes: u64,
     /// Seed of the test episodes.
     #[arg(long, default_value_t = 1)]

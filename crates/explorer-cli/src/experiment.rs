@@ -35,10 +35,10 @@ pub struct ExperimentArgs {
     #[arg(long)]
     algos: Option<String>,
     /// Episodes per cell (the paper: 10,000) [default: 10000].
-    #[arg(long)]
+    #[arg(long, value_parser = crate::usage::held_episodes)]
     episodes: Option<u64>,
     /// Of which the first this many train (the paper: 7,500); the rest test [default: 7500].
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=crate::usage::MAX_HELD_EPISODES))]
     train: Option<u64>,
     /// The learners' environment and settings: paper (the paper's protocol: every cycle,
     /// the `paper` observation, no bonus) or ours (our recipe, as `explorer train`'s

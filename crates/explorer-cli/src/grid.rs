@@ -27,7 +27,6 @@ pub const RUN_GRID_MODEL: &str = "grid-model.safetensors";
 pub fn resolve_obs(
     obs: &str,
     grid_model: Option<&Path>,
-    run_dir: &Path,
 ) -> Result<(explorer_game::ObsSpec, Option<GridModel>)> {
     if obs.trim() != "grid" {
         if grid_model.is_some() {
@@ -39,12 +38,16 @@ pub fn resolve_obs(
         usage("--obs grid needs --grid-model FILE (a model of `explorer grid train`)")
     })?;
     let model = load_model(path)?;
-    std::fs::create_dir_all(run_dir)
-        .with_context(|| format!("cannot create {}", run_dir.display()))?;
+    Ok((explorer_game::ObsSpec::kinematics(), Some(model)))
+}
+
+/// Copies the grid model file `path` into the run folder `run_dir` (as [`RUN_GRID_MODEL`]),
+/// so that the run opens without it.
+pub fn copy_grid_model(path: &Path, run_dir: &Path) -> Result<()> {
     let copy = run_dir.join(RUN_GRID_MODEL);
     std::fs::copy(path, &copy)
         .with_context(|| format!("cannot copy {} to {}", path.display(), copy.display()))?;
-    Ok((explorer_game::ObsSpec::kinematics(), Some(model)))
+    Ok(())
 }
 
 /// The grid model of a training run folder, if its observation has the grid block.
@@ -107,10 +110,10 @@ pub struct TrainArgs {
     #[arg(long, conflicts_with = "resume")]
     overwrite: bool,
     /// Trajectories per minibatch.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=10_000))]
     batch: Option<usize>,
     /// Number of place cells N.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     place_cells: Option<usize>,
     /// Place-cell scale σ in normalised box units.
     #[arg(long)]
@@ -139,7 +142,7 @@ pub struct EvalArgs {
     #[arg(long)]
     model: PathBuf,
     /// Held-out trajectories.
-    #[arg(long, default_value_t = 500)]
+    #[arg(long, default_value_t = 500, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     trajectories: usize,
     /// Seed of the held-out trajectories.
     #[arg(long, default_value_t = 1)]
@@ -159,7 +162,7 @@ pub struct MapsArgs {
     #[arg(long)]
     out: PathBuf,
     /// Held-out trajectories the rate maps average over.
-    #[arg(long, default_value_t = 1000)]
+    #[arg(long, default_value_t = 1000, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     trajectories: usize,
     /// Seed of the held-out trajectories.
     #[arg(long, default_value_t = 1)]

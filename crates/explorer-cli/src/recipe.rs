@@ -50,7 +50,7 @@ pub struct RecipeArgs {
     #[arg(long, value_name = "EPISODES")]
     pub validate_every: Option<u64>,
     /// Validation games each time (default: the recipe's, 300).
-    #[arg(long, value_name = "GAMES")]
+    #[arg(long, value_name = "GAMES", value_parser = crate::usage::held_episodes)]
     pub validation_games: Option<u64>,
 }
 

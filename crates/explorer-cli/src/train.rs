@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use crate::game_args::GameArgs;
 use crate::recipe::RecipeArgs;
 use crate::usage::usage;
-use explorer_learn::run_folder::CONFIG_FILE;
+use explorer_learn::run_folder::{CONFIG_FILE, FolderLock};
 use explorer_protocol::env::TrainEnv;
 use explorer_protocol::recipe::Recipe;
 use explorer_protocol::run_config::RunConfig;
@@ -48,13 +48,13 @@ pub struct TrainArgs {
     #[command(flatten)]
     recipe_args: RecipeArgs,
     /// Training episodes in total (the paper trains 7,500; default: the recipe's).
-    #[arg(long)]
+    #[arg(long, value_parser = crate::usage::train_episodes)]
     episodes: Option<u64>,
     /// A budget of environment steps for the run: training stops at the first episode
     /// boundary at or after it, even before --episodes (for comparisons at equal samples,
     /// e.g. with Stable-Baselines3's `total_timesteps`). On --resume a larger budget extends
     /// the run.
-    #[arg(long)]
+    #[arg(long, value_parser = crate::usage::step_budget)]
     max_steps: Option<u64>,
     /// Run seed (networks, sampling, noise and the episodes).
     #[arg(long, default_value_t = 1)]
@@ -260,25 +260,16 @@ fn resume_conflicts(
 pub fn run(args: TrainArgs) -> Result<()> {
     crate::usage::check_threads("--threads", args.threads)?;
     crate::usage::check_minutes("--max-minutes", args.max_minutes)?;
-    if args.episodes == Some(0) {
-        return Err(usage("--episodes must be at least 1"));
-    }
-    if args.max_steps == Some(0) {
-        return Err(usage(
-            "--max-steps must be at least 1 environment step (leave it out for no budget)",
-        ));
-    }
     let recipe = Recipe::of(args.recipe.parse()?);
-    // One writer per run folder, from before the first look at it to the end of the run (a
-    // `--resume` of a folder that does not exist fails below without creating it).
-    let _writer = if args.resume && !args.out.is_dir() {
-        None
+    // One writer per run folder, to the end of the run: a resumed run takes the lock before
+    // it reads the folder (one that does not exist fails below without being created), a
+    // fresh one once its settings are checked, before the folder's first look and write.
+    let resumed_writer = if args.resume && args.out.is_dir() {
+        Some(FolderLock::acquire(&args.out)?)
     } else {
-        Some(explorer_learn::run_folder::FolderLock::acquire(&args.out)?)
+        None
     };
-    if !args.resume {
-        clear_run_folder(&args.out, args.overwrite)?;
-    }
+    let mut fresh_grid_model = None;
     let mut run = if args.resume {
         let mut stored = RunConfig::load(&args.out)?;
         let named = resume_conflicts(&args, &recipe, &stored)?;
@@ -304,7 +295,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         let ra = &args.recipe_args.options();
         let preset = ra.preset(&recipe)?;
         let (obs, grid_model) =
-            crate::grid::resolve_obs(ra.obs(&recipe), args.grid_model.as_deref(), &args.out)?;
+            crate::grid::resolve_obs(ra.obs(&recipe), args.grid_model.as_deref())?;
         let mut game = args.game.config(obs);
         if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
             game.spawn = SpawnRule::Distance { min_km, max_km };
@@ -321,7 +312,11 @@ pub fn run(args: TrainArgs) -> Result<()> {
             max_steps: args.max_steps,
             checkpoint_every: args.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
-            grid: grid_model.is_some(),
+            grid: {
+                let grid = grid_model.is_some();
+                fresh_grid_model = grid_model;
+                grid
+            },
             side,
             validation: ra.validation(&recipe)?,
             recipe: Some(recipe.name),
@@ -339,11 +334,23 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
     }
     run.learn.validate().map_err(learn_err)?;
-    let grid_model = crate::grid::run_grid_model(&args.out, run.grid)?;
+    let grid_model = match fresh_grid_model {
+        Some(model) => Some(model),
+        None => crate::grid::run_grid_model(&args.out, run.grid)?,
+    };
     // Fail on a bad game before writing anything.
     TrainEnv::new(&run.game, grid_model.as_ref(), &run.side)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let _writer = match resumed_writer {
+        Some(held) => held,
+        None => {
+            let held = FolderLock::acquire(&args.out)?;
+            clear_run_folder(&args.out, args.overwrite)?;
+            if let Some(path) = args.grid_model.as_deref().filter(|_| run.grid) {
+                crate::grid::copy_grid_model(path, &args.out)?;
+            }
+            held
+        }
+    };
     let config_path = args.out.join(CONFIG_FILE);
     std::fs::write(&config_path, serde_json::to_string_pretty(&run)?)
         .with_context(|| format!("cannot write {}", config_path.display()))?;

@@ -49,14 +49,56 @@ pub fn given_on_command_line(flag: &str) -> bool {
     std::env::args().any(|a| a == flag || a.strip_prefix(flag).is_some_and(|r| r.starts_with('=')))
 }
 
-/// Checks a time budget in minutes given as `flag`: finite and positive (`nan` or `inf`
-/// would silently mean no limit).
+/// The longest time budget a command takes: a century, in minutes.
+pub const MAX_MINUTES: f64 = 100.0 * 365.25 * 24.0 * 60.0;
+
+/// Checks a time budget in minutes given as `flag`: finite, positive (`nan` or `inf`
+/// would silently mean no limit) and at most [`MAX_MINUTES`].
 pub fn check_minutes(flag: &str, minutes: Option<f64>) -> anyhow::Result<Option<f64>> {
     match minutes {
-        Some(m) if !(m.is_finite() && m > 0.0) => Err(usage(format!(
-            "{flag} {m}: give a positive number of minutes (leave it out for no limit)"
+        Some(m) if !(m.is_finite() && m > 0.0 && m <= MAX_MINUTES) => Err(usage(format!(
+            "{flag} {m}: give a positive number of minutes, at most {MAX_MINUTES} (a century; \
+             leave it out for no limit)"
         ))),
         m => Ok(m),
+    }
+}
+
+/// The most episodes a command holds in memory at once: evaluation, the baselines, an
+/// experiment cell, validation games (about 60 bytes each: 0.6 GB).
+pub const MAX_HELD_EPISODES: u64 = 10_000_000;
+/// The most training episodes of one run (they are streamed to `metrics.csv`).
+pub const MAX_TRAIN_EPISODES: u64 = 1_000_000_000;
+/// The largest step budget of one run.
+pub const MAX_STEPS: u64 = 1_000_000_000_000;
+
+/// Parses an episode count held in memory: 1 to [`MAX_HELD_EPISODES`].
+pub fn held_episodes(s: &str) -> Result<u64, String> {
+    count(s, MAX_HELD_EPISODES, "they are held in memory")
+}
+
+/// Parses a training-episode count: 1 to [`MAX_TRAIN_EPISODES`].
+pub fn train_episodes(s: &str) -> Result<u64, String> {
+    count(s, MAX_TRAIN_EPISODES, "a billion")
+}
+
+/// Parses a step budget: 1 to [`MAX_STEPS`].
+pub fn step_budget(s: &str) -> Result<u64, String> {
+    count(s, MAX_STEPS, "a trillion")
+}
+
+/// Parses an unsigned count `s` from 1 to `max`, saying why `max` when it is exceeded.
+pub fn count(s: &str, max: u64, why: &str) -> Result<u64, String> {
+    let n: u64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}` is not a whole number"))?;
+    match n {
+        0 => Err("must be at least 1".to_string()),
+        n if n > max => Err(format!(
+            "{n} is more than the largest accepted, {max} ({why})"
+        )),
+        n => Ok(n),
     }
 }
 

@@ -309,3 +309,159 @@ fn bench_env_reports_steps_per_second() {
     let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert!(v["steps_per_second"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn every_count_size_and_duration_is_bounded() {
+    // Each case once panicked, aborted or hung (issue 24): now exit 2 with a message that
+    // names what is too large and the largest value accepted.
+    let dir = std::env::temp_dir().join(format!("explorer-cli-bounds-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let huge = "18446744073709551615";
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "train".into(),
+                "--validation-games".into(),
+                huge.into(),
+                "--out".into(),
+                out("v"),
+            ],
+            "10000000",
+        ),
+        (
+            vec![
+                "train".into(),
+                "--episodes".into(),
+                huge.into(),
+                "--out".into(),
+                out("e"),
+            ],
+            "1000000000",
+        ),
+        (
+            vec![
+                "train".into(),
+                "--max-steps".into(),
+                huge.into(),
+                "--out".into(),
+                out("m"),
+            ],
+            "1000000000000",
+        ),
+        (
+            vec![
+                "train".into(),
+                "--set".into(),
+                "hidden=[100000000]".into(),
+                "--out".into(),
+                out("h"),
+            ],
+            "100000000",
+        ),
+        (
+            vec![
+                "train".into(),
+                "--algo".into(),
+                "sac".into(),
+                "--set".into(),
+                "memory_capacity=100000000000".into(),
+                "--out".into(),
+                out("s"),
+            ],
+            "100000000",
+        ),
+        (
+            vec![
+                "eval".into(),
+                "--run".into(),
+                out("none"),
+                "--episodes".into(),
+                "1000000000000".into(),
+            ],
+            "10000000",
+        ),
+        (
+            vec![
+                "eval".into(),
+                "--run".into(),
+                out("none"),
+                "--episodes".into(),
+                huge.into(),
+            ],
+            "10000000",
+        ),
+        (
+            vec![
+                "baseline".into(),
+                "--episodes".into(),
+                "1000000000000".into(),
+            ],
+            "10000000",
+        ),
+        (
+            vec![
+                "experiment".into(),
+                "--quick".into(),
+                "--max-minutes".into(),
+                "1e30".into(),
+                "--out".into(),
+                out("x"),
+            ],
+            "52596000",
+        ),
+        (
+            vec![
+                "experiment".into(),
+                "--episodes".into(),
+                huge.into(),
+                "--out".into(),
+                out("y"),
+            ],
+            "10000000",
+        ),
+        (
+            vec![
+                "bench".into(),
+                "env".into(),
+                "--seconds".into(),
+                "1e30".into(),
+            ],
+            "86400",
+        ),
+        (
+            vec![
+                "bench-learn".into(),
+                "--algo".into(),
+                "ppo-clip".into(),
+                "--obs-dim".into(),
+                "1000000000".into(),
+            ],
+            "100000",
+        ),
+        (
+            vec![
+                "grid".into(),
+                "train".into(),
+                "--steps".into(),
+                "1".into(),
+                "--batch".into(),
+                "100000000".into(),
+                "--out".into(),
+                out("g"),
+            ],
+            "10000",
+        ),
+    ];
+    for (args, largest) in &cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = explorer(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(largest),
+            "{args:?} should name {largest}: {err}"
+        );
+    }
+    assert!(!dir.exists(), "nothing was written");
+}

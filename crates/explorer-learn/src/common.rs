@@ -85,6 +85,19 @@ impl OffPolicyConfig {
         if self.batch_size == 0 {
             return bad("batch_size", "must be at least 1".into());
         }
+        // A transition of the widest observation takes about 10 KB: 10^8 of them, 1 TB at
+        // that width and 10 GB at the paper's 9 values.
+        const MAX_MEMORY: usize = 100_000_000;
+        if self.memory_capacity > MAX_MEMORY || self.batch_size > MAX_MEMORY {
+            return bad(
+                "memory_capacity",
+                format!(
+                    "the replay memory and its batches hold at most {MAX_MEMORY} transitions, \
+                     got memory_capacity {} and batch_size {}",
+                    self.memory_capacity, self.batch_size
+                ),
+            );
+        }
         if self.memory_capacity < self.batch_size {
             return bad(
                 "memory_capacity",
@@ -367,6 +380,11 @@ pub fn derive_seed(seed: u64, index: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The widest observation a network's size is checked against (the grid observation has 518).
+const MAX_INPUT_WIDTH: usize = 1024;
+/// The most weights a network may have (see [`validate_actor_critic`]).
+pub const MAX_WEIGHTS: usize = 100_000_000;
+
 /// Checks the settings every actor-critic learner has (hidden widths, the two learning
 /// rates, γ); errors name the field as `{prefix}.{field}`.
 pub fn validate_actor_critic(
@@ -381,6 +399,22 @@ pub fn validate_actor_critic(
         return bad(
             "hidden",
             format!("needs at least one non-zero width, got {hidden:?}"),
+        );
+    }
+    // Weights between the hidden layers, and from an input as wide as the widest
+    // observation, bound what one network copy takes in memory.
+    let weights = hidden
+        .windows(2)
+        .fold(MAX_INPUT_WIDTH.saturating_mul(hidden[0]), |n, w| {
+            n.saturating_add(w[0].saturating_mul(w[1]))
+        });
+    if weights > MAX_WEIGHTS {
+        return bad(
+            "hidden",
+            format!(
+                "{hidden:?} makes a network of about {weights} weights; at most {MAX_WEIGHTS} \
+                 (400 MB a copy in f32, and training holds several copies)"
+            ),
         );
     }
     for (f, v) in [("actor_lr", actor_lr), ("critic_lr", critic_lr)] {
