@@ -47,6 +47,10 @@ pub struct EvalArgs {
     /// RUN --seed GAME_SEED` replays one.
     #[arg(long, value_name = "FILE")]
     episodes_csv: Option<PathBuf>,
+    /// Evaluate the run's last checkpoint instead of its kept policy (`policy/`, the best on
+    /// validation games); a diagnostic, said so in the output.
+    #[arg(long, conflicts_with = "random")]
+    last_checkpoint: bool,
 }
 
 /// Run `explorer eval`.
@@ -55,14 +59,30 @@ pub fn run(args: EvalArgs) -> Result<()> {
         return Err(usage("--episodes must be at least 1"));
     }
     check_threads("--threads", args.threads)?;
+    if let Some(path) = &args.episodes_csv {
+        crate::usage::check_output_file("--episodes-csv", path)?;
+    }
     let cfg = RunConfig::load(&args.run)?;
     let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
     let mut env = explorer_protocol::env::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.side)?;
     let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
-    let mut agent = session::load_agent(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
+    let load = if args.last_checkpoint {
+        session::load_last_checkpoint
+    } else {
+        session::load_agent
+    };
+    let mut agent = load(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
     let trained_episodes =
         explorer_learn::run_folder::trained_episodes(&args.run).map_err(learn_err)?;
-    let policy_episode = session::selected_episode(&args.run).unwrap_or(trained_episodes);
+    let policy_episode = if args.last_checkpoint {
+        eprintln!(
+            "--last-checkpoint: evaluating the last checkpoint (episode {trained_episodes}), \
+             not the run's kept policy"
+        );
+        trained_episodes
+    } else {
+        session::selected_episode(&args.run).unwrap_or(trained_episodes)
+    };
     let reports = explorer_learn::trainer::with_threads(args.threads, || {
         if args.random {
             explorer_learn::eval::evaluate_random(&mut env, args.episodes, args.seed)
@@ -120,6 +140,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
             ("trained_episodes", json!(trained_episodes)),
             ("policy_episode", json!(policy_episode)),
             ("explore", json!(args.explore)),
+            ("last_checkpoint", json!(args.last_checkpoint)),
         ] {
             out.insert(key.to_string(), value);
         }
@@ -133,7 +154,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
         } else {
             cfg.learn.algo().to_string()
         };
-        let kept = if policy_episode == trained_episodes {
+        let kept = if args.last_checkpoint {
+            ", its last checkpoint (--last-checkpoint)".to_string()
+        } else if policy_episode == trained_episodes {
             String::new()
         } else {
             format!(", the policy of episode {policy_episode} kept on validation games")

@@ -204,6 +204,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
     }
     crate::usage::check_threads("--threads", args.threads)?;
     crate::usage::check_minutes("--max-minutes", args.max_minutes)?;
+    crate::usage::check_output_file("--out", &args.out)?;
     if !args.resume && !args.overwrite && args.out.exists() {
         return Err(usage(format!(
             "{} already exists: add --resume to continue training it, --overwrite to replace \

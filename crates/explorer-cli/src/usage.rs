@@ -129,3 +129,50 @@ pub fn report(err: anyhow::Error) -> ExitCode {
         ExitCode::FAILURE
     }
 }
+
+/// The files a run folder, an experiment cell or an experiment keeps: never an output
+/// target of another command.
+const KEPT_FILES: [&str; 9] = [
+    explorer_learn::run_folder::CONFIG_FILE,
+    explorer_learn::run_folder::METRICS_FILE,
+    explorer_learn::run_folder::LOCK_FILE,
+    explorer_learn::session::VALIDATION_FILE,
+    crate::grid::RUN_GRID_MODEL,
+    explorer_protocol::cell::CELL_FILE,
+    explorer_protocol::cell::EPISODES_FILE,
+    explorer_protocol::spec::EXPERIMENT_FILE,
+    "state.json",
+];
+
+/// Refuses an output file `path` (given as `flag`) that is one of the files a run folder,
+/// cell or experiment keeps, or lies inside a run's checkpoint or policy folder.
+pub fn check_output_file(flag: &str, path: &std::path::Path) -> anyhow::Result<()> {
+    let parent = match path.parent() {
+        Some(p) if p.as_os_str().is_empty() => std::path::Path::new("."),
+        Some(p) => p,
+        None => return Ok(()),
+    };
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+    let kept_folder = KEPT_FILES.iter().any(|f| parent.join(f).exists());
+    let in_checkpoint = parent
+        .file_name()
+        .map(|n| n.to_string_lossy())
+        .is_some_and(|n| n.starts_with("checkpoint") || n == "policy")
+        && parent
+            .parent()
+            .is_some_and(|run| run.join(explorer_learn::run_folder::CONFIG_FILE).exists());
+    let kept_name = name.as_deref().is_some_and(|n| KEPT_FILES.contains(&n));
+    if in_checkpoint || (kept_folder && kept_name) {
+        return Err(usage(format!(
+            "{flag} {}: that is a file {} keeps; write the output elsewhere (another name or \
+             folder)",
+            path.display(),
+            if in_checkpoint {
+                "a run's checkpoint"
+            } else {
+                "this run folder (or experiment)"
+            }
+        )));
+    }
+    Ok(())
+}

@@ -334,6 +334,49 @@ fn the_recipe_learns_to_win_in_seconds() {
         wr >= 0.5,
         "the recipe won only {wr} of 300 games after 800 episodes"
     );
+
+    // The kept policy is the run's answer: without it eval and render fail and name it;
+    // the last checkpoint is evaluated only when asked for, and the output says so.
+    std::fs::remove_file(out.join("policy/tensors.safetensors")).unwrap();
+    let dir = out.to_str().unwrap();
+    every_load_fails(dir, None, &["kept policy", "policy", "--last-checkpoint"]);
+    let o = explorer(&[
+        "eval",
+        "--run",
+        dir,
+        "--episodes",
+        "5",
+        "--last-checkpoint",
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("not the run's kept policy"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["last_checkpoint"], true);
+    assert_eq!(v["policy_episode"], 800);
+
+    // No output over the run's own files.
+    let metrics = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
+    for file in ["metrics.csv", "config.json", "checkpoint/episodes.csv"] {
+        let target = out.join(file);
+        let o = explorer(
+            &["eval", "--run", dir, "--episodes", "1", "--last-checkpoint"]
+                .into_iter()
+                .chain(["--episodes-csv", target.to_str().unwrap()])
+                .collect::<Vec<_>>(),
+        );
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{file}: {err}");
+        assert!(
+            err.contains("--episodes-csv") && err.contains("elsewhere"),
+            "{err}"
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("metrics.csv")).unwrap(),
+        metrics
+    );
     let _ = std::fs::remove_dir_all(out);
 }
 

@@ -276,9 +276,22 @@ pub fn selected_episode(run_dir: &Path) -> Option<u64> {
     serde_json::from_str::<serde_json::Value>(&text).ok()?["episode"].as_u64()
 }
 
-/// The trained agent of a run folder (deterministic `act(obs, false)` for evaluation): its
-/// selected policy (`policy/`, [`train_validated`]) when it has one, else its last
-/// checkpoint.
+/// The training episode of the policy that a run folder's `validation.csv` says was kept
+/// last (the last row marked best), if it says one was.
+fn logged_policy_episode(run_dir: &Path) -> Option<u64> {
+    let text = std::fs::read_to_string(run_dir.join(VALIDATION_FILE)).ok()?;
+    text.lines()
+        .skip(1)
+        .filter(|row| row.split(',').nth(6) == Some("1"))
+        .filter_map(|row| row.split(',').next()?.parse().ok())
+        .last()
+}
+
+/// The trained agent of a run folder, its answer (deterministic `act(obs, false)` for
+/// evaluation): the selected policy (`policy/`, [`train_validated`]) of a validated run, the
+/// last checkpoint of one without validation. A validated run whose `policy/` is missing is
+/// refused by name, never replaced by the last checkpoint silently; that takes
+/// [`load_last_checkpoint`].
 pub fn load_agent(
     learn: &AlgoConfig,
     obs_dim: usize,
@@ -286,12 +299,29 @@ pub fn load_agent(
     run_dir: &Path,
 ) -> Result<Box<dyn Agent>, LearnError> {
     let policy = run_dir.join(POLICY_DIR);
-    let dir = if checkpoint::find_checkpoint(&policy).is_some() {
-        policy
-    } else {
-        run_dir.join(CHECKPOINT_DIR)
-    };
-    load_agent_in(learn, obs_dim, act_dim, &dir)
+    if checkpoint::find_checkpoint(&policy).is_some() {
+        return load_agent_in(learn, obs_dim, act_dim, &policy);
+    }
+    if let Some(episode) = logged_policy_episode(run_dir) {
+        return Err(LearnError::Checkpoint(format!(
+            "{}: the run's kept policy (episode {episode}, the best on its validation games, \
+             {VALIDATION_FILE}) is missing or incomplete; restore it, or evaluate the last \
+             checkpoint instead, explicitly (`explorer eval --last-checkpoint`)",
+            policy.display()
+        )));
+    }
+    load_agent_in(learn, obs_dim, act_dim, &run_dir.join(CHECKPOINT_DIR))
+}
+
+/// The agent of a run folder's last checkpoint, whether or not the run kept another policy
+/// (a diagnostic; [`load_agent`] gives the run's answer).
+pub fn load_last_checkpoint(
+    learn: &AlgoConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    run_dir: &Path,
+) -> Result<Box<dyn Agent>, LearnError> {
+    load_agent_in(learn, obs_dim, act_dim, &run_dir.join(CHECKPOINT_DIR))
 }
 
 /// An untrained agent of `learn`, to load a checkpoint into.
