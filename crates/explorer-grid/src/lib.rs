@@ -10,11 +10,12 @@
 //! pictures ([`pictures`]) and the observation wrapper ([`features`]).
 //!
 //! The game crate knows nothing of this one: the grid block is the game's `pos,vel`
-//! observation with 512 features appended here. Tensors and autodiff come from burn (the
-//! learning crate's backend); inference runs in plain `f32` loops, so the features of an
-//! environment do not depend on the batch it is stepped in.
+//! observation with 512 features appended here. Training computes Eq. 7's gradient on the host
+//! ([`backprop`], products through the learning crate's `gemm`); inference runs in plain
+//! `f32` loops, so the features of an environment do not depend on the batch it is stepped in.
 #![deny(missing_docs)]
 
+pub mod backprop;
 pub mod cells;
 pub mod config;
 pub mod eval;

@@ -6,11 +6,13 @@
 //! learned linear maps (Banino et al. 2018).
 //!
 //! The parameters are one ordered, named list ([`Params`]), as in `explorer_learn::nn`.
-//! Training runs on burn's autodiff ([`loss`]); everything else (evaluation, rate maps,
+//! Training runs on the host ([`crate::backprop`]); everything else (evaluation, rate maps,
 //! the `grid` observation) runs the host [`Engine`], plain `f32` loops that give the same
 //! features whatever the batch (bit for bit, independent of threads).
 
+#[cfg(feature = "reference")]
 use burn::tensor::{Device, Tensor, activation};
+#[cfg(feature = "reference")]
 use explorer_learn::nn::{matrix, new_leaf};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -77,7 +79,7 @@ impl Dims {
 }
 
 /// Index of each parameter in [`Dims::layout`] order.
-mod idx {
+pub(crate) mod idx {
     pub const W_IH: usize = 0;
     pub const W_HH: usize = 1;
     pub const B: usize = 2;
@@ -140,6 +142,7 @@ impl Params {
         self.values.iter().map(Vec::len).sum()
     }
 
+    #[cfg(feature = "reference")]
     /// The parameters as burn tensors on `device` (trainable leaves on an autodiff device).
     pub fn to_tensors(&self, device: &Device) -> Vec<Tensor<2>> {
         let plain = Device::flex();
@@ -151,6 +154,7 @@ impl Params {
             .collect()
     }
 
+    #[cfg(feature = "reference")]
     /// Parameters read back from tensors in layout order.
     pub fn from_tensors(dims: Dims, tensors: &[Tensor<2>]) -> Self {
         let values = tensors
@@ -180,6 +184,7 @@ pub struct TrainBatch {
     pub positions: Vec<[f64; 3]>,
 }
 
+#[cfg(feature = "reference")]
 /// Eq. 7 averaged over batch and time, on `params` (burn tensors in layout order; on an
 /// autodiff device the result can be backpropagated through all 200 steps). `dropout`
 /// is the bottleneck's mask `[len·B, G]` with entries 0 or `1/(1 − p)` (inverted
@@ -389,7 +394,7 @@ pub fn dropout_mask(rows: usize, cols: usize, p: f64, rng: &mut ChaCha8Rng) -> V
         .collect()
 }
 
-#[cfg(test)]
+#[cfg(all(test, feature = "reference"))]
 mod tests {
     use super::*;
     use explorer_learn::nn::{Devices, to_host};

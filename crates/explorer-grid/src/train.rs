@@ -1,24 +1,24 @@
 //! Supervised training of the grid-cell network (§3.2.4): minibatches of fresh 200-step
 //! trajectories, Eq. 7 averaged over batch and time, backpropagation through the whole
-//! block, Adam with global gradient-norm clipping, periodic evaluation on held-out paths,
+//! block on the host ([`crate::backprop`]), Adam with global gradient-norm clipping, periodic evaluation on held-out paths,
 //! and atomic model files that `--resume` continues exactly.
 //!
 //! Minibatch `k` of a model with seed `s` uses the trajectories of seeds
 //! `derive_seed(s ^ TRAIN_SALT, k·B + b)` and a dropout mask from its own stream, so a
 //! resumed run sees the same data as an uninterrupted one.
 
-use burn::tensor::Tensor;
 use explorer_learn::common::{derive_seed, stream_rng, streams};
-use explorer_learn::nn::{Devices, matrix, to_host};
-use explorer_learn::optim::{Adam, AdamConfig, grads_of};
+use explorer_learn::host::HostAdam;
+use explorer_learn::optim::{AdamConfig, clip_host_grad_norm};
 use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::GridError;
+use crate::backprop::loss_and_gradient;
 use crate::config::InputMode;
 use crate::eval::{self, EvalReport, denormalise, distance_km, input_of};
 use crate::model::GridModel;
-use crate::network::{Dims, TrainBatch, dropout_mask, loss};
+use crate::network::{Dims, TrainBatch, dropout_mask};
 use crate::trajectory::Generator;
 
 /// Salt of the training trajectory seeds.
@@ -67,29 +67,6 @@ pub struct TrainSummary {
     pub steps_per_s: f64,
     /// Mean loss over the first and the last 10 % of this session's steps.
     pub loss_first_last: (f64, f64),
-}
-
-/// The network's parameters as trainable tensors, in [`Dims::layout`] order (what the
-/// learners' Adam updates).
-struct Trainable {
-    tensors: Vec<Tensor<2>>,
-    dims: Dims,
-}
-
-impl explorer_learn::nn::Params for Trainable {
-    fn params(&self) -> &[Tensor<2>] {
-        &self.tensors
-    }
-    fn set_params(&mut self, params: Vec<Tensor<2>>) {
-        self.tensors = params;
-    }
-    fn param_names(&self) -> Vec<String> {
-        self.dims
-            .layout()
-            .iter()
-            .map(|(n, _)| n.to_string())
-            .collect()
-    }
 }
 
 /// The minibatch of step `k`.
@@ -153,26 +130,21 @@ pub fn train(
     opts: &TrainOptions,
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<TrainSummary, GridError> {
-    let devices = Devices::flex();
     let dims = Dims::of(&model.config);
     let generator = Generator::new(&model.config);
     let adam_config = AdamConfig::with_lr(model.config.lr);
-    let mut params = Trainable {
-        tensors: model.params.to_tensors(&devices.grad),
-        dims,
-    };
     let mut adam = match model.adam.take() {
-        Some((t, m, v)) => Adam::from_host(adam_config, &params, t, m, v, &devices.plain),
-        None => Adam::new(adam_config, &params, &devices.plain),
+        Some((t, m, v)) => HostAdam::from_moments(adam_config, &model.params.values, t, m, v)
+            .map_err(|e| GridError::Model(format!("{}: {e}", opts.out.display())))?,
+        None => HostAdam::new(adam_config, &model.params.values),
     };
     let start = Instant::now();
     let wall_offset = model.training.wall_s;
     let first_step = model.training.steps;
     let mut losses = Vec::new();
-    let store = |model: &mut GridModel, params: &Trainable, adam: &Adam, wall: f64| {
-        model.params = crate::network::Params::from_tensors(dims, &params.tensors);
-        let (t, m, v) = adam.to_host();
-        model.adam = Some((t, m, v));
+    let store = |model: &mut GridModel, adam: &HostAdam, wall: f64| {
+        let (t, m, v) = adam.moments();
+        model.adam = Some((t, m.to_vec(), v.to_vec()));
         model.training.wall_s = wall;
         let result = model.save(&opts.out);
         model.adam = None;
@@ -193,27 +165,31 @@ pub fn train(
                 derive_seed(model.seed ^ TRAIN_SALT, k),
                 streams::GRID_DROPOUT,
             );
-            let m = dropout_mask(rows, dims.bottleneck, model.config.dropout, &mut rng);
-            matrix(m, rows, dims.bottleneck, &devices.grad)
+            dropout_mask(rows, dims.bottleneck, model.config.dropout, &mut rng)
         });
-        let (l, log_pc) = loss(dims, &params.tensors, &batch, mask, &devices.grad);
-        let loss_value = l.clone().into_scalar::<f32>() as f64;
-        let grads = l.backward();
-        let g = grads_of(&params, &grads);
-        adam.step(
-            &mut params,
-            g,
-            Some(model.config.max_grad_norm),
-            &devices.grad,
-        );
+        let (loss_value, log_pc, mut grads) =
+            loss_and_gradient(dims, &model.params.values, &batch, mask.as_deref());
+        if !loss_value.is_finite() || grads.iter().flatten().any(|g| !g.is_finite()) {
+            return Err(GridError::Model(format!(
+                "step {k}: the loss or its gradient is not finite (loss {loss_value}); the \
+                 model file holds the last good step; try a smaller --lr"
+            )));
+        }
+        clip_host_grad_norm(&mut grads, model.config.max_grad_norm);
+        let mut views: Vec<&mut [f32]> = model
+            .params
+            .values
+            .iter_mut()
+            .map(Vec::as_mut_slice)
+            .collect();
+        adam.step(&mut views, &grads);
         model.training.steps += 1;
         model.training.last_loss = Some(loss_value);
         losses.push(loss_value);
 
-        let train_error_km = batch_error_km(model, &batch, to_host(log_pc));
+        let train_error_km = batch_error_km(model, &batch, log_pc);
         let step = model.training.steps;
         let eval = (opts.eval_every > 0 && step.is_multiple_of(opts.eval_every)).then(|| {
-            model.params = crate::network::Params::from_tensors(dims, &params.tensors);
             eval::evaluate(
                 model,
                 PERIODIC_EVAL_TRAJECTORIES,
@@ -226,7 +202,7 @@ pub fn train(
             && step.is_multiple_of(opts.checkpoint_every)
             && step < opts.steps
         {
-            store(model, &params, &adam, wall_offset + session_s)?;
+            store(model, &adam, wall_offset + session_s)?;
         }
         on_progress(&Progress {
             step,
@@ -237,7 +213,7 @@ pub fn train(
         });
     }
     let session_s = start.elapsed().as_secs_f64();
-    store(model, &params, &adam, wall_offset + session_s)?;
+    store(model, &adam, wall_offset + session_s)?;
     let n = losses.len();
     let tenth = (n / 10).max(1).min(n.max(1));
     let mean = |s: &[f64]| {

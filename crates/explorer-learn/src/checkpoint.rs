@@ -5,7 +5,9 @@
 //! memory's columns) and `state.json` (RNG states, counters, the episode index to resume at).
 
 use crate::LearnError;
+#[cfg(feature = "reference")]
 use crate::nn::{Devices, Params, params_to_host, set_params_from_host};
+#[cfg(feature = "reference")]
 use crate::optim::{Adam, AdamConfig};
 use safetensors::tensor::{Dtype, TensorView};
 use std::collections::BTreeMap;
@@ -166,6 +168,7 @@ fn with_suffix(dir: &Path, suffix: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
+#[cfg(feature = "reference")]
 /// Stores a network's parameters as `{name}.{param}` and, with an optimiser, its moments as
 /// `{name}.{param}.adam_m` / `.adam_v`.
 pub fn save_net(t: &mut TensorMap, name: &str, net: &impl Params, opt: Option<&Adam>) {
@@ -183,6 +186,7 @@ pub fn save_net(t: &mut TensorMap, name: &str, net: &impl Params, opt: Option<&A
     }
 }
 
+#[cfg(feature = "reference")]
 /// Inverse of [`save_net`]: overwrites `net` in place (keeping its device: trainable nets
 /// stay trainable, frozen ones frozen) and rebuilds the optimiser when asked.
 pub fn load_net(

@@ -5,11 +5,16 @@
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
+#[cfg(feature = "reference")]
 use crate::nn::{Devices, matrix};
-use crate::replay::{Batch, PriorityConfig, ReplayMemory};
+#[cfg(feature = "reference")]
+use crate::replay::Batch;
+use crate::replay::{PriorityConfig, ReplayMemory};
+#[cfg(feature = "reference")]
 use burn::tensor::Tensor;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+#[cfg(feature = "reference")]
 use rand_distr::{Distribution, StandardNormal};
 
 /// Settings every replay-based learner has. Field docs give the `paper` preset's value
@@ -263,6 +268,7 @@ pub trait OffPolicyAgent: Agent {
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats;
 }
 
+#[cfg(feature = "reference")]
 /// Standard-normal samples as a `[rows, cols]` tensor on `device`.
 pub fn normal_matrix(
     rng: &mut ChaCha8Rng,
@@ -279,6 +285,7 @@ pub fn normal_matrix(
     matrix(v, rows, cols, device)
 }
 
+#[cfg(feature = "reference")]
 /// A batch as tensors on the autodiff device (constants: they do not require gradients).
 pub struct BatchTensors {
     /// `[B, obs]`.
@@ -291,6 +298,7 @@ pub struct BatchTensors {
     pub weights: Tensor<2>,
 }
 
+#[cfg(feature = "reference")]
 impl BatchTensors {
     /// Moves `b`'s columns into tensors.
     pub fn new(b: &Batch, obs_dim: usize, act_dim: usize, dev: &Devices) -> Self {

@@ -180,7 +180,7 @@ pub(crate) fn adam_step(
 
 impl Ddpg {
     /// A fresh learner; networks are initialised from `rng` (as the burn MLPs of
-    /// [`crate::nn::Mlp::new`] would be), which then drives noise and sampling.
+    /// `crate::nn::Mlp::new` would be), which then drives noise and sampling.
     pub fn new(
         cfg: DdpgConfig,
         obs_dim: usize,

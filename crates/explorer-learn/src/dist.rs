@@ -4,6 +4,7 @@
 //! All noise is passed in as a tensor drawn from the learner's own seeded generator, so no
 //! randomness hides inside the tensor backend and a checkpoint can restore it exactly.
 
+#[cfg(feature = "reference")]
 use burn::tensor::{Tensor, activation};
 
 /// `ln(2π)/2`.
@@ -14,11 +15,13 @@ pub const LOG_STD_MIN: f64 = -5.0;
 /// Upper bound of the log standard deviation.
 pub const LOG_STD_MAX: f64 = 2.0;
 
+#[cfg(feature = "reference")]
 /// Deterministic head: squashes a network output into the action box `[−1, 1]`.
 pub fn tanh_head(raw: Tensor<2>) -> Tensor<2> {
     raw.tanh()
 }
 
+#[cfg(feature = "reference")]
 /// Maps an unbounded network output smoothly into `[LOG_STD_MIN, LOG_STD_MAX]`
 /// (`min + (max − min)(tanh(x) + 1)/2`).
 pub fn bounded_log_std(raw: Tensor<2>) -> Tensor<2> {
@@ -28,6 +31,7 @@ pub fn bounded_log_std(raw: Tensor<2>) -> Tensor<2> {
         .add_scalar(LOG_STD_MIN)
 }
 
+#[cfg(feature = "reference")]
 /// Log-density of a diagonal Gaussian, summed over the action dimension: `[batch, 1]`.
 pub fn gaussian_log_prob(mean: Tensor<2>, log_std: Tensor<2>, action: Tensor<2>) -> Tensor<2> {
     let z = (action - mean).div(log_std.clone().exp());
@@ -36,11 +40,13 @@ pub fn gaussian_log_prob(mean: Tensor<2>, log_std: Tensor<2>, action: Tensor<2>)
         .sum_dim(1)
 }
 
+#[cfg(feature = "reference")]
 /// Entropy of a diagonal Gaussian, summed over the action dimension: `[batch, 1]`.
 pub fn gaussian_entropy(log_std: Tensor<2>) -> Tensor<2> {
     log_std.add_scalar(0.5 + HALF_LN_2PI).sum_dim(1)
 }
 
+#[cfg(feature = "reference")]
 /// A reparameterised sample of the tanh-squashed Gaussian and its log-probability.
 pub struct TanhSample {
     /// `a = tanh(μ + σ ε) ∈ (−1, 1)`, `[batch, act]`.
@@ -49,6 +55,7 @@ pub struct TanhSample {
     pub log_prob: Tensor<2>,
 }
 
+#[cfg(feature = "reference")]
 /// Samples `a = tanh(u)`, `u = μ + σ ε` with standard-normal `eps`, and returns
 /// `log π(a) = Σ [log N(u; μ, σ) − log(1 − tanh²u)]`, the change-of-variables correction of
 /// Haarnoja et al. (2018, App. C), computed stably as

@@ -12,7 +12,7 @@
 //! `[H > 0]` for ReLU). A test checks every gradient against burn's autodiff on the same
 //! network.
 //!
-//! The layout is [`crate::nn::Mlp`]'s (weights `[in, out]` row-major, biases `[1, out]`, names
+//! The layout is `crate::nn::Mlp`'s (weights `[in, out]` row-major, biases `[1, out]`, names
 //! `l0.w`, `l0.b`, …), so the two share initialisation and checkpoint files.
 
 use crate::LearnError;
@@ -77,7 +77,7 @@ pub(crate) use with_avx512;
 
 with_avx512! {
     /// [`tanh`] of every element of `h`, in place, 16 lanes wide on CPUs with AVX-512
-    /// ([`with_avx512`]; the same bits as the scalar function).
+    /// (`with_avx512`; the same bits as the scalar function).
     pub fn tanh_in_place = tanh_each(h: &mut [f32])
 }
 
@@ -229,7 +229,7 @@ impl Tape {
 }
 
 impl HostMlp {
-    /// A new network drawn from `rng` exactly as [`crate::nn::Mlp::with_init`] draws it.
+    /// A new network drawn from `rng` exactly as `crate::nn::Mlp::with_init` draws it.
     pub fn new(sizes: &[usize], activation: Activation, init: Init, rng: &mut ChaCha8Rng) -> Self {
         Self::from_host(sizes, activation, init_host(sizes, init, rng))
     }
@@ -251,7 +251,10 @@ impl HostMlp {
 
     /// The `[rows, cols]` shape of every parameter, in order (biases `[1, out]`).
     pub fn shapes_of(sizes: &[usize]) -> Vec<[usize; 2]> {
-        crate::nn::Mlp::shapes_of(sizes)
+        sizes
+            .windows(2)
+            .flat_map(|p| [[p[0], p[1]], [1, p[1]]])
+            .collect()
     }
 
     /// Layer sizes `[in, …, out]`.
@@ -441,7 +444,7 @@ impl HostMlp {
         }
     }
 
-    /// Stores the parameters as `{name}.{param}` (shapes as [`crate::checkpoint::save_net`]).
+    /// Stores the parameters as `{name}.{param}` (shapes as `crate::checkpoint::save_net`).
     pub fn save(&self, t: &mut TensorMap, name: &str) {
         for ((p, [r, c]), data) in self
             .param_names()
@@ -473,7 +476,7 @@ pub fn take_shaped(
     t.take_shaped(name, shape)
 }
 
-/// Adam over host parameter buffers: the same update as [`crate::optim::Adam`], in `f32`.
+/// Adam over host parameter buffers: the same update as `crate::optim::Adam`, in `f32`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HostAdam {
     /// Hyper-parameters.
@@ -542,7 +545,32 @@ impl HostAdam {
         self.step_with_lr(params, grads, self.config.lr);
     }
 
-    /// Stores the moments as `{name}.{param}.adam_m` / `.adam_v` ([`crate::checkpoint::save_net`]'s
+    /// The state `(t, m, v)`: steps taken and the moments in parameter order (for a file
+    /// format that stores them itself, as the grid model does).
+    pub fn moments(&self) -> (u64, &[Vec<f32>], &[Vec<f32>]) {
+        (self.t, &self.m, &self.v)
+    }
+
+    /// Adam resumed from [`HostAdam::moments`], checked against the parameters' lengths.
+    pub fn from_moments(
+        config: AdamConfig,
+        params: &[Vec<f32>],
+        t: u64,
+        m: Vec<Vec<f32>>,
+        v: Vec<Vec<f32>>,
+    ) -> Result<Self, LearnError> {
+        let fits = |x: &[Vec<f32>]| {
+            x.len() == params.len() && x.iter().zip(params).all(|(a, p)| a.len() == p.len())
+        };
+        if !fits(&m) || !fits(&v) {
+            return Err(LearnError::Checkpoint(
+                "Adam moments do not match the parameters' shapes".into(),
+            ));
+        }
+        Ok(Self { config, t, m, v })
+    }
+
+    /// Stores the moments as `{name}.{param}.adam_m` / `.adam_v` (`crate::checkpoint::save_net`'s
     /// names) for parameters `names` of shapes `shapes`.
     pub fn save(&self, t: &mut TensorMap, name: &str, names: &[String], shapes: &[[usize; 2]]) {
         for (((p, s), m), v) in names.iter().zip(shapes).zip(&self.m).zip(&self.v) {

@@ -8,10 +8,12 @@
 //! bit-reproducible: every parameter has a stable name (`l0.w`, `l0.b`, …) instead of burn's
 //! random `ParamId`, and the initialisation draws from our own seeded generator.
 
+#[cfg(feature = "reference")]
 use burn::tensor::{Device, Tensor, TensorData, activation};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
+#[cfg(feature = "reference")]
 /// The tensor devices one learner uses: `grad` records the autodiff tape, `plain` does not
 /// (acting, target networks, optimiser moments).
 #[derive(Clone, Debug)]
@@ -22,6 +24,7 @@ pub struct Devices {
     pub plain: Device,
 }
 
+#[cfg(feature = "reference")]
 impl Devices {
     /// The Flex CPU backend (pure Rust; multi-threaded through the current rayon pool).
     pub fn flex() -> Self {
@@ -33,18 +36,21 @@ impl Devices {
     }
 }
 
+#[cfg(feature = "reference")]
 impl Default for Devices {
     fn default() -> Self {
         Self::flex()
     }
 }
 
+#[cfg(feature = "reference")]
 /// Builds a `[rows, cols]` tensor from row-major host data.
 pub fn matrix(data: Vec<f32>, rows: usize, cols: usize, device: &Device) -> Tensor<2> {
     debug_assert_eq!(data.len(), rows * cols);
     Tensor::from_data(TensorData::new(data, [rows, cols]), device)
 }
 
+#[cfg(feature = "reference")]
 /// Reads a tensor back into a row-major host vector.
 pub fn to_host<const D: usize>(t: Tensor<D>) -> Vec<f32> {
     t.into_data()
@@ -63,6 +69,7 @@ pub enum Activation {
     Tanh,
 }
 
+#[cfg(feature = "reference")]
 impl Activation {
     fn apply(self, h: Tensor<2>) -> Tensor<2> {
         match self {
@@ -86,7 +93,7 @@ pub enum Init {
     },
 }
 
-/// Fresh parameters of an MLP of `sizes` in [`Mlp::to_host`] order, drawn from `rng`.
+/// Fresh parameters of an MLP of `sizes` in `Mlp::to_host` order, drawn from `rng`.
 pub fn init_host(sizes: &[usize], init: Init, rng: &mut ChaCha8Rng) -> Vec<Vec<f32>> {
     assert!(sizes.len() >= 2, "an MLP needs an input and an output size");
     let layers = sizes.len() - 1;
@@ -119,6 +126,7 @@ pub fn init_host(sizes: &[usize], init: Init, rng: &mut ChaCha8Rng) -> Vec<Vec<f
     host
 }
 
+#[cfg(feature = "reference")]
 /// A multilayer perceptron with an [`Activation`] between layers and a linear output:
 /// `sizes = [in, h1, …, out]` gives `sizes.len() − 1` fully connected layers (Table 2's
 /// "2FC-(518, 1024, 2)" is `[518, 1024, 2]`).
@@ -170,6 +178,7 @@ pub fn orthogonal_weights(
     w
 }
 
+#[cfg(feature = "reference")]
 impl Mlp {
     /// A new network on `device`, initialised like PyTorch's `nn.Linear` (weights and biases
     /// `U(−1/√fan_in, 1/√fan_in)`) from `rng`, so the same seed gives the same network.
@@ -192,7 +201,7 @@ impl Mlp {
         net
     }
 
-    /// Rebuilds a network from host parameters in [`Mlp::to_host`] order.
+    /// Rebuilds a network from host parameters in `Mlp::to_host` order.
     pub fn from_host(sizes: &[usize], host: Vec<Vec<f32>>, device: &Device) -> Self {
         let shapes = Self::shapes_of(sizes);
         assert_eq!(host.len(), shapes.len(), "parameter count mismatch");
@@ -293,6 +302,7 @@ impl Mlp {
     }
 }
 
+#[cfg(feature = "reference")]
 /// The MLP forward pass over `(weight, bias)` pairs: `act` between layers, linear output.
 pub fn forward_layers(params: &[Tensor<2>], x: Tensor<2>, act: Activation) -> Tensor<2> {
     let layers = params.len() / 2;
@@ -306,6 +316,7 @@ pub fn forward_layers(params: &[Tensor<2>], x: Tensor<2>, act: Activation) -> Te
     h
 }
 
+#[cfg(feature = "reference")]
 /// Anything made of an ordered list of named 2-D parameters (an [`Mlp`], a Gaussian policy
 /// with its log-std row): what optimisers and checkpoints work on.
 pub trait Params {
@@ -317,6 +328,7 @@ pub trait Params {
     fn param_names(&self) -> Vec<String>;
 }
 
+#[cfg(feature = "reference")]
 impl Params for Mlp {
     fn params(&self) -> &[Tensor<2>] {
         Mlp::params(self)
@@ -329,11 +341,13 @@ impl Params for Mlp {
     }
 }
 
+#[cfg(feature = "reference")]
 /// The parameters of `net` as host vectors, in order.
 pub fn params_to_host(net: &impl Params) -> Vec<Vec<f32>> {
     net.params().iter().map(|p| to_host(p.clone())).collect()
 }
 
+#[cfg(feature = "reference")]
 /// Replaces the parameters of `net` by host vectors of the same shapes, on `device`
 /// (trainable leaves when it records autodiff).
 pub fn set_params_from_host(net: &mut impl Params, host: Vec<Vec<f32>>, device: &Device) {
@@ -349,6 +363,7 @@ pub fn set_params_from_host(net: &mut impl Params, host: Vec<Vec<f32>>, device: 
     net.set_params(params);
 }
 
+#[cfg(feature = "reference")]
 /// Makes `t` a fresh leaf that requires gradients when its device records autodiff.
 pub fn leaf(t: Tensor<2>) -> Tensor<2> {
     if t.is_autodiff() {
@@ -358,6 +373,7 @@ pub fn leaf(t: Tensor<2>) -> Tensor<2> {
     }
 }
 
+#[cfg(feature = "reference")]
 /// Re-creates a trainable leaf after an update: `value` is a plain (non-autodiff) tensor; on an
 /// autodiff `device` the result requires gradients.
 pub fn new_leaf(value: Tensor<2>, device: &Device) -> Tensor<2> {

@@ -10,7 +10,10 @@
 use crate::LearnError;
 use crate::common::{derive_seed, stream_rng, streams, validate_actor_critic};
 use crate::env::EpisodeSummary;
-use crate::nn::{Activation, Init, Mlp, Params, forward_layers, leaf, matrix, to_host};
+use crate::nn::{Activation, Init};
+#[cfg(feature = "reference")]
+use crate::nn::{Mlp, Params, forward_layers, leaf, matrix, to_host};
+#[cfg(feature = "reference")]
 use burn::tensor::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -55,6 +58,7 @@ pub struct OnPolicyConfig {
 }
 
 impl OnPolicyConfig {
+    #[cfg(feature = "reference")]
     /// A fresh Gaussian policy for these settings, drawn from `rng`.
     pub fn actor(
         &self,
@@ -73,6 +77,7 @@ impl OnPolicyConfig {
         )
     }
 
+    #[cfg(feature = "reference")]
     /// A fresh critic `V(s)` for these settings, drawn from `rng`.
     pub fn critic(&self, obs_dim: usize, rng: &mut ChaCha8Rng, device: &Device) -> Mlp {
         Mlp::with_init(
@@ -141,6 +146,7 @@ impl OnPolicyConfig {
     }
 }
 
+#[cfg(feature = "reference")]
 /// The Gaussian policy `π(·|s) = N(μ(s), diag σ²)`: an MLP for the mean and one learned
 /// log-std row `[1, act]` shared by all states (Schulman et al. 2017's continuous-control
 /// setting). Parameters: the MLP's `l0.w, l0.b, …`, then `log_std`.
@@ -150,6 +156,7 @@ pub struct GaussianActor {
     activation: Activation,
 }
 
+#[cfg(feature = "reference")]
 impl GaussianActor {
     /// A new policy: mean network `sizes` initialised from `rng` (as [`Mlp::new`]), every
     /// log-std entry `log_std_init`.
@@ -199,6 +206,7 @@ impl GaussianActor {
     }
 }
 
+#[cfg(feature = "reference")]
 impl Params for GaussianActor {
     fn params(&self) -> &[Tensor<2>] {
         &self.params
@@ -241,6 +249,7 @@ pub fn episode_rng(seed: u64, episode: u64) -> ChaCha8Rng {
     stream_rng(derive_seed(seed, episode), streams::EPISODE_NOISE)
 }
 
+#[cfg(feature = "reference")]
 /// The deterministic action of a Gaussian policy: its mean, clipped to the action box.
 pub fn deterministic_action(actor: &GaussianActor, obs: Vec<f32>, obs_dim: usize) -> Vec<f32> {
     let x = matrix(obs, 1, obs_dim, &actor.params[0].device());

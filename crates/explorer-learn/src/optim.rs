@@ -7,9 +7,12 @@
 //! `m̂ = m/(1−β₁ᵗ)`, `v̂ = v/(1−β₂ᵗ)`. Its moments are plain tensors kept in parameter order,
 //! so a checkpoint stores and restores them exactly.
 
+#[cfg(feature = "reference")]
 use crate::nn::{Mlp, Params, new_leaf, to_host};
+#[cfg(feature = "reference")]
 use burn::tensor::{Device, Tensor};
 
+#[cfg(feature = "reference")]
 use burn::tensor::Gradients;
 
 /// Adam hyper-parameters.
@@ -37,6 +40,7 @@ impl AdamConfig {
     }
 }
 
+#[cfg(feature = "reference")]
 /// Adam state for one network.
 #[derive(Clone, Debug)]
 pub struct Adam {
@@ -47,6 +51,7 @@ pub struct Adam {
     v: Vec<Tensor<2>>,
 }
 
+#[cfg(feature = "reference")]
 impl Adam {
     /// Fresh state (zero moments) for `net`, whose moments live on `plain`.
     pub fn new(config: AdamConfig, net: &impl Params, plain: &Device) -> Self {
@@ -136,6 +141,7 @@ impl Adam {
     }
 }
 
+#[cfg(feature = "reference")]
 /// The gradients of `net`'s parameters from a backward pass, in parameter order.
 /// A parameter that did not take part in the loss gets a zero gradient.
 pub fn grads_of(net: &impl Params, grads: &Gradients) -> Vec<Tensor<2>> {
@@ -148,6 +154,7 @@ pub fn grads_of(net: &impl Params, grads: &Gradients) -> Vec<Tensor<2>> {
         .collect()
 }
 
+#[cfg(feature = "reference")]
 /// Scales `grads` in place so that their global L2 norm is at most `max_norm`; returns the
 /// norm before scaling.
 pub fn clip_grad_norm(grads: &mut [Tensor<2>], max_norm: f64) -> f64 {
@@ -165,6 +172,7 @@ pub fn clip_grad_norm(grads: &mut [Tensor<2>], max_norm: f64) -> f64 {
     total
 }
 
+#[cfg(feature = "reference")]
 /// Soft target update, Eq. 14: `θ' ← σ θ + (1 − σ) θ'` for every parameter pair.
 /// `target` is a frozen (non-autodiff) network of the same shape as `online`.
 pub fn soft_update(online: &Mlp, target: &mut Mlp, sigma: f64) {

@@ -78,8 +78,9 @@ pub enum Preset {
     /// The structure and settings of the implementation RL users know, Stable-Baselines3's
     /// defaults, where we have built it: PPO (CLIP) and PPO (KL) ([`PpoConfig::standard`]:
     /// fixed-length rollouts over 8 environments, one Adam and one gradient clip over both
-    /// networks; hidden layers of 128, measured better than SB3's 64). The other learners
-    /// have no such twin yet and take their `fast` preset.
+    /// networks; hidden layers of 128, measured better than SB3's 64) and A3C
+    /// ([`A3cConfig::standard`]: 20-step updates, whose frozen policy wins as often as its
+    /// training). DDPG and SAC take their `fast` preset.
     ///
     /// [`PpoConfig::standard`]: crate::ppo::PpoConfig::standard
     Standard,
@@ -142,7 +143,8 @@ impl AlgoConfig {
             (Algo::PpoClip, Preset::Fast) => AlgoConfig::PpoClip(PpoClipConfig::fast()),
             (Algo::PpoClip, Preset::Standard) => AlgoConfig::PpoClip(PpoClipConfig::standard()),
             (Algo::A3c, Preset::Paper) => AlgoConfig::A3c(A3cConfig::paper()),
-            (Algo::A3c, Preset::Fast | Preset::Standard) => AlgoConfig::A3c(A3cConfig::fast()),
+            (Algo::A3c, Preset::Fast) => AlgoConfig::A3c(A3cConfig::fast()),
+            (Algo::A3c, Preset::Standard) => AlgoConfig::A3c(A3cConfig::standard()),
         }
     }
 

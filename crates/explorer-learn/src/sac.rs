@@ -14,7 +14,7 @@
 //! The networks are host MLPs ([`crate::host`]) with their backward passes written out:
 //! the critics' regression, and the policy's reparameterised gradient through the tanh
 //! squashing, the bounded log-std and the critics' input. A test checks both losses'
-//! gradients against burn's autodiff through [`crate::dist::tanh_gaussian_sample`].
+//! gradients against burn's autodiff through `crate::dist::tanh_gaussian_sample`.
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
@@ -163,7 +163,7 @@ fn softplus(x: f32) -> f32 {
 }
 
 /// A reparameterised tanh-Gaussian sample of a batch, with what its gradient needs
-/// ([`crate::dist::tanh_gaussian_sample`] on the host).
+/// (`crate::dist::tanh_gaussian_sample` on the host).
 struct Sample {
     /// `a = tanh(μ + σ ε)`, `[n, act]`.
     action: Vec<f32>,
@@ -208,7 +208,7 @@ fn tanh_gaussian(out: &[f32], act: usize, eps: Vec<f32>) -> Sample {
 
 impl Sac {
     /// A fresh learner; networks are initialised from `rng` (as the burn MLPs of
-    /// [`crate::nn::Mlp::new`] would be), which the learner then keeps for its sampling.
+    /// `crate::nn::Mlp::new` would be), which the learner then keeps for its sampling.
     pub fn new(
         cfg: SacConfig,
         obs_dim: usize,

@@ -147,6 +147,11 @@ impl<T> Run<'_, T> {
         self.log.state.total_steps
     }
 
+    /// The run's step budget, if it has one.
+    pub fn max_steps(&self) -> Option<u64> {
+        self.opts.max_steps
+    }
+
     /// Whether this session has used up its time limit, or the run its step budget
     /// ([`TrainOptions::max_steps`]).
     pub fn time_up(&self) -> bool {

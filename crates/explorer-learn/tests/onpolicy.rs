@@ -204,15 +204,15 @@ fn a_step_budget_stops_at_the_first_episode_boundary_after_it() {
             .map(|l| l.split(',').nth(7).unwrap().parse().unwrap())
             .collect();
         assert_eq!(totals.len() as u64, done, "{name}");
-        // PPO replays what it did not write: the budget is exact. A3C's worker may have the
-        // next episode in flight (learned from as it plays), and then writes it.
+        // PPO replays what it did not write: the budget is exact. One A3C worker starts no
+        // episode once the budget is spent (several may have others in flight, written).
         let crossed = totals
             .iter()
             .position(|&t| t >= 1000)
             .expect("the budget is reached");
         let after = totals.len() - 1 - crossed;
         assert!(
-            crossed > 0 && after <= usize::from(name == "a3c"),
+            crossed > 0 && after == 0,
             "{name}: {after} rows after the budget ({totals:?})"
         );
         // Extended on resume, the same as a run with the larger budget throughout.

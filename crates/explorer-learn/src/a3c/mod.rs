@@ -103,6 +103,20 @@ impl A3cConfig {
         }
     }
 
+    /// The `standard` preset (what `--recipe paper` trains): `fast` with 20-step updates
+    /// (SB3's A2C updates on 8 environments × 5 steps = 40 samples). Measured under the
+    /// paper's protocol (level 0, 7,500 episodes, one worker, 1,000 validation games): with
+    /// `fast`'s 10 steps the frozen policy swings from update to update and the one kept at
+    /// the end wins 3.9 % (seeds 11–13) while the last 750 training episodes win 22.6 %;
+    /// with 20 steps the frozen policy wins 22.8 % (seeds 11–16) against 24.5 % in training
+    /// (docs/RESULTS.md).
+    pub fn standard() -> Self {
+        Self {
+            n_steps: 20,
+            ..Self::fast()
+        }
+    }
+
     /// Checks every field (errors name it, e.g. `a3c.n_steps`).
     pub fn validate(&self) -> Result<(), LearnError> {
         self.common.validate("a3c")?;

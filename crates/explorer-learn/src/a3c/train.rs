@@ -24,6 +24,11 @@ struct Sched {
     next: u64,
     limit: u64,
     closed: bool,
+    /// The run's steps so far, counted by the workers as their episodes end, and its
+    /// budget: no episode starts once the budget is spent, so with one worker the run
+    /// stops at the same episode whatever the threads' timing.
+    steps: u64,
+    max_steps: Option<u64>,
 }
 
 impl Scheduler {
@@ -38,7 +43,8 @@ impl Scheduler {
             if s.closed {
                 return None;
             }
-            if s.next < s.limit {
+            let spent = s.max_steps.is_some_and(|max| s.steps >= max);
+            if s.next < s.limit && !spent {
                 s.next += 1;
                 return Some(s.next - 1);
             }
@@ -49,6 +55,11 @@ impl Scheduler {
     fn close(&self) {
         self.lock().closed = true;
         self.wake.notify_all();
+    }
+
+    /// Counts the steps of an episode that ended.
+    fn add_steps(&self, steps: u64) {
+        self.lock().steps += steps;
     }
 }
 
@@ -74,6 +85,7 @@ fn worker<E: Environment>(
     let mut local = Local::new(sh.a3c, sh.seed);
     while let Some(e) = sh.sched.take() {
         let finished = local.episode(env, e)?;
+        sh.sched.add_steps(finished.steps);
         if tx.send(Msg::Finished(finished)).is_err() {
             return Ok(());
         }
@@ -123,6 +135,8 @@ impl<E: Environment + Send> Learner for A3cRun<E> {
                 next: episodes.start,
                 limit: episodes.end,
                 closed: false,
+                steps: run.total_steps(),
+                max_steps: run.max_steps(),
             }),
             wake: Condvar::new(),
         };

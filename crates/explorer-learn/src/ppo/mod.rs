@@ -53,6 +53,7 @@ use crate::optim::{AdamConfig, clip_host_grad_norm, clip_joint_grad_norm};
 use batch::{
     Chunk, ChunkBatch, EpisodePass, chunk_states, chunks, episode_pass, episode_rows, minibatches,
 };
+#[cfg(feature = "reference")]
 use burn::tensor::Tensor;
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -459,6 +460,7 @@ impl PpoClipConfig {
     }
 }
 
+#[cfg(feature = "reference")]
 /// Eq. 19 per row: `min(r Â, clip(r, 1 − ε, 1 + ε) Â)`.
 pub fn clipped_surrogate(ratio: Tensor<2>, adv: Tensor<2>, epsilon: f64) -> Tensor<2> {
     let unclipped = ratio.clone() * adv.clone();
@@ -466,6 +468,7 @@ pub fn clipped_surrogate(ratio: Tensor<2>, adv: Tensor<2>, epsilon: f64) -> Tens
     unclipped.min_pair(clipped)
 }
 
+#[cfg(feature = "reference")]
 /// Eq. 18 per row: `r Â − β KL`.
 pub fn kl_penalised_surrogate(
     ratio: Tensor<2>,
@@ -476,6 +479,7 @@ pub fn kl_penalised_surrogate(
     ratio * adv - kl.mul_scalar(beta)
 }
 
+#[cfg(feature = "reference")]
 /// `KL[N(μ_old, σ_old²) ‖ N(μ, σ²)]` of diagonal Gaussians, summed over the action
 /// dimension: `Σ log(σ/σ_old) + (σ_old² + (μ_old − μ)²) / (2σ²) − 1/2`, `[batch, 1]`.
 pub fn gaussian_kl(

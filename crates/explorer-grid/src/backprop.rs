@@ -1,0 +1,589 @@
+//! Eq. 7 and its gradient on the host: the grid network's forward pass over a whole
+//! minibatch block, then backpropagation through time, written out over
+//! [`explorer_learn::host::gemm`] (plain `f32` buffers, no tensor library).
+//!
+//! Shapes, time-major as in [`TrainBatch`]: `B` trajectories of `L` states, `R = L·B` rows.
+//! The LSTM (gates stacked input, forget, cell, output, as [`crate::network::Engine`]
+//! computes them):
+//!
+//! ```text
+//! a_t = x_t·W_ih + b + h_{t−1}·W_hh        i, f, o = σ(a_i, a_f, a_o),  g = tanh(a_g)
+//! c_t = f ⊙ c_{t−1} + i ⊙ g                h_t = o ⊙ tanh(c_t)
+//! g_t = (h_t·W_G + b_G) ⊙ mask             (the bottleneck, inverted dropout)
+//! ŷ = log_softmax(g_t·W_PC + b_PC),  ẑ = log_softmax(g_t·W_HD + b_HD)      (Eqs. 5–6)
+//! loss = −(Σ y·ŷ + Σ z·ẑ) / R                                               (Eq. 7)
+//! ```
+//!
+//! The backward pass runs the same products transposed; the recurrent part goes step by
+//! step from the last state to the first, and the weight gradients of all steps are summed
+//! in one product each. Every product is [`explorer_learn::host::gemm`]'s, so the result is
+//! the same bits on any number of threads.
+
+use explorer_learn::host::gemm;
+
+use crate::network::{Dims, TrainBatch, idx};
+
+/// `σ(x)`, as the host engine computes it.
+#[inline]
+fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
+}
+
+/// `C [m, n] = A [m, k] · B [k, n]` (row-major; `a_t`/`b_t`: the operand is stored
+/// transposed), accumulated into `C` when `add`.
+#[allow(clippy::too_many_arguments)]
+fn product(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    a_t: bool,
+    b: &[f32],
+    b_t: bool,
+    add: bool,
+    c: &mut [f32],
+) {
+    gemm(m, k, n, a, a_t, b, b_t, if add { 1.0 } else { 0.0 }, c);
+}
+
+/// Adds the row vector `bias [n]` to every row of `y [rows, n]`.
+fn add_bias(y: &mut [f32], bias: &[f32]) {
+    for row in y.chunks_exact_mut(bias.len()) {
+        for (v, b) in row.iter_mut().zip(bias) {
+            *v += b;
+        }
+    }
+}
+
+/// `out [n] = Σ_rows dy [rows, n]` (a bias's gradient).
+fn column_sums(dy: &[f32], n: usize, out: &mut [f32]) {
+    out.iter_mut().for_each(|v| *v = 0.0);
+    for row in dy.chunks_exact(n) {
+        for (o, d) in out.iter_mut().zip(row) {
+            *o += d;
+        }
+    }
+}
+
+/// Log-softmax of each row of `z [rows, n]` in place.
+fn log_softmax_rows(z: &mut [f32], n: usize) {
+    for row in z.chunks_exact_mut(n) {
+        let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let sum: f32 = row.iter().map(|v| (v - max).exp()).sum();
+        let log_sum = max + sum.ln();
+        row.iter_mut().for_each(|v| *v -= log_sum);
+    }
+}
+
+/// One softmax head's part of Eq. 7: `−Σ y·log p` over all rows (in f64), and the
+/// gradient of `loss = that / scale` with respect to the head's logits, written over
+/// `log_p` (`(p·Σy − y) / scale` per row).
+fn head_loss_and_logit_grad(log_p: &mut [f32], target: &[f32], n: usize, scale: f64) -> f64 {
+    let mut ce = 0.0f64;
+    let inv = (1.0 / scale) as f32;
+    for (lp, y) in log_p.chunks_exact_mut(n).zip(target.chunks_exact(n)) {
+        let mass: f32 = y.iter().sum();
+        for (l, &t) in lp.iter_mut().zip(y) {
+            ce -= f64::from(t) * f64::from(*l);
+            *l = (l.exp() * mass - t) * inv;
+        }
+    }
+    ce
+}
+
+/// Eq. 7 averaged over batch and time on the parameters `params` ([`Dims::layout`] order),
+/// with the bottleneck's dropout `mask` (`[R, G]`, entries 0 or `1/(1 − p)`) or none. Returns
+/// the loss, the place cells' log-probabilities `[R, N]` and the gradient of the loss with
+/// respect to every parameter, in layout order.
+pub fn loss_and_gradient(
+    dims: Dims,
+    params: &[Vec<f32>],
+    batch: &TrainBatch,
+    mask: Option<&[f32]>,
+) -> (f64, Vec<f32>, Vec<Vec<f32>>) {
+    let (b, len, h) = (batch.batch, batch.len, dims.hidden);
+    let (gw, np, nh, ni) = (dims.bottleneck, dims.place, dims.hd, dims.input);
+    let rows = b * len;
+    let h4 = 4 * h;
+    let p = |i: usize| params[i].as_slice();
+
+    // Forward. The initial state (h₀, c₀): learned from the start's cells, or zero.
+    let cells = dims.place + dims.hd;
+    let (mut h0, mut c0) = (vec![0.0f32; b * h], vec![0.0f32; b * h]);
+    if dims.learned_init {
+        product(
+            b,
+            cells,
+            h,
+            &batch.init,
+            false,
+            p(idx::W_H0),
+            false,
+            false,
+            &mut h0,
+        );
+        add_bias(&mut h0, p(idx::B_H0));
+        product(
+            b,
+            cells,
+            h,
+            &batch.init,
+            false,
+            p(idx::W_C0),
+            false,
+            false,
+            &mut c0,
+        );
+        add_bias(&mut c0, p(idx::B_C0));
+    }
+    // Gate activations (after σ / tanh) of every step, the cell states, tanh(c) and the
+    // LSTM outputs h_t (the rows of M).
+    let mut gates = vec![0.0f32; rows * h4];
+    product(
+        rows,
+        ni,
+        h4,
+        &batch.inputs,
+        false,
+        p(idx::W_IH),
+        false,
+        false,
+        &mut gates,
+    );
+    add_bias(&mut gates, p(idx::B));
+    let mut cell = vec![0.0f32; rows * h];
+    let mut tanh_c = vec![0.0f32; rows * h];
+    let mut out = vec![0.0f32; rows * h];
+    for t in 0..len {
+        let (prev_h, prev_c): (&[f32], &[f32]) = if t == 0 {
+            (&h0, &c0)
+        } else {
+            let r = (t - 1) * b * h..t * b * h;
+            (&out[r.clone()], &cell[r])
+        };
+        let prev_h = prev_h.to_vec();
+        let prev_c = prev_c.to_vec();
+        let a = &mut gates[t * b * h4..(t + 1) * b * h4];
+        product(b, h, h4, &prev_h, false, p(idx::W_HH), false, true, a);
+        for r in 0..b {
+            let a = &mut a[r * h4..(r + 1) * h4];
+            let row = (t * b + r) * h;
+            for k in 0..h {
+                let i = sigmoid(a[k]);
+                let f = sigmoid(a[h + k]);
+                let g = a[2 * h + k].tanh();
+                let o = sigmoid(a[3 * h + k]);
+                let c = f * prev_c[r * h + k] + i * g;
+                let tc = c.tanh();
+                (a[k], a[h + k], a[2 * h + k], a[3 * h + k]) = (i, f, g, o);
+                cell[row + k] = c;
+                tanh_c[row + k] = tc;
+                out[row + k] = o * tc;
+            }
+        }
+    }
+    // The bottleneck g_t and the two heads.
+    let mut bottleneck = vec![0.0f32; rows * gw];
+    product(
+        rows,
+        h,
+        gw,
+        &out,
+        false,
+        p(idx::W_G),
+        false,
+        false,
+        &mut bottleneck,
+    );
+    add_bias(&mut bottleneck, p(idx::B_G));
+    if let Some(mask) = mask {
+        bottleneck.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
+    }
+    let mut log_pc = vec![0.0f32; rows * np];
+    product(
+        rows,
+        gw,
+        np,
+        &bottleneck,
+        false,
+        p(idx::W_PC),
+        false,
+        false,
+        &mut log_pc,
+    );
+    add_bias(&mut log_pc, p(idx::B_PC));
+    log_softmax_rows(&mut log_pc, np);
+    let mut log_hd = vec![0.0f32; rows * nh];
+    product(
+        rows,
+        gw,
+        nh,
+        &bottleneck,
+        false,
+        p(idx::W_HD),
+        false,
+        false,
+        &mut log_hd,
+    );
+    add_bias(&mut log_hd, p(idx::B_HD));
+    log_softmax_rows(&mut log_hd, nh);
+    let place_log_probs = log_pc.clone();
+
+    // Eq. 7, and the gradients of the heads' logits (over their log-probabilities).
+    let scale = rows as f64;
+    let ce = head_loss_and_logit_grad(&mut log_pc, &batch.place, np, scale)
+        + head_loss_and_logit_grad(&mut log_hd, &batch.hd, nh, scale);
+    let (d_pc, d_hd) = (log_pc, log_hd);
+
+    let mut grads: Vec<Vec<f32>> = params.iter().map(|v| vec![0.0; v.len()]).collect();
+    // Heads: dW = gᵀ·dZ, db = Σ dZ; dg = dZ·Wᵀ over both heads.
+    product(
+        gw,
+        rows,
+        np,
+        &bottleneck,
+        true,
+        &d_pc,
+        false,
+        false,
+        &mut grads[idx::W_PC],
+    );
+    column_sums(&d_pc, np, &mut grads[idx::B_PC]);
+    product(
+        gw,
+        rows,
+        nh,
+        &bottleneck,
+        true,
+        &d_hd,
+        false,
+        false,
+        &mut grads[idx::W_HD],
+    );
+    column_sums(&d_hd, nh, &mut grads[idx::B_HD]);
+    let mut d_g = vec![0.0f32; rows * gw];
+    product(
+        rows,
+        np,
+        gw,
+        &d_pc,
+        false,
+        p(idx::W_PC),
+        true,
+        false,
+        &mut d_g,
+    );
+    product(
+        rows,
+        nh,
+        gw,
+        &d_hd,
+        false,
+        p(idx::W_HD),
+        true,
+        true,
+        &mut d_g,
+    );
+    if let Some(mask) = mask {
+        d_g.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
+    }
+    // Bottleneck: dW_G = Mᵀ·dg, db_G = Σ dg, dM = dg·W_Gᵀ.
+    product(
+        h,
+        rows,
+        gw,
+        &out,
+        true,
+        &d_g,
+        false,
+        false,
+        &mut grads[idx::W_G],
+    );
+    column_sums(&d_g, gw, &mut grads[idx::B_G]);
+    let mut d_out = vec![0.0f32; rows * h];
+    product(
+        rows,
+        gw,
+        h,
+        &d_g,
+        false,
+        p(idx::W_G),
+        true,
+        false,
+        &mut d_out,
+    );
+
+    // Through time, from the last step to the first: the gradient of every step's gate
+    // pre-activations (d_a), carrying dh and dc backwards.
+    let mut d_a = vec![0.0f32; rows * h4];
+    let mut dh_next = vec![0.0f32; b * h];
+    let mut dc_next = vec![0.0f32; b * h];
+    for t in (0..len).rev() {
+        let a = &gates[t * b * h4..(t + 1) * b * h4];
+        let da = &mut d_a[t * b * h4..(t + 1) * b * h4];
+        for r in 0..b {
+            let row = (t * b + r) * h;
+            for k in 0..h {
+                let (i, f, g, o) = (
+                    a[r * h4 + k],
+                    a[r * h4 + h + k],
+                    a[r * h4 + 2 * h + k],
+                    a[r * h4 + 3 * h + k],
+                );
+                let prev_c = if t == 0 {
+                    c0[r * h + k]
+                } else {
+                    cell[row - b * h + k]
+                };
+                let tc = tanh_c[row + k];
+                let dh = d_out[row + k] + dh_next[r * h + k];
+                let dc = dh * o * (1.0 - tc * tc) + dc_next[r * h + k];
+                dc_next[r * h + k] = dc * f;
+                da[r * h4 + k] = dc * g * i * (1.0 - i);
+                da[r * h4 + h + k] = dc * prev_c * f * (1.0 - f);
+                da[r * h4 + 2 * h + k] = dc * i * (1.0 - g * g);
+                da[r * h4 + 3 * h + k] = dh * tc * o * (1.0 - o);
+            }
+        }
+        product(b, h4, h, da, false, p(idx::W_HH), true, false, &mut dh_next);
+    }
+    // The gates' weights: dW_ih = Xᵀ·dA, db = Σ dA, dW_hh = H_prevᵀ·dA (H_prev: h₀, then
+    // the outputs of every step but the last).
+    product(
+        ni,
+        rows,
+        h4,
+        &batch.inputs,
+        true,
+        &d_a,
+        false,
+        false,
+        &mut grads[idx::W_IH],
+    );
+    column_sums(&d_a, h4, &mut grads[idx::B]);
+    let mut prev = h0;
+    prev.extend_from_slice(&out[..(len - 1) * b * h]);
+    product(
+        h,
+        rows,
+        h4,
+        &prev,
+        true,
+        &d_a,
+        false,
+        false,
+        &mut grads[idx::W_HH],
+    );
+    // The learned initial state: dh₀ and dc₀ are what reached the first step.
+    if dims.learned_init {
+        product(
+            cells,
+            b,
+            h,
+            &batch.init,
+            true,
+            &dh_next,
+            false,
+            false,
+            &mut grads[idx::W_H0],
+        );
+        column_sums(&dh_next, h, &mut grads[idx::B_H0]);
+        product(
+            cells,
+            b,
+            h,
+            &batch.init,
+            true,
+            &dc_next,
+            false,
+            false,
+            &mut grads[idx::W_C0],
+        );
+        column_sums(&dc_next, h, &mut grads[idx::B_C0]);
+    }
+    (ce / scale, place_log_probs, grads)
+}
+
+#[cfg(test)]
+mod tests_support {
+    use super::*;
+    use crate::config::{GridConfig, InputMode};
+    use crate::network::Params;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// A small random network and minibatch (targets: random distributions).
+    pub fn small(learned_init: bool, seed: u64) -> (Dims, Params, TrainBatch, Vec<f32>) {
+        let config = GridConfig {
+            inputs: if learned_init {
+                InputMode::Velocity
+            } else {
+                InputMode::Paper
+            },
+            place_cells: 6,
+            hd_cells: 4,
+            lstm_units: 5,
+            bottleneck: 7,
+            ..GridConfig::default()
+        };
+        let dims = Dims::of(&config);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let params = Params::init(dims, &mut rng);
+        let (b, len) = (3, 4);
+        let rows = b * len;
+        let mut dist = |n: usize| -> Vec<f32> {
+            let mut v: Vec<f32> = (0..rows * n).map(|_| rng.random_range(0.0..1.0)).collect();
+            for row in v.chunks_exact_mut(n) {
+                let s: f32 = row.iter().sum();
+                row.iter_mut().for_each(|x| *x /= s);
+            }
+            v
+        };
+        let place = dist(dims.place);
+        let hd = dist(dims.hd);
+        let init = if learned_init {
+            (0..b * (dims.place + dims.hd))
+                .map(|_| rng.random_range(0.0..1.0))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        let batch = TrainBatch {
+            batch: b,
+            len,
+            inputs: (0..rows * dims.input)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect(),
+            place,
+            hd,
+            init,
+            positions: vec![[0.0; 3]; rows],
+        };
+        let mask: Vec<f32> = (0..rows * dims.bottleneck)
+            .map(|_| {
+                if rng.random::<f64>() < 0.3 {
+                    0.0
+                } else {
+                    1.0 / 0.7
+                }
+            })
+            .collect();
+        (dims, params, batch, mask)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::tests_support::small;
+    use super::*;
+
+    #[test]
+    fn the_gradient_matches_central_finite_differences() {
+        // Every parameter of both input modes, with dropout: the analytic gradient against
+        // (L(θ + ε) − L(θ − ε)) / 2ε, with the loss summed in f64.
+        for learned_init in [false, true] {
+            let (dims, params, batch, mask) = small(learned_init, 3);
+            let (_, _, grads) = loss_and_gradient(dims, &params.values, &batch, Some(&mask));
+            let eps = 1e-2f32;
+            let mut worst = 0.0f64;
+            for (i, (name, _)) in dims.layout().iter().enumerate() {
+                for j in 0..params.values[i].len() {
+                    let mut plus = params.values.clone();
+                    plus[i][j] += eps;
+                    let mut minus = params.values.clone();
+                    minus[i][j] -= eps;
+                    let lp = loss_and_gradient(dims, &plus, &batch, Some(&mask)).0;
+                    let lm = loss_and_gradient(dims, &minus, &batch, Some(&mask)).0;
+                    let numeric = (lp - lm) / (2.0 * f64::from(eps));
+                    let analytic = f64::from(grads[i][j]);
+                    let err =
+                        (numeric - analytic).abs() / (1e-3 + numeric.abs().max(analytic.abs()));
+                    worst = worst.max(err);
+                    assert!(
+                        err < 2e-2,
+                        "{name}[{j}] (learned init {learned_init}): analytic {analytic}, numeric {numeric}"
+                    );
+                }
+            }
+            eprintln!("learned init {learned_init}: worst relative error {worst:.2e}");
+        }
+    }
+
+    #[test]
+    fn the_forward_pass_is_the_host_engines() {
+        // The training pass (no dropout) predicts the place cells the inference engine does.
+        let (dims, params, batch, _) = small(false, 5);
+        let (_, log_pc, _) = loss_and_gradient(dims, &params.values, &batch, None);
+        let engine = crate::network::Engine::new(params.clone());
+        let (b, n) = (batch.batch, dims.place);
+        for r in 0..b {
+            let mut s = crate::network::State {
+                h: vec![0.0; dims.hidden],
+                c: vec![0.0; dims.hidden],
+            };
+            let (mut g, mut gates) = (vec![0.0; dims.bottleneck], vec![0.0; 4 * dims.hidden]);
+            let mut probs = vec![0.0; n];
+            for t in 0..batch.len {
+                let row = t * b + r;
+                let x = &batch.inputs[row * dims.input..(row + 1) * dims.input];
+                engine.step(&mut s, x, &mut g, &mut gates);
+                engine.place_probs(&g, &mut probs);
+                for k in 0..n {
+                    let want = log_pc[row * n + k].exp();
+                    assert!((probs[k] - want).abs() < 1e-5, "row {row} cell {k}");
+                }
+            }
+        }
+    }
+}
+
+/// The host gradient against burn's autodiff of [`crate::network::loss`] (the reference the
+/// training ran on before).
+#[cfg(all(test, feature = "reference"))]
+mod against_burn {
+    use super::tests_support::*;
+    use super::*;
+    use explorer_learn::nn::{Devices, matrix, to_host};
+    use explorer_learn::optim::grads_of;
+
+    struct Leaves(Vec<burn::tensor::Tensor<2>>);
+    impl explorer_learn::nn::Params for Leaves {
+        fn params(&self) -> &[burn::tensor::Tensor<2>] {
+            &self.0
+        }
+        fn set_params(&mut self, p: Vec<burn::tensor::Tensor<2>>) {
+            self.0 = p;
+        }
+        fn param_names(&self) -> Vec<String> {
+            (0..self.0.len()).map(|i| i.to_string()).collect()
+        }
+    }
+
+    #[test]
+    fn host_gradients_match_burn_autodiff() {
+        for learned_init in [false, true] {
+            let (dims, params, batch, mask) = small(learned_init, 9);
+            let (loss, _, grads) = loss_and_gradient(dims, &params.values, &batch, Some(&mask));
+            let d = Devices::flex();
+            let leaves = Leaves(params.to_tensors(&d.grad));
+            let rows = batch.batch * batch.len;
+            let m = matrix(mask.clone(), rows, dims.bottleneck, &d.grad);
+            let (l, _) = crate::network::loss(dims, &leaves.0, &batch, Some(m), &d.grad);
+            let burn_loss = l.clone().into_scalar::<f32>() as f64;
+            assert!(
+                (loss - burn_loss).abs() < 1e-5 * (1.0 + loss.abs()),
+                "{loss} vs {burn_loss}"
+            );
+            let g = grads_of(&leaves, &l.backward());
+            for (i, (name, _)) in dims.layout().iter().enumerate() {
+                let want = to_host(g[i].clone());
+                for (j, (a, b)) in grads[i].iter().zip(&want).enumerate() {
+                    assert!(
+                        (a - b).abs() < 1e-5 + 1e-3 * b.abs(),
+                        "{name}[{j}]: {a} vs {b}"
+                    );
+                }
+            }
+        }
+    }
+}
