@@ -19,15 +19,9 @@
 //! in one product each. Every product is [`explorer_learn::host::gemm`]'s, so the result is
 //! the same bits on any number of threads.
 
-use explorer_learn::host::gemm;
+use explorer_learn::host::{gemm, tanh_in_place};
 
-use crate::network::{Dims, TrainBatch, idx};
-
-/// `σ(x)`, as the host engine computes it.
-#[inline]
-fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
-}
+use crate::network::{Dims, TrainBatch, gate_activations, idx};
 
 /// `C [m, n] = A [m, k] · B [k, n]` (row-major; `a_t`/`b_t`: the operand is stored
 /// transposed), accumulated into `C` when `add`.
@@ -165,20 +159,22 @@ pub fn loss_and_gradient(
         let prev_c = prev_c.to_vec();
         let a = &mut gates[t * b * h4..(t + 1) * b * h4];
         product(b, h, h4, &prev_h, false, p(idx::W_HH), false, true, a);
+        gate_activations(a, h);
+        let rows_t = t * b * h..(t + 1) * b * h;
         for r in 0..b {
-            let a = &mut a[r * h4..(r + 1) * h4];
+            let a = &a[r * h4..(r + 1) * h4];
             let row = (t * b + r) * h;
             for k in 0..h {
-                let i = sigmoid(a[k]);
-                let f = sigmoid(a[h + k]);
-                let g = a[2 * h + k].tanh();
-                let o = sigmoid(a[3 * h + k]);
-                let c = f * prev_c[r * h + k] + i * g;
-                let tc = c.tanh();
-                (a[k], a[h + k], a[2 * h + k], a[3 * h + k]) = (i, f, g, o);
-                cell[row + k] = c;
-                tanh_c[row + k] = tc;
-                out[row + k] = o * tc;
+                cell[row + k] = a[h + k] * prev_c[r * h + k] + a[k] * a[2 * h + k];
+            }
+        }
+        tanh_c[rows_t.clone()].copy_from_slice(&cell[rows_t.clone()]);
+        tanh_in_place(&mut tanh_c[rows_t.clone()]);
+        for r in 0..b {
+            let a = &a[r * h4..(r + 1) * h4];
+            let row = (t * b + r) * h;
+            for k in 0..h {
+                out[row + k] = a[3 * h + k] * tanh_c[row + k];
             }
         }
     }

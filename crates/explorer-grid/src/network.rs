@@ -287,9 +287,26 @@ fn accumulate(x: &[f32], w: &[f32], y: &mut [f32]) {
     }
 }
 
-#[inline]
-fn sigmoid(x: f32) -> f32 {
-    1.0 / (1.0 + (-x).exp())
+/// The LSTM's gate nonlinearities in place on pre-activations `a` (rows of `[i, f, g, o]`,
+/// `H` each): `σ` on the input, forget and output gates, `tanh` on the cell candidate, both
+/// through [`explorer_learn::host::tanh`] (`σ(x) = (1 + tanh(x/2)) / 2`), vectorised, and
+/// the same in training and inference.
+pub fn gate_activations(a: &mut [f32], h: usize) {
+    for row in a.chunks_exact_mut(4 * h) {
+        let (ifg, o) = row.split_at_mut(3 * h);
+        ifg[..2 * h]
+            .iter_mut()
+            .chain(o.iter_mut())
+            .for_each(|v| *v *= 0.5);
+    }
+    explorer_learn::host::tanh_in_place(a);
+    for row in a.chunks_exact_mut(4 * h) {
+        let (ifg, o) = row.split_at_mut(3 * h);
+        ifg[..2 * h]
+            .iter_mut()
+            .chain(o.iter_mut())
+            .for_each(|v| *v = 0.5 + 0.5 * *v);
+    }
 }
 
 /// In-place softmax.
@@ -356,13 +373,14 @@ impl Engine {
         let h = self.dims().hidden;
         affine(input, self.w(idx::W_IH), self.w(idx::B), gates);
         accumulate(&state.h, self.w(idx::W_HH), gates);
+        gate_activations(gates, h);
         for k in 0..h {
-            let i = sigmoid(gates[k]);
-            let f = sigmoid(gates[h + k]);
-            let c = gates[2 * h + k].tanh();
-            let o = sigmoid(gates[3 * h + k]);
-            state.c[k] = f * state.c[k] + i * c;
-            state.h[k] = o * state.c[k].tanh();
+            state.c[k] = gates[h + k] * state.c[k] + gates[k] * gates[2 * h + k];
+        }
+        state.h.copy_from_slice(&state.c);
+        explorer_learn::host::tanh_in_place(&mut state.h);
+        for k in 0..h {
+            state.h[k] *= gates[3 * h + k];
         }
         affine(&state.h, self.w(idx::W_G), self.w(idx::B_G), g);
     }
@@ -389,8 +407,12 @@ impl Engine {
 /// Draws an inverted-dropout mask `[rows, cols]` (entries 0 or `1/(1 − p)`) from `rng`.
 pub fn dropout_mask(rows: usize, cols: usize, p: f64, rng: &mut ChaCha8Rng) -> Vec<f32> {
     let keep = (1.0 / (1.0 - p)) as f32;
-    (0..rows * cols)
-        .map(|_| if rng.random::<f64>() < p { 0.0 } else { keep })
+    // One 32-bit draw per entry, dropped when below p·2³².
+    let threshold = (p * 4_294_967_296.0) as u64;
+    let mut bits = vec![0u32; rows * cols];
+    rng.fill(&mut bits[..]);
+    bits.iter()
+        .map(|&x| if u64::from(x) < threshold { 0.0 } else { keep })
         .collect()
 }
 
