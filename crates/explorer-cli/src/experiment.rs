@@ -81,8 +81,9 @@ pub struct ExperimentArgs {
     #[arg(long, value_name = "KEY")]
     cell: Option<String>,
     /// A tiny version of the whole pipeline (levels 0,1, reward facing, every algorithm,
-    /// 40 episodes of which 30 train, one seed) that ends within a few minutes.
-    #[arg(long)]
+    /// 40 episodes of which 30 train, one seed) that ends within a few minutes. It sets
+    /// those options itself, so giving any of them with it is refused.
+    #[arg(long, conflicts_with_all = ["levels", "rewards", "algos", "episodes", "train", "seeds"])]
     quick: bool,
     /// Stop training after this many minutes of this session (cells are checkpointed;
     /// continue with --resume).

@@ -465,3 +465,31 @@ fn every_count_size_and_duration_is_bounded() {
     }
     assert!(!dir.exists(), "nothing was written");
 }
+
+#[test]
+fn quick_refuses_the_options_it_replaces() {
+    for (flag, value) in [
+        ("--levels", "2"),
+        ("--rewards", "pure"),
+        ("--algos", "sac"),
+        ("--episodes", "100"),
+        ("--train", "50"),
+        ("--seeds", "3"),
+    ] {
+        let o = explorer(&[
+            "experiment",
+            "--quick",
+            flag,
+            value,
+            "--out",
+            "/tmp/never-quick",
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{flag}: {err}");
+        assert!(
+            err.contains("--quick") && err.contains(flag),
+            "{flag}: {err}"
+        );
+    }
+    assert!(!std::path::Path::new("/tmp/never-quick").exists());
+}

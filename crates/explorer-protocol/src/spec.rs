@@ -241,6 +241,20 @@ impl ExperimentSpec {
     /// The settings of `options`, validated (every error names the option and the fix).
     pub fn from_options(o: &ExperimentOptions) -> Result<Self> {
         let players = every_player();
+        let replaced = [
+            ("levels", o.levels.is_some()),
+            ("rewards", o.rewards.is_some()),
+            ("algos", o.algos.is_some()),
+            ("episodes", o.episodes.is_some()),
+            ("train", o.train.is_some()),
+            ("seeds", o.seeds.is_some()),
+        ];
+        if let Some((name, _)) = replaced.iter().find(|(_, given)| o.quick && *given) {
+            return Err(ProtocolError::usage(format!(
+                "quick sets {name} itself (levels 0,1, reward facing, every player, 40 \
+                 episodes of which 30 train, seed 1); leave {name} out, or leave quick out"
+            )));
+        }
         let (levels, rewards, algos, episodes, train, seeds) = if o.quick {
             ("0,1", "facing", players.as_str(), 40, 30, "1")
         } else {
