@@ -147,6 +147,15 @@ impl GridModel {
             .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
         let (_, meta) = safetensors::SafeTensors::read_metadata(&buf)
             .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+        // A file with a checksum in its header is checked against it (files written before
+        // checksums are not), naming it when it is damaged.
+        let checksummed = meta
+            .metadata()
+            .as_ref()
+            .is_some_and(|m| m.contains_key(explorer_learn::checkpoint::CHECKSUM_KEY));
+        if checksummed {
+            TensorMap::load(path).map_err(|e| GridError::Model(e.to_string()))?;
+        }
         let json = meta
             .metadata()
             .as_ref()

@@ -56,12 +56,31 @@ impl TensorMap {
         self.save_with_metadata(path, None)
     }
 
-    /// Writes the map as a safetensors file with string metadata in its header.
+    /// The CRC-32C of the map's contents: every tensor's name, shape and data, in name order.
+    pub fn checksum(&self) -> u32 {
+        let mut crc = 0;
+        for (name, (shape, data)) in &self.tensors {
+            crc = crc32c::crc32c_append(crc, name.as_bytes());
+            for d in shape {
+                crc = crc32c::crc32c_append(crc, &(*d as u64).to_le_bytes());
+            }
+            for x in data {
+                crc = crc32c::crc32c_append(crc, &x.to_le_bytes());
+            }
+        }
+        crc
+    }
+
+    /// Writes the map as a safetensors file with string metadata in its header, to which
+    /// the contents' checksum is added ([`CHECKSUM_KEY`], verified by [`TensorMap::load`]).
     pub fn save_with_metadata(
         &self,
         path: &Path,
         metadata: Option<std::collections::HashMap<String, String>>,
     ) -> Result<(), LearnError> {
+        let mut metadata = metadata.unwrap_or_default();
+        metadata.insert(CHECKSUM_KEY.to_string(), format!("{:08x}", self.checksum()));
+        let metadata = Some(metadata);
         let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = self
             .tensors
             .iter()
@@ -82,9 +101,21 @@ impl TensorMap {
             .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", path.display())))
     }
 
-    /// Reads a safetensors file written by [`TensorMap::save`].
+    /// Reads a safetensors file written by [`TensorMap::save`], refusing one whose contents
+    /// do not match the checksum in its header (files written before checksums load
+    /// unchecked).
     pub fn load(path: &Path) -> Result<Self, LearnError> {
+        Ok(Self::load_with_metadata(path)?.0)
+    }
+
+    /// [`TensorMap::load`], also returning the header's metadata.
+    pub fn load_with_metadata(
+        path: &Path,
+    ) -> Result<(Self, std::collections::HashMap<String, String>), LearnError> {
         let buf = std::fs::read(path).map_err(|e| LearnError::io(path, e))?;
+        let (_, header) = safetensors::SafeTensors::read_metadata(&buf)
+            .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", path.display())))?;
+        let metadata = header.metadata().clone().unwrap_or_default();
         let st = safetensors::SafeTensors::deserialize(&buf)
             .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", path.display())))?;
         let mut map = TensorMap::default();
@@ -102,9 +133,24 @@ impl TensorMap {
                 .collect();
             map.insert(name, view.shape().to_vec(), data);
         }
-        Ok(map)
+        if let Some(want) = metadata.get(CHECKSUM_KEY) {
+            let got = format!("{:08x}", map.checksum());
+            if &got != want {
+                return Err(LearnError::Checkpoint(format!(
+                    "{}: damaged (its contents' checksum is {got}, its header says {want}); \
+                     restore the file from a copy, or start the run again",
+                    path.display()
+                )));
+            }
+        }
+        Ok((map, metadata))
     }
 }
+
+/// The safetensors metadata key of a file's contents checksum ([`TensorMap::checksum`]).
+pub const CHECKSUM_KEY: &str = "crc32c";
+/// The metadata key of the checksum of the checkpoint's `state.json`, kept in its tensor file.
+pub const STATE_CHECKSUM_KEY: &str = "state_crc32c";
 
 /// File names inside a checkpoint folder.
 pub const TENSORS_FILE: &str = "tensors.safetensors";
@@ -125,9 +171,13 @@ pub fn save_atomic(
         std::fs::remove_dir_all(&tmp).map_err(|e| LearnError::io(&tmp, e))?;
     }
     std::fs::create_dir_all(&tmp).map_err(|e| LearnError::io(&tmp, e))?;
-    tensors.save(&tmp.join(TENSORS_FILE))?;
     let json =
         serde_json::to_vec_pretty(state).map_err(|e| LearnError::Checkpoint(e.to_string()))?;
+    let state_crc = std::collections::HashMap::from([(
+        STATE_CHECKSUM_KEY.to_string(),
+        format!("{:08x}", crc32c::crc32c(&json)),
+    )]);
+    tensors.save_with_metadata(&tmp.join(TENSORS_FILE), Some(state_crc))?;
     std::fs::write(tmp.join(STATE_FILE), json).map_err(|e| LearnError::io(&tmp, e))?;
     if dir.exists() {
         if old.exists() {
@@ -153,9 +203,19 @@ pub fn find_checkpoint(dir: &Path) -> Option<PathBuf> {
 
 /// Loads a checkpoint folder.
 pub fn load(dir: &Path) -> Result<(TensorMap, serde_json::Value), LearnError> {
-    let tensors = TensorMap::load(&dir.join(TENSORS_FILE))?;
+    let (tensors, metadata) = TensorMap::load_with_metadata(&dir.join(TENSORS_FILE))?;
     let p = dir.join(STATE_FILE);
     let text = std::fs::read_to_string(&p).map_err(|e| LearnError::io(&p, e))?;
+    if let Some(want) = metadata.get(STATE_CHECKSUM_KEY) {
+        let got = format!("{:08x}", crc32c::crc32c(text.as_bytes()));
+        if &got != want {
+            return Err(LearnError::Checkpoint(format!(
+                "{}: damaged (its checksum is {got}, {TENSORS_FILE} says {want}); restore the \
+                 checkpoint from a copy, or start the run again",
+                p.display()
+            )));
+        }
+    }
     let state = serde_json::from_str(&text)
         .map_err(|e| LearnError::Checkpoint(format!("{}: {e}", p.display())))?;
     Ok((tensors, state))

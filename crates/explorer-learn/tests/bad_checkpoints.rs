@@ -126,17 +126,42 @@ fn damaged_checkpoints_are_refused_by_name_for_every_learner() {
         );
 
         // The learner's state cut short (the counters stay, so the run folder opens).
+        // (Written as a checkpoint, with its checksums: what is tested is the content.)
         fresh();
-        let state = dir.join(CHECKPOINT_DIR).join(checkpoint::STATE_FILE);
-        let mut json: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&state).unwrap()).unwrap();
+        let ckpt = dir.join(CHECKPOINT_DIR);
+        let (tensors, mut json) = checkpoint::load(&ckpt).unwrap();
         json["agent"] = serde_json::json!({ "updates": 1 });
-        std::fs::write(&state, json.to_string()).unwrap();
+        checkpoint::save_atomic(&ckpt, &tensors, &json).unwrap();
         both_refuse(
             &cfg,
             &dir,
             &["state", "missing field"],
             &format!("{name} state"),
+        );
+
+        // One flipped bit in a weight, or in the state file: the checksums name the file.
+        fresh();
+        let mut bytes = std::fs::read(&file).unwrap();
+        let last = bytes.len() - 3;
+        bytes[last] ^= 0x10;
+        std::fs::write(&file, &bytes).unwrap();
+        both_refuse(
+            &cfg,
+            &dir,
+            &["tensors.safetensors", "damaged"],
+            &format!("{name} flipped weight"),
+        );
+        fresh();
+        let state = ckpt.join(checkpoint::STATE_FILE);
+        let mut text = std::fs::read(&state).unwrap();
+        let digit = text.iter().position(u8::is_ascii_digit).unwrap();
+        text[digit] = if text[digit] == b'1' { b'2' } else { b'1' };
+        std::fs::write(&state, &text).unwrap();
+        both_refuse(
+            &cfg,
+            &dir,
+            &["state.json", "damaged"],
+            &format!("{name} flipped state"),
         );
         let _ = std::fs::remove_dir_all(&dir);
     }
