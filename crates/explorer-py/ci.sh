@@ -40,6 +40,11 @@ if "$venv/bin/python" -c 'import explorer_gym, sys; sys.exit(0 if explorer_gym.H
         || echo "moviepy did not install; the RecordVideo test will be skipped"
 fi
 
+# The TensorBoard test reads a run's event file with TensorBoard's own reader.
+echo "== python: tensorboard (for the event-file test)"
+"$venv/bin/python" -m pip install --quiet tensorboard \
+    || echo "tensorboard did not install; the event-file test will be skipped"
+
 echo "== python: pytest"
 EXPLORER_BIN="$bin" "$venv/bin/python" -m pytest -q -p no:cacheprovider \
     crates/explorer-py/tests

@@ -81,6 +81,10 @@ pub struct TrainArgs {
     /// is refused, so that no run is overwritten by mistake).
     #[arg(long, conflicts_with = "resume")]
     overwrite: bool,
+    /// Do not write the TensorBoard event file (`tb/events.out.tfevents.*`, rebuilt from
+    /// metrics.csv and validation.csv at every checkpoint and at the end).
+    #[arg(long)]
+    no_tensorboard: bool,
     /// Write a checkpoint every this many episodes (and at the end).
     #[arg(long, default_value_t = 100)]
     checkpoint_every: u64,
@@ -98,8 +102,10 @@ pub struct TrainArgs {
 }
 
 /// What a run folder holds that a fresh run would replace.
-const RUN_FILES: [&str; 8] = [
+const RUN_FILES: [&str; 10] = [
     CONFIG_FILE,
+    explorer_protocol::curves::CURVES_FILE,
+    explorer_learn::tensorboard::TB_DIR,
     explorer_learn::run_folder::METRICS_FILE,
     session::VALIDATION_FILE,
     explorer_learn::run_folder::CHECKPOINT_DIR,
@@ -380,6 +386,14 @@ pub fn run(args: TrainArgs) -> Result<()> {
     );
     let mut recent: VecDeque<bool> = VecDeque::new();
     let mut last = (0u64, 0.0f64);
+    let tensorboard = !args.no_tensorboard;
+    // The wall time of the run's step 0 (a resumed run: now, less the time already trained).
+    let start_time = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+        - explorer_learn::run_folder::last_wall_s(
+            &args.out.join(explorer_learn::run_folder::METRICS_FILE),
+        );
     let algo = run.learn.algo();
     let validation = run.validation;
     let summary = explorer_learn::trainer::with_threads(args.threads, || {
@@ -401,6 +415,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
                 rate
             ));
             bar.inc(1);
+            if tensorboard && (row.episode + 1).is_multiple_of(run.checkpoint_every.max(1)) {
+                // The curves so far (metrics.csv is complete up to the last checkpoint); a
+                // failure here is reported at the end, when the file is written again.
+                let _ = explorer_learn::tensorboard::write_run_events(&args.out, start_time);
+                let _ = explorer_protocol::curves::write_curves(&args.out);
+            }
         };
         match &validation {
             Some(v) => session::train_validated(&make_env, &run.learn, &opts, v, &mut on_episode),
@@ -410,6 +430,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
     .map_err(learn_err)?
     .map_err(learn_err)?;
     bar.finish_and_clear();
+    if tensorboard {
+        explorer_learn::tensorboard::write_run_events(&args.out, start_time).map_err(learn_err)?;
+    }
+    if let Err(e) = explorer_protocol::curves::write_curves(&args.out) {
+        eprintln!("note: the run is complete, but its curves.png was not drawn: {e}");
+    }
     if let Some(e) = session::selected_episode(&args.out) {
         eprintln!(
             "kept the policy of episode {e} (best on {} validation games; {})",

@@ -335,6 +335,29 @@ fn the_recipe_learns_to_win_in_seconds() {
         "the recipe won only {wr} of 300 games after 800 episodes"
     );
 
+    // The run shows how it learned: curves.png, and a TensorBoard file of valid TFRecord
+    // frames (length, its masked CRC, data, its CRC), one scalar series point each.
+    let png = std::fs::read(out.join("curves.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    let events = std::fs::read(out.join("tb/events.out.tfevents.0.explorer")).unwrap();
+    let (mut at, mut frames) = (0, 0);
+    while at < events.len() {
+        let len = u64::from_le_bytes(events[at..at + 8].try_into().unwrap()) as usize;
+        at += 16 + len;
+        frames += 1;
+    }
+    assert_eq!(at, events.len(), "whole frames");
+    assert!(frames > 10, "{frames} frames");
+    let text = String::from_utf8_lossy(&events);
+    for tag in [
+        "rollout/ep_rew_mean",
+        "rollout/win_rate",
+        "eval/win_rate",
+        "time/fps",
+    ] {
+        assert!(text.contains(tag), "{tag}");
+    }
+
     // The kept policy is the run's answer: without it eval and render fail and name it;
     // the last checkpoint is evaluated only when asked for, and the output says so.
     std::fs::remove_file(out.join("policy/tensors.safetensors")).unwrap();

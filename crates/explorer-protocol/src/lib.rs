@@ -8,6 +8,7 @@
 //!   side, the decision interval);
 //! - [`run_config`]: a training run's `config.json`;
 //! - [`spec`]: an experiment's settings (`experiment.json`) and its cells as typed values;
+//! - [`curves`]: a run folder's `curves.png` (win rate, return, length, loss against steps);
 //! - [`cell`]: one cell from start to end — train on its episode stream, test the frozen
 //!   policy, `episodes.csv` and `cell.json` — with a progress callback;
 //! - [`experiment`]: the folder of an experiment — create, plan, resume, the status of every
@@ -18,6 +19,7 @@
 #![deny(missing_docs)]
 
 pub mod cell;
+pub mod curves;
 pub mod env;
 pub mod experiment;
 pub mod recipe;

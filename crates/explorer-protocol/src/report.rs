@@ -572,7 +572,7 @@ const FIG_H: u32 = 1150;
 /// At most this many points per line (SVG size).
 const MAX_POINTS: usize = 800;
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         let _ = plotters::style::register_font(

@@ -1,0 +1,284 @@
+//! TensorBoard event files of a run folder (`tb/events.out.tfevents.0.explorer`), so that
+//! `tensorboard --logdir runs` shows our runs beside Stable-Baselines3's.
+//!
+//! The file is TFRecord frames (`u64` length, masked CRC-32C of the length, the serialized
+//! `Event` protobuf, masked CRC-32C of the data); the first event holds `file_version:
+//! "brain.Event:2"`, each further one a scalar summary. The two protobuf messages used
+//! (`Event { wall_time = 1, step = 2, file_version = 3, summary = 5 }`, `Summary { value = 1 }`,
+//! `Value { tag = 1, simple_value = 2 }`) are encoded by hand: a protobuf crate and its code
+//! generator would be most of the dependency for four fields.
+//!
+//! [`write_run_events`] rebuilds the file from the run's `metrics.csv` and `validation.csv`
+//! and replaces it atomically, so it is valid after a kill and a resumed run continues the
+//! same curves, without duplicate or missing steps. The x-axis is environment steps
+//! (SB3's `num_timesteps`); SB3's tag names where the quantity is the same.
+
+use crate::LearnError;
+use crate::run_folder::{METRICS_FILE, write_atomic};
+use std::path::Path;
+
+/// The folder of a run's event file.
+pub const TB_DIR: &str = "tb";
+/// The event file's name inside [`TB_DIR`] (TensorBoard reads any `events.out.tfevents.*`).
+pub const EVENTS_FILE: &str = "events.out.tfevents.0.explorer";
+/// Episodes per logged point (and the window of the `rollout/*` means: SB3 averages its
+/// last 100 episodes).
+const EVERY: usize = 10;
+const WINDOW: usize = 100;
+
+/// What the curves read of one `metrics.csv` row.
+struct Row {
+    steps: f64,
+    ret: f64,
+    win: f64,
+    total_steps: u64,
+    critic_loss: f64,
+    actor_loss: f64,
+    wall_s: f64,
+}
+
+/// The rows of a `metrics.csv` text, by its header's column names; a row that does not parse
+/// (the last one, cut by a kill) ends the list.
+fn parse_rows(text: &str) -> Vec<Row> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| header.iter().position(|c| *c == name);
+    let cols = [
+        "steps",
+        "return",
+        "outcome",
+        "total_steps",
+        "critic_loss",
+        "actor_loss",
+        "wall_s",
+    ]
+    .map(col);
+    let Some([steps, ret, outcome, total, critic, actor, wall]) = cols
+        .iter()
+        .copied()
+        .collect::<Option<Vec<usize>>>()
+        .map(|v| {
+            let mut a = [0; 7];
+            a.copy_from_slice(&v);
+            a
+        })
+    else {
+        return Vec::new();
+    };
+    let mut rows = Vec::new();
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |k: usize| f.get(k).and_then(|v| v.parse::<f64>().ok());
+        let (Some(s), Some(r), Some(t), Some(c), Some(a), Some(w), Some(o)) = (
+            num(steps),
+            num(ret),
+            f.get(total).and_then(|v| v.parse::<u64>().ok()),
+            num(critic),
+            num(actor),
+            num(wall),
+            f.get(outcome),
+        ) else {
+            break;
+        };
+        rows.push(Row {
+            steps: s,
+            ret: r,
+            win: f64::from(u8::from(*o == "win")),
+            total_steps: t,
+            critic_loss: c,
+            actor_loss: a,
+            wall_s: w,
+        });
+    }
+    rows
+}
+
+/// One scalar at an environment step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scalar {
+    /// The tag, e.g. `rollout/ep_rew_mean`.
+    pub tag: String,
+    /// Environment steps.
+    pub step: u64,
+    /// Seconds since the epoch (the run's own wall clock is used; see [`write_run_events`]).
+    pub wall_time: f64,
+    /// The value.
+    pub value: f32,
+}
+
+/// TFRecord's masked CRC-32C.
+fn masked_crc(bytes: &[u8]) -> u32 {
+    let crc = crc32c::crc32c(bytes);
+    crc.rotate_right(15).wrapping_add(0xa282_ead8)
+}
+
+/// A protobuf varint.
+fn varint(mut v: u64, out: &mut Vec<u8>) {
+    while v >= 0x80 {
+        out.push((v as u8) | 0x80);
+        v >>= 7;
+    }
+    out.push(v as u8);
+}
+
+/// A length-delimited field (`wire type 2`).
+fn bytes_field(field: u32, bytes: &[u8], out: &mut Vec<u8>) {
+    varint(u64::from(field << 3 | 2), out);
+    varint(bytes.len() as u64, out);
+    out.extend_from_slice(bytes);
+}
+
+/// An `Event` with `wall_time`, `step` and either `file_version` or one scalar `summary`.
+fn event(wall_time: f64, step: u64, body: Result<&str, (&str, f32)>) -> Vec<u8> {
+    let mut e = Vec::new();
+    e.push(1 << 3 | 1); // wall_time: double
+    e.extend_from_slice(&wall_time.to_le_bytes());
+    e.push(2 << 3); // step: int64
+    varint(step, &mut e);
+    match body {
+        Ok(version) => bytes_field(3, version.as_bytes(), &mut e),
+        Err((tag, value)) => {
+            let mut v = Vec::new();
+            bytes_field(1, tag.as_bytes(), &mut v);
+            v.push(2 << 3 | 5); // simple_value: float
+            v.extend_from_slice(&value.to_le_bytes());
+            let mut summary = Vec::new();
+            bytes_field(1, &v, &mut summary);
+            bytes_field(5, &summary, &mut e);
+        }
+    }
+    e
+}
+
+/// Appends one TFRecord frame holding `data`.
+fn record(data: &[u8], out: &mut Vec<u8>) {
+    let len = (data.len() as u64).to_le_bytes();
+    out.extend_from_slice(&len);
+    out.extend_from_slice(&masked_crc(&len).to_le_bytes());
+    out.extend_from_slice(data);
+    out.extend_from_slice(&masked_crc(data).to_le_bytes());
+}
+
+/// The bytes of an event file holding `scalars` (after the version record).
+pub fn encode(scalars: &[Scalar], start_time: f64) -> Vec<u8> {
+    let mut out = Vec::new();
+    record(&event(start_time, 0, Ok("brain.Event:2")), &mut out);
+    for s in scalars {
+        record(
+            &event(s.wall_time, s.step, Err((&s.tag, s.value))),
+            &mut out,
+        );
+    }
+    out
+}
+
+/// The scalars of a run folder: every [`EVERY`] episodes the means of the last [`WINDOW`]
+/// episodes (`rollout/ep_rew_mean`, `rollout/ep_len_mean`, `rollout/win_rate`), the
+/// learner's losses of the episode (`train/critic_loss`, `train/actor_loss`), the rate
+/// (`time/fps`), and every validation's win rate (`eval/win_rate`, `eval/mean_steps`).
+pub fn run_scalars(run_dir: &Path, start_time: f64) -> Result<Vec<Scalar>, LearnError> {
+    let path = run_dir.join(METRICS_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| LearnError::io(&path, e))?;
+    let rows = parse_rows(&text);
+    let mut out = Vec::new();
+    let push = |out: &mut Vec<Scalar>, tag: &str, step: u64, wall_s: f64, value: f64| {
+        if value.is_finite() {
+            out.push(Scalar {
+                tag: tag.to_string(),
+                step,
+                wall_time: start_time + wall_s,
+                value: value as f32,
+            });
+        }
+    };
+    for (i, row) in rows.iter().enumerate() {
+        if (i + 1) % EVERY != 0 && i + 1 != rows.len() {
+            continue;
+        }
+        let window = &rows[(i + 1).saturating_sub(WINDOW)..=i];
+        let mean = |f: fn(&Row) -> f64| window.iter().map(f).sum::<f64>() / window.len() as f64;
+        let (step, wall) = (row.total_steps, row.wall_s);
+        push(&mut out, "rollout/ep_rew_mean", step, wall, mean(|r| r.ret));
+        push(
+            &mut out,
+            "rollout/ep_len_mean",
+            step,
+            wall,
+            mean(|r| r.steps),
+        );
+        push(&mut out, "rollout/win_rate", step, wall, mean(|r| r.win));
+        push(&mut out, "train/critic_loss", step, wall, row.critic_loss);
+        push(&mut out, "train/actor_loss", step, wall, row.actor_loss);
+        if wall > 0.0 {
+            push(&mut out, "time/fps", step, wall, step as f64 / wall);
+        }
+    }
+    // Validation rows: `episode,games,wr,tr,mean_steps,…`, at the step of their episode.
+    if let Ok(text) = std::fs::read_to_string(run_dir.join(crate::session::VALIDATION_FILE)) {
+        for line in text.lines().skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
+            let (Some(episode), Some(wr), Some(steps)) = (num(0), num(2), num(4)) else {
+                continue;
+            };
+            let Some(row) = rows.get((episode as usize).wrapping_sub(1)) else {
+                continue;
+            };
+            push(&mut out, "eval/win_rate", row.total_steps, row.wall_s, wr);
+            push(
+                &mut out,
+                "eval/mean_steps",
+                row.total_steps,
+                row.wall_s,
+                steps,
+            );
+        }
+    }
+    Ok(out)
+}
+
+/// Rebuilds the run folder's event file ([`TB_DIR`]/[`EVENTS_FILE`]) from its files,
+/// atomically. `start_time` (seconds since the epoch) is the wall time of step 0.
+pub fn write_run_events(run_dir: &Path, start_time: f64) -> Result<(), LearnError> {
+    let scalars = run_scalars(run_dir, start_time)?;
+    let dir = run_dir.join(TB_DIR);
+    std::fs::create_dir_all(&dir).map_err(|e| LearnError::io(&dir, e))?;
+    write_atomic(&dir.join(EVENTS_FILE), &encode(&scalars, start_time))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn records_are_framed_with_masked_crcs() {
+        // TFRecord's masked CRC of the empty string and a known value of CRC-32C.
+        assert_eq!(crc32c::crc32c(b"123456789"), 0xe306_9283);
+        let bytes = encode(
+            &[Scalar {
+                tag: "a/b".into(),
+                step: 300,
+                wall_time: 2.0,
+                value: 0.5,
+            }],
+            1.0,
+        );
+        // Two frames, each: length, its CRC, the data, its CRC.
+        let mut at = 0;
+        let mut frames = 0;
+        while at < bytes.len() {
+            let len = u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+            let len_crc = u32::from_le_bytes(bytes[at + 8..at + 12].try_into().unwrap());
+            assert_eq!(len_crc, masked_crc(&bytes[at..at + 8]));
+            let data = &bytes[at + 12..at + 12 + len];
+            let crc = u32::from_le_bytes(bytes[at + 12 + len..at + 16 + len].try_into().unwrap());
+            assert_eq!(crc, masked_crc(data));
+            at += 16 + len;
+            frames += 1;
+        }
+        assert_eq!(frames, 2);
+        // The scalar's tag and value are in the second event.
+        assert!(bytes.windows(3).any(|w| w == b"a/b"));
+        assert!(bytes.windows(4).any(|w| w == 0.5f32.to_le_bytes()));
+    }
+}
