@@ -2,6 +2,7 @@
 //! algorithms train, checkpoint, resume and evaluate through the binary; `eval --json` has the keys of
 //! `explorer baseline --json`.
 
+use explorer_learn::checkpoint::TensorMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -533,14 +534,15 @@ fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
             "{err}"
         );
 
-        // NaN weights (a diverged run): eval and render refuse the policy by file and tensor.
+        // NaN weights (a diverged run, written whole with their checksums): eval and render
+        // refuse the policy by file and tensor.
         for sub in ["checkpoint", "policy"] {
             let file = out.join(sub).join("tensors.safetensors");
-            if let Ok(mut bytes) = std::fs::read(&file) {
-                // safetensors: an 8-byte header length, the JSON header, then the data.
-                let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
-                bytes[8 + n..12 + n].copy_from_slice(&f32::NAN.to_le_bytes());
-                std::fs::write(&file, bytes).unwrap();
+            if file.exists() {
+                let (mut t, metadata) = TensorMap::load_with_metadata(&file).unwrap();
+                let first = t.tensors.values_mut().next().unwrap();
+                first.1[0] = f32::NAN;
+                t.save_with_metadata(&file, Some(metadata)).unwrap();
             }
         }
         every_load_fails(dir, None, &["non-finite values", "tensors.safetensors"]);

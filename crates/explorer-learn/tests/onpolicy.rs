@@ -4,6 +4,7 @@
 
 use explorer_learn::LearnError;
 use explorer_learn::bench::DummyEnv;
+use explorer_learn::checkpoint;
 use explorer_learn::env::ToyHoming;
 use explorer_learn::eval::{self, EvalSummary};
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
@@ -453,19 +454,21 @@ fn a_damaged_metrics_file_is_refused_on_resume_and_a_cut_last_row_repaired() {
             "{what}: {err}"
         );
     }
-    // A checkpoint ahead of the file.
+    // A checkpoint ahead of the file (written whole, with its checksums: what is tested is
+    // the content).
     fresh();
-    let state = d.join(run_folder::CHECKPOINT_DIR).join("state.json");
-    let json = std::fs::read_to_string(&state).unwrap();
-    std::fs::write(
-        &state,
-        json.replacen("\"episode\": 20", "\"episode\": 999", 1),
-    )
-    .unwrap();
+    let ckpt = d.join(run_folder::CHECKPOINT_DIR);
+    let state = ckpt.join("state.json");
+    let (tensors, mut json) = checkpoint::load(&ckpt).unwrap();
+    json["episode"] = serde_json::json!(999);
+    checkpoint::save_atomic(&ckpt, &tensors, &json).unwrap();
     let err = resume(1000).expect_err("episode 999").to_string();
     assert!(err.contains("it holds 20 whole rows"), "{err}");
-    // A state.json that is not JSON, or lacks a counter: the error names the file.
-    for (text, says) in [("{ cut", "state.json: "), ("{}", "missing field `episode`")] {
+    // A state.json that is not JSON (damaged), or lacks a counter: the error names the file.
+    checkpoint::save_atomic(&ckpt, &tensors, &serde_json::json!({})).unwrap();
+    let err = resume(25).expect_err("no counters").to_string();
+    assert!(err.contains("missing field `episode`"), "{err}");
+    for (text, says) in [("{ cut", "state.json: "), ("{}", "state.json: ")] {
         std::fs::write(&state, text).unwrap();
         let err = resume(25).expect_err(text).to_string();
         assert!(err.contains("checkpoint") && err.contains(says), "{err}");
