@@ -151,6 +151,12 @@ fn clear_run_folder(dir: &Path, overwrite: bool) -> Result<()> {
     Ok(())
 }
 
+/// The win rate of a run folder's last validation (`validation.csv`), if it has one.
+fn last_validation_wr(run: &Path) -> Option<f64> {
+    let text = std::fs::read_to_string(run.join(session::VALIDATION_FILE)).ok()?;
+    text.lines().skip(1).last()?.split(',').nth(2)?.parse().ok()
+}
+
 /// A learner error as an input error (exit 2) when it is about a setting.
 pub fn learn_err(e: LearnError) -> anyhow::Error {
     match e {
@@ -387,6 +393,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let mut recent: VecDeque<bool> = VecDeque::new();
     let mut last = (0u64, 0.0f64);
     let tensorboard = !args.no_tensorboard;
+    let mut last_validation = last_validation_wr(&args.out);
     // The wall time of the run's step 0 (a resumed run: now, less the time already trained).
     let start_time = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -408,13 +415,19 @@ pub fn run(args: TrainArgs) -> Result<()> {
             }
             let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
             let rate = (row.total_steps - last.0) as f64 / (row.wall_s - last.1).max(1e-9);
+            let validated = last_validation
+                .map(|v| format!("  validation {:5.1}%", 100.0 * v))
+                .unwrap_or_default();
             bar.set_message(format!(
-                "{algo} WR(last {}) {:5.1}%  {:6.0} steps/s",
+                "{algo} WR(last {}) {:5.1}%{validated}  {:6.0} steps/s",
                 recent.len(),
                 100.0 * wins,
                 rate
             ));
             bar.inc(1);
+            if (row.episode + 1).is_multiple_of(run.checkpoint_every.max(1)) {
+                last_validation = last_validation_wr(&args.out).or(last_validation);
+            }
             if tensorboard && (row.episode + 1).is_multiple_of(run.checkpoint_every.max(1)) {
                 // The curves so far (metrics.csv is complete up to the last checkpoint); a
                 // failure here is reported at the end, when the file is written again.
