@@ -332,6 +332,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
             side,
             validation: ra.validation(&recipe)?,
             recipe: Some(recipe.name),
+            // Identity, not a result: drawn from the OS, so two runs of one seed differ in
+            // it and in nothing else.
+            run_id: Some(format!("{:016x}", rand::random::<u64>())),
         }
     };
     if let Some(w) = args.workers {

@@ -499,6 +499,39 @@ fn a_run_folder_has_one_writer() {
 }
 
 #[test]
+fn a_checkpoint_of_another_run_is_refused() {
+    // Two runs; the first one's checkpoint and kept policy copied into the second: resume,
+    // eval and render refuse them by the run ids in config.json and state.json.
+    let (a, b) = (run_dir("identity-a"), run_dir("identity-b"));
+    assert!(train("ppo-clip", &a, "3", &[]).status.success());
+    assert!(train("ppo-clip", &b, "3", &[]).status.success());
+    let id = |d: &Path| -> String {
+        let cfg: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("config.json")).unwrap()).unwrap();
+        cfg["run_id"].as_str().unwrap().to_string()
+    };
+    assert_ne!(id(&a), id(&b));
+    for sub in ["checkpoint", "policy"] {
+        std::fs::remove_dir_all(b.join(sub)).unwrap();
+        let copy = Command::new("cp")
+            .args(["-r", a.join(sub).to_str().unwrap(), b.to_str().unwrap()])
+            .status()
+            .unwrap();
+        assert!(copy.success());
+    }
+    let dir = b.to_str().unwrap();
+    let resume = ["train", "--resume", "--episodes", "5", "--out", dir];
+    every_load_fails(
+        dir,
+        Some(&resume),
+        &["copied from another run folder", &id(&a)],
+    );
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
 fn runs_are_not_overwritten_and_mismatched_checkpoints_are_refused() {
     for algo in ["ppo-clip", "ddpg"] {
         let out = run_dir(&format!("guard-{algo}"));

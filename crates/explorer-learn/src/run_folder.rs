@@ -177,6 +177,39 @@ pub(crate) struct RunLog {
     pub state: RunState,
     start: Instant,
     wall_offset: f64,
+    /// The run's id from its `config.json`, written into every checkpoint.
+    run_id: Option<String>,
+}
+
+/// The id of the run in the folder `run` (its `config.json`'s `run_id`), if it has one.
+pub fn run_id(run: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(run.join(CONFIG_FILE)).ok()?;
+    let json: serde_json::Value = serde_json::from_str(&text).ok()?;
+    json.get("run_id")?.as_str().map(str::to_string)
+}
+
+/// Refuses the checkpoint `found` (its `state.json` is `state`) when the run folder `run`
+/// has an id and the checkpoint another or none: it was copied from another run (of another
+/// level, reward, body preset or network, perhaps), and resuming or evaluating it as this
+/// run's would mix two runs.
+pub fn check_run_id(run: &Path, state: &serde_json::Value, found: &Path) -> Result<(), LearnError> {
+    let Some(ours) = run_id(run) else {
+        return Ok(());
+    };
+    match state.get("run_id").and_then(|v| v.as_str()) {
+        Some(theirs) if theirs == ours => Ok(()),
+        theirs => Err(LearnError::Checkpoint(format!(
+            "{}: this checkpoint is of {}, not of the run in {} (run {ours}, its config.json): \
+             it was copied from another run folder; copy the whole run folder instead, or \
+             train this run afresh (--overwrite)",
+            found.display(),
+            theirs.map_or(
+                "no run id (another run, or an older version)".to_string(),
+                |t| { format!("run {t}") }
+            ),
+            run.display()
+        ))),
+    }
 }
 
 impl RunLog {
@@ -197,6 +230,7 @@ impl RunLog {
                 LearnError::Checkpoint(format!("no checkpoint in {}", out.display()))
             })?;
             let (tensors, json) = checkpoint::load(&found)?;
+            check_run_id(out, &json, &found)?;
             state = RunState::from_json(&json).map_err(|e| in_checkpoint(&found, e))?;
             resume_csv(&csv_path, state.episode)?;
             restored = Some((tensors, json));
@@ -216,6 +250,7 @@ impl RunLog {
                 wall_offset: state.wall_s,
                 state,
                 start: Instant::now(),
+                run_id: run_id(out),
             },
             restored,
         ))
@@ -274,6 +309,9 @@ impl RunLog {
             "wall_s": self.state.wall_s,
             "version": env!("CARGO_PKG_VERSION"),
         });
+        if let Some(id) = &self.run_id {
+            json["run_id"] = serde_json::json!(id);
+        }
         if let (Some(map), serde_json::Value::Object(more)) = (json.as_object_mut(), extra) {
             map.extend(more);
         }
@@ -417,6 +455,9 @@ pub fn load_agent_from(dir: &Path, agent: &mut dyn Agent) -> Result<u64, LearnEr
     let found = checkpoint::find_checkpoint(dir)
         .ok_or_else(|| LearnError::Checkpoint(format!("no checkpoint in {}", dir.display())))?;
     let (mut tensors, json) = checkpoint::load(&found)?;
+    if let Some(run) = dir.parent() {
+        check_run_id(run, &json, &found)?;
+    }
     // A diverged run's weights would fly NaN actions: refuse them here, by name.
     if let Some((name, _)) = tensors
         .tensors

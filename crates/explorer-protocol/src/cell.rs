@@ -368,6 +368,7 @@ impl Learner<'_> {
             side: spec.side,
             validation: spec.validation,
             recipe: None,
+            run_id: None,
         }
         .save(&run_dir)?;
         let summary = self.train(&opts, progress)?;

@@ -49,6 +49,10 @@ pub struct RunConfig {
     /// `explorer experiment` and of versions before recipes).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub recipe: Option<RecipeName>,
+    /// The run's id, drawn when it was created and written into every checkpoint: a
+    /// checkpoint of another run is refused by it. Runs of older versions have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_id: Option<String>,
 }
 
 impl RunConfig {
