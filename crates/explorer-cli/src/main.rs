@@ -12,6 +12,7 @@ mod experiment;
 mod files;
 mod game_args;
 mod grid;
+mod plot;
 mod policy_choice;
 mod rates_report;
 mod recipe;
@@ -52,6 +53,8 @@ enum Command {
     Experiment(experiment::ExperimentArgs),
     /// Write Table 3 and Figures 7–8 of an experiment folder.
     Report(report::ReportArgs),
+    /// Draw the training curves of several runs in one picture (seeds as a mean and a band).
+    Plot(plot::PlotArgs),
     /// Draw an episode as an animated GIF (or one frame as a PNG), like the paper's Figure 1a.
     Render(render::RenderArgs),
     /// Watch a policy's episodes live in a window (space pause, . step, ↑/↓ speed, R restart).
@@ -74,6 +77,7 @@ fn main() -> ExitCode {
         Command::Eval(args) => eval::run(args),
         Command::Experiment(args) => experiment::run(args),
         Command::Report(args) => report::run(args),
+        Command::Plot(args) => plot::run(args),
         Command::Render(args) => render::run(args),
         Command::Watch(args) => watch::watch(args),
         Command::Play(args) => watch::play(args),

@@ -526,6 +526,27 @@ fn a_checkpoint_of_another_run_is_refused() {
         Some(&resume),
         &["copied from another run folder", &id(&a)],
     );
+    // Two runs in one picture; a bad metric or a folder that is not a run is refused.
+    let png = a.join("both.png");
+    let plot = |extra: &[&str]| {
+        explorer(
+            &[
+                &["plot", a.to_str().unwrap(), b.to_str().unwrap()][..],
+                extra,
+                &["--out", png.to_str().unwrap()],
+            ]
+            .concat(),
+        )
+    };
+    let o = plot(&[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(&std::fs::read(&png).unwrap()[1..4], b"PNG");
+    let o = plot(&["--metric", "speed"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("win_rate"));
+    let o = explorer(&["plot", "/tmp", "--out", png.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a run folder"));
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(d);
     }

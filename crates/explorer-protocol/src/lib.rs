@@ -8,6 +8,7 @@
 //!   side, the decision interval);
 //! - [`run_config`]: a training run's `config.json`;
 //! - [`spec`]: an experiment's settings (`experiment.json`) and its cells as typed values;
+//! - [`overlay`]: several run folders' curves in one picture (`explorer plot`);
 //! - [`curves`]: a run folder's `curves.png` (win rate, return, length, loss against steps);
 //! - [`cell`]: one cell from start to end — train on its episode stream, test the frozen
 //!   policy, `episodes.csv` and `cell.json` — with a progress callback;
@@ -22,6 +23,7 @@ pub mod cell;
 pub mod curves;
 pub mod env;
 pub mod experiment;
+pub mod overlay;
 pub mod recipe;
 pub mod report;
 pub mod run_config;

@@ -1,0 +1,243 @@
+//! `explorer plot`: several run folders in one picture. Runs whose `config.json` differ only
+//! in their seed (and id) are one setting, drawn as the mean over its runs with a band from
+//! the lowest to the highest; settings are told apart by colour, and the legend names what
+//! differs between them in their `config.json`.
+
+use crate::{ProtocolError, Result, write_atomic};
+use explorer_learn::run_folder::CONFIG_FILE;
+use explorer_learn::tensorboard::run_scalars;
+use plotters::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A run's settings, flattened ([`settings`]).
+type Settings = BTreeMap<String, String>;
+/// `(environment step, value)` points of one run.
+type Series = Vec<(f64, f64)>;
+
+/// What `explorer plot` can draw: a series of the runs' TensorBoard file.
+pub const METRICS: [(&str, &str, &str); 4] = [
+    (
+        "win_rate",
+        "rollout/win_rate",
+        "training win rate (last 100 episodes)",
+    ),
+    (
+        "return",
+        "rollout/ep_rew_mean",
+        "mean return (last 100 episodes)",
+    ),
+    (
+        "length",
+        "rollout/ep_len_mean",
+        "episode length (last 100 episodes)",
+    ),
+    ("validation", "eval/win_rate", "validation win rate"),
+];
+
+const W: u32 = 1400;
+const H: u32 = 850;
+/// Points of the common step grid the runs of a setting are averaged on.
+const GRID: usize = 200;
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(23, 190, 207),
+];
+
+/// A run's `config.json` flattened to `dotted.key → value`, without what differs between
+/// seeds of one setting (`seed`, `run_id`, `version`).
+fn settings(run: &Path) -> Result<BTreeMap<String, String>> {
+    let path = run.join(CONFIG_FILE);
+    let text = std::fs::read_to_string(&path).map_err(|e| ProtocolError::io(&path, e))?;
+    let json: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| ProtocolError::malformed(&path, format!("not JSON: {e}")))?;
+    let mut out = BTreeMap::new();
+    fn walk(prefix: &str, v: &serde_json::Value, out: &mut BTreeMap<String, String>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, v) in m {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    walk(&key, v, out);
+                }
+            }
+            other => {
+                out.insert(prefix.to_string(), other.to_string());
+            }
+        }
+    }
+    walk("", &json, &mut out);
+    for k in ["seed", "run_id", "version", "episodes", "max_steps"] {
+        out.remove(k);
+    }
+    Ok(out)
+}
+
+/// `(step, value)` at `x` by linear interpolation (`None` outside the run's steps).
+fn at(points: &[(f64, f64)], x: f64) -> Option<f64> {
+    let i = points.partition_point(|p| p.0 < x);
+    match (i.checked_sub(1).map(|j| points[j]), points.get(i)) {
+        (_, Some(&(px, py))) if px == x => Some(py),
+        (Some((x0, y0)), Some(&(x1, y1))) => Some(y0 + (y1 - y0) * (x - x0) / (x1 - x0)),
+        _ => None,
+    }
+}
+
+/// Draws `metric` (a name of [`METRICS`]) of `runs` into `out` (a `.png`).
+pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
+    let (_, tag, caption) = METRICS
+        .iter()
+        .find(|m| m.0 == metric)
+        .copied()
+        .ok_or_else(|| {
+            let names: Vec<&str> = METRICS.iter().map(|m| m.0).collect();
+            ProtocolError::usage(format!(
+                "--metric {metric}: not one of {}",
+                names.join(", ")
+            ))
+        })?;
+    // Settings, in the order first given, with their runs' series.
+    let mut groups: Vec<(Settings, Vec<Series>)> = Vec::new();
+    for run in runs {
+        let s = settings(run)?;
+        let points: Vec<(f64, f64)> = run_scalars(run, 0.0)?
+            .into_iter()
+            .filter(|p| p.tag == tag)
+            .map(|p| (p.step as f64, f64::from(p.value)))
+            .collect();
+        match groups.iter_mut().find(|g| g.0 == s) {
+            Some(g) => g.1.push(points),
+            None => groups.push((s, vec![points])),
+        }
+    }
+    // The legend: the keys whose values differ between settings.
+    let keys: Vec<&String> = groups
+        .first()
+        .map(|g| g.0.keys().collect())
+        .unwrap_or_default();
+    let differing: Vec<&String> = keys
+        .into_iter()
+        .filter(|k| groups.iter().any(|g| g.0.get(*k) != groups[0].0.get(*k)))
+        .collect();
+    let label = |g: &BTreeMap<String, String>, runs: usize| {
+        let named: Vec<String> = differing
+            .iter()
+            .map(|k| format!("{k}={}", g.get(*k).map_or("-", String::as_str)))
+            .collect();
+        let what = if named.is_empty() {
+            "all runs".to_string()
+        } else {
+            named.join(", ")
+        };
+        let what = if what.chars().count() > 110 {
+            what.chars().take(108).collect::<String>() + "…"
+        } else {
+            what
+        };
+        format!("{what} ({runs} run{})", if runs == 1 { "" } else { "s" })
+    };
+    let max_x = groups
+        .iter()
+        .flat_map(|g| g.1.iter().flatten().map(|p| p.0))
+        .fold(1.0, f64::max);
+    let ys = groups
+        .iter()
+        .flat_map(|g| g.1.iter().flatten().map(|p| p.1));
+    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), y| {
+        (l.min(y), h.max(y))
+    });
+    let (lo, hi) = if lo.is_finite() && hi > lo {
+        (lo - (hi - lo) * 0.05, hi + (hi - lo) * 0.05)
+    } else {
+        (0.0, 1.0)
+    };
+    let fail = |e: String| ProtocolError::Malformed {
+        path: out.display().to_string(),
+        what: format!("drawing: {e}"),
+    };
+    crate::report::register_font();
+    let mut rgb = vec![255u8; (W * H * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(20)
+            .caption(caption, ("sans-serif", 24))
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..max_x, lo..hi)
+            .map_err(|e| fail(e.to_string()))?;
+        chart
+            .configure_mesh()
+            .x_desc("environment steps")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .label_style(("sans-serif", 15))
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(|e| fail(e.to_string()))?;
+        for (i, (s, series)) in groups.iter().enumerate() {
+            let c = COLOURS[i % COLOURS.len()];
+            // Up to where every run of the setting has data, so the mean is over all of them.
+            let end = series
+                .iter()
+                .map(|p| p.last().map_or(0.0, |q| q.0))
+                .fold(f64::INFINITY, f64::min);
+            let grid: Vec<(f64, f64, f64, f64)> = (0..=GRID)
+                .filter_map(|j| {
+                    let x = max_x * j as f64 / GRID as f64;
+                    if x > end {
+                        return None;
+                    }
+                    let vals: Vec<f64> = series.iter().filter_map(|p| at(p, x)).collect();
+                    (!vals.is_empty()).then(|| {
+                        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+                        let min = vals.iter().copied().fold(f64::INFINITY, f64::min);
+                        let max = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                        (x, mean, min, max)
+                    })
+                })
+                .collect();
+            if series.len() > 1 && !grid.is_empty() {
+                let mut band: Vec<(f64, f64)> = grid.iter().map(|g| (g.0, g.3)).collect();
+                band.extend(grid.iter().rev().map(|g| (g.0, g.2)));
+                chart
+                    .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
+                    .map_err(|e| fail(e.to_string()))?;
+            }
+            chart
+                .draw_series(LineSeries::new(
+                    grid.iter().map(|g| (g.0, g.1)),
+                    c.stroke_width(3),
+                ))
+                .map_err(|e| fail(e.to_string()))?
+                .label(label(s, series.len()))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(180, 180, 180))
+            .label_font(("sans-serif", 16))
+            .draw()
+            .map_err(|e| fail(e.to_string()))?;
+        root.present().map_err(|e| fail(e.to_string()))?;
+    }
+    let frame = explorer_render::Frame {
+        width: W,
+        height: H,
+        rgb,
+    };
+    let mut bytes = Vec::new();
+    explorer_render::write_png(&mut bytes, &frame).map_err(|e| fail(e.to_string()))?;
+    write_atomic(out, &bytes)
+}
