@@ -309,6 +309,19 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// An episode `episode` with no step yet.
+    pub fn empty(episode: u64) -> Self {
+        Self {
+            episode,
+            obs: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            terminated: false,
+            final_obs: Vec::new(),
+            report: crate::env::unfinished(),
+        }
+    }
+
     /// Steps in the episode.
     pub fn len(&self) -> usize {
         self.rewards.len()

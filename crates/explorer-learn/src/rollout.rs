@@ -147,15 +147,7 @@ impl RolloutBuffer {
 
 /// An empty segment of episode `episode`.
 fn segment(episode: u64) -> Trajectory {
-    Trajectory {
-        episode,
-        obs: Vec::new(),
-        actions: Vec::new(),
-        rewards: Vec::new(),
-        terminated: false,
-        final_obs: Vec::new(),
-        report: crate::env::unfinished(),
-    }
+    Trajectory::empty(episode)
 }
 
 /// One segment in `state.json`; its steps are rows of the `{prefix}.*` tensors.

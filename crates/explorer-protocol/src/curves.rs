@@ -3,7 +3,7 @@
 //! mean of 100 episodes) with every validation's win rate, the mean return, the episode
 //! length and the critic's loss, against environment steps.
 
-use crate::{ProtocolError, Result, write_atomic};
+use crate::{ProtocolError, Result};
 use explorer_learn::tensorboard::{Scalar, run_scalars};
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -124,12 +124,5 @@ pub fn write_curves(run_dir: &Path) -> Result<()> {
         draw(&root, &title, &scalars).map_err(|e| fail(e.to_string()))?;
         root.present().map_err(|e| fail(e.to_string()))?;
     }
-    let frame = explorer_render::Frame {
-        width: W,
-        height: H,
-        rgb,
-    };
-    let mut bytes = Vec::new();
-    explorer_render::write_png(&mut bytes, &frame).map_err(|e| fail(e.to_string()))?;
-    write_atomic(&path, &bytes)
+    crate::report::write_png_file(&path, W, H, rgb)
 }

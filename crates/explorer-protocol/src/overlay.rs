@@ -3,7 +3,7 @@
 //! the lowest to the highest; settings are told apart by colour, and the legend names what
 //! differs between them in their `config.json`.
 
-use crate::{ProtocolError, Result, write_atomic};
+use crate::{ProtocolError, Result};
 use explorer_learn::run_folder::CONFIG_FILE;
 use explorer_learn::tensorboard::run_scalars;
 use plotters::prelude::*;
@@ -232,12 +232,5 @@ pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
             .map_err(|e| fail(e.to_string()))?;
         root.present().map_err(|e| fail(e.to_string()))?;
     }
-    let frame = explorer_render::Frame {
-        width: W,
-        height: H,
-        rgb,
-    };
-    let mut bytes = Vec::new();
-    explorer_render::write_png(&mut bytes, &frame).map_err(|e| fail(e.to_string()))?;
-    write_atomic(out, &bytes)
+    crate::report::write_png_file(out, W, H, rgb)
 }

@@ -572,6 +572,14 @@ const FIG_H: u32 = 1150;
 /// At most this many points per line (SVG size).
 const MAX_POINTS: usize = 800;
 
+/// Encodes an RGB picture drawn by plotters as a PNG and writes it to `path` atomically.
+pub(crate) fn write_png_file(path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<()> {
+    let frame = explorer_render::Frame { width, height, rgb };
+    let mut bytes = Vec::new();
+    explorer_render::write_png(&mut bytes, &frame).map_err(|e| figure_error(path, e))?;
+    write_atomic(path, &bytes)
+}
+
 pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
@@ -592,14 +600,7 @@ impl Figure<'_> {
             self.draw(&root).map_err(|e| figure_error(path, e))?;
             root.present().map_err(|e| figure_error(path, e))?;
         }
-        let frame = explorer_render::Frame {
-            width: FIG_W,
-            height: FIG_H,
-            rgb,
-        };
-        let mut bytes = Vec::new();
-        explorer_render::write_png(&mut bytes, &frame).map_err(|e| figure_error(path, e))?;
-        write_atomic(path, &bytes)
+        write_png_file(path, FIG_W, FIG_H, rgb)
     }
 
     fn write_svg(&self, path: &Path) -> Result<()> {

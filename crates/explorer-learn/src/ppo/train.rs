@@ -208,15 +208,7 @@ fn start_episode<E: Environment>(
     env.reset(derive_seed(seed, episode))?;
     Ok(Playing {
         rng: episode_rng(seed, episode),
-        traj: Trajectory {
-            episode,
-            obs: Vec::new(),
-            actions: Vec::new(),
-            rewards: Vec::new(),
-            terminated: false,
-            final_obs: Vec::new(),
-            report: crate::env::unfinished(),
-        },
+        traj: Trajectory::empty(episode),
     })
 }
 
