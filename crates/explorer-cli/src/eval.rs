@@ -42,6 +42,11 @@ pub struct EvalArgs {
     /// action. A diagnostic; the paper's test uses the deterministic policy.
     #[arg(long, conflicts_with = "random")]
     explore: bool,
+    /// Play the scripted Expert on the same test episodes (the run's game, every cycle)
+    /// instead of the trained policy: the like-for-like yardstick for the win rate and the
+    /// steps to a win.
+    #[arg(long, conflicts_with_all = ["random", "explore", "last_checkpoint"])]
+    expert: bool,
     /// Also write every test episode to this CSV file (index, game seed, outcome, steps,
     /// return, MAR, BHA, steps in radar range, closest distance); `explorer render --policy
     /// RUN --seed GAME_SEED` replays one.
@@ -71,7 +76,11 @@ pub fn run(args: EvalArgs) -> Result<()> {
     } else {
         session::load_agent
     };
-    let mut agent = load(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?;
+    let mut agent = if args.expert {
+        None
+    } else {
+        Some(load(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?)
+    };
     let trained_episodes =
         explorer_learn::run_folder::trained_episodes(&args.run).map_err(learn_err)?;
     let policy_episode = if args.last_checkpoint {
@@ -86,7 +95,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let reports = explorer_learn::trainer::with_threads(args.threads, || {
         if args.random {
             explorer_learn::eval::evaluate_random(&mut env, args.episodes, args.seed)
-        } else {
+        } else if let Some(agent) = agent.as_mut() {
             explorer_learn::eval::evaluate_agent_with(
                 &mut env,
                 agent.as_mut(),
@@ -94,6 +103,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 args.episodes,
                 args.seed,
             )
+        } else {
+            Ok(expert_on_test_games(&cfg.game, args.episodes, args.seed))
         }
     })
     .map_err(learn_err)?
@@ -132,6 +143,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 "algo",
                 if args.random {
                     json!("random")
+                } else if args.expert {
+                    json!("expert")
                 } else {
                     json!(cfg.learn.algo())
                 },
@@ -149,6 +162,8 @@ pub fn run(args: EvalArgs) -> Result<()> {
     } else {
         let who = if args.random {
             "Random agent".to_string()
+        } else if args.expert {
+            "Expert".to_string()
         } else if args.explore {
             format!("{} (exploring)", cfg.learn.algo())
         } else {
@@ -175,6 +190,27 @@ pub fn run(args: EvalArgs) -> Result<()> {
         print_rates(&r);
     }
     Ok(())
+}
+
+/// The scripted Expert on test episodes `0..episodes` of seed `seed`: the games a trained
+/// policy meets in `explorer eval` (the same game seeds, so the same spawns), played every
+/// cycle on the game itself.
+fn expert_on_test_games(
+    game: &explorer_game::GameConfig,
+    episodes: u64,
+    seed: u64,
+) -> Vec<explorer_game::EpisodeSummary> {
+    let settings = std::sync::Arc::new(game.resolve().expect("a loaded run's game resolves"));
+    let mut env = explorer_game::Env::from_settings(settings.clone());
+    let mut expert = explorer_game::Expert::new(&settings);
+    (0..episodes)
+        .map(|j| {
+            let game_seed = explorer_learn::eval::eval_game_seed(seed, j);
+            env.reset(explorer_game::ResetOptions::seeded(game_seed))
+                .expect("a spawn drawn from the spawn rule is always valid");
+            explorer_game::play_episode(&mut env, &mut expert)
+        })
+        .collect()
 }
 
 /// The learner's evaluation summary as the game's [`Rates`] (the same fields), so that both

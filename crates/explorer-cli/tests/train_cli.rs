@@ -651,3 +651,56 @@ fn a_missing_metrics_file_is_named_once() {
     assert_eq!(err.matches("No such file").count(), 1, "{err}");
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// `eval --expert` plays the scripted Expert on exactly the games the run's policy meets
+/// (the same game seeds, episode by episode) and wins nearly all of them; it refuses the
+/// options that only make sense for the trained policy.
+#[test]
+fn eval_expert_meets_the_policys_test_games() {
+    let out = run_dir("expert");
+    let o = train("ppo-clip", &out, "2", &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = out.to_str().unwrap();
+    let csv = |who: &str| out.join(format!("episodes-{who}.csv"));
+    let eval = |extra: &[&str], csv: &Path| {
+        let mut args = vec![
+            "eval",
+            "--run",
+            run,
+            "--episodes",
+            "20",
+            "--seed",
+            "3",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--episodes-csv", csv.to_str().unwrap()]);
+        explorer(&args)
+    };
+    let o = eval(&["--expert"], &csv("expert"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["algo"], "expert");
+    assert!(
+        v["wr"].as_f64().unwrap() >= 0.9,
+        "the Expert wins near spawns: {v}"
+    );
+    let o = eval(&[], &csv("policy"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let seeds = |path: PathBuf| -> Vec<String> {
+        std::fs::read_to_string(path)
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(1).unwrap().to_string())
+            .collect()
+    };
+    let (expert, policy) = (seeds(csv("expert")), seeds(csv("policy")));
+    assert_eq!(expert.len(), 20);
+    assert_eq!(expert, policy, "the same test games");
+    for other in ["--random", "--explore", "--last-checkpoint"] {
+        let o = eval(&["--expert", other], &csv("x"));
+        assert_eq!(o.status.code(), Some(2), "--expert with {other}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -209,6 +209,18 @@ pub struct UpdateStats {
     /// The algorithm's adaptive coefficient: SAC's temperature δ, PPO (KL)'s penalty
     /// coefficient β; 0 for DDPG, PPO (CLIP) and A3C.
     pub alpha: f64,
+    /// The policy's entropy per decision, nats (PPO, A3C: the Gaussian's; SAC: the
+    /// estimate `−mean log π` of its squashed policy); 0 for DDPG.
+    #[serde(default)]
+    pub entropy: f64,
+    /// PPO: the mean estimate `(r − 1) − log r` of `KL[π_old ‖ π]` over the update's
+    /// minibatches (Stable-Baselines3's `approx_kl`); 0 for the others.
+    #[serde(default)]
+    pub approx_kl: f64,
+    /// PPO (CLIP): the share of minibatch rows whose probability ratio was clipped; 0 for
+    /// the others.
+    #[serde(default)]
+    pub clip_fraction: f64,
 }
 
 impl UpdateStats {
@@ -217,6 +229,9 @@ impl UpdateStats {
         self.critic_loss += other.critic_loss;
         self.actor_loss += other.actor_loss;
         self.alpha += other.alpha;
+        self.entropy += other.entropy;
+        self.approx_kl += other.approx_kl;
+        self.clip_fraction += other.clip_fraction;
     }
 
     /// These sums divided by `rounds` (unchanged when there were none).
@@ -229,6 +244,9 @@ impl UpdateStats {
             critic_loss: self.critic_loss / k,
             actor_loss: self.actor_loss / k,
             alpha: self.alpha / k,
+            entropy: self.entropy / k,
+            approx_kl: self.approx_kl / k,
+            clip_fraction: self.clip_fraction / k,
         }
     }
 }

@@ -427,7 +427,7 @@ impl OffPolicyAgent for Ddpg {
         UpdateStats {
             critic_loss,
             actor_loss,
-            alpha: 0.0,
+            ..UpdateStats::default()
         }
     }
 }

@@ -10,6 +10,12 @@ use burn::tensor::{Tensor, activation};
 /// `ln(2π)/2`.
 pub const HALF_LN_2PI: f64 = 0.918_938_533_204_672_7;
 
+/// The entropy of a diagonal Gaussian with log standard deviations `log_std`, nats:
+/// `Σ (log σ + 1/2 + ln(2π)/2)` (independent of the mean).
+pub fn diagonal_gaussian_entropy(log_std: &[f64]) -> f64 {
+    log_std.iter().map(|s| s + 0.5 + HALF_LN_2PI).sum()
+}
+
 /// Bounds of SAC's log standard deviation (CleanRL / Haarnoja et al. use −5 and 2).
 pub const LOG_STD_MIN: f64 = -5.0;
 /// Upper bound of the log standard deviation.

@@ -25,7 +25,8 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 pub const CONFIG_FILE: &str = "config.json";
 /// Header of `metrics.csv`. `wall_s` (seconds since the run started, summed over resumed
 /// sessions) is last, the only column that differs between identical runs.
-pub const CSV_HEADER: &str = "episode,steps,return,outcome,mar,bha,facing,total_steps,updates,critic_loss,actor_loss,alpha,wall_s";
+/// The learner's diagnostics (`critic_loss` … `clip_fraction`) are an [`UpdateStats`].
+pub const CSV_HEADER: &str = "episode,steps,return,outcome,mar,bha,facing,total_steps,updates,critic_loss,actor_loss,alpha,entropy,approx_kl,clip_fraction,wall_s";
 
 /// One row of `metrics.csv`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -49,7 +50,7 @@ impl EpisodeRow {
     pub fn csv(&self) -> String {
         let r = &self.report;
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
             self.episode,
             r.steps,
             r.episode_return,
@@ -62,6 +63,9 @@ impl EpisodeRow {
             self.stats.critic_loss,
             self.stats.actor_loss,
             self.stats.alpha,
+            self.stats.entropy,
+            self.stats.approx_kl,
+            self.stats.clip_fraction,
             self.wall_s
         )
     }

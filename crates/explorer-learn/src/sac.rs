@@ -541,6 +541,8 @@ impl OffPolicyAgent for Sac {
             critic_loss,
             actor_loss,
             alpha,
+            entropy: -mean_log_prob,
+            ..UpdateStats::default()
         }
     }
 }

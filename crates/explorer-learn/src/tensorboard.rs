@@ -35,7 +35,23 @@ struct Row {
     critic_loss: f64,
     actor_loss: f64,
     wall_s: f64,
+    /// Whether the learner had made an update by the row's end (its `train/*` values are
+    /// only written from then on).
+    updated: bool,
+    /// The columns of [`DIAGNOSTICS`] the file has (`None` in a file written before them).
+    diagnostics: [Option<f64>; DIAGNOSTICS.len()],
 }
+
+/// The learner's diagnostic columns of `metrics.csv`, their tags, and the sign of the value
+/// logged: SB3's names where the quantity is the same (`train/entropy_loss` is its negated
+/// entropy), ours for the rest. A tag is written only for a run where the column is not all
+/// zero (PPO (CLIP) has no β, DDPG no entropy).
+const DIAGNOSTICS: [(&str, &str, f64); 4] = [
+    ("entropy", "train/entropy_loss", -1.0),
+    ("approx_kl", "train/approx_kl", 1.0),
+    ("clip_fraction", "train/clip_fraction", 1.0),
+    ("alpha", "train/alpha", 1.0),
+];
 
 /// The rows of a `metrics.csv` text, by its header's column names; a row that does not parse
 /// (the last one, cut by a kill) ends the list.
@@ -51,25 +67,27 @@ fn parse_rows(text: &str) -> Vec<Row> {
         "critic_loss",
         "actor_loss",
         "wall_s",
+        "updates",
     ]
     .map(col);
-    let Some([steps, ret, outcome, total, critic, actor, wall]) = cols
+    let Some([steps, ret, outcome, total, critic, actor, wall, updates]) = cols
         .iter()
         .copied()
         .collect::<Option<Vec<usize>>>()
         .map(|v| {
-            let mut a = [0; 7];
+            let mut a = [0; 8];
             a.copy_from_slice(&v);
             a
         })
     else {
         return Vec::new();
     };
+    let optional = DIAGNOSTICS.map(|(name, _, _)| col(name));
     let mut rows = Vec::new();
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
         let num = |k: usize| f.get(k).and_then(|v| v.parse::<f64>().ok());
-        let (Some(s), Some(r), Some(t), Some(c), Some(a), Some(w), Some(o)) = (
+        let (Some(s), Some(r), Some(t), Some(c), Some(a), Some(w), Some(o), Some(u)) = (
             num(steps),
             num(ret),
             f.get(total).and_then(|v| v.parse::<u64>().ok()),
@@ -77,6 +95,7 @@ fn parse_rows(text: &str) -> Vec<Row> {
             num(actor),
             num(wall),
             f.get(outcome),
+            num(updates),
         ) else {
             break;
         };
@@ -88,6 +107,8 @@ fn parse_rows(text: &str) -> Vec<Row> {
             critic_loss: c,
             actor_loss: a,
             wall_s: w,
+            updated: u > 0.0,
+            diagnostics: optional.map(|k| k.and_then(num)),
         });
     }
     rows
@@ -174,7 +195,8 @@ pub fn encode(scalars: &[Scalar], start_time: f64) -> Vec<u8> {
 
 /// The scalars of a run folder: every [`EVERY`] episodes the means of the last [`WINDOW`]
 /// episodes (`rollout/ep_rew_mean`, `rollout/ep_len_mean`, `rollout/win_rate`), the
-/// learner's losses of the episode (`train/critic_loss`, `train/actor_loss`), the rate
+/// learner's losses and diagnostics of the episode (`train/critic_loss`,
+/// `train/actor_loss`, and those of [`DIAGNOSTICS`] the learner has), the rate
 /// (`time/fps`), and every validation's win rate (`eval/win_rate`, `eval/mean_steps`).
 pub fn run_scalars(run_dir: &Path, start_time: f64) -> Result<Vec<Scalar>, LearnError> {
     let path = run_dir.join(METRICS_FILE);
@@ -191,6 +213,12 @@ pub fn run_scalars(run_dir: &Path, start_time: f64) -> Result<Vec<Scalar>, Learn
             });
         }
     };
+    let logged: Vec<bool> = (0..DIAGNOSTICS.len())
+        .map(|k| {
+            rows.iter()
+                .any(|r| r.diagnostics[k].is_some_and(|v| v != 0.0))
+        })
+        .collect();
     for (i, row) in rows.iter().enumerate() {
         if (i + 1) % EVERY != 0 && i + 1 != rows.len() {
             continue;
@@ -207,8 +235,15 @@ pub fn run_scalars(run_dir: &Path, start_time: f64) -> Result<Vec<Scalar>, Learn
             mean(|r| r.steps),
         );
         push(&mut out, "rollout/win_rate", step, wall, mean(|r| r.win));
-        push(&mut out, "train/critic_loss", step, wall, row.critic_loss);
-        push(&mut out, "train/actor_loss", step, wall, row.actor_loss);
+        if row.updated {
+            push(&mut out, "train/critic_loss", step, wall, row.critic_loss);
+            push(&mut out, "train/actor_loss", step, wall, row.actor_loss);
+            for (k, &(_, tag, sign)) in DIAGNOSTICS.iter().enumerate() {
+                if let (true, Some(v)) = (logged[k], row.diagnostics[k]) {
+                    push(&mut out, tag, step, wall, sign * v);
+                }
+            }
+        }
         if wall > 0.0 {
             push(&mut out, "time/fps", step, wall, step as f64 / wall);
         }

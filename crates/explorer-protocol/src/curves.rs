@@ -1,7 +1,9 @@
 //! `curves.png` of a run folder: how it learned, from the same series as its TensorBoard
 //! file ([`explorer_learn::tensorboard::run_scalars`]): the training win rate (a trailing
 //! mean of 100 episodes) with every validation's win rate, the mean return, the episode
-//! length and the critic's loss, against environment steps.
+//! length, and the learner's own diagnostics (critic and policy loss, the policy's entropy,
+//! PPO's approximate KL and clip fraction, SAC's temperature or PPO (KL)'s β), against
+//! environment steps.
 
 use crate::{ProtocolError, Result};
 use explorer_learn::tensorboard::{Scalar, run_scalars};
@@ -12,34 +14,78 @@ use std::path::Path;
 /// The picture's file name in a run folder.
 pub const CURVES_FILE: &str = "curves.png";
 const W: u32 = 1400;
-const H: u32 = 900;
+const H: u32 = 1500;
 
-/// The panels: title, y-axis label, the line's tag, and a tag drawn as points.
-const PANELS: [(&str, &str, &str, Option<&str>); 4] = [
-    (
-        "win rate (training: last 100 episodes; dots: validation)",
-        "win rate",
-        "rollout/win_rate",
-        Some("eval/win_rate"),
-    ),
-    (
-        "mean return (last 100 episodes)",
-        "return",
-        "rollout/ep_rew_mean",
-        None,
-    ),
-    (
-        "episode length (last 100 episodes)",
-        "steps",
-        "rollout/ep_len_mean",
-        None,
-    ),
-    (
-        "critic loss (per episode)",
-        "loss",
-        "train/critic_loss",
-        None,
-    ),
+/// One panel: title, y-axis label, its lines (tag, legend, factor on the value), and a tag
+/// drawn as points.
+struct Panel {
+    caption: &'static str,
+    y_label: &'static str,
+    lines: &'static [(&'static str, &'static str, f64)],
+    dots: Option<&'static str>,
+}
+
+/// The panels, row by row: how the games went, then what the learner reports of itself.
+const PANELS: [Panel; 8] = [
+    Panel {
+        caption: "win rate (training: last 100 episodes; dots: validation)",
+        y_label: "win rate",
+        lines: &[("rollout/win_rate", "training", 1.0)],
+        dots: Some("eval/win_rate"),
+    },
+    Panel {
+        caption: "mean return (last 100 episodes)",
+        y_label: "return",
+        lines: &[("rollout/ep_rew_mean", "return", 1.0)],
+        dots: None,
+    },
+    Panel {
+        caption: "episode length (last 100 episodes)",
+        y_label: "steps",
+        lines: &[("rollout/ep_len_mean", "steps", 1.0)],
+        dots: None,
+    },
+    Panel {
+        caption: "critic loss",
+        y_label: "loss",
+        lines: &[("train/critic_loss", "critic", 1.0)],
+        dots: None,
+    },
+    Panel {
+        caption: "policy loss",
+        y_label: "loss",
+        lines: &[("train/actor_loss", "policy", 1.0)],
+        dots: None,
+    },
+    Panel {
+        caption: "policy entropy (per decision)",
+        y_label: "nats",
+        lines: &[("train/entropy_loss", "entropy", -1.0)],
+        dots: None,
+    },
+    Panel {
+        caption: "PPO: approximate KL and clip fraction",
+        y_label: "value",
+        lines: &[
+            ("train/approx_kl", "approx KL", 1.0),
+            ("train/clip_fraction", "clip fraction", 1.0),
+        ],
+        dots: None,
+    },
+    Panel {
+        caption: "SAC: temperature alpha; PPO (KL): penalty beta",
+        y_label: "coefficient",
+        lines: &[("train/alpha", "alpha / beta", 1.0)],
+        dots: None,
+    },
+];
+
+/// Line colours (matplotlib's first four).
+const COLOURS: [RGBColor; 4] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
 ];
 
 /// The `(step, value)` points of `tag`.
@@ -49,6 +95,21 @@ fn series(scalars: &[Scalar], tag: &str) -> Vec<(f64, f64)> {
         .filter(|s| s.tag == tag)
         .map(|s| (s.step as f64, f64::from(s.value)))
         .collect()
+}
+
+/// A y-range holding every value (a unit range around a constant, `[0, 1]` when empty).
+fn y_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), y| {
+        (l.min(y), h.max(y))
+    });
+    if lo.is_finite() && hi > lo {
+        let pad = (hi - lo) * 0.06;
+        (lo - pad, hi + pad)
+    } else if lo.is_finite() {
+        (lo - 0.5, lo + 0.5)
+    } else {
+        (0.0, 1.0)
+    }
 }
 
 fn draw<DB: DrawingBackend>(
@@ -64,22 +125,25 @@ fn draw<DB: DrawingBackend>(
         (20, 12),
     )?;
     let max_step = scalars.iter().map(|s| s.step).max().unwrap_or(1).max(1) as f64;
-    for (panel, (caption, y_label, tag, dots)) in body.split_evenly((2, 2)).iter().zip(PANELS) {
-        let line = series(scalars, tag);
-        let points = dots.map(|d| series(scalars, d)).unwrap_or_default();
-        let ys = line.iter().chain(&points).map(|p| p.1);
-        let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), y| {
-            (l.min(y), h.max(y))
-        });
-        let (lo, hi) = if lo.is_finite() && hi > lo {
-            let pad = (hi - lo) * 0.06;
-            (lo - pad, hi + pad)
-        } else if lo.is_finite() {
-            (lo - 0.5, lo + 0.5)
+    for (area, panel) in body.split_evenly((4, 2)).iter().zip(&PANELS) {
+        let lines: Vec<(&str, Vec<(f64, f64)>)> = panel
+            .lines
+            .iter()
+            .map(|&(tag, legend, factor)| {
+                let points = series(scalars, tag).into_iter();
+                (legend, points.map(|(x, y)| (x, factor * y)).collect())
+            })
+            .filter(|(_, points): &(&str, Vec<_>)| !points.is_empty())
+            .collect();
+        let dots = panel.dots.map(|d| series(scalars, d)).unwrap_or_default();
+        let ys = lines.iter().flat_map(|(_, l)| l.iter()).chain(&dots);
+        let (lo, hi) = y_range(ys.map(|p| p.1));
+        let caption = if lines.is_empty() {
+            format!("{} — not reported by this learner", panel.caption)
         } else {
-            (0.0, 1.0)
+            panel.caption.to_string()
         };
-        let mut chart = ChartBuilder::on(panel)
+        let mut chart = ChartBuilder::on(area)
             .margin(12)
             .margin_right(30)
             .caption(caption, ("sans-serif", 18))
@@ -89,20 +153,34 @@ fn draw<DB: DrawingBackend>(
         chart
             .configure_mesh()
             .x_desc("environment steps")
-            .y_desc(y_label)
+            .y_desc(panel.y_label)
             .x_labels(5)
             .y_labels(5)
             .x_label_formatter(&|x| format!("{x:.0}"))
             .label_style(("sans-serif", 14))
             .light_line_style(RGBColor(235, 235, 235))
             .draw()?;
-        let blue = RGBColor(31, 119, 180);
-        chart.draw_series(LineSeries::new(line, blue.stroke_width(2)))?;
+        let legend = lines.len() > 1;
+        for ((name, line), colour) in lines.into_iter().zip(COLOURS) {
+            let drawn = chart.draw_series(LineSeries::new(line, colour.stroke_width(2)))?;
+            if legend {
+                drawn.label(name).legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], colour.stroke_width(2))
+                });
+            }
+        }
         chart.draw_series(
-            points
-                .into_iter()
+            dots.into_iter()
                 .map(|p| Circle::new(p, 5, RGBColor(214, 39, 40).filled())),
         )?;
+        if legend {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(RGBColor(200, 200, 200))
+                .label_font(("sans-serif", 14))
+                .draw()?;
+        }
     }
     Ok(())
 }

@@ -30,8 +30,17 @@ def test_a_run_writes_sb3_tags_that_tensorboard_reads(explorer_bin, tmp_path):
     train(explorer_bin, run, 200)
     s = scalars(run)
     for tag in ["rollout/ep_rew_mean", "rollout/ep_len_mean", "rollout/win_rate",
-                "time/fps", "train/critic_loss", "eval/win_rate"]:
+                "time/fps", "train/critic_loss", "eval/win_rate",
+                "train/entropy_loss", "train/approx_kl", "train/clip_fraction"]:
         assert tag in s, (tag, sorted(s))
+    # PPO (CLIP) has no adaptive coefficient: no all-zero `train/alpha` curve.
+    assert "train/alpha" not in s
+    # The learner's diagnostics start with its first update and are what PPO reports.
+    kl, clip = s["train/approx_kl"], s["train/clip_fraction"]
+    assert kl[0].step >= s["train/critic_loss"][0].step
+    assert all(0.0 <= e.value < 1.0 for e in kl), [e.value for e in kl]
+    assert all(0.0 <= e.value <= 1.0 for e in clip)
+    assert any(e.value > 0.0 for e in clip)
     rew = s["rollout/ep_rew_mean"]
     assert len(rew) == 20  # one point every 10 episodes
     steps = [e.step for e in rew]

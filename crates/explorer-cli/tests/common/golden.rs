@@ -66,6 +66,11 @@ fn hash(data: &[f32]) -> u64 {
     h
 }
 
+/// The learner's diagnostic columns of `metrics.csv` added after the records were made
+/// (issue 25): read off the same updates that the recorded columns and tensors pin down,
+/// so leaving them out keeps every record, those of CPU kinds not at hand included.
+const DIAGNOSTICS: [&str; 3] = ["entropy", "approx_kl", "clip_fraction"];
+
 /// A CSV without the columns named in `drop`.
 fn csv_without(text: &str, drop: &[&str]) -> String {
     let mut lines = text.lines();
@@ -97,7 +102,16 @@ fn add(out: &mut String, root: &Path, rel: &str) {
             return;
         };
         let _ = writeln!(out, "== {rel}");
-        out.push_str(&csv_without(&text, &["wall_s", "eval_s"]));
+        out.push_str(&csv_without(
+            &text,
+            &[
+                "wall_s",
+                "eval_s",
+                DIAGNOSTICS[0],
+                DIAGNOSTICS[1],
+                DIAGNOSTICS[2],
+            ],
+        ));
     } else if let Some(found) = checkpoint::find_checkpoint(&p) {
         let _ = writeln!(out, "== {rel}");
         let t = TensorMap::load(&found.join(checkpoint::TENSORS_FILE)).expect("tensors load");

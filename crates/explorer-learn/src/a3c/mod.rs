@@ -400,6 +400,12 @@ impl<'a> Local<'a> {
         self.set(actor, critic);
     }
 
+    /// The entropy of the worker's Gaussian policy, nats.
+    fn entropy(&self) -> f64 {
+        let log_std: Vec<f64> = self.log_std.iter().map(|&s| f64::from(s)).collect();
+        crate::dist::diagonal_gaussian_entropy(&log_std)
+    }
+
     fn set(&mut self, mut actor: Vec<Vec<f32>>, critic: Vec<Vec<f32>>) {
         self.log_std = actor.pop().expect("the policy's parameters end with log σ");
         self.mean.set_params(actor);
@@ -449,7 +455,8 @@ impl<'a> Local<'a> {
                     stats: UpdateStats {
                         critic_loss: sum.critic_loss / k,
                         actor_loss: sum.actor_loss / k,
-                        alpha: 0.0,
+                        entropy: self.entropy(),
+                        ..UpdateStats::default()
                     },
                     payload: (),
                 });
@@ -546,7 +553,7 @@ impl<'a> Local<'a> {
             }
             sum += logp * a;
         }
-        let entropy: f64 = log_std.iter().map(|s| s + 0.5 + HALF_LN_2PI).sum();
+        let entropy = crate::dist::diagonal_gaussian_entropy(&log_std);
         let loss = -sum / n as f64 - c_h * entropy;
         let mut grads = self.mean.zero_grads();
         self.mean

@@ -552,8 +552,43 @@ struct PolicyRows {
     d_mean: Vec<f32>,
     /// `∂L/∂log σ`, `[act]`.
     d_log_std: Vec<f32>,
-    /// The loss.
+    /// The loss and the diagnostics of the minibatch.
+    stats: PolicyStats,
+}
+
+/// What one policy-loss evaluation reports besides its gradient (the quantities
+/// Stable-Baselines3 logs as `train/policy_gradient_loss`, `train/approx_kl`,
+/// `train/clip_fraction` and, negated, `train/entropy_loss`); sums over minibatches until
+/// [`PolicyStats::mean_of`].
+#[derive(Clone, Copy, Debug, Default)]
+struct PolicyStats {
+    /// The policy loss `−mean(Eq. 18 or 19) − c_H · H[π]`.
     loss: f64,
+    /// The estimate `mean((r − 1) − log r)` of `KL[π_old ‖ π]` (Schulman's `k3`).
+    approx_kl: f64,
+    /// The share of rows whose ratio lies outside `[1 − ε, 1 + ε]` (0 for Eq. 18).
+    clip_fraction: f64,
+    /// The policy's entropy per decision, nats.
+    entropy: f64,
+}
+
+impl PolicyStats {
+    fn add(&mut self, o: PolicyStats) {
+        self.loss += o.loss;
+        self.approx_kl += o.approx_kl;
+        self.clip_fraction += o.clip_fraction;
+        self.entropy += o.entropy;
+    }
+
+    fn mean_of(self, n: u64) -> PolicyStats {
+        let k = n.max(1) as f64;
+        PolicyStats {
+            loss: self.loss / k,
+            approx_kl: self.approx_kl / k,
+            clip_fraction: self.clip_fraction / k,
+            entropy: self.entropy / k,
+        }
+    }
 }
 
 /// What steps 3 and 4 read of a batch: observations (normalised), actions, the advantages
@@ -663,7 +698,7 @@ impl Ppo {
             1.0
         };
         let data = self.prepare(batch);
-        let ((actor_loss, actor_steps), critic_loss) = if self.cfg.joint_update {
+        let ((policy, actor_steps), critic_loss) = if self.cfg.joint_update {
             self.train_joint(&data, lr_frac)
         } else {
             let mut critic_rng = ChaCha8Rng::seed_from_u64(self.rng.next_u64());
@@ -689,8 +724,11 @@ impl Ppo {
         self.updates += actor_steps;
         self.last = UpdateStats {
             critic_loss,
-            actor_loss,
+            actor_loss: policy.loss,
             alpha: self.beta,
+            entropy: policy.entropy,
+            approx_kl: policy.approx_kl,
+            clip_fraction: policy.clip_fraction,
         };
         self.last
     }
@@ -699,8 +737,8 @@ impl Ppo {
     /// `actor_epochs` passes over the batch in minibatches, each one gradient step of the
     /// policy loss plus `value_coef` × the value loss on the same rows, both networks'
     /// gradients clipped to one global norm, one Adam step over both. Returns the mean
-    /// policy loss with the steps taken, and the mean value loss.
-    fn train_joint(&mut self, data: &BatchData, lr_frac: f64) -> ((f64, u64), f64) {
+    /// policy loss and diagnostics with the steps taken, and the mean value loss.
+    fn train_joint(&mut self, data: &BatchData, lr_frac: f64) -> ((PolicyStats, u64), f64) {
         let (objective, beta) = (self.objective, self.beta);
         let (cfg, actor, critic, rng) =
             (&self.cfg, &mut self.actor, &mut self.critic, &mut self.rng);
@@ -711,10 +749,10 @@ impl Ppo {
         let (mut actor_tape, mut critic_tape) =
             (RecurrentTape::default(), RecurrentTape::default());
         let (mut actor_grads, mut critic_grads) = (actor.zero_grads(), critic.net.zero_grads());
-        let (mut actor_loss, mut critic_loss, mut steps) = (0.0, 0.0, 0u64);
+        let (mut policy, mut critic_loss, mut steps) = (PolicyStats::default(), 0.0, 0u64);
         for _ in 0..cfg.actor_epochs {
             for mb in minibatches(cfg, &data.chunks, rng) {
-                actor_loss += actor.gradient(
+                policy.add(actor.gradient(
                     cfg,
                     objective,
                     beta,
@@ -722,7 +760,7 @@ impl Ppo {
                     &mb,
                     &mut actor_tape,
                     &mut actor_grads,
-                );
+                ));
                 critic_loss += critic.gradient(cfg, data, &mb, &mut critic_tape, &mut critic_grads);
                 if let Some(max) = cfg.common.max_grad_norm {
                     clip_joint_grad_norm(&mut [&mut actor_grads, &mut critic_grads], max);
@@ -736,7 +774,7 @@ impl Ppo {
             }
         }
         let n = steps.max(1) as f64;
-        ((actor_loss / n, steps), critic_loss / n)
+        ((policy.mean_of(steps), steps), critic_loss / n)
     }
 
     /// Step 2 and the old policy: the batch laid out for minibatches, `(Â, R)` by GAE from
@@ -845,7 +883,8 @@ fn minibatch_advantages(cfg: &PpoConfig, rows: &[usize], adv: &[f64]) -> Vec<f64
 impl Actor {
     /// Step 3: `actor_epochs` passes of the policy loss (Eq. 18 or 19) over the batch, the
     /// learning rate scaled by `lr_frac`; with `target_kl` the passes stop once the batch's
-    /// KL from `π_old` exceeds it. Returns the mean loss and the gradient steps taken.
+    /// KL from `π_old` exceeds it. Returns the mean loss and diagnostics and the gradient
+    /// steps taken.
     fn train(
         &mut self,
         cfg: &PpoConfig,
@@ -854,14 +893,14 @@ impl Actor {
         data: &BatchData,
         lr_frac: f64,
         rng: &mut ChaCha8Rng,
-    ) -> (f64, u64) {
+    ) -> (PolicyStats, u64) {
         let lr = cfg.common.actor_lr * lr_frac;
         let mut tape = RecurrentTape::default();
         let mut grads = self.zero_grads();
-        let (mut loss_sum, mut steps) = (0.0, 0u64);
+        let (mut sum, mut steps) = (PolicyStats::default(), 0u64);
         for _ in 0..cfg.actor_epochs {
             for mb in minibatches(cfg, &data.chunks, rng) {
-                loss_sum += self.gradient(cfg, objective, beta, data, &mb, &mut tape, &mut grads);
+                sum.add(self.gradient(cfg, objective, beta, data, &mb, &mut tape, &mut grads));
                 if let Some(max) = cfg.common.max_grad_norm {
                     clip_host_grad_norm(&mut grads, max);
                 }
@@ -872,7 +911,7 @@ impl Actor {
                 break;
             }
         }
-        (loss_sum / steps.max(1) as f64, steps)
+        (sum.mean_of(steps), steps)
     }
 
     /// Zero gradients of the mean network's parameters, then `log σ`.
@@ -883,7 +922,8 @@ impl Actor {
     }
 
     /// The policy loss (Eq. 18 or 19) of minibatch `mb` and its gradient, written into
-    /// `grads` (the mean network's parameters, then `log σ`); returns the loss.
+    /// `grads` (the mean network's parameters, then `log σ`); returns the loss and its
+    /// diagnostics.
     #[allow(clippy::too_many_arguments)]
     fn gradient(
         &self,
@@ -894,7 +934,7 @@ impl Actor {
         mb: &[Chunk],
         tape: &mut RecurrentTape,
         grads: &mut [Vec<f32>],
-    ) -> f64 {
+    ) -> PolicyStats {
         let (ad, od, hd) = (self.log_std.len(), data.obs_dim, self.net.state_dim());
         let cb = ChunkBatch::of(mb);
         let x = cb.gather(&data.obs, od);
@@ -917,7 +957,7 @@ impl Actor {
         let (net, tail) = grads.split_at_mut(last);
         self.net.backward(tape, &cb.scatter(&loss.d_mean, ad), net);
         tail[0].copy_from_slice(&loss.d_log_std);
-        loss.loss
+        loss.stats
     }
 
     /// One Adam step of the mean network and `log σ` along `grads`, step size `lr`.
@@ -956,12 +996,17 @@ impl Actor {
         let inv_var: Vec<f64> = log_std.iter().map(|s| (-2.0 * s).exp()).collect();
         let mut d_mean = vec![0.0f32; m * ad];
         let mut d_log_std = vec![0.0f64; ad];
-        let mut surrogate_sum = 0.0;
+        let (mut surrogate_sum, mut kl_sum, mut clipped_rows) = (0.0, 0.0, 0usize);
         for i in 0..m {
             let row = i * ad..(i + 1) * ad;
             let (mu, a) = (&mean[row.clone()], &actions[row.clone()]);
             let logp = gaussian_log_density(mu, &self.log_std, a);
-            let ratio = (logp - old_logp[i]).exp();
+            let log_ratio = logp - old_logp[i];
+            let ratio = log_ratio.exp();
+            kl_sum += (ratio - 1.0) - log_ratio;
+            if let Objective::Clip { epsilon } = objective {
+                clipped_rows += usize::from((ratio - 1.0).abs() > epsilon);
+            }
             let (surrogate, d_logp, kl_row) = match objective {
                 Objective::Clip { epsilon } => {
                     let unclipped = ratio * adv[i];
@@ -998,11 +1043,16 @@ impl Actor {
             surrogate_sum += s;
         }
         let c_h = entropy_coef;
-        let entropy: f64 = log_std.iter().map(|s| s + 0.5 + HALF_LN_2PI).sum();
+        let entropy = crate::dist::diagonal_gaussian_entropy(&log_std);
         PolicyRows {
             d_mean,
             d_log_std: d_log_std.iter().map(|d| (d - c_h) as f32).collect(),
-            loss: -surrogate_sum * inv_m - c_h * entropy,
+            stats: PolicyStats {
+                loss: -surrogate_sum * inv_m - c_h * entropy,
+                approx_kl: kl_sum * inv_m,
+                clip_fraction: clipped_rows as f64 * inv_m,
+                entropy,
+            },
         }
     }
 
@@ -1227,6 +1277,49 @@ mod tests {
         assert!(mean.abs() < 1e-12 && (var - 1.0).abs() < 1e-6, "{a:?}");
         assert!(a[2] > a[1] && a[1] > a[0]);
     }
+
+    /// The diagnostics of a policy-loss evaluation on hand-made ratios: the approximate KL
+    /// is `mean((r − 1) − ln r)`, the clip fraction the share of `|r − 1| > ε`, the entropy
+    /// the Gaussian's; Eq. 18 clips nothing.
+    #[test]
+    fn policy_loss_reports_approx_kl_clip_fraction_and_entropy() {
+        let (od, ad) = (3, 2);
+        let ppo = Ppo::new(
+            PpoConfig::fast(),
+            Objective::Clip { epsilon: 0.2 },
+            od,
+            ad,
+            ChaCha8Rng::seed_from_u64(1),
+        )
+        .unwrap();
+        let ratios = [1.5f64, 0.5, 1.1, 0.9, 1.0];
+        let m = ratios.len();
+        let mean: Vec<f32> = (0..m * ad).map(|k| 0.1 * k as f32 - 0.4).collect();
+        let actions: Vec<f32> = (0..m * ad).map(|k| 0.3 - 0.07 * k as f32).collect();
+        let log_std = ppo.actor.log_std.clone();
+        let old_logp: Vec<f64> = (0..m)
+            .map(|i| {
+                let row = i * ad..(i + 1) * ad;
+                gaussian_log_density(&mean[row.clone()], &log_std, &actions[row]) - ratios[i].ln()
+            })
+            .collect();
+        let adv = vec![1.0; m];
+        let want_kl = ratios.iter().map(|r| (r - 1.0) - r.ln()).sum::<f64>() / m as f64;
+        let std64: Vec<f64> = log_std.iter().map(|&s| f64::from(s)).collect();
+        let want_entropy = crate::dist::diagonal_gaussian_entropy(&std64);
+        for (objective, want_clipped) in [
+            (Objective::Clip { epsilon: 0.2 }, 2.0 / 5.0),
+            (Objective::Kl(KlPenalty::Fixed { beta: 0.5 }), 0.0),
+        ] {
+            let rows = ppo.actor.policy_loss(
+                objective, 0.5, 0.0, &mean, &actions, &mean, &log_std, &old_logp, &adv,
+            );
+            let s = rows.stats;
+            assert!((s.approx_kl - want_kl).abs() < 1e-9, "{s:?} vs {want_kl}");
+            assert!((s.clip_fraction - want_clipped).abs() < 1e-12, "{s:?}");
+            assert!((s.entropy - want_entropy).abs() < 1e-12, "{s:?}");
+        }
+    }
     use crate::dist::{gaussian_entropy, gaussian_log_prob};
     use crate::nn::{Devices, Params, matrix, to_host};
     use crate::optim::grads_of;
@@ -1328,9 +1421,9 @@ mod tests {
             let loss = surrogate.mean().neg() - gaussian_entropy(log_std).mean().mul_scalar(0.05);
             let want_loss = loss.clone().into_scalar::<f32>() as f64;
             assert!(
-                (rows.loss - want_loss).abs() < 1e-5 * (1.0 + want_loss.abs()),
+                (rows.stats.loss - want_loss).abs() < 1e-5 * (1.0 + want_loss.abs()),
                 "{} vs {want_loss}",
-                rows.loss
+                rows.stats.loss
             );
             let want: Vec<Vec<f32>> = grads_of(&burn_actor, &loss.backward())
                 .into_iter()
