@@ -173,7 +173,7 @@ fn resume_conflicts(
     stored: &RunConfig,
 ) -> Result<Vec<&'static str>> {
     let ra = &args.recipe_args.options();
-    let side = ra.learner_side(recipe, stored.grid)?;
+    let side = ra.learner_side(recipe, stored.grid, stored.game.reward)?;
     let decision = &stored.side.decision;
     let validation = stored.validation.unwrap_or(Validation {
         every: 0,
@@ -312,7 +312,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
             game.spawn = SpawnRule::Distance { min_km, max_km };
         }
-        let side = ra.learner_side(&recipe, grid_model.is_some())?;
+        let side = ra.learner_side(&recipe, grid_model.is_some(), game.reward)?;
         RunConfig {
             game,
             learn: AlgoConfig::preset(algo, preset)

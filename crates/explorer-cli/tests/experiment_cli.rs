@@ -275,6 +275,45 @@ fn observation_bonus_and_settings_reach_the_cells_and_the_caption() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--recipe ours` gives each reward's cells the recipe's win bonus (R′ none, R″ 100), said
+/// in the caption; `--win-bonus` would give every cell the same.
+#[test]
+fn the_recipes_win_bonus_follows_each_cells_reward() {
+    let dir = out_dir("ours-bonus");
+    let d = dir.to_str().unwrap();
+    ok(&explorer(&[
+        "experiment",
+        "--recipe",
+        "ours",
+        "--levels",
+        "0",
+        "--rewards",
+        "facing,pure",
+        "--algos",
+        "ppo-clip",
+        "--episodes",
+        "6",
+        "--train",
+        "4",
+        "--out",
+        d,
+    ]));
+    for (reward, bonus) in [("facing", 0.0), ("pure", 100.0)] {
+        let run: serde_json::Value = serde_json::from_str(&read(
+            &dir.join(format!("cells/{reward}-l0-ppo-clip-s1/run/config.json")),
+        ))
+        .unwrap();
+        let got = run["win_bonus"].as_f64().unwrap_or(0.0); // 0 is left out of the file
+        assert_eq!(got, bonus, "{reward}");
+    }
+    let table = read(&dir.join("table3.md"));
+    assert!(
+        table.contains("win bonus 100 / 0 / 100 with R / R′ / R″"),
+        "table3.md lacks the win bonus:\n{table}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn bad_experiment_options_exit_2_with_a_clear_message() {
     let dir = out_dir("bad");

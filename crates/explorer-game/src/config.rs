@@ -11,6 +11,7 @@ use std::str::FromStr;
 
 pub use crate::error::ConfigError;
 use crate::observation::ObsSpec;
+use crate::search::CoverRule;
 
 /// Table 1 of the paper: the physical and radar parameters. Units are km, s, km/s, km/s².
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -343,6 +344,12 @@ pub struct GameConfig {
     pub observation: ObsSpec,
     /// Table 1 parameters.
     pub params: Table1,
+    /// How the coverage memory behind the `cover`, `aim` and `ahead` blocks picks its next
+    /// target (ours). Default [`CoverRule::default`]; a configuration written before the
+    /// rule existed (no such field) keeps [`CoverRule::NEAREST`], so old run folders replay
+    /// as they trained.
+    #[serde(default = "CoverRule::nearest")]
+    pub cover_rule: CoverRule,
 }
 
 impl Default for GameConfig {
@@ -356,6 +363,7 @@ impl Default for GameConfig {
             track_end_cycles: None,
             observation: ObsSpec::paper(),
             params: Table1::default(),
+            cover_rule: CoverRule::default(),
         }
     }
 }
@@ -457,6 +465,19 @@ impl GameConfig {
             },
         )?;
         positive(p.tau_r, "params.tau_r", d.tau_r)?;
+        let rule = self.cover_rule;
+        for (value, field) in [
+            (rule.turn, "cover_rule.turn"),
+            (rule.edge, "cover_rule.edge"),
+        ] {
+            check(value.is_finite() && value >= 0.0, field, || {
+                format!(
+                    "{value} must be a finite number >= 0 (default {:?}; 0 and 0 is the \
+                     nearest cell)",
+                    CoverRule::default()
+                )
+            })?;
+        }
         for (name, body) in [
             ("bodies.ucav", self.bodies.ucav),
             ("bodies.station", self.bodies.station),
@@ -550,6 +571,31 @@ mod tests {
         assert_eq!(s.mar_window, 10);
         assert!((s.wall_ramp - 0.3).abs() < 1e-15);
         assert_eq!(s.obs_dim, 9);
+    }
+
+    /// A configuration written before the coverage rule existed reads back with the rule it
+    /// was played with (the nearest cell); a new one has the default rule, and a bad weight
+    /// is named.
+    #[test]
+    fn an_old_configuration_keeps_the_nearest_cover_rule() {
+        let mut json = serde_json::to_value(GameConfig::default()).unwrap();
+        assert_eq!(
+            serde_json::from_value::<GameConfig>(json.clone())
+                .unwrap()
+                .cover_rule,
+            CoverRule::default()
+        );
+        json.as_object_mut().unwrap().remove("cover_rule");
+        let old: GameConfig = serde_json::from_value(json).unwrap();
+        assert_eq!(old.cover_rule, CoverRule::NEAREST);
+        let bad = GameConfig {
+            cover_rule: CoverRule {
+                turn: -1.0,
+                edge: 1.0,
+            },
+            ..GameConfig::default()
+        };
+        assert_eq!(field_of(bad), "cover_rule.turn");
     }
 
     #[test]

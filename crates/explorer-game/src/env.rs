@@ -389,9 +389,11 @@ impl Env {
                 .update(initial.ucav, self.settings.config.params.rho_max);
         }
         if self.settings.coverage_memory {
-            self.state
-                .coverage
-                .update(initial.ucav, self.settings.config.params.rho_max);
+            self.state.coverage.update(
+                initial.ucav,
+                self.settings.config.params.rho_max,
+                self.settings.config.cover_rule,
+            );
         }
         self.tracker.clear();
         let los = station - position;
@@ -461,7 +463,8 @@ impl Env {
             s.searched.update(ucav_map, params.rho_max);
         }
         if settings.coverage_memory {
-            s.coverage.update(ucav_map, params.rho_max);
+            s.coverage
+                .update(ucav_map, params.rho_max, config.cover_rule);
         }
 
         // §9: the ramming test.

@@ -108,5 +108,5 @@ pub use metrics::{EpisodeSummary, EpisodeTracker, Outcome, Rates};
 pub use observation::{MAX_OBS_DIM, Obs, ObsBlock, ObsSpec};
 pub use pdps::Track;
 pub use play::{Baseline, Policy, RandomAgent, play_episode, play_episodes};
-pub use search::SearchMemory;
+pub use search::{CoverRule, SearchMemory};
 pub use vec_env::{BatchError, VecEnv};

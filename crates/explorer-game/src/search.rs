@@ -134,13 +134,17 @@ const COVER_WORDS: usize = COVER_CELLS.div_ceil(64);
 /// a covered cell cannot have been missed, so flying to the uncovered cells finds it.
 ///
 /// The **target** is the uncovered cell to fly to next: kept until it is covered (so the
-/// policy is not torn between equidistant cells), then the nearest uncovered cell
-/// (horizontal distance; the lowest index on a tie). When every cell is covered the memory
-/// starts afresh. Computed from the UCAV's own trajectory only.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+/// policy is not torn between equidistant cells), then the uncovered cell of least cost
+/// under the game's [`CoverRule`] (the lowest index on a tie). When every cell is covered
+/// the memory starts afresh. Computed from the UCAV's own trajectory only.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Coverage {
     covered: [u64; COVER_WORDS],
     target: u16,
+    /// The UCAV's horizontal position at the previous update (its last move gives the
+    /// heading the rule's turning cost reads); `None` before the first.
+    #[serde(default)]
+    last: Option<[f64; 2]>,
 }
 
 impl Default for Coverage {
@@ -148,6 +152,54 @@ impl Default for Coverage {
         Self {
             covered: [0; COVER_WORDS],
             target: u16::MAX,
+            last: None,
+        }
+    }
+}
+
+/// How the coverage memory picks its next target among the uncovered cells (ours): the cell
+/// `c` of least cost
+///
+/// `|c − p| + turn · (1 − cos β) + edge · e(c)`,
+///
+/// horizontal distances in km, `β` the angle between the UCAV's last move and the direction
+/// to `c`, `e(c)` the distance from `c`'s centre to the nearest edge of the spawn square. The
+/// turning term prefers cells ahead (a cell behind costs a turn of the UCAV's 1.3 km radius,
+/// and the greedy nearest cell behind was the loops of session 8's long searches); the edge
+/// term sweeps the border before the middle, so no strip along a wall is left for a long
+/// flight back. `turn = edge = 0` is the plain nearest cell ([`CoverRule::NEAREST`], the
+/// rule of sessions 3–8 and of every run folder written before the rule existed).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoverRule {
+    /// Weight of the turning term, km.
+    pub turn: f64,
+    /// Weight of the edge term (km of flight per km from the edge).
+    pub edge: f64,
+}
+
+impl CoverRule {
+    /// The nearest uncovered cell (sessions 3–8).
+    pub const NEAREST: CoverRule = CoverRule {
+        turn: 0.0,
+        edge: 0.0,
+    };
+
+    /// [`CoverRule::NEAREST`], as serde's default for a configuration written before the
+    /// rule existed.
+    pub fn nearest() -> Self {
+        Self::NEAREST
+    }
+}
+
+impl Default for CoverRule {
+    /// `turn = 5` km, `edge = 1`: the recipe's mean steps to the end of a level-0 game fell
+    /// from 113 to 102 (the Expert's 103) on validation games, two training seeds
+    /// (docs/RESULTS.md, session 9).
+    fn default() -> Self {
+        CoverRule {
+            turn: 5.0,
+            edge: 1.0,
         }
     }
 }
@@ -176,9 +228,9 @@ impl Coverage {
     }
 
     /// Marks the cells the radar of a UCAV at `p` covers (range `rho_max` for RCS 1), starts
-    /// afresh once all are covered, and moves the target on if it got covered.
+    /// afresh once all are covered, and moves the target on by `rule` if it got covered.
     #[inline]
-    pub fn update(&mut self, p: MapPoint, rho_max: f64) {
+    pub fn update(&mut self, p: MapPoint, rho_max: f64, rule: CoverRule) {
         let dh = (p.h - SPAWN_BAND.0).abs().max((p.h - SPAWN_BAND.1).abs());
         let reach2 = rho_max * rho_max - dh * dh;
         if reach2 > 0.0 {
@@ -214,8 +266,41 @@ impl Coverage {
             self.target = u16::MAX;
         }
         if self.target == u16::MAX || self.is_covered(usize::from(self.target)) {
-            self.target = self.nearest_uncovered(p) as u16;
+            self.target = self.cheapest_uncovered(p, rule) as u16;
         }
+        self.last = Some([p.x, p.y]);
+    }
+
+    /// The uncovered cell of least cost under `rule` for a UCAV at `p` (the lowest index on
+    /// a tie).
+    fn cheapest_uncovered(&self, p: MapPoint, rule: CoverRule) -> usize {
+        if rule == CoverRule::NEAREST {
+            return self.nearest_uncovered(p);
+        }
+        let heading = self.last.and_then(|[x, y]| {
+            let (hx, hy) = (p.x - x, p.y - y);
+            let n = hx.hypot(hy);
+            (n > 1e-9).then(|| (hx / n, hy / n))
+        });
+        let mut best = (f64::INFINITY, 0);
+        for k in 0..COVER_CELLS {
+            if self.is_covered(k) {
+                continue;
+            }
+            let c = Self::centre(k);
+            let (dx, dy) = (c.x - p.x, c.y - p.y);
+            let d = dx.hypot(dy);
+            let turn = match heading {
+                Some((hx, hy)) if d > 1e-9 => 1.0 - (dx * hx + dy * hy) / d,
+                _ => 0.0,
+            };
+            let edge = (COVER_HALF_KM - c.x.abs()).min(COVER_HALF_KM - c.y.abs());
+            let cost = d + rule.turn * turn + rule.edge * edge;
+            if cost < best.0 {
+                best = (cost, k);
+            }
+        }
+        best.1
     }
 
     /// The nearest uncovered cell to `p` (horizontal distance; the lowest index on a tie).
@@ -290,7 +375,7 @@ mod tests {
         for _ in 0..5_000 {
             let p = MapPoint::new(uniform(-7.5, 7.5), uniform(-7.5, 7.5), uniform(0.5, 8.0));
             let mut c = Coverage::default();
-            c.update(p, 3.0);
+            c.update(p, 3.0, CoverRule::NEAREST);
             for k in 0..COVER_CELLS {
                 let centre = Coverage::centre(k);
                 let half = COVER_CELL_KM / 2.0;
@@ -320,21 +405,63 @@ mod tests {
     fn the_target_is_kept_until_covered_then_the_nearest_uncovered() {
         let mut c = Coverage::default();
         let start = MapPoint::new(-7.0, -7.0, 4.25);
-        c.update(start, 3.0);
+        c.update(start, 3.0, CoverRule::NEAREST);
         let first = c.target();
         assert!(c.count() > 0);
         // Fly far away without covering the target: it is kept.
         let away = MapPoint::new(7.0, 7.0, 7.9);
-        c.update(away, 3.0);
+        c.update(away, 3.0, CoverRule::NEAREST);
         assert_eq!(c.target(), first);
         // Sweep the whole square at the best height: everything covered, then afresh.
         let mut sweeps = Coverage::default();
         for j in 0..COVER_GRID {
             for i in 0..COVER_GRID {
-                sweeps.update(Coverage::centre(j * COVER_GRID + i), 3.0);
+                sweeps.update(
+                    Coverage::centre(j * COVER_GRID + i),
+                    3.0,
+                    CoverRule::NEAREST,
+                );
             }
         }
         assert!(sweeps.count() < COVER_CELLS as u32);
+    }
+
+    /// The default rule's two terms: from the middle of the square, flying east, the next
+    /// target lies ahead (east) where the nearest rule may pick a cell behind; with only the
+    /// edge term, among cells at equal distance the one nearer the edge wins.
+    #[test]
+    fn the_rule_prefers_cells_ahead_and_near_the_edge() {
+        let fly = |rule: CoverRule, from: MapPoint, to: MapPoint| {
+            let mut c = Coverage::default();
+            c.update(from, 3.0, rule);
+            c.target = u16::MAX; // as if the first target had just been covered
+            c.update(to, 3.0, rule);
+            c.target()
+        };
+        let (west, mid) = (
+            MapPoint::new(-1.0, 0.0, 4.25),
+            MapPoint::new(0.0, 0.0, 4.25),
+        );
+        let ahead = fly(CoverRule::default(), west, mid);
+        assert!(
+            ahead.x > mid.x,
+            "flying east, the target is ahead: {ahead:?}"
+        );
+        let nearest = fly(CoverRule::NEAREST, west, mid);
+        assert!(
+            (nearest.x - mid.x).hypot(nearest.y - mid.y)
+                <= (ahead.x - mid.x).hypot(ahead.y - mid.y),
+            "the nearest rule takes the nearest cell: {nearest:?} vs {ahead:?}"
+        );
+        let edge_only = CoverRule {
+            turn: 0.0,
+            edge: 1.0,
+        };
+        let t = fly(edge_only, west, MapPoint::new(0.0, 5.0, 4.25));
+        let to_edge = (COVER_HALF_KM - t.x.abs()).min(COVER_HALF_KM - t.y.abs());
+        let n = fly(CoverRule::NEAREST, west, MapPoint::new(0.0, 5.0, 4.25));
+        let n_edge = (COVER_HALF_KM - n.x.abs()).min(COVER_HALF_KM - n.y.abs());
+        assert!(to_edge <= n_edge, "{t:?} vs {n:?}");
     }
 
     #[test]

@@ -365,7 +365,7 @@ impl Learner<'_> {
             checkpoint_every: opts.checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: false,
-            side: spec.side,
+            side: spec.side_for(self.game.reward),
             validation: spec.validation,
             recipe: None,
             run_id: None,
@@ -403,7 +403,7 @@ impl Learner<'_> {
     fn train(&self, opts: &TrainOptions, progress: OnProgress<'_>) -> Result<TrainSummary> {
         let spec = self.spec;
         let make_env = |_slot: usize| {
-            TrainEnv::new(self.game, None, &spec.side)
+            TrainEnv::new(self.game, None, &spec.side_for(self.game.reward))
                 .map_err(|e| LearnError::config("game", e.to_string()))
         };
         let mut wins = VecDeque::new();
@@ -430,7 +430,7 @@ impl Learner<'_> {
     /// where the test rows' wall times start).
     fn test(&self, run_dir: &Path, ct: f64, progress: OnProgress<'_>) -> Result<Vec<EpisodeLine>> {
         let spec = self.spec;
-        let mut env = TrainEnv::new(self.game, None, &spec.side)?;
+        let mut env = TrainEnv::new(self.game, None, &spec.side_for(self.game.reward))?;
         let mut agent = session::load_agent(self.learn, env.obs_dim(), 2, run_dir)?;
         let start = Instant::now();
         with_threads(1, || -> Result<Vec<EpisodeLine>> {

@@ -12,6 +12,7 @@
 //!   twin yet (`--preset paper` gives Table 2's).
 
 use crate::{ProtocolError, Result};
+use explorer_game::RewardKind;
 use explorer_learn::decision::DecisionConfig;
 use explorer_learn::decision::{ActionFrame, RewardScale};
 use explorer_learn::game::LearnerSide;
@@ -59,8 +60,8 @@ pub struct Recipe {
     pub obs: &'static str,
     /// Learner-side search bonus per newly swept cell.
     pub search_bonus: f64,
-    /// Learner-side extra reward on the ramming step.
-    pub win_bonus: f64,
+    /// Learner-side extra reward on the ramming step, by the game's tracking reward.
+    pub win_bonus: RewardBonus,
     /// Seconds per decision (`None`: every cycle).
     pub decision_interval_s: Option<f64>,
     /// Scale of the per-cycle rewards in the learner's signal.
@@ -73,6 +74,50 @@ pub struct Recipe {
     pub validate_every: u64,
     /// Validation games each time.
     pub validation_games: u64,
+}
+
+/// A learner-side bonus that depends on the game's tracking reward (R, R′, R″).
+///
+/// The recipe's win bonus is one: R (distance) and R″ (pure) pay almost as much for every
+/// step in radar range as for the ramming step's approach (R″ exactly the same anywhere in
+/// range, R within 0.2 of it), so a policy that circles in range until the episode ends
+/// earns nearly what ramming earns, and some do (the `track` outcome). A bonus of 100 on the
+/// ramming step, beside the game's own 100, makes ramming worth twice the whole discounted
+/// stream of in-range rewards (at most `1/(1 − γ) = 100` per-second rewards). R′ (facing)
+/// pays for pointing at the station, which is what ramming needs: there the bonus only made
+/// wins slower (docs/RESULTS.md, session 9).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RewardBonus {
+    /// With R (Eq. 4).
+    pub distance: f64,
+    /// With R′ (Eq. 9).
+    pub facing: f64,
+    /// With R″ (Eq. 10).
+    pub pure: f64,
+}
+
+impl RewardBonus {
+    /// No bonus with any reward.
+    pub const NONE: RewardBonus = RewardBonus {
+        distance: 0.0,
+        facing: 0.0,
+        pure: 0.0,
+    };
+
+    /// The bonus with `reward`.
+    pub fn of(&self, reward: RewardKind) -> f64 {
+        match reward {
+            RewardKind::Distance => self.distance,
+            RewardKind::Facing => self.facing,
+            RewardKind::Pure => self.pure,
+        }
+    }
+
+    /// Whether every reward gets the same bonus.
+    pub fn is_uniform(&self) -> bool {
+        self.distance == self.facing && self.facing == self.pure
+    }
 }
 
 /// The seed of the validation games of checkpoint selection (neither a training nor the
@@ -111,7 +156,11 @@ impl Recipe {
                 preset: Preset::Fast,
                 obs: "pos,vel,ahead,track,time",
                 search_bonus: 10.0,
-                win_bonus: 0.0,
+                win_bonus: RewardBonus {
+                    distance: 100.0,
+                    facing: 0.0,
+                    pure: 100.0,
+                },
                 decision_interval_s: Some(1.0),
                 reward_scale: RewardScale::Second,
                 actions: ActionFrame::Velocity,
@@ -125,7 +174,7 @@ impl Recipe {
                 preset: Preset::Standard,
                 obs: "paper",
                 search_bonus: 0.0,
-                win_bonus: 0.0,
+                win_bonus: RewardBonus::NONE,
                 decision_interval_s: None,
                 reward_scale: RewardScale::Cycle,
                 actions: ActionFrame::World,
@@ -178,14 +227,20 @@ impl RecipeOptions {
         self.obs.as_deref().unwrap_or(recipe.obs)
     }
 
-    /// What the learner side adds to the game: the options', else `recipe`'s, validated.
-    /// With the grid observation (`grid`) the recipe's search bonus is left out: the
-    /// bonus needs the game's search memory, which the grid block replaces.
-    pub fn learner_side(&self, recipe: &Recipe, grid: bool) -> Result<LearnerSide> {
+    /// What the learner side adds to a game of tracking reward `reward`: the options', else
+    /// `recipe`'s, validated. With the grid observation (`grid`) the recipe's search bonus is
+    /// left out: the bonus needs the game's search memory, which the grid block replaces.
+    pub fn learner_side(
+        &self,
+        recipe: &Recipe,
+        grid: bool,
+        reward: RewardKind,
+    ) -> Result<LearnerSide> {
         let recipe_bonus = if grid { 0.0 } else { recipe.search_bonus };
+        let win_bonus = self.win_bonus.unwrap_or(recipe.win_bonus.of(reward));
         Ok(LearnerSide {
             search_bonus: check_bonus("--search-bonus", self.search_bonus.unwrap_or(recipe_bonus))?,
-            win_bonus: check_bonus("--win-bonus", self.win_bonus.unwrap_or(recipe.win_bonus))?,
+            win_bonus: check_bonus("--win-bonus", win_bonus)?,
             decision: DecisionConfig {
                 interval_s: match &self.decision_interval {
                     Some(t) => parse_decision_interval(t)?,
@@ -229,5 +284,36 @@ pub fn parse_decision_interval(text: &str) -> Result<Option<f64>> {
                 "--decision-interval {t}: give seconds of game time (e.g. 1 or 0.5) or `cycle`"
             ))
         }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Our recipe's win bonus follows the reward (R and R″ get it, R′ does not), the paper's
+    /// has none, and `--win-bonus` replaces it for every reward.
+    #[test]
+    fn the_win_bonus_follows_the_reward_unless_given() {
+        let ours = Recipe::of(RecipeName::Ours);
+        let none = RecipeOptions::default();
+        let bonus = |o: &RecipeOptions, r: &Recipe, reward| {
+            o.learner_side(r, false, reward).unwrap().win_bonus
+        };
+        assert_eq!(bonus(&none, &ours, RewardKind::Distance), 100.0);
+        assert_eq!(bonus(&none, &ours, RewardKind::Facing), 0.0);
+        assert_eq!(bonus(&none, &ours, RewardKind::Pure), 100.0);
+        let paper = Recipe::of(RecipeName::Paper);
+        for reward in [RewardKind::Distance, RewardKind::Facing, RewardKind::Pure] {
+            assert_eq!(bonus(&none, &paper, reward), 0.0);
+        }
+        let given = RecipeOptions {
+            win_bonus: Some(7.0),
+            ..RecipeOptions::default()
+        };
+        for reward in [RewardKind::Distance, RewardKind::Facing, RewardKind::Pure] {
+            assert_eq!(bonus(&given, &ours, reward), 7.0);
+        }
+        assert!(!ours.win_bonus.is_uniform() && paper.win_bonus.is_uniform());
     }
 }

@@ -275,7 +275,7 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             )
         } else {
             String::new()
-        },
+        } + &win_bonus_caption(spec),
         match spec.side.decision.interval_s {
             Some(s) => format!(
                 ", one decision every {s} s (the action held between; rewards per {} in the \
@@ -756,6 +756,22 @@ impl Figure<'_> {
             ShapeStyle::from(&RGBColor(90, 90, 90)).stroke_width(1),
         ))?;
         Ok(())
+    }
+}
+
+/// The caption's words for the learners' win bonus (training signal only), per reward when
+/// the recipe's differs by reward.
+fn win_bonus_caption(spec: &ExperimentSpec) -> String {
+    match spec.win_bonus_by_reward {
+        Some(b) => format!(
+            ", win bonus {} / {} / {} with R / R′ / R″ (training signal only)",
+            b.distance, b.facing, b.pure
+        ),
+        None if spec.side.win_bonus > 0.0 => format!(
+            ", win bonus {} on the ramming step (training signal only)",
+            spec.side.win_bonus
+        ),
+        None => String::new(),
     }
 }
 

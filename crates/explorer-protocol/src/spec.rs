@@ -6,7 +6,7 @@
 //! `train..episodes` with its frozen, deterministic policy; the Random agent and the scripted
 //! Expert play all of them (their `train` rows are the same kind of games, not learning).
 
-use crate::recipe::{Recipe, RecipeName, RecipeOptions};
+use crate::recipe::{Recipe, RecipeName, RecipeOptions, RewardBonus};
 use crate::{ProtocolError, Result};
 use explorer_game::{Bodies, CollisionMode, GameConfig, Level, ObsSpec, RewardKind};
 use explorer_learn::game::LearnerSide;
@@ -128,6 +128,12 @@ pub struct ExperimentSpec {
     /// `decision` in the file).
     #[serde(flatten)]
     pub side: LearnerSide,
+    /// The recipe's win bonus by tracking reward where it differs between rewards and
+    /// `--win-bonus` was not given ([`crate::recipe::RewardBonus`]); it replaces
+    /// `side.win_bonus` cell by cell ([`ExperimentSpec::side_for`]). Experiments before it:
+    /// none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub win_bonus_by_reward: Option<RewardBonus>,
     /// Checkpoint selection on validation games (none: the last checkpoint is tested).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub validation: Option<Validation>,
@@ -303,7 +309,9 @@ impl ExperimentSpec {
                 e.message
             ))
         })?;
-        let side = ra.learner_side(&recipe, false)?;
+        let side = ra.learner_side(&recipe, false, RewardKind::Facing)?;
+        let win_bonus_by_reward =
+            (ra.win_bonus.is_none() && !recipe.win_bonus.is_uniform()).then_some(recipe.win_bonus);
         let bodies = o.bodies.clone().unwrap_or_else(|| "table1".into());
         Bodies::preset(&bodies)
             .map_err(|e| ProtocolError::usage(format!("--bodies {bodies}: {}", e.message)))?;
@@ -325,12 +333,22 @@ impl ExperimentSpec {
             obs,
             settings: o.settings.clone(),
             side,
+            win_bonus_by_reward,
             validation: ra.validation(&recipe)?,
             recipe: recipe.name,
             version: env!("CARGO_PKG_VERSION").to_string(),
         };
         spec.check()?;
         Ok(spec)
+    }
+
+    /// What the learners' environment adds to a game of tracking reward `reward`.
+    pub fn side_for(&self, reward: RewardKind) -> LearnerSide {
+        let mut side = self.side;
+        if let Some(bonus) = self.win_bonus_by_reward {
+            side.win_bonus = bonus.of(reward);
+        }
+        side
     }
 
     /// Checks what the options cannot see alone: the decision interval fits every level's
