@@ -13,7 +13,7 @@ use crate::usage::usage;
 /// Options of `explorer bench-learn`.
 #[derive(Args, Debug)]
 pub struct BenchLearnArgs {
-    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c or sac.
+    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c, sac or td3.
     #[arg(long, default_value = "sac")]
     algo: String,
     /// Preset the settings start from: paper or fast.

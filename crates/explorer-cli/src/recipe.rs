@@ -49,7 +49,7 @@ pub struct RecipeArgs {
     /// 500; paper: 0).
     #[arg(long, value_name = "EPISODES")]
     pub validate_every: Option<u64>,
-    /// Validation games each time (default: the recipe's, 300).
+    /// Validation games each time (default: the recipe's: ours 1,000, paper 300 when validating).
     #[arg(long, value_name = "GAMES", value_parser = crate::usage::held_episodes)]
     pub validation_games: Option<u64>,
 }

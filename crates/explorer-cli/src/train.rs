@@ -31,7 +31,7 @@ pub struct TrainArgs {
     /// observation, Table 2's settings).
     #[arg(long, default_value = "ours")]
     recipe: String,
-    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c or sac (default: the recipe's,
+    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c, sac or td3 (default: the recipe's,
     /// ppo-clip).
     #[arg(long)]
     algo: Option<String>,

@@ -1,4 +1,4 @@
-//! Short runs of the five learners, compared line by line with the runs recorded before the
+//! Short runs of the six learners, compared line by line with the runs recorded before the
 //! training loops became one (issue 14): `metrics.csv` and `validation.csv` but their wall
 //! times, and every tensor of the last checkpoint and of the kept policy. See
 //! `common/golden.rs` for how a record is made and when it is skipped.
@@ -96,4 +96,11 @@ fn sac_matches_its_record() {
 #[test]
 fn ddpg_matches_its_record() {
     train("ddpg", &[&RECIPE[..], &["--algo", "ddpg"]].concat());
+}
+
+/// TD3 (session 9): recorded when it was added, so later changes to the shared off-policy
+/// machinery that should leave it alone are caught.
+#[test]
+fn td3_matches_its_record() {
+    train("td3", &[&RECIPE[..], &["--algo", "td3"]].concat());
 }

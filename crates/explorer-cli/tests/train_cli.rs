@@ -58,7 +58,7 @@ fn without_wall(dir: &Path) -> Vec<String> {
 
 #[test]
 fn train_resume_and_eval_for_every_algorithm() {
-    for algo in ["ddpg", "sac", "ppo-kl", "ppo-clip", "a3c"] {
+    for algo in ["ddpg", "sac", "ppo-kl", "ppo-clip", "a3c", "td3"] {
         // One A3C worker: the only reproducible setting.
         let extra: &[&str] = if algo == "a3c" {
             &["--workers", "1"]
@@ -157,13 +157,13 @@ fn train_resume_and_eval_for_every_algorithm() {
 #[test]
 fn bad_settings_are_usage_errors() {
     let out = run_dir("bad");
-    let o = train("td3", &out, "2", &[]);
+    let o = train("dqn", &out, "2", &[]);
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("algo"), "{err}");
     assert!(
-        err.contains("ddpg, ppo-kl, ppo-clip, a3c, sac"),
-        "the message lists all five algorithms: {err}"
+        err.contains("ddpg, ppo-kl, ppo-clip, a3c, sac, td3"),
+        "the message lists all six algorithms: {err}"
     );
     let o = train("sac", &out, "2", &["--workers", "2"]);
     assert_eq!(o.status.code(), Some(2), "--workers is for a3c only");

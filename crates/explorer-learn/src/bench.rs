@@ -105,6 +105,12 @@ pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
             let ma = macs(c.layers(obs_dim, act_dim));
             2.0 * b * (4.0 * ma + 5.0 * mc + gc)
         }
+        // Target actor and twin target critics, both critics' steps, and the actor's step
+        // (through the first critic) every other update.
+        Algo::Td3 => {
+            let ma = macs(c.layers(obs_dim, act_dim));
+            2.0 * b * (2.5 * ma + 8.5 * mc + 0.5 * gc)
+        }
         Algo::PpoKl | Algo::PpoClip | Algo::A3c => 0.0,
     }
 }

@@ -51,6 +51,7 @@ pub mod rollout;
 pub mod run_folder;
 pub mod sac;
 pub mod session;
+pub mod td3;
 pub mod tensorboard;
 pub mod trainer;
 

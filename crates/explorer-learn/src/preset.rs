@@ -6,9 +6,10 @@ use crate::common::OffPolicyAgent;
 use crate::ddpg::{Ddpg, DdpgConfig};
 use crate::ppo::{PpoClipConfig, PpoKlConfig};
 use crate::sac::{Sac, SacConfig};
+use crate::td3::{Td3, Td3Config};
 use rand_chacha::ChaCha8Rng;
 
-/// The learning algorithms of this crate (the five of the paper's framework).
+/// The learning algorithms of this crate (the five of the paper's framework, and TD3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Algo {
@@ -22,13 +23,23 @@ pub enum Algo {
     A3c,
     /// SAC, §4.2.4.
     Sac,
+    /// TD3 (Fujimoto et al. 2018; not in the paper): DDPG with twin critics, delayed policy
+    /// updates and target policy smoothing.
+    Td3,
 }
 
 impl Algo {
     /// Every algorithm, in the paper's order.
-    pub const ALL: [Algo; 5] = [Algo::Ddpg, Algo::PpoKl, Algo::PpoClip, Algo::A3c, Algo::Sac];
+    pub const ALL: [Algo; 6] = [
+        Algo::Ddpg,
+        Algo::PpoKl,
+        Algo::PpoClip,
+        Algo::A3c,
+        Algo::Sac,
+        Algo::Td3,
+    ];
 
-    /// The command-line name (`ddpg`, `ppo-kl`, `ppo-clip`, `a3c`, `sac`).
+    /// The command-line name (`ddpg`, `ppo-kl`, `ppo-clip`, `a3c`, `sac`, `td3`).
     pub fn name(self) -> &'static str {
         match self {
             Algo::Ddpg => "ddpg",
@@ -36,12 +47,13 @@ impl Algo {
             Algo::PpoClip => "ppo-clip",
             Algo::A3c => "a3c",
             Algo::Sac => "sac",
+            Algo::Td3 => "td3",
         }
     }
 
-    /// Whether the algorithm learns from a replay memory (DDPG, SAC).
+    /// Whether the algorithm learns from a replay memory (DDPG, SAC, TD3).
     pub fn is_off_policy(self) -> bool {
-        matches!(self, Algo::Ddpg | Algo::Sac)
+        matches!(self, Algo::Ddpg | Algo::Sac | Algo::Td3)
     }
 }
 
@@ -126,6 +138,8 @@ pub enum AlgoConfig {
     A3c(A3cConfig),
     /// SAC settings.
     Sac(SacConfig),
+    /// TD3 settings.
+    Td3(Td3Config),
 }
 
 impl AlgoConfig {
@@ -136,6 +150,8 @@ impl AlgoConfig {
             (Algo::Ddpg, Preset::Fast | Preset::Standard) => AlgoConfig::Ddpg(DdpgConfig::fast()),
             (Algo::Sac, Preset::Paper) => AlgoConfig::Sac(SacConfig::paper()),
             (Algo::Sac, Preset::Fast | Preset::Standard) => AlgoConfig::Sac(SacConfig::fast()),
+            (Algo::Td3, Preset::Paper) => AlgoConfig::Td3(Td3Config::paper()),
+            (Algo::Td3, Preset::Fast | Preset::Standard) => AlgoConfig::Td3(Td3Config::fast()),
             (Algo::PpoKl, Preset::Paper) => AlgoConfig::PpoKl(PpoKlConfig::paper()),
             (Algo::PpoKl, Preset::Fast) => AlgoConfig::PpoKl(PpoKlConfig::fast()),
             (Algo::PpoKl, Preset::Standard) => AlgoConfig::PpoKl(PpoKlConfig::standard()),
@@ -156,6 +172,7 @@ impl AlgoConfig {
             AlgoConfig::PpoKl(_) => Algo::PpoKl,
             AlgoConfig::PpoClip(_) => Algo::PpoClip,
             AlgoConfig::A3c(_) => Algo::A3c,
+            AlgoConfig::Td3(_) => Algo::Td3,
         }
     }
 
@@ -164,6 +181,7 @@ impl AlgoConfig {
         match self {
             AlgoConfig::Ddpg(c) => Some(&c.common),
             AlgoConfig::Sac(c) => Some(&c.common),
+            AlgoConfig::Td3(c) => Some(&c.common),
             _ => None,
         }
     }
@@ -173,6 +191,7 @@ impl AlgoConfig {
         match self {
             AlgoConfig::Ddpg(c) => Some(&mut c.common),
             AlgoConfig::Sac(c) => Some(&mut c.common),
+            AlgoConfig::Td3(c) => Some(&mut c.common),
             _ => None,
         }
     }
@@ -185,6 +204,7 @@ impl AlgoConfig {
             AlgoConfig::PpoKl(c) => &mut c.ppo.common.hidden,
             AlgoConfig::PpoClip(c) => &mut c.ppo.common.hidden,
             AlgoConfig::A3c(c) => &mut c.common.hidden,
+            AlgoConfig::Td3(c) => &mut c.common.hidden,
         }
     }
 
@@ -277,10 +297,11 @@ impl AlgoConfig {
             AlgoConfig::PpoKl(c) => c.validate(),
             AlgoConfig::PpoClip(c) => c.validate(),
             AlgoConfig::A3c(c) => c.validate(),
+            AlgoConfig::Td3(c) => c.validate(),
         }
     }
 
-    /// A fresh replay-based learner for these settings (DDPG, SAC); the on-policy
+    /// A fresh replay-based learner for these settings (DDPG, SAC, TD3); the on-policy
     /// algorithms are built by their own training loops ([`crate::session::train`]).
     pub fn build(
         &self,
@@ -291,6 +312,7 @@ impl AlgoConfig {
         Ok(match self {
             AlgoConfig::Ddpg(c) => Box::new(Ddpg::new(c.clone(), obs_dim, act_dim, rng)?),
             AlgoConfig::Sac(c) => Box::new(Sac::new(c.clone(), obs_dim, act_dim, rng)?),
+            AlgoConfig::Td3(c) => Box::new(Td3::new(c.clone(), obs_dim, act_dim, rng)?),
             other => {
                 return Err(LearnError::config(
                     "algo",
@@ -455,10 +477,19 @@ mod tests {
             Algo::Sac,
             "sac.temperature.alpha",
         );
-        let err = "td3".parse::<Algo>().unwrap_err().to_string();
+        let err = "dqn".parse::<Algo>().unwrap_err().to_string();
         assert!(
-            err.contains("ddpg, ppo-kl, ppo-clip, a3c, sac"),
-            "the message lists all five: {err}"
+            err.contains("ddpg, ppo-kl, ppo-clip, a3c, sac, td3"),
+            "the message lists all six: {err}"
+        );
+        check(
+            |c| {
+                if let AlgoConfig::Td3(t) = c {
+                    t.target_noise = -0.1
+                }
+            },
+            Algo::Td3,
+            "td3.target_noise",
         );
         check(
             |c| c.ppo_mut().unwrap().actor_epochs = 0,

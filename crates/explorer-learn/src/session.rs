@@ -44,8 +44,10 @@ pub fn train<E: Environment + Send>(
 ) -> Result<TrainSummary, LearnError> {
     learn.validate()?;
     match learn {
-        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => {
-            let common = learn.off_policy().expect("DDPG and SAC are off-policy");
+        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) | AlgoConfig::Td3(_) => {
+            let common = learn
+                .off_policy()
+                .expect("DDPG, SAC and TD3 are off-policy");
             let env = make_env(0)?;
             let (obs_dim, act_dim) = (env.obs_dim(), env.action_dim());
             let rng = stream_rng(opts.seed, streams::LEARNER);
@@ -333,7 +335,9 @@ fn fresh_agent(
     learn.validate()?;
     let rng = stream_rng(0, streams::LEARNER);
     let agent: Box<dyn Agent> = match learn {
-        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) => learn.build(obs_dim, act_dim, rng)?,
+        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) | AlgoConfig::Td3(_) => {
+            learn.build(obs_dim, act_dim, rng)?
+        }
         AlgoConfig::PpoKl(_) | AlgoConfig::PpoClip(_) => {
             let (cfg, objective) = learn.ppo().expect("a PPO variant");
             Box::new(Ppo::new(cfg.clone(), objective, obs_dim, act_dim, rng)?)

@@ -32,7 +32,7 @@ fn homing() -> GameConfig {
 fn episodes(algo: Algo, preset: Preset) -> u64 {
     let default = match (algo, preset) {
         (Algo::Sac, _) => 100,
-        (Algo::Ddpg, _) => 200,
+        (Algo::Ddpg | Algo::Td3, _) => 200,
         (Algo::PpoClip | Algo::PpoKl, Preset::Standard) => 4000,
         (Algo::PpoClip | Algo::PpoKl, _) => 2000,
         (Algo::A3c, _) => 1500,
@@ -127,6 +127,11 @@ fn sac_learns_homing() {
 #[test]
 fn ddpg_learns_homing() {
     check(Algo::Ddpg);
+}
+
+#[test]
+fn td3_learns_homing() {
+    check(Algo::Td3);
 }
 
 #[test]

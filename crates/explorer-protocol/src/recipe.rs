@@ -166,7 +166,7 @@ impl Recipe {
                 actions: ActionFrame::Velocity,
                 episodes: 5000,
                 validate_every: 500,
-                validation_games: 300,
+                validation_games: 1000,
             },
             RecipeName::Paper => Self {
                 name,

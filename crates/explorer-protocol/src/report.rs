@@ -554,6 +554,7 @@ fn colour(algo: Player) -> RGBColor {
         "a3c" => RGBColor(44, 160, 44),
         "ppo-kl" => RGBColor(214, 39, 40),
         "ppo-clip" => RGBColor(148, 103, 189),
+        "td3" => RGBColor(140, 86, 75),
         _ => RGBColor(23, 190, 207),
     }
 }

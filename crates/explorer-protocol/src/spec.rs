@@ -30,7 +30,8 @@ pub enum Player {
 }
 
 impl Player {
-    /// Every player, in the paper's order of Table 3.
+    /// Every player of the paper's Table 3, in its order (the default of `--algos`; TD3,
+    /// which the paper does not have, is named to play).
     pub const ALL: [Player; 7] = [
         Player::Random,
         Player::Expert,
@@ -60,6 +61,7 @@ impl Player {
             Player::Learner(Algo::A3c) => "A3C",
             Player::Learner(Algo::PpoKl) => "PPO(KL)",
             Player::Learner(Algo::PpoClip) => "PPO(CLIP)",
+            Player::Learner(Algo::Td3) => "TD3",
         }
     }
 }
