@@ -199,6 +199,13 @@ impl ObsNorm {
     }
 }
 
+/// An action drawn uniformly from the action box `[−1, 1]^act_dim` (the off-policy learners'
+/// warm-up steps).
+pub fn uniform_action(act_dim: usize, rng: &mut rand_chacha::ChaCha8Rng) -> Vec<f32> {
+    use rand::Rng;
+    (0..act_dim).map(|_| rng.random_range(-1.0..1.0)).collect()
+}
+
 /// Statistics of one round of updates (means over its gradient steps).
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct UpdateStats {

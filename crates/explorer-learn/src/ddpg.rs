@@ -17,14 +17,13 @@ use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
-    rng_to_json,
+    rng_to_json, uniform_action,
 };
-use crate::host::{HostAdam, HostMlp, Tape, tanh};
+use crate::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam, tanh};
 use crate::nn::{Activation, Init};
 use crate::noise::{Noise, NoiseConfig};
 use crate::optim::{AdamConfig, clip_host_grad_norm};
 use crate::replay::{Batch, ReplayMemory, td_target};
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 /// DDPG settings.
@@ -126,15 +125,15 @@ pub struct Ddpg {
     scratch: Scratch,
 }
 
-/// Buffers an update reuses.
+/// Buffers an update reuses (DDPG's and TD3's).
 #[derive(Default)]
-struct Scratch {
-    actor: Tape,
-    critic: Tape,
-    target: Tape,
-    input: Vec<f32>,
-    actor_grads: Vec<Vec<f32>>,
-    critic_grads: Vec<Vec<f32>>,
+pub(crate) struct Scratch {
+    pub(crate) actor: Tape,
+    pub(crate) critic: Tape,
+    pub(crate) target: Tape,
+    pub(crate) input: Vec<f32>,
+    pub(crate) actor_grads: Vec<Vec<f32>>,
+    pub(crate) critic_grads: Vec<Vec<f32>>,
 }
 
 /// `[rows, a]` and `[rows, b]` side by side as `[rows, a + b]` (the critic's input `[S, A]`).
@@ -270,32 +269,72 @@ impl Ddpg {
         loss
     }
 
-    /// Eq. 17's loss `−mean Q(S, μ(S))` on `b`'s observations with the critic frozen, its
-    /// gradient (reaching the actor through `∂Q/∂A`) left in `scratch.actor_grads`.
+    /// Eq. 17's loss on `b`'s observations, its gradient left in `scratch.actor_grads`
+    /// ([`actor_gradient_through`]).
     fn actor_grads(&mut self, b: &Batch) -> f64 {
-        let (n, od, ad) = (b.size, self.obs_dim, self.act_dim);
         let sc = &mut self.scratch;
-        let a: Vec<f32> = self
-            .actor
-            .forward(&b.obs, n, &mut sc.actor)
-            .iter()
-            .map(|&v| tanh(v))
-            .collect();
-        concat_rows(&b.obs, od, &a, ad, &mut sc.input);
-        let q = self.critic.forward(&sc.input, n, &mut sc.critic);
-        let loss = -q.iter().sum::<f32>() / n as f32;
-        let dq = vec![-1.0 / n as f32; n];
-        // ∂L/∂A (the critic frozen: no parameter gradient, no observation columns), then
-        // through the tanh head: ∂A/∂raw = 1 − A².
-        let da = self.critic.input_gradient(&mut sc.critic, &dq, od..od + ad);
-        let d_raw: Vec<f32> = da.iter().zip(&a).map(|(g, a)| g * (1.0 - a * a)).collect();
-        if sc.actor_grads.is_empty() {
-            sc.actor_grads = self.actor.zero_grads();
-        }
-        self.actor
-            .backward(&mut sc.actor, &d_raw, &mut sc.actor_grads);
-        f64::from(loss)
+        actor_gradient_through(
+            &self.actor,
+            &self.critic,
+            &b.obs,
+            (b.size, self.obs_dim, self.act_dim),
+            sc,
+        )
     }
+}
+
+/// Eq. 17's loss `−mean Q(S, μ(S))` on the `[n, od]` observations `obs` with the critic
+/// frozen, and its gradient with respect to the tanh actor's parameters (reaching it through
+/// `∂Q/∂A`), left in `sc.actor_grads` (DDPG's critic, TD3's first critic).
+pub(crate) fn actor_gradient_through(
+    actor: &HostMlp,
+    critic: &HostMlp,
+    obs: &[f32],
+    (n, od, ad): (usize, usize, usize),
+    sc: &mut Scratch,
+) -> f64 {
+    let a: Vec<f32> = actor
+        .forward(obs, n, &mut sc.actor)
+        .iter()
+        .map(|&v| tanh(v))
+        .collect();
+    concat_rows(obs, od, &a, ad, &mut sc.input);
+    let q = critic.forward(&sc.input, n, &mut sc.critic);
+    let loss = -q.iter().sum::<f32>() / n as f32;
+    let dq = vec![-1.0 / n as f32; n];
+    // ∂L/∂A (the critic frozen: no parameter gradient, no observation columns), then
+    // through the tanh head: ∂A/∂raw = 1 − A².
+    let da = critic.input_gradient(&mut sc.critic, &dq, od..od + ad);
+    let d_raw: Vec<f32> = da.iter().zip(&a).map(|(g, a)| g * (1.0 - a * a)).collect();
+    if sc.actor_grads.is_empty() {
+        sc.actor_grads = actor.zero_grads();
+    }
+    actor.backward(&mut sc.actor, &d_raw, &mut sc.actor_grads);
+    f64::from(loss)
+}
+
+/// The deterministic tanh policy's action `μ(obs)` (`obs` normalised by `norm` first), plus
+/// `noise` when exploring (DDPG, TD3).
+pub(crate) fn tanh_policy_action(
+    actor: &HostMlp,
+    norm: Option<&ObsNorm>,
+    obs: &[f32],
+    tape: &mut Tape,
+    noise: Option<(&mut Noise, &mut ChaCha8Rng)>,
+) -> Vec<f32> {
+    let mut obs = obs.to_vec();
+    if let Some(n) = norm {
+        n.apply(&mut obs);
+    }
+    let mut a: Vec<f32> = actor
+        .forward(&obs, 1, tape)
+        .iter()
+        .map(|&v| tanh(v))
+        .collect();
+    if let Some((noise, rng)) = noise {
+        noise.perturb(&mut a, rng);
+    }
+    a
 }
 
 impl Agent for Ddpg {
@@ -308,20 +347,9 @@ impl Agent for Ddpg {
     }
 
     fn act(&mut self, obs: &[f32], explore: bool) -> Vec<f32> {
-        let mut obs = obs.to_vec();
-        if let Some(n) = &self.norm {
-            n.apply(&mut obs);
-        }
-        let mut a: Vec<f32> = self
-            .actor
-            .forward(&obs, 1, &mut self.scratch.actor)
-            .iter()
-            .map(|&v| tanh(v))
-            .collect();
-        if explore {
-            self.noise.perturb(&mut a, &mut self.rng);
-        }
-        a
+        let noise = explore.then_some((&mut self.noise, &mut self.rng));
+        let (norm, tape) = (self.norm.as_ref(), &mut self.scratch.actor);
+        tanh_policy_action(&self.actor, norm, obs, tape, noise)
     }
 
     fn start_episode(&mut self) {
@@ -339,14 +367,8 @@ impl Agent for Ddpg {
     }
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        for (name, net, opt) in [
-            ("actor", &self.actor, &self.actor_opt),
-            ("critic", &self.critic, &self.critic_opt),
-        ] {
-            net.save(t, name);
-            let shapes = HostMlp::shapes_of(net.sizes());
-            opt.save(t, name, &net.param_names(), &shapes);
-        }
+        save_with_adam(t, "actor", &self.actor, &self.actor_opt);
+        save_with_adam(t, "critic", &self.critic, &self.critic_opt);
         self.target_actor.save(t, "target_actor");
         self.target_critic.save(t, "target_critic");
         serde_json::to_value(DdpgState {
@@ -363,19 +385,9 @@ impl Agent for Ddpg {
             .map_err(|e| LearnError::Checkpoint(format!("ddpg state: {e}")))?;
         check_obs_norm("ddpg", s.obs_norm.as_ref(), self.norm.as_ref())?;
         let c = &self.cfg.common;
-        let lrs = [c.actor_lr, c.critic_lr];
-        for (k, (name, net, opt)) in [
-            ("actor", &mut self.actor, &mut self.actor_opt),
-            ("critic", &mut self.critic, &mut self.critic_opt),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            net.load(t, name)?;
-            let shapes = HostMlp::shapes_of(net.sizes());
-            let cfg = AdamConfig::with_lr(lrs[k]);
-            *opt = HostAdam::load(cfg, s.adam_steps[k], t, name, &net.param_names(), &shapes)?;
-        }
+        let [actor_steps, critic_steps] = s.adam_steps;
+        self.actor_opt = load_with_adam(t, "actor", &mut self.actor, c.actor_lr, actor_steps)?;
+        self.critic_opt = load_with_adam(t, "critic", &mut self.critic, c.critic_lr, critic_steps)?;
         self.target_actor.load(t, "target_actor")?;
         self.target_critic.load(t, "target_critic")?;
         self.rng = rng_from_json(&s.rng)?;
@@ -399,9 +411,7 @@ struct DdpgState {
 
 impl OffPolicyAgent for Ddpg {
     fn random_action(&mut self) -> Vec<f32> {
-        (0..self.act_dim)
-            .map(|_| self.rng.random_range(-1.0..1.0))
-            .collect()
+        uniform_action(self.act_dim, &mut self.rng)
     }
 
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats {
@@ -439,7 +449,7 @@ mod tests {
     use crate::nn::{Devices, matrix};
     use crate::optim::grads_of;
     use burn::tensor::Tensor;
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
 
     fn batch(n: usize, od: usize, ad: usize, rng: &mut ChaCha8Rng) -> Batch {
         let mut v = |k: usize, s: f32| {

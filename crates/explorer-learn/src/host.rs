@@ -466,6 +466,39 @@ impl HostMlp {
     }
 }
 
+/// Stores `net` and its Adam `opt` under `name` ([`HostMlp::save`], [`HostAdam::save`]): the
+/// checkpoint of one trained network of an off-policy learner.
+pub fn save_with_adam(t: &mut TensorMap, name: &str, net: &HostMlp, opt: &HostAdam) {
+    net.save(t, name);
+    opt.save(
+        t,
+        name,
+        &net.param_names(),
+        &HostMlp::shapes_of(net.sizes()),
+    );
+}
+
+/// Loads into `net` what [`save_with_adam`] stored under `name`, and returns its Adam
+/// (learning rate `lr`, `steps` steps taken), checking every shape.
+pub fn load_with_adam(
+    t: &mut TensorMap,
+    name: &str,
+    net: &mut HostMlp,
+    lr: f64,
+    steps: u64,
+) -> Result<HostAdam, LearnError> {
+    net.load(t, name)?;
+    let shapes = HostMlp::shapes_of(net.sizes());
+    HostAdam::load(
+        AdamConfig::with_lr(lr),
+        steps,
+        t,
+        name,
+        &net.param_names(),
+        &shapes,
+    )
+}
+
 /// Removes tensor `name` from `t`, with an error naming it and both shapes when its shape is
 /// not `[rows, cols]` ([`TensorMap::take_shaped`]).
 pub fn take_shaped(

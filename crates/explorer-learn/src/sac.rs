@@ -20,15 +20,14 @@ use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
-    rng_to_json,
+    rng_to_json, uniform_action,
 };
 use crate::ddpg::{adam_step, concat_rows, soft_update_host, weighted_td};
 use crate::dist::{LOG_STD_MAX, LOG_STD_MIN};
-use crate::host::{HostAdam, HostMlp, Tape, tanh};
+use crate::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam, tanh};
 use crate::nn::{Activation, Init};
 use crate::optim::{AdamConfig, ScalarAdam};
 use crate::replay::{Batch, ReplayMemory, td_target};
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -418,20 +417,9 @@ impl Agent for Sac {
     }
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        let online = [
-            ("actor", &self.actor, &self.actor_opt),
-            ("critic1", &self.critics[0], &self.critic_opts[0]),
-            ("critic2", &self.critics[1], &self.critic_opts[1]),
-        ];
-        for (name, net, opt) in online {
-            net.save(t, name);
-            opt.save(
-                t,
-                name,
-                &net.param_names(),
-                &HostMlp::shapes_of(net.sizes()),
-            );
-        }
+        save_with_adam(t, "actor", &self.actor, &self.actor_opt);
+        save_with_adam(t, "critic1", &self.critics[0], &self.critic_opts[0]);
+        save_with_adam(t, "critic2", &self.critics[1], &self.critic_opts[1]);
         self.targets[0].save(t, "target1");
         self.targets[1].save(t, "target2");
         serde_json::to_value(SacState {
@@ -454,19 +442,13 @@ impl Agent for Sac {
             .map_err(|e| LearnError::Checkpoint(format!("sac state: {e}")))?;
         check_obs_norm("sac", s.obs_norm.as_ref(), self.norm.as_ref())?;
         let c = &self.cfg.common;
+        let [actor_steps, steps1, steps2] = s.adam_steps;
+        self.actor_opt = load_with_adam(t, "actor", &mut self.actor, c.actor_lr, actor_steps)?;
         let [c1, c2] = &mut self.critics;
-        let [o1, o2] = &mut self.critic_opts;
-        let online = [
-            ("actor", &mut self.actor, &mut self.actor_opt, c.actor_lr),
-            ("critic1", c1, o1, c.critic_lr),
-            ("critic2", c2, o2, c.critic_lr),
+        self.critic_opts = [
+            load_with_adam(t, "critic1", c1, c.critic_lr, steps1)?,
+            load_with_adam(t, "critic2", c2, c.critic_lr, steps2)?,
         ];
-        for (k, (name, net, opt, lr)) in online.into_iter().enumerate() {
-            net.load(t, name)?;
-            let shapes = HostMlp::shapes_of(net.sizes());
-            let cfg = AdamConfig::with_lr(lr);
-            *opt = HostAdam::load(cfg, s.adam_steps[k], t, name, &net.param_names(), &shapes)?;
-        }
         self.targets[0].load(t, "target1")?;
         self.targets[1].load(t, "target2")?;
         self.rng = rng_from_json(&s.rng)?;
@@ -492,9 +474,7 @@ struct SacState {
 
 impl OffPolicyAgent for Sac {
     fn random_action(&mut self) -> Vec<f32> {
-        (0..self.act_dim)
-            .map(|_| self.rng.random_range(-1.0..1.0))
-            .collect()
+        uniform_action(self.act_dim, &mut self.rng)
     }
 
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats {
@@ -555,7 +535,7 @@ mod tests {
     use crate::nn::{Devices, Mlp, matrix, to_host};
     use crate::optim::grads_of;
     use burn::tensor::Tensor;
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
 
     /// The written-out gradients of the critic and policy losses equal burn's autodiff
     /// through the same losses and the same noise, to 1e-5.

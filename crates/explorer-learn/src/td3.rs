@@ -20,15 +20,17 @@ use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
-    rng_to_json,
+    rng_to_json, uniform_action,
 };
-use crate::ddpg::{adam_step, concat_rows, soft_update_host, weighted_td};
-use crate::host::{HostAdam, HostMlp, Tape, tanh};
+use crate::ddpg::{
+    Scratch, actor_gradient_through, adam_step, concat_rows, soft_update_host, tanh_policy_action,
+    weighted_td,
+};
+use crate::host::{HostAdam, HostMlp, load_with_adam, save_with_adam, tanh};
 use crate::nn::{Activation, Init};
 use crate::noise::{Noise, NoiseConfig};
 use crate::optim::AdamConfig;
 use crate::replay::{Batch, ReplayMemory, td_target};
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -146,17 +148,6 @@ pub struct Td3 {
     scratch: Scratch,
 }
 
-/// Buffers an update reuses.
-#[derive(Default)]
-struct Scratch {
-    actor: Tape,
-    critic: Tape,
-    target: Tape,
-    input: Vec<f32>,
-    actor_grads: Vec<Vec<f32>>,
-    critic_grads: Vec<Vec<f32>>,
-}
-
 impl Td3 {
     /// A fresh learner; the networks are initialised from `rng` (actor, then `Q₁`, `Q₂`),
     /// which then drives the noise and the sampling.
@@ -262,26 +253,14 @@ impl Td3 {
     /// The actor's loss `−mean Q₁(S, μ(S))` on `b`'s observations, its gradient (through
     /// `∂Q₁/∂A` and the tanh head) left in `scratch.actor_grads`.
     fn actor_grads(&mut self, b: &Batch) -> f64 {
-        let (n, od, ad) = (b.size, self.obs_dim, self.act_dim);
-        let sc = &mut self.scratch;
-        let a: Vec<f32> = self
-            .actor
-            .forward(&b.obs, n, &mut sc.actor)
-            .iter()
-            .map(|&v| tanh(v))
-            .collect();
-        concat_rows(&b.obs, od, &a, ad, &mut sc.input);
-        let q = self.critics[0].forward(&sc.input, n, &mut sc.critic);
-        let loss = -q.iter().sum::<f32>() / n as f32;
-        let dq = vec![-1.0 / n as f32; n];
-        let da = self.critics[0].input_gradient(&mut sc.critic, &dq, od..od + ad);
-        let d_raw: Vec<f32> = da.iter().zip(&a).map(|(g, a)| g * (1.0 - a * a)).collect();
-        if sc.actor_grads.is_empty() {
-            sc.actor_grads = self.actor.zero_grads();
-        }
-        self.actor
-            .backward(&mut sc.actor, &d_raw, &mut sc.actor_grads);
-        f64::from(loss)
+        let dims = (b.size, self.obs_dim, self.act_dim);
+        actor_gradient_through(
+            &self.actor,
+            &self.critics[0],
+            &b.obs,
+            dims,
+            &mut self.scratch,
+        )
     }
 }
 
@@ -295,20 +274,9 @@ impl Agent for Td3 {
     }
 
     fn act(&mut self, obs: &[f32], explore: bool) -> Vec<f32> {
-        let mut obs = obs.to_vec();
-        if let Some(n) = &self.norm {
-            n.apply(&mut obs);
-        }
-        let mut a: Vec<f32> = self
-            .actor
-            .forward(&obs, 1, &mut self.scratch.actor)
-            .iter()
-            .map(|&v| tanh(v))
-            .collect();
-        if explore {
-            self.noise.perturb(&mut a, &mut self.rng);
-        }
-        a
+        let noise = explore.then_some((&mut self.noise, &mut self.rng));
+        let (norm, tape) = (self.norm.as_ref(), &mut self.scratch.actor);
+        tanh_policy_action(&self.actor, norm, obs, tape, noise)
     }
 
     fn start_episode(&mut self) {
@@ -326,17 +294,9 @@ impl Agent for Td3 {
     }
 
     fn save(&self, t: &mut TensorMap) -> serde_json::Value {
-        let [c1, c2] = &self.critics;
-        let [o1, o2] = &self.critic_opts;
-        for (name, net, opt) in [
-            ("actor", &self.actor, &self.actor_opt),
-            ("critic1", c1, o1),
-            ("critic2", c2, o2),
-        ] {
-            net.save(t, name);
-            let shapes = HostMlp::shapes_of(net.sizes());
-            opt.save(t, name, &net.param_names(), &shapes);
-        }
+        save_with_adam(t, "actor", &self.actor, &self.actor_opt);
+        save_with_adam(t, "critic1", &self.critics[0], &self.critic_opts[0]);
+        save_with_adam(t, "critic2", &self.critics[1], &self.critic_opts[1]);
         self.target_actor.save(t, "target_actor");
         self.target_critics[0].save(t, "target_critic1");
         self.target_critics[1].save(t, "target_critic2");
@@ -358,22 +318,13 @@ impl Agent for Td3 {
             .map_err(|e| LearnError::Checkpoint(format!("td3 state: {e}")))?;
         check_obs_norm("td3", s.obs_norm.as_ref(), self.norm.as_ref())?;
         let c = &self.cfg.common;
-        let lrs = [c.actor_lr, c.critic_lr, c.critic_lr];
+        let [actor_steps, steps1, steps2] = s.adam_steps;
+        self.actor_opt = load_with_adam(t, "actor", &mut self.actor, c.actor_lr, actor_steps)?;
         let [c1, c2] = &mut self.critics;
-        let [o1, o2] = &mut self.critic_opts;
-        for (k, (name, net, opt)) in [
-            ("actor", &mut self.actor, &mut self.actor_opt),
-            ("critic1", c1, o1),
-            ("critic2", c2, o2),
-        ]
-        .into_iter()
-        .enumerate()
-        {
-            net.load(t, name)?;
-            let shapes = HostMlp::shapes_of(net.sizes());
-            let cfg = AdamConfig::with_lr(lrs[k]);
-            *opt = HostAdam::load(cfg, s.adam_steps[k], t, name, &net.param_names(), &shapes)?;
-        }
+        self.critic_opts = [
+            load_with_adam(t, "critic1", c1, c.critic_lr, steps1)?,
+            load_with_adam(t, "critic2", c2, c.critic_lr, steps2)?,
+        ];
         self.target_actor.load(t, "target_actor")?;
         self.target_critics[0].load(t, "target_critic1")?;
         self.target_critics[1].load(t, "target_critic2")?;
@@ -398,9 +349,7 @@ struct Td3State {
 
 impl OffPolicyAgent for Td3 {
     fn random_action(&mut self) -> Vec<f32> {
-        (0..self.act_dim)
-            .map(|_| self.rng.random_range(-1.0..1.0))
-            .collect()
+        uniform_action(self.act_dim, &mut self.rng)
     }
 
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats {
@@ -437,7 +386,7 @@ impl OffPolicyAgent for Td3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
 
     fn batch(n: usize, od: usize, ad: usize, rng: &mut ChaCha8Rng) -> Batch {
         let mut v = |k: usize, s: f32| {
