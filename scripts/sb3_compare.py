@@ -178,8 +178,6 @@ def main():
     ap.add_argument("--work", default=None, help="folder for our run folders (default: temp)")
     args = ap.parse_args()
     seeds = [args.seed] if args.seed is not None else [int(s) for s in args.seeds.split(",")]
-    if args.algo == "td3" and (args.ours or args.ours_only):
-        sys.exit("our TD3 does not exist yet (issue 26); compare TD3 with --sb3-only")
     games = test_seeds(args)
     work = args.work or tempfile.mkdtemp(prefix="sb3-compare-")
     rows = []
