@@ -272,11 +272,10 @@ impl Coverage {
     }
 
     /// The uncovered cell of least cost under `rule` for a UCAV at `p` (the lowest index on
-    /// a tie).
+    /// a tie). [`CoverRule::NEAREST`] compares squared distances, as the rule always did, so
+    /// its ties break as they did.
     fn cheapest_uncovered(&self, p: MapPoint, rule: CoverRule) -> usize {
-        if rule == CoverRule::NEAREST {
-            return self.nearest_uncovered(p);
-        }
+        let nearest = rule == CoverRule::NEAREST;
         let heading = self.last.and_then(|[x, y]| {
             let (hx, hy) = (p.x - x, p.y - y);
             let n = hx.hypot(hy);
@@ -289,31 +288,19 @@ impl Coverage {
             }
             let c = Self::centre(k);
             let (dx, dy) = (c.x - p.x, c.y - p.y);
-            let d = dx.hypot(dy);
-            let turn = match heading {
-                Some((hx, hy)) if d > 1e-9 => 1.0 - (dx * hx + dy * hy) / d,
-                _ => 0.0,
+            let cost = if nearest {
+                dx * dx + dy * dy
+            } else {
+                let d = dx.hypot(dy);
+                let turn = match heading {
+                    Some((hx, hy)) if d > 1e-9 => 1.0 - (dx * hx + dy * hy) / d,
+                    _ => 0.0,
+                };
+                let edge = (COVER_HALF_KM - c.x.abs()).min(COVER_HALF_KM - c.y.abs());
+                d + rule.turn * turn + rule.edge * edge
             };
-            let edge = (COVER_HALF_KM - c.x.abs()).min(COVER_HALF_KM - c.y.abs());
-            let cost = d + rule.turn * turn + rule.edge * edge;
             if cost < best.0 {
                 best = (cost, k);
-            }
-        }
-        best.1
-    }
-
-    /// The nearest uncovered cell to `p` (horizontal distance; the lowest index on a tie).
-    fn nearest_uncovered(&self, p: MapPoint) -> usize {
-        let mut best = (f64::INFINITY, 0);
-        for k in 0..COVER_CELLS {
-            if self.is_covered(k) {
-                continue;
-            }
-            let c = Self::centre(k);
-            let d2 = (c.x - p.x) * (c.x - p.x) + (c.y - p.y) * (c.y - p.y);
-            if d2 < best.0 {
-                best = (d2, k);
             }
         }
         best.1
