@@ -333,6 +333,95 @@ impl Trajectory {
     }
 }
 
+/// Reward scaling by the running standard deviation of the discounted return, as
+/// Stable-Baselines3's `VecNormalize(norm_reward=True)` and gym's `NormalizeReward` do it:
+/// each environment keeps its discounted return `G ← γ G + r` (0 again after its episode
+/// ends), the statistics take every environment's `G` after each step (the parallel
+/// mean/variance merge, starting from a count of 10⁻⁴), and the learner sees
+/// `clip(r / √(Var G + 10⁻⁸), ±10)`. The return is not centred: the reward keeps its sign.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReturnNorm {
+    gamma: f64,
+    count: f64,
+    mean: f64,
+    var: f64,
+    /// Each environment's discounted return of its current episode so far.
+    returns: Vec<f64>,
+}
+
+impl ReturnNorm {
+    /// Largest |scaled reward|.
+    pub const CLIP: f64 = 10.0;
+
+    /// Empty statistics for `envs` environments and discount `gamma`.
+    pub fn new(envs: usize, gamma: f64) -> Self {
+        Self {
+            gamma,
+            count: 1e-4,
+            mean: 0.0,
+            var: 1.0,
+            returns: vec![0.0; envs],
+        }
+    }
+
+    /// One step of every environment (`rewards[s]`, `done[s]`: its episode ended on this
+    /// step): updates the statistics and returns the scaled rewards.
+    pub fn step(&mut self, rewards: &[f64], done: &[bool]) -> Vec<f64> {
+        assert!(rewards.len() == self.returns.len() && done.len() == self.returns.len());
+        for (g, &r) in self.returns.iter_mut().zip(rewards) {
+            *g = self.gamma * *g + r;
+        }
+        let n = self.returns.len() as f64;
+        let batch_mean = self.returns.iter().sum::<f64>() / n;
+        let batch_var = self
+            .returns
+            .iter()
+            .map(|g| (g - batch_mean) * (g - batch_mean))
+            .sum::<f64>()
+            / n;
+        let total = self.count + n;
+        let delta = batch_mean - self.mean;
+        let m2 = self.var * self.count + batch_var * n + delta * delta * self.count * n / total;
+        self.mean += delta * n / total;
+        self.var = m2 / total;
+        self.count = total;
+        let scale = 1.0 / (self.var + 1e-8).sqrt();
+        for (g, &d) in self.returns.iter_mut().zip(done) {
+            if d {
+                *g = 0.0;
+            }
+        }
+        rewards
+            .iter()
+            .map(|r| (r * scale).clamp(-Self::CLIP, Self::CLIP))
+            .collect()
+    }
+
+    /// The discount of the returns.
+    pub fn gamma(&self) -> f64 {
+        self.gamma
+    }
+
+    /// The statistics as JSON (checkpoints).
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("plain numbers")
+    }
+
+    /// Statistics read back from [`ReturnNorm::to_json`], checked against `envs` and `gamma`.
+    pub fn from_json(v: &serde_json::Value, envs: usize, gamma: f64) -> Result<Self, LearnError> {
+        let n: Self = serde_json::from_value(v.clone())
+            .map_err(|e| LearnError::Checkpoint(format!("state.json `return_norm`: {e}")))?;
+        if n.returns.len() != envs || n.gamma != gamma {
+            return Err(LearnError::Checkpoint(format!(
+                "state.json `return_norm` is for {} environments and γ = {}, the settings {envs} and {gamma}",
+                n.returns.len(),
+                n.gamma
+            )));
+        }
+        Ok(n)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -360,6 +449,31 @@ mod tests {
         let (adv, _) = gae(&r, &v, &nv, &term, &end, 0.5, 1.0);
         assert_eq!(adv[0], 1.0 + 0.5 * 2.0 + 0.25 * 4.0 - 0.5);
         assert_eq!(adv[2], 3.0 + 0.5 * 10.0 - 2.0);
+    }
+
+    /// The scale is the standard deviation of the discounted returns seen so far: one
+    /// environment, γ = 0.5, rewards 1, 1, 1 (done on the second step) give returns 1, 1.5,
+    /// then 1 again after the reset.
+    #[test]
+    fn return_norm_scales_by_the_std_of_discounted_returns() {
+        let mut n = ReturnNorm::new(1, 0.5);
+        n.step(&[1.0], &[false]);
+        n.step(&[1.0], &[true]);
+        let r = n.step(&[1.0], &[false])[0];
+        // Returns seen: 1, 1.5, 1 (and the prior of weight 10⁻⁴ at mean 0, var 1).
+        let (c0, xs) = (1e-4, [1.0f64, 1.5, 1.0]);
+        let total = c0 + 3.0;
+        let mean = xs.iter().sum::<f64>() / total;
+        let m2 = c0 * (1.0 + mean * mean) + xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>();
+        let expect = 1.0 / (m2 / total + 1e-8).sqrt();
+        assert!((r - expect).abs() < 1e-9, "{r} vs {expect}");
+        // Big rewards are clipped; the sign is kept.
+        let mut n = ReturnNorm::new(2, 0.99);
+        let r = n.step(&[1e6, -1e6], &[false, false]);
+        assert!(r[0] > 0.0 && r[1] < 0.0 && r[0] <= ReturnNorm::CLIP);
+        let back = ReturnNorm::from_json(&n.to_json(), 2, 0.99).unwrap();
+        assert_eq!(back, n);
+        assert!(ReturnNorm::from_json(&n.to_json(), 3, 0.99).is_err());
     }
 
     #[test]

@@ -27,6 +27,9 @@ fn learners() -> Vec<(String, AlgoConfig)> {
     p.sequence_length = 4;
     out.push(("ppo-clip-gru".into(), gru));
     out.push(("ppo-clip-standard".into(), standard()));
+    let mut scaled = standard();
+    scaled.ppo_mut().unwrap().normalize_reward = true;
+    out.push(("ppo-clip-standard-reward-norm".into(), scaled));
     out
 }
 

@@ -158,6 +158,14 @@ pub struct PpoConfig {
     /// Adam's ε (PyTorch's default 10⁻⁸; SB3's PPO and CleanRL use 10⁻⁵).
     #[serde(default = "default_adam_eps")]
     pub adam_eps: f64,
+    /// Scale each reward by the running standard deviation of the discounted return, clipped
+    /// to ±10 (Stable-Baselines3's `VecNormalize(norm_reward=True)`, CleanRL's
+    /// `NormalizeReward`; [`ReturnNorm`]). The value function then learns returns of order
+    /// one. Fixed-length rollouts only (`rollout_steps`). Default off.
+    ///
+    /// [`ReturnNorm`]: crate::onpolicy::ReturnNorm
+    #[serde(default)]
+    pub normalize_reward: bool,
 }
 
 fn default_sequence_length() -> usize {
@@ -208,6 +216,7 @@ impl PpoConfig {
             envs: default_envs(),
             joint_update: false,
             adam_eps: default_adam_eps(),
+            normalize_reward: false,
         }
     }
 
@@ -247,6 +256,7 @@ impl PpoConfig {
             envs: default_envs(),
             joint_update: false,
             adam_eps: default_adam_eps(),
+            normalize_reward: false,
         }
     }
 
@@ -345,6 +355,12 @@ impl PpoConfig {
         }
         if !(self.adam_eps.is_finite() && self.adam_eps > 0.0 && self.adam_eps < 1.0) {
             return bad("adam_eps", "Adam's ε must lie in (0, 1), e.g. 1e-8 or 1e-5");
+        }
+        if self.normalize_reward && self.rollout_steps.is_none() {
+            return bad(
+                "normalize_reward",
+                "needs fixed-length rollouts (set rollout_steps, e.g. 2048, or --preset standard)",
+            );
         }
         Ok(())
     }

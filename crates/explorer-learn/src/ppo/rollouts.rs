@@ -21,7 +21,7 @@ use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{Agent, UpdateStats, derive_seed, rng_from_json, rng_to_json};
 use crate::env::{Environment, EpisodeSummary};
-use crate::onpolicy::{clip_action, episode_rng, sample_action};
+use crate::onpolicy::{ReturnNorm, clip_action, episode_rng, sample_action};
 use crate::rollout::RolloutBuffer;
 use crate::trainer::{Finished, Learner, Run, episode_report};
 use rand_chacha::ChaCha8Rng;
@@ -60,6 +60,8 @@ pub struct PpoRolloutRun<E> {
     held: BTreeMap<u64, HeldRow>,
     /// Restored from a checkpoint: the environments replay their episodes before playing on.
     replay: Option<Vec<Vec<f32>>>,
+    /// The reward scaling of `normalize_reward`.
+    reward_norm: Option<ReturnNorm>,
 }
 
 impl<E: Environment> PpoRolloutRun<E> {
@@ -85,6 +87,9 @@ impl<E: Environment> PpoRolloutRun<E> {
             next_episode: 0,
             held: BTreeMap::new(),
             replay: None,
+            reward_norm: cfg
+                .normalize_reward
+                .then(|| ReturnNorm::new(cfg.envs, cfg.common.gamma)),
         })
     }
 
@@ -134,14 +139,26 @@ impl<E: Environment> PpoRolloutRun<E> {
             x.extend_from_slice(env.observation());
         }
         let (means, log_std) = self.ppo.policy(x.clone(), k, &mut []);
+        let mut steps = Vec::with_capacity(k);
         for s in 0..k {
             let p = &mut self.playing[s];
             let raw = sample_action(&means[s * ad..(s + 1) * ad], &log_std, &mut p.rng);
             let sent = clip_action(&raw);
-            let step = self.envs[s].step(&sent)?;
+            steps.push((raw, self.envs[s].step(&sent)?));
             p.sent.extend_from_slice(&sent);
+        }
+        let rewards: Vec<f64> = steps.iter().map(|(_, step)| step.reward).collect();
+        let rewards = match &mut self.reward_norm {
+            Some(norm) => {
+                let done: Vec<bool> = steps.iter().map(|(_, step)| step.done()).collect();
+                norm.step(&rewards, &done)
+            }
+            None => rewards,
+        };
+        for (s, (raw, step)) in steps.into_iter().enumerate() {
+            let p = &mut self.playing[s];
             self.buffer
-                .push(s, &x[s * od..(s + 1) * od], &raw, step.reward);
+                .push(s, &x[s * od..(s + 1) * od], &raw, rewards[s]);
             if step.done() {
                 let report = episode_report(&step)?;
                 let final_obs = self.envs[s].observation().to_vec();
@@ -248,6 +265,7 @@ impl<E: Environment> Learner for PpoRolloutRun<E> {
             "next_episode": self.next_episode,
             "envs": envs,
             "held": held,
+            "return_norm": self.reward_norm.as_ref().map(ReturnNorm::to_json),
         })
     }
 
@@ -286,6 +304,9 @@ impl<E: Environment> Learner for PpoRolloutRun<E> {
         let held: Vec<(u64, HeldRow)> = serde_json::from_value(state["held"].clone())
             .map_err(|e| LearnError::Checkpoint(format!("state.json `held`: {e}")))?;
         self.held = held.into_iter().collect();
+        if let Some(norm) = &mut self.reward_norm {
+            *norm = ReturnNorm::from_json(&state["return_norm"], k, norm.gamma())?;
+        }
         self.replay = (!playing.is_empty()).then_some(observations);
         self.playing = playing;
         Ok(())
