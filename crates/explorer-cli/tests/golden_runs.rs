@@ -9,9 +9,22 @@ mod golden;
 use std::process::Command;
 
 fn train(name: &str, args: &[&str]) {
-    let dir = std::env::temp_dir().join(format!("explorer-golden-{}-{name}", std::process::id()));
+    train_with(name, args, None);
+}
+
+/// [`train`] with the matrix kernel forced by `EXPLORER_KERNEL` (`None`: the CPU's choice).
+fn train_with(name: &str, args: &[&str], kernel: Option<&str>) {
+    let dir = std::env::temp_dir().join(format!(
+        "explorer-golden-{}-{name}-{}",
+        std::process::id(),
+        kernel.unwrap_or("auto")
+    ));
     let _ = std::fs::remove_dir_all(&dir);
-    let o = Command::new(env!("CARGO_BIN_EXE_explorer"))
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_explorer"));
+    if let Some(k) = kernel {
+        cmd.env("EXPLORER_KERNEL", k);
+    }
+    let o = cmd
         .arg("train")
         .args(args)
         .args(["--seed", "3", "--checkpoint-every", "7", "--out"])
@@ -61,23 +74,43 @@ fn ppo_kl_matches_its_record() {
     );
 }
 
+/// The GRU run's settings: PPO (fast) under the paper's protocol with a recurrent policy,
+/// whose products come in every shape (a GRU's gates, the heads, both layouts).
+const PAPER_GRU: [&str; 10] = [
+    "--recipe",
+    "paper",
+    "--preset",
+    "fast",
+    "--episodes",
+    "6",
+    "--set",
+    "recurrent=8",
+    "--set",
+    "episodes_per_batch=4",
+];
+
 #[test]
 fn ppo_with_a_gru_under_the_papers_protocol_matches_its_record() {
-    train(
-        "ppo-paper-gru",
-        &[
-            "--recipe",
-            "paper",
-            "--preset",
-            "fast",
-            "--episodes",
-            "6",
-            "--set",
-            "recurrent=8",
-            "--set",
-            "episodes_per_batch=4",
-        ],
-    );
+    train("ppo-paper-gru", &PAPER_GRU);
+}
+
+/// The same bits on every machine (issue 23): each matrix kernel this CPU runs, forced with
+/// `EXPLORER_KERNEL`, trains exactly the recorded runs.
+#[test]
+fn every_matrix_kernel_trains_the_recorded_bits() {
+    for kernel in explorer_learn::matmul::Kernel::available() {
+        let k = Some(kernel.name());
+        train_with("ppo-paper-gru", &PAPER_GRU, k);
+        train_with(
+            "ppo-clip",
+            &[
+                &RECIPE[..],
+                &["--algo", "ppo-clip", "--set", "episodes_per_batch=8"],
+            ]
+            .concat(),
+            k,
+        );
+    }
 }
 
 #[test]

@@ -1,14 +1,67 @@
-//! `cargo bench -p explorer-learn --bench gemm`: the two matrix-multiply candidates for the
-//! host networks (docs/PERFORMANCE.md, "The matrix kernel"), on the products the learners
-//! run: [`explorer_learn::host::gemm`] (the `gemm` crate with its AVX-512 kernels, the one
-//! kept) on one thread and on two (it splits products of `host::PARALLEL_MACS` and more)
-//! against `matrixmultiply`'s `sgemm` (the kernel before it) on one thread, best of 15
-//! rounds with the three taking turns. `C (m × n) = A B` with `A` or `B` read transposed as in the backward pass.
+//! `cargo bench -p explorer-learn --bench gemm`: the matrix kernel of the host networks
+//! (docs/PERFORMANCE.md, "The matrix kernel"), on the products the learners run:
+//! [`explorer_learn::matmul::gemm`] (ours, one summation order on every CPU; the kernel
+//! the CPU selects) on one thread and on two (it splits products of `PARALLEL_MACS` and
+//! more), against the kernels it replaced on one thread: the `gemm` crate (AVX-512 or AVX2
+//! kernels chosen by CPU, its blocking by cache size) and `matrixmultiply`'s `sgemm`, best
+//! of 15 rounds with the four taking turns. `C (m × n) = A B` with `A` or `B` read
+//! transposed as in the backward pass.
 
-use explorer_learn::host::operand_strides;
 use std::time::Instant;
 
-/// `C ← A B` with `matrixmultiply` (the replaced kernel), the strides as in `host::gemm`.
+/// The (row, column) strides of a `rows × cols` operand stored row-major, or, when
+/// `transposed`, stored as its `cols × rows` transpose.
+fn operand_strides(rows: usize, cols: usize, transposed: bool) -> (isize, isize) {
+    if transposed {
+        (1, rows as isize)
+    } else {
+        (cols as isize, 1)
+    }
+}
+
+/// `C ← A B` with the `gemm` crate on one thread, the strides as in `matrixmultiply_gemm`.
+#[allow(clippy::too_many_arguments)]
+fn gemm_crate(
+    m: usize,
+    k: usize,
+    n: usize,
+    a: &[f32],
+    a_t: bool,
+    b: &[f32],
+    b_t: bool,
+    c: &mut [f32],
+) {
+    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+    let (rsa, csa) = operand_strides(m, k, a_t);
+    let (rsb, csb) = operand_strides(k, n, b_t);
+    // SAFETY: the assert keeps every index inside its slice for these strides, and C's
+    // strides (n, 1) do not alias.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            a.as_ptr(),
+            csa,
+            rsa,
+            b.as_ptr(),
+            csb,
+            rsb,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::None,
+        );
+    }
+}
+
+/// `C ← A B` with `matrixmultiply` (the replaced kernel), the strides as in `gemm_crate`.
 #[allow(clippy::too_many_arguments)]
 fn matrixmultiply_gemm(
     m: usize,
@@ -89,10 +142,11 @@ fn main() {
         ("PPO minibatch hidden", 256, 64, 64, false, false),
     ];
     println!(
-        "| product | m × k × n | operands | host::gemm, 1 thread | host::gemm, 2 threads \
-         | matrixmultiply, 1 thread | 1-thread ratio |"
+        "| product | m × k × n | operands | ours ({}), 1 thread | ours, 2 threads \
+         | `gemm` crate, 1 thread | matrixmultiply, 1 thread | ours / `gemm` |",
+        explorer_learn::matmul::selected().name()
     );
-    println!("|---|---|---|---:|---:|---:|---:|");
+    println!("|---|---|---|---:|---:|---:|---:|---:|");
     let (one, two) = (pool(1), pool(2));
     for (what, m, k, n, a_t, b_t) in shapes {
         let a: Vec<f32> = (0..m * k)
@@ -104,12 +158,12 @@ fn main() {
         let mut c = vec![0.0f32; m * n];
         let flop = 2.0 * (m * k * n) as f64;
         let reps = ((1e8 / flop) as usize).clamp(5, 20_000);
-        let (c1, c2, c3) = (&mut c.clone(), &mut c.clone(), &mut c);
+        let (c1, c2, c3, c4) = (&mut c.clone(), &mut c.clone(), &mut c.clone(), &mut c);
         // Each batch of calls runs inside its pool (one hand-over per batch, not per call).
         let gemm_on = |pool: &rayon::ThreadPool, c: &mut [f32], calls: usize| {
             pool.install(|| {
                 for _ in 0..calls {
-                    explorer_learn::host::gemm(m, k, n, &a, a_t, &b, b_t, 0.0, c);
+                    explorer_learn::matmul::gemm(m, k, n, &a, a_t, &b, b_t, 0.0, c);
                 }
             })
         };
@@ -120,21 +174,27 @@ fn main() {
                 &mut |calls| gemm_on(&two, c2, calls),
                 &mut |calls| {
                     for _ in 0..calls {
-                        matrixmultiply_gemm(m, k, n, &a, a_t, &b, b_t, c3);
+                        gemm_crate(m, k, n, &a, a_t, &b, b_t, c3);
+                    }
+                },
+                &mut |calls| {
+                    for _ in 0..calls {
+                        matrixmultiply_gemm(m, k, n, &a, a_t, &b, b_t, c4);
                     }
                 },
             ],
         );
-        let (host1, host2, mm) = (secs[0], secs[1], secs[2]);
+        let (host1, host2, crate1, mm) = (secs[0], secs[1], secs[2], secs[3]);
         let t = |x: bool| if x { "ᵀ" } else { "" };
         println!(
-            "| {what} | {m} × {k} × {n} | A{} B{} | {:.1} | {:.1} | {:.1} | {:.2} |",
+            "| {what} | {m} × {k} × {n} | A{} B{} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} |",
             t(a_t),
             t(b_t),
             flop / host1 / 1e9,
             flop / host2 / 1e9,
+            flop / crate1 / 1e9,
             flop / mm / 1e9,
-            mm / host1
+            crate1 / host1
         );
     }
 }

@@ -158,8 +158,8 @@ pub fn bench_updates(
     })
 }
 
-/// The rate of the matrix product every learner runs on ([`crate::host::gemm`], the `gemm`
-/// crate) for a `[m, k] × [k, n]` product, GFLOP/s (best of 3 rounds of `reps`
+/// The rate of the matrix product every learner runs on ([`crate::matmul::gemm`], the kernel
+/// the CPU selects) for a `[m, k] × [k, n]` product, GFLOP/s (best of 3 rounds of `reps`
 /// products, after a warm-up).
 pub fn bench_matmul(m: usize, k: usize, n: usize, reps: usize) -> f64 {
     let mut rng = stream_rng(0, streams::BENCH_OBSERVATIONS);

@@ -4,9 +4,9 @@
 //! The on-policy learners update 64-wide networks on minibatches of 64 rows thousands of
 //! times per batch; there a tensor library's per-operation dispatch, allocation and autodiff
 //! bookkeeping cost more than the arithmetic (docs/PERFORMANCE.md). Here every product is one
-//! call of the `gemm` crate's kernel ([`fn@gemm`]: AVX-512 on CPUs that have it, chosen at run
-//! time; fast for the Table-2 sizes too) on buffers that are allocated once, and the backward
-//! pass is written out: for a layer
+//! call of our matrix kernel ([`fn@gemm`], [`crate::matmul`]: one summation order on every
+//! CPU, AVX2 + FMA where the CPU has it) on buffers that are allocated once, and the
+//! backward pass is written out: for a layer
 //! `Z = A W + b`, `H = act(Z)`,
 //! `∂W = Aᵀ ∂Z`, `∂b = Σ_rows ∂Z`, `∂A = ∂Z Wᵀ`, with `∂Z = ∂H ⊙ act′` (`1 − H²` for tanh,
 //! `[H > 0]` for ReLU). A test checks every gradient against burn's autodiff on the same
@@ -87,86 +87,7 @@ fn tanh_each(h: &mut [f32]) {
     h.iter_mut().for_each(|v| *v = tanh(*v));
 }
 
-/// `C ← A B + β C` for row-major `A` (`m × k`, or `k × m` read transposed when `a_t`), `B`
-/// (`k × n`, or `n × k` read transposed when `b_t`) and `C` (`m × n`).
-///
-/// The `gemm` crate with its `x86-v4` (AVX-512) kernels: on the learners' products 1.1–1.45×
-/// `matrixmultiply`, the kernel before it, and 9× on the one-column products of the critics'
-/// outputs (`cargo bench -p explorer-learn --bench gemm`, docs/PERFORMANCE.md). With `β = 0`
-/// `C` is overwritten, not read.
-///
-/// Products of at least [`PARALLEL_MACS`] multiply-adds are split over the threads of the
-/// current rayon pool (the Table-2 networks' layers; a 64-unit layer stays on one thread,
-/// where waking a second costs more than it saves). The split is over blocks of `C`, every
-/// element summed in the same order, so the result is bit for bit the same on any number
-/// of threads (`host_gemm_is_the_same_on_one_and_two_threads`).
-#[allow(clippy::too_many_arguments)]
-pub fn gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    a_t: bool,
-    b: &[f32],
-    b_t: bool,
-    beta: f32,
-    c: &mut [f32],
-) {
-    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    if m == 0 || n == 0 {
-        return;
-    }
-    if k == 0 {
-        c[..m * n].iter_mut().for_each(|x| *x *= beta);
-        return;
-    }
-    let (rsa, csa) = operand_strides(m, k, a_t);
-    let (rsb, csb) = operand_strides(k, n, b_t);
-    let threads = rayon::current_num_threads();
-    let parallelism = if threads > 1 && m * k * n >= PARALLEL_MACS {
-        ::gemm::Parallelism::Rayon(threads)
-    } else {
-        ::gemm::Parallelism::None
-    };
-    // SAFETY: the asserts above keep every index of A (m × k), B (k × n) and C (m × n)
-    // inside its slice for these strides, and C's strides (n, 1) do not alias.
-    unsafe {
-        ::gemm::gemm(
-            m,
-            n,
-            k,
-            c.as_mut_ptr(),
-            1,
-            n as isize,
-            beta != 0.0,
-            a.as_ptr(),
-            csa,
-            rsa,
-            b.as_ptr(),
-            csb,
-            rsb,
-            beta,
-            1.0,
-            false,
-            false,
-            false,
-            parallelism,
-        );
-    }
-}
-
-/// The (row, column) strides of a `rows × cols` operand of [`fn@gemm`] stored row-major, or,
-/// when `transposed`, stored as its `cols × rows` transpose.
-pub fn operand_strides(rows: usize, cols: usize, transposed: bool) -> (isize, isize) {
-    if transposed {
-        (1, rows as isize)
-    } else {
-        (cols as isize, 1)
-    }
-}
-
-/// The size (multiply-adds, `m·k·n`) from which [`fn@gemm`] uses every thread of the pool.
-pub const PARALLEL_MACS: usize = 1 << 22;
+pub use crate::matmul::{PARALLEL_MACS, gemm};
 
 /// The buffer length from which element-wise updates (Adam, the targets' soft update) use
 /// every thread of the pool, in chunks of 16,384: the Table-2 layers (half a

@@ -6,15 +6,16 @@
 //! the one entry point for every algorithm.
 //!
 //! All five learners run on host networks with their backward passes written out ([`host`],
-//! [`gru`]: plain buffers, `gemm` crate products), each checked against burn 0.22's
+//! [`gru`]: plain buffers, products by our [`matmul`] kernel with one summation order on
+//! every CPU), each checked against burn 0.22's
 //! autodiff (Flex CPU backend, docs/DECISIONS.md) in a test; burn stays the reference of
 //! those tests, the home of the shared `nn`/`dist`/`optim` tensor code they use, and the
 //! engine of the grid-cell network. The learners see the
 //! game only through [`env::Environment`]; the adapter lives in [`game`], the decision
 //! interval in [`decision`].
 //!
-//! Code map: [`session`] (train / load any algorithm), [`nn`] (networks), [`host`] (host
-//! MLPs and Adam), [`gru`] (the recurrent policy's GRU), [`optim`] (Adam, shared RMSProp,
+//! Code map: [`session`] (train / load any algorithm), [`nn`] (networks), [`matmul`] (the
+//! matrix product), [`host`] (host MLPs and Adam), [`gru`] (the recurrent policy's GRU), [`optim`] (Adam, shared RMSProp,
 //! clipping, soft update), [`dist`] (tanh and Gaussian heads), [`replay`] (memory,
 //! bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings, the
 //! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian policy,
@@ -39,6 +40,7 @@ pub mod eval;
 pub mod game;
 pub mod gru;
 pub mod host;
+pub mod matmul;
 pub mod nn;
 pub mod noise;
 pub mod offpolicy;

@@ -3,13 +3,10 @@
 //! checkpoint and of the kept policy — compared with one written before the learners' loops
 //! were redesigned. A redesign that keeps behaviour keeps every line.
 //!
-//! `EXPLORER_BLESS=1 cargo test --release --test NAME` rewrites this machine's files (only for
-//! a change of behaviour that is meant, said in the commit). Floating-point results depend on
-//! the matrix kernels the CPU selects, so each CPU kind has its own record,
-//! `tests/golden/{name}.{kind}.txt` (`avx512`, `avx2`, `base`), which begins with the CPU
-//! features it was made with; a machine of a kind with no record skips the comparison,
-//! saying why. A meant change of behaviour re-records the kind at hand and deletes the
-//! records of the kinds it could not run on.
+//! `EXPLORER_BLESS=1 cargo test --release --test NAME` rewrites the records (only for a
+//! change of behaviour that is meant, said in the commit). Every product runs in one
+//! summation order whatever kernel the CPU selects (`explorer_learn::matmul`), so one
+//! record, `tests/golden/{name}.txt`, holds on every machine, and a missing record fails.
 
 #![allow(dead_code)]
 
@@ -20,38 +17,6 @@ use std::path::{Path, PathBuf};
 /// The folder of the recorded fingerprints.
 pub fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
-}
-
-/// The kind of CPU, as far as the matrix kernels are concerned: `avx512`, `avx2` or `base`.
-fn cpu_kind() -> &'static str {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            return "avx512";
-        }
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-        {
-            return "avx2";
-        }
-    }
-    "base"
-}
-
-/// The CPU features that choose the matrix kernels.
-fn cpu_line() -> String {
-    #[cfg(target_arch = "x86_64")]
-    {
-        format!(
-            "cpu: x86_64 avx2={} fma={} avx512f={}",
-            std::arch::is_x86_feature_detected!("avx2"),
-            std::arch::is_x86_feature_detected!("fma"),
-            std::arch::is_x86_feature_detected!("avx512f")
-        )
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        format!("cpu: {}", std::env::consts::ARCH)
-    }
 }
 
 /// FNV-1a over the bits of `data`.
@@ -68,7 +33,7 @@ fn hash(data: &[f32]) -> u64 {
 
 /// The learner's diagnostic columns of `metrics.csv` added after the records were made
 /// (issue 25): read off the same updates that the recorded columns and tensors pin down,
-/// so leaving them out keeps every record, those of CPU kinds not at hand included.
+/// so the records leave them out.
 const DIAGNOSTICS: [&str; 3] = ["entropy", "approx_kl", "clip_fraction"];
 
 /// A CSV without the columns named in `drop`.
@@ -148,35 +113,21 @@ pub fn experiment_fingerprint(dir: &Path) -> String {
     out
 }
 
-/// Compares `got` with this CPU kind's record `tests/golden/{name}.{kind}.txt` (or records
-/// it with `EXPLORER_BLESS=1`), naming the first line that differs.
+/// Compares `got` with the record `tests/golden/{name}.txt` (or records it with
+/// `EXPLORER_BLESS=1`), naming the first line that differs.
 pub fn check(name: &str, got: &str) {
-    let path = golden_dir().join(format!("{name}.{}.txt", cpu_kind()));
-    let got = format!("{}\n{got}", cpu_line());
+    let path = golden_dir().join(format!("{name}.txt"));
     if std::env::var_os("EXPLORER_BLESS").is_some() {
         std::fs::create_dir_all(golden_dir()).unwrap();
-        std::fs::write(&path, &got).unwrap();
+        std::fs::write(&path, got).unwrap();
         return;
     }
-    let Ok(want) = std::fs::read_to_string(&path) else {
-        eprintln!(
-            "skipped the comparison: no record {} for this CPU kind (`{}`); record it with \
-             EXPLORER_BLESS=1",
-            path.display(),
-            cpu_line()
-        );
-        return;
-    };
-    let cpu = want.lines().next().unwrap_or_default();
-    if cpu != cpu_line() {
-        eprintln!(
-            "skipped the comparison with {}: recorded on `{cpu}`, this machine is `{}` \
-             (other matrix kernels round differently)",
-            path.display(),
-            cpu_line()
-        );
-        return;
-    }
+    let want = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "no record {} ({e}); make it with EXPLORER_BLESS=1",
+            path.display()
+        )
+    });
     if got != want {
         let (i, (g, w)) = got
             .lines()
