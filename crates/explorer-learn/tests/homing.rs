@@ -26,14 +26,15 @@ fn homing() -> GameConfig {
 
 /// Training episodes (about 45–90 s each on one core), or `HOMING_EPISODES`. The
 /// `standard` PPO (SB3's structure: 16,384 steps per update, one gradient clip over both
-/// networks) learns homing more slowly per sample than the `fast` one: 22.5 % of the test
-/// games after 4,000 episodes (1.4 M steps), against 13 % for `fast` after 2,000 and 0 % for
-/// `standard` after 2,000 (seed 3, docs/RESULTS.md).
+/// networks) learns homing more slowly per sample than the `fast` one: 13 % for `fast` after
+/// 2,000 episodes, 0 % for `standard` after 2,000 (seed 3, docs/RESULTS.md). At 4,000 it won
+/// 22.5 % with the `gemm` crate's bits and 3 % with our kernel's (session 10: at that budget
+/// the run is on the edge of learning to ram; it tracks 92.5 % of the games), 32.5 % at 6,000.
 fn episodes(algo: Algo, preset: Preset) -> u64 {
     let default = match (algo, preset) {
         (Algo::Sac, _) => 100,
         (Algo::Ddpg | Algo::Td3, _) => 200,
-        (Algo::PpoClip | Algo::PpoKl, Preset::Standard) => 4000,
+        (Algo::PpoClip | Algo::PpoKl, Preset::Standard) => 6000,
         (Algo::PpoClip | Algo::PpoKl, _) => 2000,
         (Algo::A3c, _) => 1500,
     };
