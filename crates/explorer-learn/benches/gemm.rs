@@ -140,6 +140,12 @@ fn main() {
         ("fast ∂A", 128, 64, 64, false, true),
         ("fast critic output", 128, 64, 1, false, false),
         ("PPO minibatch hidden", 256, 64, 64, false, false),
+        ("grid LSTM step", 10, 128, 512, false, false),
+        ("grid LSTM step ∂H = ∂A Wᵀ", 10, 512, 128, false, true),
+        ("grid place cells", 2010, 512, 256, false, false),
+        ("grid ∂g = ∂Z Wᵀ", 2010, 256, 512, false, true),
+        ("grid ∂W = gᵀ ∂Z", 512, 2010, 256, true, false),
+        ("grid ∂W_hh = Hᵀ ∂A", 128, 2010, 512, true, false),
     ];
     println!(
         "| product | m × k × n | operands | ours ({}), 1 thread | ours, 2 threads \

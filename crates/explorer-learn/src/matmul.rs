@@ -9,8 +9,10 @@
 //! - **AVX2 + FMA** (x86-64 CPUs since 2013–2015): register tiles of 6 rows × 16 columns
 //!   (12 accumulators of 8 lanes; 1 × 64 and 2 × 32 for products of one or two rows), the
 //!   lanes over the columns `j`, never over `p`, so each element's chain stays whole (`k` is
-//!   not split). `A` is read in place; `B` in place, or copied into panels of contiguous
-//!   columns when it is wide or stored transposed. Products of at most 4 columns with a
+//!   not split). `A` is read in place (copied into row panels for very long chains); `B`
+//!   in place, or copied into panels of contiguous columns when it is wide, or transposed
+//!   (in 8 × 8 register blocks) when it is stored transposed — unless `C` has so few rows
+//!   that `Cᵀ = B Aᵀ` is cheaper. Products of at most 4 columns with a
 //!   row-major `A` (a critic's value, a policy's mean) put the lanes over 8 rows of `C`
 //!   instead, from a copy of `A`'s rows transposed in registers; other narrow products
 //!   (`n < 16`) are computed transposed, `Cᵀ = Bᵀ Aᵀ`. The chains are the same.
@@ -269,12 +271,17 @@ mod avx2 {
     /// Rows of the register tile of products with more than two rows.
     const MR: usize = 6;
 
-    /// `B`s wider than this many columns are copied into panels.
+    /// `B`s wider than this many columns are copied into panels, in products of at least
+    /// [`PACK_ROWS`] rows (fewer rows do not repay the copy: the grid LSTM's 10-row steps).
     const PACK_ABOVE: usize = 128;
+    /// See [`PACK_ABOVE`].
+    const PACK_ROWS: usize = 32;
 
     thread_local! {
-        /// The calling thread's buffers: a transposed `B`, `B`'s copied (zero-padded) panels.
-        static SCRATCH: RefCell<[Vec<f32>; 2]> = const { RefCell::new([Vec::new(), Vec::new()]) };
+        /// The calling thread's buffers: a transposed `B`, `B`'s copied (zero-padded) panels,
+    /// `A`'s copied row panels.
+        static SCRATCH: RefCell<[Vec<f32>; 3]> =
+            const { RefCell::new([Vec::new(), Vec::new(), Vec::new()]) };
     }
 
     /// Where the product goes: element `(i, j)` of the `rows × cols` result at
@@ -297,7 +304,7 @@ mod avx2 {
         let (m, n) = (a.rows, b.cols);
         // Taken out while in use, so that a product that rayon starts on this thread while
         // it waits for a parallel one packs into fresh buffers.
-        let [mut dense, mut edge] = SCRATCH.with_borrow_mut(std::mem::take);
+        let [mut dense, mut edge, mut rows] = SCRATCH.with_borrow_mut(std::mem::take);
         let ptr = c.as_mut_ptr();
         if n <= 4 && m >= 8 && !a.transposed {
             // SAFETY: reached only where the CPU has AVX2 and FMA.
@@ -309,7 +316,9 @@ mod avx2 {
                     _ => narrow::<4, 2>(a, b, beta, c, &mut dense),
                 }
             }
-        } else if n < 16 && m > n {
+        } else if (n < 16 && m > n) || (b.transposed && m < 16 && m < n) {
+            // Narrow, or a transposed `B` and a few rows of `C` (the grid
+            // LSTM's `∂A Wᵀ` of 10 rows): transposing `A` costs less than transposing `B`.
             let out = Out {
                 ptr,
                 rs: 1,
@@ -317,7 +326,7 @@ mod avx2 {
                 rows: n,
                 cols: m,
             };
-            run(b.t(), a.t(), beta, out, &mut dense, &mut edge);
+            run(b.t(), a.t(), beta, out, &mut dense, &mut edge, &mut rows);
         } else {
             let out = Out {
                 ptr,
@@ -326,9 +335,9 @@ mod avx2 {
                 rows: m,
                 cols: n,
             };
-            run(a, b, beta, out, &mut dense, &mut edge);
+            run(a, b, beta, out, &mut dense, &mut edge, &mut rows);
         }
-        SCRATCH.with_borrow_mut(|s| *s = [dense, edge]);
+        SCRATCH.with_borrow_mut(|s| *s = [dense, edge, rows]);
     }
 
     /// `out ← A B + β out` with `B` made row-major (transposed into `dense` if need be),
@@ -341,14 +350,17 @@ mod avx2 {
         out: Out,
         dense: &mut Vec<f32>,
         edge: &mut Vec<f32>,
+        a_panels: &mut Vec<f32>,
     ) {
         let (m, k, n) = (a.rows, a.cols, b.cols);
         let b_rows: &[f32] = if b.transposed {
-            dense.clear();
-            dense.resize(k * n, 0.0);
+            // Every element is written: grow the buffer without clearing it.
+            if dense.len() < k * n {
+                dense.resize(k * n, 0.0);
+            }
             // SAFETY: `run` is reached only where the CPU has AVX2 and FMA.
             unsafe { transpose(b.data, n, k, dense) };
-            dense
+            &dense[..k * n]
         } else {
             b.data
         };
@@ -360,10 +372,11 @@ mod avx2 {
             _ => 2,
         };
         let width = 8 * v;
-        // Wide `B`s are copied into panels of `width` contiguous columns (their rows lie
-        // 4 KiB and more apart, where a panel's reads would share cache sets); narrower ones
-        // are read in place and only the last partial panel is copied, zero-padded.
-        let packed = n > PACK_ABOVE;
+        // Wide `B`s are copied into panels of `width` contiguous columns when enough rows
+        // reuse them (their rows lie 4 KiB and more apart, where a panel's reads would share
+        // cache sets); other `B`s are read in place and only the last partial panel is
+        // copied, zero-padded.
+        let packed = n > PACK_ABOVE && m >= PACK_ROWS;
         let full = if packed { 0 } else { n / width };
         let panels = n.div_ceil(width);
         if full < panels {
@@ -378,12 +391,34 @@ mod avx2 {
                 }
             }
         }
-        let (a_rs, a_cs) = if a.transposed { (1, m) } else { (k, 1) };
         let rows_per_block = if m <= 2 { m } else { MR };
-        let (edge, a_data) = (&edge[..], a.data);
+        // A transposed `A` with long chains (the grid network's ∂W over 2,010 states) is
+        // copied into row panels (`rows` values per step
+        // of `p`, contiguous), so that a tile reads 24 bytes per step instead of a line.
+        let pack_a = a.transposed && k >= 1024 && m >= 2 * MR;
+        if pack_a {
+            if a_panels.len() < m * k {
+                a_panels.resize(m * k, 0.0);
+            }
+            for p in 0..k {
+                let src = &a.data[p * m..(p + 1) * m];
+                for (blk, chunk) in src.chunks(rows_per_block).enumerate() {
+                    let at = blk * rows_per_block * k + p * chunk.len();
+                    a_panels[at..at + chunk.len()].copy_from_slice(chunk);
+                }
+            }
+        }
+        let (edge, a_data, a_panels) = (&edge[..], a.data, &a_panels[..]);
         let block = |blk: usize| {
             let i0 = blk * rows_per_block;
             let rows = rows_per_block.min(m - i0);
+            let (a_ptr, a_rs, a_cs) = if pack_a {
+                (a_panels[i0 * k..].as_ptr(), 1, rows)
+            } else if a.transposed {
+                (a_data[i0..].as_ptr(), 1, m)
+            } else {
+                (a_data[i0 * k..].as_ptr(), k, 1)
+            };
             for q in 0..n.div_ceil(width) {
                 let j0 = q * width;
                 let (bp, stride) = if q < full {
@@ -393,7 +428,7 @@ mod avx2 {
                 };
                 let t = Tile {
                     k,
-                    a: a_data[i0 * a_rs..].as_ptr(),
+                    a: a_ptr,
                     a_rs,
                     a_cs,
                     b: bp,
