@@ -39,7 +39,7 @@ pub const PARALLEL_MACS: usize = 1 << 22;
 pub enum Kernel {
     /// Plain loops of `f32::mul_add`.
     Scalar,
-    /// Packed panels and a 6 × 16 AVX2 + FMA tile.
+    /// Register tiles of AVX2 + FMA vectors (module docs).
     Avx2,
 }
 
@@ -299,7 +299,9 @@ mod avx2 {
     unsafe impl Send for Out {}
     unsafe impl Sync for Out {}
 
-    /// `C ← A B + β C`; narrow products (`n < 16`, `m > n`) as `Cᵀ = Bᵀ Aᵀ`.
+    /// `C ← A B + β C`: products of at most 4 columns with a row-major `A` by [`narrow`];
+    /// other narrow ones (`n < 16`, `m > n`), and those of a transposed `B` and fewer than
+    /// 16 rows, as `Cᵀ = Bᵀ Aᵀ`; the rest directly.
     pub(super) fn gemm(a: View<'_>, b: View<'_>, beta: f32, c: &mut [f32]) {
         let (m, n) = (a.rows, b.cols);
         // Taken out while in use, so that a product that rayon starts on this thread while
