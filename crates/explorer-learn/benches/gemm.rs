@@ -9,41 +9,47 @@
 
 use std::time::Instant;
 
-/// The (row, column) strides of a `rows × cols` operand stored row-major, or, when
-/// `transposed`, stored as its `cols × rows` transpose.
-fn operand_strides(rows: usize, cols: usize, transposed: bool) -> (isize, isize) {
-    if transposed {
-        (1, rows as isize)
-    } else {
-        (cols as isize, 1)
-    }
-}
-
-/// `C ← A B` with the `gemm` crate on one thread, the strides as in `matrixmultiply_gemm`.
-#[allow(clippy::too_many_arguments)]
-fn gemm_crate(
+/// One product of the bench: `C (m × n) = A B`, `A` (`B`) read transposed when `a_t` (`b_t`).
+#[derive(Clone, Copy)]
+struct Shape {
     m: usize,
     k: usize,
     n: usize,
-    a: &[f32],
     a_t: bool,
-    b: &[f32],
     b_t: bool,
-    c: &mut [f32],
-) {
-    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    let (rsa, csa) = operand_strides(m, k, a_t);
-    let (rsb, csb) = operand_strides(k, n, b_t);
-    // SAFETY: the assert keeps every index inside its slice for these strides, and C's
-    // strides (n, 1) do not alias.
+}
+
+impl Shape {
+    /// The (row, column) strides of `A` and of `B`, after checking that the slices hold the
+    /// operands (row-major, or stored as the transpose).
+    fn strides(&self, a: &[f32], b: &[f32], c: &[f32]) -> [isize; 4] {
+        let (m, k, n) = (self.m, self.k, self.n);
+        assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
+        let of = |rows: usize, cols: usize, t: bool| {
+            if t {
+                (1, rows as isize)
+            } else {
+                (cols as isize, 1)
+            }
+        };
+        let ((rsa, csa), (rsb, csb)) = (of(m, k, self.a_t), of(k, n, self.b_t));
+        [rsa, csa, rsb, csb]
+    }
+}
+
+/// `C ← A B` with the `gemm` crate on one thread.
+fn gemm_crate(s: Shape, a: &[f32], b: &[f32], c: &mut [f32]) {
+    let [rsa, csa, rsb, csb] = s.strides(a, b, c);
+    // SAFETY: `strides` checked that every index is inside its slice for these strides, and
+    // C's strides (n, 1) do not alias.
     unsafe {
         gemm::gemm(
-            m,
-            n,
-            k,
+            s.m,
+            s.n,
+            s.k,
             c.as_mut_ptr(),
             1,
-            n as isize,
+            s.n as isize,
             false,
             a.as_ptr(),
             csa,
@@ -61,27 +67,15 @@ fn gemm_crate(
     }
 }
 
-/// `C ← A B` with `matrixmultiply` (the replaced kernel), the strides as in `gemm_crate`.
-#[allow(clippy::too_many_arguments)]
-fn matrixmultiply_gemm(
-    m: usize,
-    k: usize,
-    n: usize,
-    a: &[f32],
-    a_t: bool,
-    b: &[f32],
-    b_t: bool,
-    c: &mut [f32],
-) {
-    assert!(a.len() >= m * k && b.len() >= k * n && c.len() >= m * n);
-    let (rsa, csa) = operand_strides(m, k, a_t);
-    let (rsb, csb) = operand_strides(k, n, b_t);
-    // SAFETY: the assert keeps every index inside its slice for these strides.
+/// `C ← A B` with `matrixmultiply` (the kernel before the `gemm` crate).
+fn matrixmultiply_gemm(s: Shape, a: &[f32], b: &[f32], c: &mut [f32]) {
+    let [rsa, csa, rsb, csb] = s.strides(a, b, c);
+    // SAFETY: `strides` checked that every index is inside its slice for these strides.
     unsafe {
         matrixmultiply::sgemm(
-            m,
-            k,
-            n,
+            s.m,
+            s.k,
+            s.n,
             1.0,
             a.as_ptr(),
             rsa,
@@ -91,7 +85,7 @@ fn matrixmultiply_gemm(
             csb,
             0.0,
             c.as_mut_ptr(),
-            n as isize,
+            s.n as isize,
             1,
         );
     }
@@ -162,6 +156,7 @@ fn main() {
             .map(|i| ((i * 5 % 11) as f32 - 5.0) * 0.1)
             .collect();
         let mut c = vec![0.0f32; m * n];
+        let shape = Shape { m, k, n, a_t, b_t };
         let flop = 2.0 * (m * k * n) as f64;
         let reps = ((1e8 / flop) as usize).clamp(5, 20_000);
         let (c1, c2, c3, c4) = (&mut c.clone(), &mut c.clone(), &mut c.clone(), &mut c);
@@ -180,12 +175,12 @@ fn main() {
                 &mut |calls| gemm_on(&two, c2, calls),
                 &mut |calls| {
                     for _ in 0..calls {
-                        gemm_crate(m, k, n, &a, a_t, &b, b_t, c3);
+                        gemm_crate(shape, &a, &b, c3);
                     }
                 },
                 &mut |calls| {
                     for _ in 0..calls {
-                        matrixmultiply_gemm(m, k, n, &a, a_t, &b, b_t, c4);
+                        matrixmultiply_gemm(shape, &a, &b, c4);
                     }
                 },
             ],
