@@ -1,6 +1,7 @@
 //! `explorer grid`: the grid-cell network of the paper's §3.2. `train` fits the LSTM to
 //! place- and head-direction-cell targets on generated trajectories (progress bar, periodic
-//! evaluation, atomic model files, `--resume`); `eval` reports the decoding error against
+//! evaluation, atomic model files, `--resume`, a training log and its curves beside the
+//! model: [`training_log`], [`training_curves`]); `eval` reports the decoding error against
 //! the box-centre and dead-reckoning baselines; `maps` draws rate maps, grid scores and a
 //! decoded path.
 
@@ -179,6 +180,53 @@ pub fn run(cmd: GridCommand) -> Result<()> {
     }
 }
 
+/// The training log beside the model file `F`: `F.training.csv`, one row per optimiser step
+/// (`step,loss,train_error_km,heldout_error_km,session_s`; the held-out error — the mean
+/// decoding error over held-out paths of 200 steps — only at evaluations). A resumed run
+/// keeps the rows up to the model's step and appends.
+pub fn training_log(model: &Path) -> PathBuf {
+    model.with_extension("training.csv")
+}
+
+/// The picture of [`training_log`]: `F.curves.png` (loss and decoding error against steps),
+/// redrawn at every evaluation and at the end.
+pub fn training_curves(model: &Path) -> PathBuf {
+    model.with_extension("curves.png")
+}
+
+/// Header of [`training_log`].
+const LOG_HEADER: &str = "step,loss,train_error_km,heldout_error_km,session_s";
+
+/// Opens the training log for appending: a new one (with its header) unless resuming, where
+/// the rows after the model's `steps` (written after its last checkpoint) are dropped.
+fn open_training_log(model: &Path, resume: bool, steps: u64) -> Result<std::fs::File> {
+    let path = training_log(model);
+    let mut text = format!("{LOG_HEADER}\n");
+    if resume && let Ok(old) = std::fs::read_to_string(&path) {
+        for line in old.lines().skip(1) {
+            let step = line.split(',').next().and_then(|v| v.parse::<u64>().ok());
+            if step.is_some_and(|s| s <= steps) && line.split(',').count() == 5 {
+                text.push_str(line);
+                text.push('\n');
+            }
+        }
+    }
+    crate::files::write_atomic(&path, text.as_bytes())?;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(&path)
+        .with_context(|| format!("opening the training log {}", path.display()))
+}
+
+/// Redraws [`training_curves`] from the log; a failure to draw is reported, not fatal.
+fn draw_training_curves(model: &Path) {
+    if let Err(e) =
+        explorer_protocol::curves::write_grid_curves(&training_log(model), &training_curves(model))
+    {
+        eprintln!("warning: the training curves were not drawn: {e}");
+    }
+}
+
 /// A grid error as an input error (exit 2) when it is about a setting or a model file.
 fn grid_err(e: GridError) -> anyhow::Error {
     match e {
@@ -263,8 +311,24 @@ fn run_train(args: TrainArgs) -> Result<()> {
     );
     bar.set_position(model.training.steps);
     let mut smooth: Option<(f64, f64)> = None;
+    let mut log = open_training_log(&args.out, args.resume, model.training.steps)?;
+    let mut log_error: Option<std::io::Error> = None;
     let summary = explorer_learn::trainer::with_threads(args.threads, || {
         train(&mut model, &opts, |p| {
+            use std::io::Write as _;
+            let heldout = p
+                .eval
+                .as_ref()
+                .map_or(String::new(), |r| r.mean_km_over_block.to_string());
+            let row = format!(
+                "{},{},{},{heldout},{:.3}\n",
+                p.step, p.loss, p.train_error_km, p.session_s
+            );
+            if log_error.is_none()
+                && let Err(e) = log.write_all(row.as_bytes())
+            {
+                log_error = Some(e);
+            }
             let (l, e) = smooth.map_or((p.loss, p.train_error_km), |(l, e)| {
                 (0.95 * l + 0.05 * p.loss, 0.95 * e + 0.05 * p.train_error_km)
             });
@@ -293,12 +357,20 @@ fn run_train(args: TrainArgs) -> Result<()> {
                 } else {
                     bar.println(line);
                 }
+                draw_training_curves(&args.out);
             }
         })
     })
     .map_err(|e| anyhow::anyhow!(e.to_string()))?
     .map_err(grid_err)?;
     bar.finish_and_clear();
+    if let Some(e) = log_error {
+        return Err(anyhow::Error::new(e).context(format!(
+            "writing the training log {}",
+            training_log(&args.out).display()
+        )));
+    }
+    draw_training_curves(&args.out);
     eprintln!(
         "trained to step {} ({:.2} steps/s, {:.0} s this session); loss {:.3} → {:.3}; model {}",
         summary.steps,

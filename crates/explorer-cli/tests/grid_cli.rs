@@ -114,7 +114,33 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("held-out error"), "{}", stderr(&o));
-    // An existing model is not overwritten without --overwrite.
+    // The training log has a row per step (the held-out error at every evaluation) and its
+    // curves are drawn beside the model.
+    let log = model.with_extension("training.csv");
+    let steps_logged = || -> Vec<String> {
+        let text = std::fs::read_to_string(&log).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(
+            lines.next(),
+            Some("step,loss,train_error_km,heldout_error_km,session_s")
+        );
+        lines
+            .map(|l| l.split(',').next().unwrap().to_string())
+            .collect()
+    };
+    assert_eq!(steps_logged(), ["1", "2"]);
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(text.lines().skip(1).all(|l| {
+        let f: Vec<&str> = l.split(',').collect();
+        f.len() == 5
+            && f[1..4]
+                .iter()
+                .all(|v| v.parse::<f64>().is_ok_and(f64::is_finite))
+    }));
+    let png = std::fs::read(model.with_extension("curves.png")).unwrap();
+    assert_eq!(&png[..4], b"\x89PNG");
+    // A row written after the model's last save (a killed session) is dropped on resume.
+    std::fs::write(&log, format!("{text}7,1.0,1.0,,1.0\n")).unwrap();
     let before = std::fs::read(&model).unwrap();
     let o = explorer(&["grid", "train", "--steps", "1", "--out", m]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
@@ -124,6 +150,7 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
     let o = explorer(&["grid", "train", "--steps", "3", "--resume", "--out", m]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stderr(&o).contains("trained to step 3"), "{}", stderr(&o));
+    assert_eq!(steps_logged(), ["1", "2", "3"]);
     let o = explorer(&[
         "grid",
         "eval",

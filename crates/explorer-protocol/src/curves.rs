@@ -3,7 +3,8 @@
 //! mean of 100 episodes) with every validation's win rate, the mean return, the episode
 //! length, and the learner's own diagnostics (critic and policy loss, the policy's entropy,
 //! PPO's approximate KL and clip fraction, SAC's temperature or PPO (KL)'s β), against
-//! environment steps.
+//! environment steps; and the grid network's training curves ([`write_grid_curves`]: the
+//! loss of Eq. 7 and the decoding error against optimiser steps).
 
 use crate::{ProtocolError, Result};
 use explorer_learn::tensorboard::{Scalar, run_scalars};
@@ -80,6 +81,22 @@ const PANELS: [Panel; 8] = [
     },
 ];
 
+/// The grid network's panels: its loss and how far its decoded position is off.
+const GRID_PANELS: [Panel; 2] = [
+    Panel {
+        caption: "loss (Eq. 7: place- and head-direction-cell cross-entropy)",
+        y_label: "loss",
+        lines: &[("grid/loss", "minibatch", 1.0)],
+        dots: None,
+    },
+    Panel {
+        caption: "decoding error (line: training minibatch; dots: held-out paths)",
+        y_label: "km",
+        lines: &[("grid/train_error_km", "training", 1.0)],
+        dots: Some("grid/heldout_error_km"),
+    },
+];
+
 /// Line colours (matplotlib's first four).
 const COLOURS: [RGBColor; 4] = [
     RGBColor(31, 119, 180),
@@ -112,10 +129,14 @@ fn y_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
 }
 
+/// The panels in a grid of `layout` (rows, columns) under `title`, against `x_desc`.
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
     scalars: &[Scalar],
+    panels: &[Panel],
+    layout: (usize, usize),
+    x_desc: &str,
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
     let (head, body) = root.split_vertically(50);
@@ -125,7 +146,7 @@ fn draw<DB: DrawingBackend>(
         (20, 12),
     )?;
     let max_step = scalars.iter().map(|s| s.step).max().unwrap_or(1).max(1) as f64;
-    for (area, panel) in body.split_evenly((4, 2)).iter().zip(&PANELS) {
+    for (area, panel) in body.split_evenly(layout).iter().zip(panels) {
         let lines: Vec<(&str, Vec<(f64, f64)>)> = panel
             .lines
             .iter()
@@ -152,7 +173,7 @@ fn draw<DB: DrawingBackend>(
             .build_cartesian_2d(0.0..max_step, lo..hi)?;
         chart
             .configure_mesh()
-            .x_desc("environment steps")
+            .x_desc(x_desc)
             .y_desc(panel.y_label)
             .x_labels(5)
             .y_labels(5)
@@ -189,18 +210,89 @@ fn draw<DB: DrawingBackend>(
 /// `validation.csv`.
 pub fn write_curves(run_dir: &Path) -> Result<()> {
     let scalars = run_scalars(run_dir, 0.0)?;
-    let path = run_dir.join(CURVES_FILE);
+    let title = format!("{}: how it learned", run_dir.display());
+    let panels = (&PANELS[..], (4, 2), "environment steps");
+    write_png(&run_dir.join(CURVES_FILE), (W, H), &title, &scalars, panels)
+}
+
+/// Points of a curve of the grid network's training at most: longer logs are drawn as means
+/// of consecutive blocks of steps.
+const GRID_POINTS: usize = 2000;
+
+/// Draws the grid network's training curves into `png` (atomically) from its training log
+/// (`step,loss,train_error_km,heldout_error_km,…` with a header; the held-out error empty
+/// between evaluations), written by `explorer grid train`.
+pub fn write_grid_curves(log: &Path, png: &Path) -> Result<()> {
+    let bad = |what: String| ProtocolError::Malformed {
+        path: log.display().to_string(),
+        what,
+    };
+    let text = std::fs::read_to_string(log).map_err(|e| bad(e.to_string()))?;
+    let mut rows: Vec<(u64, f64, f64, Option<f64>)> = Vec::new();
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |j: usize| f.get(j).and_then(|v| v.parse::<f64>().ok());
+        match (
+            f.first().and_then(|v| v.parse::<u64>().ok()),
+            num(1),
+            num(2),
+        ) {
+            (Some(step), Some(loss), Some(err)) => rows.push((step, loss, err, num(3))),
+            _ => {
+                return Err(bad(format!(
+                    "line {}: not `step,loss,train_error_km,…`",
+                    i + 1
+                )));
+            }
+        }
+    }
+    let block = rows.len().div_ceil(GRID_POINTS).max(1);
+    let mut scalars = Vec::new();
+    let point = |tag: &str, step: u64, value: f64| Scalar {
+        tag: tag.to_string(),
+        step,
+        wall_time: 0.0,
+        value: value as f32,
+    };
+    for chunk in rows.chunks(block) {
+        let n = chunk.len() as f64;
+        let step = chunk[chunk.len() - 1].0;
+        scalars.push(point(
+            "grid/loss",
+            step,
+            chunk.iter().map(|r| r.1).sum::<f64>() / n,
+        ));
+        let err = chunk.iter().map(|r| r.2).sum::<f64>() / n;
+        scalars.push(point("grid/train_error_km", step, err));
+    }
+    for &(step, _, _, heldout) in &rows {
+        if let Some(e) = heldout {
+            scalars.push(point("grid/heldout_error_km", step, e));
+        }
+    }
+    let title = format!("{}: how the grid network learned", log.display());
+    let panels = (&GRID_PANELS[..], (1, 2), "optimiser steps");
+    write_png(png, (W, 560), &title, &scalars, panels)
+}
+
+/// Draws `panels` (in their layout, against their x-axis) into the PNG file `path`.
+fn write_png(
+    path: &Path,
+    (w, h): (u32, u32),
+    title: &str,
+    scalars: &[Scalar],
+    (panels, layout, x_desc): (&[Panel], (usize, usize), &str),
+) -> Result<()> {
     let fail = |e: String| ProtocolError::Malformed {
         path: path.display().to_string(),
         what: format!("drawing the curves: {e}"),
     };
     crate::report::register_font();
-    let title = format!("{}: how it learned", run_dir.display());
-    let mut rgb = vec![255u8; (W * H * 3) as usize];
+    let mut rgb = vec![255u8; (w * h * 3) as usize];
     {
-        let root = BitMapBackend::with_buffer(&mut rgb, (W, H)).into_drawing_area();
-        draw(&root, &title, &scalars).map_err(|e| fail(e.to_string()))?;
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        draw(&root, title, scalars, panels, layout, x_desc).map_err(|e| fail(e.to_string()))?;
         root.present().map_err(|e| fail(e.to_string()))?;
     }
-    crate::report::write_png_file(&path, W, H, rgb)
+    crate::report::write_png_file(path, w, h, rgb)
 }
