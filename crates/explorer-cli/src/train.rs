@@ -102,9 +102,10 @@ pub struct TrainArgs {
 }
 
 /// What a run folder holds that a fresh run would replace.
-const RUN_FILES: [&str; 10] = [
+const RUN_FILES: [&str; 11] = [
     CONFIG_FILE,
     explorer_protocol::curves::CURVES_FILE,
+    explorer_protocol::curves::CURVES_SVG_FILE,
     explorer_learn::tensorboard::TB_DIR,
     explorer_learn::run_folder::METRICS_FILE,
     session::VALIDATION_FILE,

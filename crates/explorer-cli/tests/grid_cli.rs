@@ -139,6 +139,8 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
     }));
     let png = std::fs::read(model.with_extension("curves.png")).unwrap();
     assert_eq!(&png[..4], b"\x89PNG");
+    let svg = std::fs::read_to_string(model.with_extension("curves.svg")).unwrap();
+    assert!(svg.starts_with("<svg"));
     // A row written after the model's last save (a killed session) is dropped on resume.
     std::fs::write(&log, format!("{text}7,1.0,1.0,,1.0\n")).unwrap();
     let before = std::fs::read(&model).unwrap();

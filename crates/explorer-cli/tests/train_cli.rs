@@ -340,6 +340,8 @@ fn the_recipe_learns_to_win_in_seconds() {
     // frames (length, its masked CRC, data, its CRC), one scalar series point each.
     let png = std::fs::read(out.join("curves.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
+    let svg = std::fs::read_to_string(out.join("curves.svg")).unwrap();
+    assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
     let events = std::fs::read(out.join("tb/events.out.tfevents.0.explorer")).unwrap();
     let (mut at, mut frames) = (0, 0);
     while at < events.len() {

@@ -1,4 +1,4 @@
-//! `curves.png` of a run folder: how it learned, from the same series as its TensorBoard
+//! `curves.png` (and `curves.svg`) of a run folder: how it learned, from the same series as its TensorBoard
 //! file ([`explorer_learn::tensorboard::run_scalars`]): the training win rate (a trailing
 //! mean of 100 episodes) with every validation's win rate, the mean return, the episode
 //! length, and the learner's own diagnostics (critic and policy loss, the policy's entropy,
@@ -14,6 +14,8 @@ use std::path::Path;
 
 /// The picture's file name in a run folder.
 pub const CURVES_FILE: &str = "curves.png";
+/// The same picture as SVG, beside it.
+pub const CURVES_SVG_FILE: &str = "curves.svg";
 const W: u32 = 1400;
 const H: u32 = 1500;
 
@@ -206,8 +208,8 @@ fn draw<DB: DrawingBackend>(
     Ok(())
 }
 
-/// Draws `curves.png` of the run folder `run_dir` (atomically) from its `metrics.csv` and
-/// `validation.csv`.
+/// Draws `curves.png` and `curves.svg` of the run folder `run_dir` (atomically) from its
+/// `metrics.csv` and `validation.csv`.
 pub fn write_curves(run_dir: &Path) -> Result<()> {
     let scalars = run_scalars(run_dir, 0.0)?;
     let title = format!("{}: how it learned", run_dir.display());
@@ -219,7 +221,8 @@ pub fn write_curves(run_dir: &Path) -> Result<()> {
 /// of consecutive blocks of steps.
 const GRID_POINTS: usize = 2000;
 
-/// Draws the grid network's training curves into `png` (atomically) from its training log
+/// Draws the grid network's training curves into `png` and the SVG beside it (atomically)
+/// from its training log
 /// (`step,loss,train_error_km,heldout_error_km,…` with a header; the held-out error empty
 /// between evaluations), written by `explorer grid train`.
 pub fn write_grid_curves(log: &Path, png: &Path) -> Result<()> {
@@ -275,7 +278,8 @@ pub fn write_grid_curves(log: &Path, png: &Path) -> Result<()> {
     write_png(png, (W, 560), &title, &scalars, panels)
 }
 
-/// Draws `panels` (in their layout, against their x-axis) into the PNG file `path`.
+/// Draws `panels` (in their layout, against their x-axis) into the PNG file `path` and the
+/// same picture into an SVG file beside it (`curves.png` → `curves.svg`), both atomically.
 fn write_png(
     path: &Path,
     (w, h): (u32, u32),
@@ -294,5 +298,12 @@ fn write_png(
         draw(&root, title, scalars, panels, layout, x_desc).map_err(|e| fail(e.to_string()))?;
         root.present().map_err(|e| fail(e.to_string()))?;
     }
-    crate::report::write_png_file(path, w, h, rgb)
+    crate::report::write_png_file(path, w, h, rgb)?;
+    let mut text = String::new();
+    {
+        let root = SVGBackend::with_string(&mut text, (w, h)).into_drawing_area();
+        draw(&root, title, scalars, panels, layout, x_desc).map_err(|e| fail(e.to_string()))?;
+        root.present().map_err(|e| fail(e.to_string()))?;
+    }
+    crate::write_atomic(&path.with_extension("svg"), text.as_bytes())
 }
