@@ -1,10 +1,12 @@
-//! Rate maps of the bottleneck units and Banino et al.'s 60° grid score (their
+//! Rate maps of the bottleneck units and Banino et al.'s grid scores (deepmind/grid-cells'
 //! `scores.py`, re-derived here): the mean activation over 20 × 20 x–y bins within a few
 //! altitude slices; the spatial autocorrelogram (SAC) of each map; the Pearson correlation of
-//! the SAC with itself rotated by 30°, 60°, 90°, 120° and 150° inside a ring; the score
-//! `(r₆₀ + r₁₂₀)/2 − (r₃₀ + r₉₀ + r₁₅₀)/3`, maximised over ten rings (inner radius 0.2,
-//! outer 0.4 … 1.0 of the map size). Hexagonal maps score high; a score above 0.3 is the
-//! usual mark of a grid-like unit.
+//! the SAC with itself rotated by 30°, 45°, 60°, 90°, 120°, 135° and 150° inside a ring; the
+//! 60° score `(r₆₀ + r₁₂₀)/2 − (r₃₀ + r₉₀ + r₁₅₀)/3` and the 90° score
+//! `r₉₀ − (r₄₅ + r₁₃₅)/2`, each maximised over ten rings (inner radius 0.2, outer 0.4 … 1.0
+//! of the map size). Hexagonal maps score high on 60°, square lattices on 90°; a 60° score
+//! above 0.3 is the usual mark of a grid-like unit. The rotation is bilinear (`scores.py`
+//! uses scipy's cubic spline).
 //!
 //! In our 3D box a unit gets one score per altitude slice; its score is the highest of them.
 
@@ -18,8 +20,8 @@ use crate::trajectory::Generator;
 pub const BINS: usize = 20;
 /// Altitude slices of the rate maps (normalised height `⊙h` ranges).
 pub const SLICES: usize = 3;
-/// Rotation angles of the grid score, degrees.
-const ANGLES: [f64; 5] = [30.0, 60.0, 90.0, 120.0, 150.0];
+/// Rotation angles of the grid scores, degrees (`scores.py`'s `_corr_angles`).
+const ANGLES: [f64; 7] = [30.0, 45.0, 60.0, 90.0, 120.0, 135.0, 150.0];
 
 /// A `BINS × BINS` rate map, row-major with row = y bin, column = x bin; `NaN` where no
 /// sample fell.
@@ -166,8 +168,24 @@ fn rotate(sac: &[f64], degrees: f64) -> Vec<f64> {
     out
 }
 
+/// A rate map's two grid scores, each the best over the ten rings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridScores {
+    /// `(r₆₀ + r₁₂₀)/2 − (r₃₀ + r₉₀ + r₁₅₀)/3`: hexagonal symmetry.
+    pub s60: f64,
+    /// `r₉₀ − (r₄₅ + r₁₃₅)/2`: square symmetry.
+    pub s90: f64,
+}
+
 /// Banino's 60° grid score of a rate map (`NaN` bins allowed): the best over ten rings.
 pub fn grid_score(map: &[f64]) -> f64 {
+    grid_scores(map).s60
+}
+
+/// The 60° and 90° grid scores of a rate map (`NaN` bins allowed), as `scores.py`'s
+/// `GridScorer.get_scores`: in each ring the SAC's values are centred on their ring mean and
+/// each rotated SAC is correlated with them; each score is maximised over the rings on its own.
+pub fn grid_scores(map: &[f64]) -> GridScores {
     let sac = autocorrelogram(map);
     let rotated: Vec<Vec<f64>> = ANGLES.iter().map(|&a| rotate(&sac, a)).collect();
     let c = (SAC_SIZE / 2) as f64;
@@ -177,7 +195,10 @@ pub fn grid_score(map: &[f64]) -> f64 {
             (x * x + y * y).sqrt()
         })
         .collect();
-    let mut best = f64::NEG_INFINITY;
+    let mut best = GridScores {
+        s60: f64::NEG_INFINITY,
+        s90: f64::NEG_INFINITY,
+    };
     for k in 0..10 {
         let outer = (0.4 + 0.6 * k as f64 / 9.0) * BINS as f64;
         let inner = 0.2 * BINS as f64;
@@ -209,31 +230,40 @@ pub fn grid_score(map: &[f64]) -> f64 {
                 cross / area / variance
             })
             .collect();
-        let score = (corr[1] + corr[3]) / 2.0 - (corr[0] + corr[2] + corr[4]) / 3.0;
-        best = best.max(score);
+        // corr: 30, 45, 60, 90, 120, 135, 150 degrees.
+        let s60 = (corr[2] + corr[4]) / 2.0 - (corr[0] + corr[3] + corr[6]) / 3.0;
+        let s90 = corr[3] - (corr[1] + corr[5]) / 2.0;
+        best.s60 = best.s60.max(s60);
+        best.s90 = best.s90.max(s90);
     }
     best
 }
 
-/// Every unit's score per slice and overall (the best slice).
+/// Every unit's 60° score per slice and overall (the best slice), and its best 90° score.
 #[derive(Clone, Debug)]
 pub struct UnitScores {
-    /// `per_slice[unit][slice]`.
+    /// `per_slice[unit][slice]`, the 60° score.
     pub per_slice: Vec<[f64; SLICES]>,
-    /// The best slice's score of each unit.
+    /// The best slice's 60° score of each unit.
     pub best: Vec<f64>,
+    /// The best slice's 90° score of each unit.
+    pub best_90: Vec<f64>,
 }
 
 impl UnitScores {
     /// Scores of all rate maps.
     pub fn of(maps: &RateMaps) -> Self {
-        let per_slice: Vec<[f64; SLICES]> = maps
+        let scores: Vec<Vec<GridScores>> = maps
             .maps
+            .iter()
+            .map(|unit| unit.iter().map(|m| grid_scores(m)).collect())
+            .collect();
+        let per_slice: Vec<[f64; SLICES]> = scores
             .iter()
             .map(|unit| {
                 let mut s = [0.0; SLICES];
-                for (k, m) in unit.iter().enumerate() {
-                    s[k] = grid_score(m);
+                for (k, g) in unit.iter().enumerate() {
+                    s[k] = g.s60;
                 }
                 s
             })
@@ -242,7 +272,49 @@ impl UnitScores {
             .iter()
             .map(|s| s.iter().copied().fold(f64::NEG_INFINITY, f64::max))
             .collect();
-        Self { per_slice, best }
+        let best_90 = scores
+            .iter()
+            .map(|unit| unit.iter().map(|g| g.s90).fold(f64::NEG_INFINITY, f64::max))
+            .collect();
+        Self {
+            per_slice,
+            best,
+            best_90,
+        }
+    }
+
+    /// The control of spatially shuffled maps: every map's bins permuted at random (a
+    /// generator per unit from `seed`), which keeps each unit's distribution of rates and
+    /// destroys its spatial structure; the share of shuffled units above a threshold is the
+    /// share that the score gives by chance.
+    pub fn shuffled(maps: &RateMaps, seed: u64) -> Self {
+        use rand::SeedableRng;
+        use rand::seq::SliceRandom;
+        let maps = RateMaps {
+            maps: maps
+                .maps
+                .iter()
+                .enumerate()
+                .map(|(u, unit)| {
+                    let mut rng =
+                        rand_chacha::ChaCha8Rng::seed_from_u64(derive_seed(seed, u as u64));
+                    unit.iter()
+                        .map(|m| {
+                            let mut m = m.clone();
+                            m.shuffle(&mut rng);
+                            m
+                        })
+                        .collect()
+                })
+                .collect(),
+            samples: maps.samples,
+        };
+        Self::of(&maps)
+    }
+
+    /// Share of units whose best 90° score exceeds `threshold`.
+    pub fn share_above_90(&self, threshold: f64) -> f64 {
+        self.best_90.iter().filter(|&&s| s > threshold).count() as f64 / self.best_90.len() as f64
     }
 
     /// Units ranked by their best score, highest first.
@@ -266,6 +338,52 @@ mod tests {
         (0..BINS * BINS)
             .map(|i| f((i % BINS) as f64, (i / BINS) as f64))
             .collect()
+    }
+
+    /// The scores on synthetic maps (issue 27): a hexagonal pattern scores high on 60° and
+    /// not on 90°, a square lattice the other way round, noise and a ramp near zero on both.
+    #[test]
+    fn the_two_scores_tell_hexagons_from_squares_and_structure_from_noise() {
+        use rand::{Rng, SeedableRng};
+        let k = 2.0 * std::f64::consts::PI / 6.0;
+        let hex = map_of(|x, y| {
+            (0..3)
+                .map(|i| {
+                    let a = i as f64 * std::f64::consts::PI / 3.0;
+                    (k * (x * a.cos() + y * a.sin())).cos()
+                })
+                .sum()
+        });
+        let square = map_of(|x, y| (k * x).cos() + (k * y).cos());
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let noise: Vec<f64> = (0..BINS * BINS)
+            .map(|_| rng.random_range(0.0..1.0))
+            .collect();
+        let ramp = map_of(|x, y| x + 0.5 * y);
+        let (h, q, n, r) = (
+            grid_scores(&hex),
+            grid_scores(&square),
+            grid_scores(&noise),
+            grid_scores(&ramp),
+        );
+        eprintln!("hexagonal {h:?}, square {q:?}, noise {n:?}, ramp {r:?}");
+        assert!(h.s60 > 0.8 && h.s90 < 0.3, "hexagonal {h:?}");
+        assert!(q.s90 > 0.8 && q.s60 < 0.3, "square {q:?}");
+        for (what, s) in [("noise", n), ("ramp", r)] {
+            assert!(s.s60.abs() < 0.3 && s.s90.abs() < 0.3, "{what} {s:?}");
+        }
+        // The shuffled-map control destroys the units' structure. Its scores are not zero:
+        // the best of three slices and ten rings of a structureless map reaches 0.2–0.35,
+        // which is what the control is for.
+        let maps = RateMaps {
+            maps: vec![vec![hex.clone(); SLICES], vec![square.clone(); SLICES]],
+            samples: [1; SLICES],
+        };
+        let (real, control) = (UnitScores::of(&maps), UnitScores::shuffled(&maps, 3));
+        assert_eq!(real.share_above(0.8), 0.5, "{:?}", real.best);
+        assert_eq!(real.share_above_90(0.8), 0.5, "{:?}", real.best_90);
+        assert_eq!(control.share_above(0.5), 0.0, "{:?}", control.best);
+        assert_eq!(control.share_above_90(0.5), 0.0, "{:?}", control.best_90);
     }
 
     #[test]
