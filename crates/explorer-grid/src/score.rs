@@ -340,20 +340,27 @@ mod tests {
             .collect()
     }
 
+    /// The wave number of the synthetic patterns: a period of 6 bins.
+    const WAVE: f64 = 2.0 * std::f64::consts::PI / 6.0;
+
+    /// Three plane waves 60° apart: a hexagonal grid of period 6 bins.
+    fn hexagonal() -> Vec<f64> {
+        map_of(|x, y| {
+            (0..3)
+                .map(|i| {
+                    let a = i as f64 * std::f64::consts::PI / 3.0;
+                    (WAVE * (x * a.cos() + y * a.sin())).cos()
+                })
+                .sum()
+        })
+    }
+
     /// The scores on synthetic maps (issue 27): a hexagonal pattern scores high on 60° and
     /// not on 90°, a square lattice the other way round, noise and a ramp near zero on both.
     #[test]
     fn the_two_scores_tell_hexagons_from_squares_and_structure_from_noise() {
         use rand::{Rng, SeedableRng};
-        let k = 2.0 * std::f64::consts::PI / 6.0;
-        let hex = map_of(|x, y| {
-            (0..3)
-                .map(|i| {
-                    let a = i as f64 * std::f64::consts::PI / 3.0;
-                    (k * (x * a.cos() + y * a.sin())).cos()
-                })
-                .sum()
-        });
+        let (k, hex) = (WAVE, hexagonal());
         let square = map_of(|x, y| (k * x).cos() + (k * y).cos());
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
         let noise: Vec<f64> = (0..BINS * BINS)
@@ -388,16 +395,7 @@ mod tests {
 
     #[test]
     fn a_hexagonal_map_scores_high_and_stripes_score_low() {
-        // Three plane waves 60° apart make a hexagonal grid (period 6 bins).
-        let k = 2.0 * std::f64::consts::PI / 6.0;
-        let hex = map_of(|x, y| {
-            (0..3)
-                .map(|i| {
-                    let a = i as f64 * std::f64::consts::PI / 3.0;
-                    (k * (x * a.cos() + y * a.sin())).cos()
-                })
-                .sum()
-        });
+        let (k, hex) = (WAVE, hexagonal());
         let stripes = map_of(|x, _| (k * x).cos());
         let hex_score = grid_score(&hex);
         let stripe_score = grid_score(&stripes);
