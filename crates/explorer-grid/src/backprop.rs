@@ -401,12 +401,84 @@ pub fn loss_and_gradient(
 }
 
 #[cfg(test)]
-mod tests_support {
+pub(crate) mod tests_support {
     use super::*;
     use crate::config::{GridConfig, InputMode};
     use crate::network::Params;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// Eq. 7 averaged over batch and time, written out a second time in `f64` from the
+    /// definitions (Figure 2's network, PyTorch's LSTM gates `[i, f, g, o]`), with the
+    /// bottleneck's dropout `mask`: the reference of the host backward pass's tests. Returns
+    /// the loss and the place-cell log-probabilities `[len·B, N]`.
+    pub fn loss64(
+        dims: Dims,
+        p: &[Vec<f64>],
+        batch: &TrainBatch,
+        mask: Option<&[f32]>,
+    ) -> (f64, Vec<f64>) {
+        use crate::network::idx;
+        use explorer_learn::gradcheck::affine;
+        let (b, len, h) = (batch.batch, batch.len, dims.hidden);
+        let rows = b * len;
+        let sigmoid = |x: f64| 1.0 / (1.0 + (-x).exp());
+        let (mut hid, mut cell) = if dims.learned_init {
+            let init: Vec<f64> = batch.init.iter().map(|&v| f64::from(v)).collect();
+            (
+                affine(&init, b, &p[idx::W_H0], &p[idx::B_H0]),
+                affine(&init, b, &p[idx::W_C0], &p[idx::B_C0]),
+            )
+        } else {
+            (vec![0.0; b * h], vec![0.0; b * h])
+        };
+        let mut outputs = Vec::with_capacity(rows * h);
+        for t in 0..len {
+            let x: Vec<f64> = batch.inputs[t * b * dims.input..(t + 1) * b * dims.input]
+                .iter()
+                .map(|&v| f64::from(v))
+                .collect();
+            let mut gates = affine(&x, b, &p[idx::W_IH], &p[idx::B]);
+            let zero = vec![0.0; 4 * h];
+            let rec = affine(&hid, b, &p[idx::W_HH], &zero);
+            for r in 0..b {
+                for k in 0..h {
+                    let z = |gate: usize| {
+                        gates[r * 4 * h + gate * h + k] + rec[r * 4 * h + gate * h + k]
+                    };
+                    let (i, f, g, o) = (sigmoid(z(0)), sigmoid(z(1)), z(2).tanh(), sigmoid(z(3)));
+                    cell[r * h + k] = f * cell[r * h + k] + i * g;
+                    hid[r * h + k] = o * cell[r * h + k].tanh();
+                }
+            }
+            gates.clear();
+            outputs.extend_from_slice(&hid);
+        }
+        let mut g = affine(&outputs, rows, &p[idx::W_G], &p[idx::B_G]);
+        if let Some(mask) = mask {
+            g.iter_mut()
+                .zip(mask)
+                .for_each(|(v, &m)| *v *= f64::from(m));
+        }
+        let log_softmax = |z: Vec<f64>, n: usize| -> Vec<f64> {
+            z.chunks_exact(n)
+                .flat_map(|row| {
+                    let max = row.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    let lse = max + row.iter().map(|v| (v - max).exp()).sum::<f64>().ln();
+                    row.iter().map(move |v| v - lse).collect::<Vec<_>>()
+                })
+                .collect()
+        };
+        let log_pc = log_softmax(affine(&g, rows, &p[idx::W_PC], &p[idx::B_PC]), dims.place);
+        let log_hd = log_softmax(affine(&g, rows, &p[idx::W_HD], &p[idx::B_HD]), dims.hd);
+        let ce: f64 = log_pc
+            .iter()
+            .zip(&batch.place)
+            .chain(log_hd.iter().zip(&batch.hd))
+            .map(|(l, &t)| l * f64::from(t))
+            .sum();
+        (-ce / rows as f64, log_pc)
+    }
 
     /// A small random network and minibatch (targets: random distributions).
     pub fn small(learned_init: bool, seed: u64) -> (Dims, Params, TrainBatch, Vec<f32>) {
@@ -470,38 +542,33 @@ mod tests_support {
 
 #[cfg(test)]
 mod tests {
-    use super::tests_support::small;
+    use super::tests_support::{loss64, small};
     use super::*;
 
+    /// Every parameter of both input modes, with dropout: the host loss equals the `f64`
+    /// reference and the host gradient equals its central differences.
     #[test]
-    fn the_gradient_matches_central_finite_differences() {
-        // Every parameter of both input modes, with dropout: the analytic gradient against
-        // (L(θ + ε) − L(θ − ε)) / 2ε, with the loss summed in f64.
+    fn the_gradient_matches_central_differences() {
+        use explorer_learn::gradcheck::{central_differences, widen};
         for learned_init in [false, true] {
             let (dims, params, batch, mask) = small(learned_init, 3);
-            let (_, _, grads) = loss_and_gradient(dims, &params.values, &batch, Some(&mask));
-            let eps = 1e-2f32;
-            let mut worst = 0.0f64;
+            let (loss, _, grads) = loss_and_gradient(dims, &params.values, &batch, Some(&mask));
+            let p64 = widen(&params.values);
+            let want = loss64(dims, &p64, &batch, Some(&mask)).0;
+            assert!(
+                (loss - want).abs() < 1e-5 * (1.0 + want.abs()),
+                "{loss} vs {want}"
+            );
+            let fd = central_differences(&p64, 1e-6, |p| loss64(dims, p, &batch, Some(&mask)).0);
             for (i, (name, _)) in dims.layout().iter().enumerate() {
-                for j in 0..params.values[i].len() {
-                    let mut plus = params.values.clone();
-                    plus[i][j] += eps;
-                    let mut minus = params.values.clone();
-                    minus[i][j] -= eps;
-                    let lp = loss_and_gradient(dims, &plus, &batch, Some(&mask)).0;
-                    let lm = loss_and_gradient(dims, &minus, &batch, Some(&mask)).0;
-                    let numeric = (lp - lm) / (2.0 * f64::from(eps));
-                    let analytic = f64::from(grads[i][j]);
-                    let err =
-                        (numeric - analytic).abs() / (1e-3 + numeric.abs().max(analytic.abs()));
-                    worst = worst.max(err);
+                for (j, (a, b)) in grads[i].iter().zip(&fd[i]).enumerate() {
+                    let a = f64::from(*a);
                     assert!(
-                        err < 2e-2,
-                        "{name}[{j}] (learned init {learned_init}): analytic {analytic}, numeric {numeric}"
+                        (a - b).abs() < 1e-5 + 1e-3 * b.abs(),
+                        "{name}[{j}] (learned init {learned_init}): written-out {a}, finite differences {b}"
                     );
                 }
             }
-            eprintln!("learned init {learned_init}: worst relative error {worst:.2e}");
         }
     }
 
@@ -527,57 +594,6 @@ mod tests {
                 for k in 0..n {
                     let want = log_pc[row * n + k].exp();
                     assert!((probs[k] - want).abs() < 1e-5, "row {row} cell {k}");
-                }
-            }
-        }
-    }
-}
-
-/// The host gradient against burn's autodiff of [`crate::network::loss`] (the reference the
-/// training ran on before).
-#[cfg(all(test, feature = "reference"))]
-mod against_burn {
-    use super::tests_support::*;
-    use super::*;
-    use explorer_learn::nn::{Devices, matrix, to_host};
-    use explorer_learn::optim::grads_of;
-
-    struct Leaves(Vec<burn::tensor::Tensor<2>>);
-    impl explorer_learn::nn::Params for Leaves {
-        fn params(&self) -> &[burn::tensor::Tensor<2>] {
-            &self.0
-        }
-        fn set_params(&mut self, p: Vec<burn::tensor::Tensor<2>>) {
-            self.0 = p;
-        }
-        fn param_names(&self) -> Vec<String> {
-            (0..self.0.len()).map(|i| i.to_string()).collect()
-        }
-    }
-
-    #[test]
-    fn host_gradients_match_burn_autodiff() {
-        for learned_init in [false, true] {
-            let (dims, params, batch, mask) = small(learned_init, 9);
-            let (loss, _, grads) = loss_and_gradient(dims, &params.values, &batch, Some(&mask));
-            let d = Devices::flex();
-            let leaves = Leaves(params.to_tensors(&d.grad));
-            let rows = batch.batch * batch.len;
-            let m = matrix(mask.clone(), rows, dims.bottleneck, &d.grad);
-            let (l, _) = crate::network::loss(dims, &leaves.0, &batch, Some(m), &d.grad);
-            let burn_loss = l.clone().into_scalar::<f32>() as f64;
-            assert!(
-                (loss - burn_loss).abs() < 1e-5 * (1.0 + loss.abs()),
-                "{loss} vs {burn_loss}"
-            );
-            let g = grads_of(&leaves, &l.backward());
-            for (i, (name, _)) in dims.layout().iter().enumerate() {
-                let want = to_host(g[i].clone());
-                for (j, (a, b)) in grads[i].iter().zip(&want).enumerate() {
-                    assert!(
-                        (a - b).abs() < 1e-5 + 1e-3 * b.abs(),
-                        "{name}[{j}]: {a} vs {b}"
-                    );
                 }
             }
         }

@@ -10,10 +10,6 @@
 //! the `grid` observation) runs the host [`Engine`], plain `f32` loops that give the same
 //! features whatever the batch (bit for bit, independent of threads).
 
-#[cfg(feature = "reference")]
-use burn::tensor::{Device, Tensor, activation};
-#[cfg(feature = "reference")]
-use explorer_learn::nn::{matrix, new_leaf};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -141,28 +137,6 @@ impl Params {
     pub fn count(&self) -> usize {
         self.values.iter().map(Vec::len).sum()
     }
-
-    #[cfg(feature = "reference")]
-    /// The parameters as burn tensors on `device` (trainable leaves on an autodiff device).
-    pub fn to_tensors(&self, device: &Device) -> Vec<Tensor<2>> {
-        let plain = Device::flex();
-        self.dims
-            .layout()
-            .iter()
-            .zip(&self.values)
-            .map(|((_, [r, c]), v)| new_leaf(matrix(v.clone(), *r, *c, &plain), device))
-            .collect()
-    }
-
-    #[cfg(feature = "reference")]
-    /// Parameters read back from tensors in layout order.
-    pub fn from_tensors(dims: Dims, tensors: &[Tensor<2>]) -> Self {
-        let values = tensors
-            .iter()
-            .map(|t| explorer_learn::nn::to_host(t.clone()))
-            .collect();
-        Self { dims, values }
-    }
 }
 
 /// One training minibatch, time-major: row `t·B + b` is step `t` of trajectory `b`.
@@ -182,68 +156,6 @@ pub struct TrainBatch {
     pub init: Vec<f32>,
     /// The true normalised position of every row (for the decoding error).
     pub positions: Vec<[f64; 3]>,
-}
-
-#[cfg(feature = "reference")]
-/// Eq. 7 averaged over batch and time, on `params` (burn tensors in layout order; on an
-/// autodiff device the result can be backpropagated through all 200 steps). `dropout`
-/// is the bottleneck's mask `[len·B, G]` with entries 0 or `1/(1 − p)` (inverted
-/// dropout), `None` at test time. Returns the loss and the place-cell log-probabilities
-/// `[len·B, N]` (detached).
-pub fn loss(
-    dims: Dims,
-    params: &[Tensor<2>],
-    batch: &TrainBatch,
-    dropout: Option<Tensor<2>>,
-    device: &Device,
-) -> (Tensor<1>, Tensor<2>) {
-    let (b, len, h) = (batch.batch, batch.len, dims.hidden);
-    let rows = b * len;
-    let p = |i: usize| params[i].clone();
-    // The inputs are constants: slicing them per step costs nothing in the backward pass
-    // (slicing a step out of a projected `[len·B, 4H]` tensor would, once per step).
-    let x = matrix(batch.inputs.clone(), rows, dims.input, device);
-    let (w_ih, bias) = (p(idx::W_IH), p(idx::B));
-    let (mut hid, mut cell) = if dims.learned_init {
-        let init = matrix(batch.init.clone(), b, dims.place + dims.hd, device);
-        (
-            init.clone().matmul(p(idx::W_H0)) + p(idx::B_H0),
-            init.matmul(p(idx::W_C0)) + p(idx::B_C0),
-        )
-    } else {
-        (Tensor::zeros([b, h], device), Tensor::zeros([b, h], device))
-    };
-    let w_hh = p(idx::W_HH);
-    let mut outputs = Vec::with_capacity(len);
-    for t in 0..len {
-        let x_t = x.clone().narrow(0, t * b, b);
-        let gates = x_t.matmul(w_ih.clone()) + bias.clone() + hid.matmul(w_hh.clone());
-        let sig = activation::sigmoid(gates.clone());
-        let i = sig.clone().narrow(1, 0, h);
-        let f = sig.clone().narrow(1, h, h);
-        let o = sig.narrow(1, 3 * h, h);
-        let g = gates.narrow(1, 2 * h, h).tanh();
-        cell = f * cell + i * g;
-        hid = o * cell.clone().tanh();
-        outputs.push(hid.clone());
-    }
-    let m = Tensor::cat(outputs, 0);
-    let mut g = m.matmul(p(idx::W_G)) + p(idx::B_G);
-    if let Some(mask) = dropout {
-        g = g * mask;
-    }
-    let log_pc = activation::log_softmax(g.clone().matmul(p(idx::W_PC)) + p(idx::B_PC), 1);
-    let log_hd = activation::log_softmax(g.matmul(p(idx::W_HD)) + p(idx::B_HD), 1);
-    let target_pc = matrix(batch.place.clone(), rows, dims.place, device);
-    let target_hd = matrix(batch.hd.clone(), rows, dims.hd, device);
-    let ce = (target_pc * log_pc.clone()).sum() + (target_hd * log_hd).sum();
-    let loss = ce.neg().div_scalar(rows as f64);
-    let detached = if log_pc.is_autodiff() {
-        log_pc.inner()
-    } else {
-        log_pc
-    };
-    (loss, detached)
 }
 
 /// The LSTM state of one trajectory (or one environment).
@@ -416,15 +328,15 @@ pub fn dropout_mask(rows: usize, cols: usize, p: f64, rng: &mut ChaCha8Rng) -> V
         .collect()
 }
 
-#[cfg(all(test, feature = "reference"))]
+#[cfg(test)]
 mod tests {
     use super::*;
-    use explorer_learn::nn::{Devices, to_host};
     use rand::SeedableRng;
 
     #[test]
     fn engine_matches_the_training_forward_pass() {
-        // The host engine and burn's forward pass compute the same network.
+        // The host engine and the f64 reference of the training loss compute the same
+        // network, with the learned initial state.
         let config = GridConfig {
             inputs: InputMode::Velocity,
             place_cells: 8,
@@ -453,10 +365,8 @@ mod tests {
             init,
             positions: vec![[0.0; 3]; len],
         };
-        let d = Devices::flex();
-        let tensors = params.to_tensors(&d.plain);
-        let (_, log_pc) = loss(dims, &tensors, &batch, None, &d.plain);
-        let log_pc = to_host(log_pc);
+        let p64 = explorer_learn::gradcheck::widen(&params.values);
+        let (_, log_pc) = crate::backprop::tests_support::loss64(dims, &p64, &batch, None);
         let mut s = engine.initial_state(&place, &hd, [0.3, 0.6, 0.2], 0.7);
         let (mut g, mut gates, mut probs) = (vec![0.0; 7], vec![0.0; 20], vec![0.0; 8]);
         for t in 0..len {
@@ -464,7 +374,7 @@ mod tests {
             engine.place_probs(&g, &mut probs);
             for k in 0..8 {
                 let want = log_pc[t * 8 + k].exp();
-                assert!((probs[k] - want).abs() < 1e-5, "t {t} k {k}");
+                assert!((f64::from(probs[k]) - want).abs() < 1e-5, "t {t} k {k}");
             }
         }
     }

@@ -5,10 +5,6 @@
 //! memory's columns) and `state.json` (RNG states, counters, the episode index to resume at).
 
 use crate::LearnError;
-#[cfg(feature = "reference")]
-use crate::nn::{Devices, Params, params_to_host, set_params_from_host};
-#[cfg(feature = "reference")]
-use crate::optim::{Adam, AdamConfig};
 use safetensors::tensor::{Dtype, TensorView};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -226,65 +222,6 @@ fn with_suffix(dir: &Path, suffix: &str) -> PathBuf {
     s.push(".");
     s.push(suffix);
     PathBuf::from(s)
-}
-
-#[cfg(feature = "reference")]
-/// Stores a network's parameters as `{name}.{param}` and, with an optimiser, its moments as
-/// `{name}.{param}.adam_m` / `.adam_v`.
-pub fn save_net(t: &mut TensorMap, name: &str, net: &impl Params, opt: Option<&Adam>) {
-    let shapes: Vec<[usize; 2]> = net.params().iter().map(|p| p.dims()).collect();
-    let names = net.param_names();
-    for ((p, s), host) in names.iter().zip(&shapes).zip(params_to_host(net)) {
-        t.insert(format!("{name}.{p}"), s.to_vec(), host);
-    }
-    if let Some(o) = opt {
-        let (_, m, v) = o.to_host();
-        for (((p, s), m), v) in names.iter().zip(&shapes).zip(m).zip(v) {
-            t.insert(format!("{name}.{p}.adam_m"), s.to_vec(), m);
-            t.insert(format!("{name}.{p}.adam_v"), s.to_vec(), v);
-        }
-    }
-}
-
-#[cfg(feature = "reference")]
-/// Inverse of [`save_net`]: overwrites `net` in place (keeping its device: trainable nets
-/// stay trainable, frozen ones frozen) and rebuilds the optimiser when asked.
-pub fn load_net(
-    t: &mut TensorMap,
-    name: &str,
-    net: &mut impl Params,
-    opt: Option<(AdamConfig, u64)>,
-    dev: &Devices,
-) -> Result<Option<Adam>, LearnError> {
-    let names = net.param_names();
-    let shapes: Vec<[usize; 2]> = net.params().iter().map(|p| p.dims()).collect();
-    let host = names
-        .iter()
-        .zip(&shapes)
-        .map(|(p, s)| t.take_shaped(&format!("{name}.{p}"), s))
-        .collect::<Result<Vec<_>, _>>()?;
-    let device = if net.params()[0].is_autodiff() {
-        &dev.grad
-    } else {
-        &dev.plain
-    };
-    set_params_from_host(net, host, device);
-    match opt {
-        None => Ok(None),
-        Some((cfg, steps)) => {
-            let m = names
-                .iter()
-                .zip(&shapes)
-                .map(|(p, s)| t.take_shaped(&format!("{name}.{p}.adam_m"), s))
-                .collect::<Result<Vec<_>, _>>()?;
-            let v = names
-                .iter()
-                .zip(&shapes)
-                .map(|(p, s)| t.take_shaped(&format!("{name}.{p}.adam_v"), s))
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok(Some(Adam::from_host(cfg, net, steps, m, v, &dev.plain)))
-        }
-    }
 }
 
 #[cfg(test)]

@@ -5,17 +5,9 @@
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
-#[cfg(feature = "reference")]
-use crate::nn::{Devices, matrix};
-#[cfg(feature = "reference")]
-use crate::replay::Batch;
 use crate::replay::{PriorityConfig, ReplayMemory};
-#[cfg(feature = "reference")]
-use burn::tensor::Tensor;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-#[cfg(feature = "reference")]
-use rand_distr::{Distribution, StandardNormal};
 
 /// Settings every replay-based learner has. Field docs give the `paper` preset's value
 /// (Table 2) where the paper states one.
@@ -291,49 +283,6 @@ pub trait OffPolicyAgent: Agent {
     fn random_action(&mut self) -> Vec<f32>;
     /// One gradient update from a minibatch of `memory`.
     fn update(&mut self, memory: &mut ReplayMemory) -> UpdateStats;
-}
-
-#[cfg(feature = "reference")]
-/// Standard-normal samples as a `[rows, cols]` tensor on `device`.
-pub fn normal_matrix(
-    rng: &mut ChaCha8Rng,
-    rows: usize,
-    cols: usize,
-    device: &burn::tensor::Device,
-) -> Tensor<2> {
-    let v: Vec<f32> = (0..rows * cols)
-        .map(|_| {
-            let x: f64 = StandardNormal.sample(rng);
-            x as f32
-        })
-        .collect();
-    matrix(v, rows, cols, device)
-}
-
-#[cfg(feature = "reference")]
-/// A batch as tensors on the autodiff device (constants: they do not require gradients).
-pub struct BatchTensors {
-    /// `[B, obs]`.
-    pub obs: Tensor<2>,
-    /// `[B, act]`.
-    pub actions: Tensor<2>,
-    /// `[B, obs]` on the plain device, for the no-gradient target computation.
-    pub next_obs: Tensor<2>,
-    /// Importance weights `[B, 1]`.
-    pub weights: Tensor<2>,
-}
-
-#[cfg(feature = "reference")]
-impl BatchTensors {
-    /// Moves `b`'s columns into tensors.
-    pub fn new(b: &Batch, obs_dim: usize, act_dim: usize, dev: &Devices) -> Self {
-        Self {
-            obs: matrix(b.obs.clone(), b.size, obs_dim, &dev.grad),
-            actions: matrix(b.actions.clone(), b.size, act_dim, &dev.grad),
-            next_obs: matrix(b.next_obs.clone(), b.size, obs_dim, &dev.plain),
-            weights: matrix(b.weights.clone(), b.size, 1, &dev.grad),
-        }
-    }
 }
 
 /// Refuses a checkpoint whose observation normalisation (`stored`) does not match the

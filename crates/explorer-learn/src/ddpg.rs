@@ -11,7 +11,7 @@
 //!
 //! The networks are host MLPs ([`crate::host`]) with their backward passes written out, the
 //! actor's gradient through the critic's input (`∂Q/∂A`) included; a test checks both
-//! losses' gradients against burn's autodiff.
+//! losses' gradients against central differences ([`crate::gradcheck`]).
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
@@ -178,8 +178,8 @@ pub(crate) fn adam_step(
 }
 
 impl Ddpg {
-    /// A fresh learner; networks are initialised from `rng` (as the burn MLPs of
-    /// `crate::nn::Mlp::new` would be), which then drives noise and sampling.
+    /// A fresh learner; networks are initialised from `rng`, which then drives noise and
+    /// sampling.
     pub fn new(
         cfg: DdpgConfig,
         obs_dim: usize,
@@ -445,10 +445,9 @@ impl OffPolicyAgent for Ddpg {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::host::testing::{assert_close, burn_copy};
-    use crate::nn::{Devices, matrix};
-    use crate::optim::grads_of;
-    use burn::tensor::Tensor;
+    use crate::gradcheck::{
+        assert_gradients_close, central_differences, concat, mlp_forward, widen, widen1,
+    };
     use rand::{Rng, SeedableRng};
 
     fn batch(n: usize, od: usize, ad: usize, rng: &mut ChaCha8Rng) -> Batch {
@@ -469,10 +468,10 @@ mod tests {
         }
     }
 
-    /// The written-out gradients of Eqs. 16 and 17 equal burn's autodiff through the same
-    /// losses, to 1e-5.
+    /// The written-out gradients of Eqs. 16 and 17 equal central differences of the same
+    /// losses written out in `f64` (to 10⁻⁴).
     #[test]
-    fn host_gradients_match_burn_autodiff() {
+    fn host_gradients_match_central_differences() {
         let (od, ad, n) = (5, 2, 16);
         let mut cfg = DdpgConfig::fast();
         cfg.common.hidden = vec![8, 6];
@@ -483,47 +482,63 @@ mod tests {
             p.iter_mut().for_each(|v| *v *= 0.9);
         }
         let b = batch(n, od, ad, &mut ChaCha8Rng::seed_from_u64(4));
-        let dev = Devices::flex();
-        let (loss, _) = ddpg.critic_grads(&b);
-        let critic = burn_copy(&ddpg.critic, &dev);
-        let x = |v: &[f32], w: usize| matrix(v.to_vec(), n, w, &dev.grad);
-        let next_a: Vec<f32> = ddpg
-            .target_actor
-            .predict(&b.next_obs, n)
-            .iter()
-            .map(|v| v.tanh())
+        let net = |m: &HostMlp, p: &[Vec<f64>], x: &[f64]| {
+            mlp_forward(m.sizes(), m.activation(), p, x, n)
+        };
+        let (obs, next_obs) = (widen1(&b.obs), widen1(&b.next_obs));
+        // Eq. 16: y = R + γ(1 − terminated) Q'(S', tanh μ'(S')), a constant of the loss.
+        let next_a: Vec<f64> = net(
+            &ddpg.target_actor,
+            &widen(ddpg.target_actor.params()),
+            &next_obs,
+        )
+        .iter()
+        .map(|v| v.tanh())
+        .collect();
+        let q_next = net(
+            &ddpg.target_critic,
+            &widen(ddpg.target_critic.params()),
+            &concat(&next_obs, od, &next_a, ad),
+        );
+        let gamma = ddpg.cfg.common.gamma;
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                f64::from(b.rewards[i]) + gamma * (1.0 - f64::from(b.terminated[i])) * q_next[i]
+            })
             .collect();
-        let mut input = Vec::new();
-        concat_rows(&b.next_obs, od, &next_a, ad, &mut input);
-        let q_next = ddpg.target_critic.predict(&input, n);
-        let y = td_target(&b.rewards, &b.terminated, &q_next, ddpg.cfg.common.gamma);
-        let q = critic.forward(Tensor::cat(vec![x(&b.obs, od), x(&b.actions, ad)], 1));
-        let burn_loss = ((q - matrix(y, n, 1, &dev.grad)).square()
-            * matrix(b.weights.clone(), n, 1, &dev.grad))
-        .mean();
-        let burn_value = burn_loss.clone().into_scalar::<f32>() as f64;
+        let sa = concat(&obs, od, &widen1(&b.actions), ad);
+        let critic_loss = |p: &[Vec<f64>]| {
+            let q = net(&ddpg.critic, p, &sa);
+            (0..n)
+                .map(|i| f64::from(b.weights[i]) * (q[i] - y[i]).powi(2))
+                .sum::<f64>()
+                / n as f64
+        };
+        let want = critic_loss(&widen(ddpg.critic.params()));
+        let fd = central_differences(&widen(ddpg.critic.params()), 1e-6, critic_loss);
+        let (loss, _) = ddpg.critic_grads(&b);
         assert!(
-            (loss - burn_value).abs() < 1e-4 * (1.0 + burn_value.abs()),
-            "{loss} vs {burn_value}"
+            (loss - want).abs() < 1e-4 * (1.0 + want.abs()),
+            "{loss} vs {want}"
         );
-        let g = grads_of(&critic, &burn_loss.backward());
-        assert_close(&ddpg.scratch.critic_grads, g, "critic");
+        assert_gradients_close(&ddpg.scratch.critic_grads, &fd, 1e-4, "critic");
 
+        // Eq. 17: −mean Q(S, tanh μ(S)), the critic frozen.
+        let critic = widen(ddpg.critic.params());
+        let actor_loss = |p: &[Vec<f64>]| {
+            let a: Vec<f64> = net(&ddpg.actor, p, &obs).iter().map(|v| v.tanh()).collect();
+            -net(&ddpg.critic, &critic, &concat(&obs, od, &a, ad))
+                .iter()
+                .sum::<f64>()
+                / n as f64
+        };
+        let want = actor_loss(&widen(ddpg.actor.params()));
+        let fd = central_differences(&widen(ddpg.actor.params()), 1e-6, actor_loss);
         let loss = ddpg.actor_grads(&b);
-        let actor = burn_copy(&ddpg.actor, &dev);
-        let critic = burn_copy(&ddpg.critic, &dev);
-        let a = actor.forward(x(&b.obs, od)).tanh();
-        let burn_loss = critic
-            .frozen()
-            .forward(Tensor::cat(vec![x(&b.obs, od), a], 1))
-            .mean()
-            .neg();
-        let burn_value = burn_loss.clone().into_scalar::<f32>() as f64;
         assert!(
-            (loss - burn_value).abs() < 1e-4 * (1.0 + burn_value.abs()),
-            "{loss} vs {burn_value}"
+            (loss - want).abs() < 1e-4 * (1.0 + want.abs()),
+            "{loss} vs {want}"
         );
-        let g = grads_of(&actor, &burn_loss.backward());
-        assert_close(&ddpg.scratch.actor_grads, g, "actor");
+        assert_gradients_close(&ddpg.scratch.actor_grads, &fd, 1e-4, "actor");
     }
 }

@@ -9,11 +9,10 @@
 //! backward pass is written out: for a layer
 //! `Z = A W + b`, `H = act(Z)`,
 //! `∂W = Aᵀ ∂Z`, `∂b = Σ_rows ∂Z`, `∂A = ∂Z Wᵀ`, with `∂Z = ∂H ⊙ act′` (`1 − H²` for tanh,
-//! `[H > 0]` for ReLU). A test checks every gradient against burn's autodiff on the same
-//! network.
+//! `[H > 0]` for ReLU). A test checks every gradient against central differences of the same
+//! network written out in `f64` ([`crate::gradcheck`]).
 //!
-//! The layout is `crate::nn::Mlp`'s (weights `[in, out]` row-major, biases `[1, out]`, names
-//! `l0.w`, `l0.b`, …), so the two share initialisation and checkpoint files.
+//! The layout: weights `[in, out]` row-major, biases `[1, out]`, names `l0.w`, `l0.b`, ….
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
@@ -150,7 +149,7 @@ impl Tape {
 }
 
 impl HostMlp {
-    /// A new network drawn from `rng` exactly as `crate::nn::Mlp::with_init` draws it.
+    /// A new network drawn from `rng` ([`init_host`]).
     pub fn new(sizes: &[usize], activation: Activation, init: Init, rng: &mut ChaCha8Rng) -> Self {
         Self::from_host(sizes, activation, init_host(sizes, init, rng))
     }
@@ -181,6 +180,11 @@ impl HostMlp {
     /// Layer sizes `[in, …, out]`.
     pub fn sizes(&self) -> &[usize] {
         &self.sizes
+    }
+
+    /// The hidden layers' nonlinearity.
+    pub fn activation(&self) -> Activation {
+        self.activation
     }
 
     /// Input width.
@@ -590,37 +594,6 @@ fn adam_update(p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: &AdamC
     }
 }
 
-/// What the host learners' gradient tests share: a burn copy of a host network and the
-/// comparison of host gradients with burn's, to 1e-5.
-#[cfg(test)]
-pub(crate) mod testing {
-    use super::HostMlp;
-    use crate::nn::{Devices, Mlp, set_params_from_host, to_host};
-    use burn::tensor::Tensor;
-    use rand::SeedableRng;
-    use rand_chacha::ChaCha8Rng;
-
-    /// A burn MLP with the parameters of `net`, on the autodiff device.
-    pub fn burn_copy(net: &HostMlp, dev: &Devices) -> Mlp {
-        let mut rng = ChaCha8Rng::seed_from_u64(0);
-        let mut m = Mlp::new(net.sizes(), &mut rng, &dev.grad);
-        set_params_from_host(&mut m, net.params().to_vec(), &dev.grad);
-        m
-    }
-
-    /// Every host gradient equals burn's, to 1e-5 relative.
-    pub fn assert_close(host: &[Vec<f32>], burn: Vec<Tensor<2>>, what: &str) {
-        for (i, (h, b)) in host.iter().zip(burn).enumerate() {
-            for (x, y) in h.iter().zip(&to_host(b)) {
-                assert!(
-                    (x - y).abs() <= 1e-5 * (1.0 + y.abs()),
-                    "{what} param {i}: {x} vs {y}"
-                );
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     #[test]
@@ -662,8 +635,7 @@ mod tests {
     }
 
     use super::*;
-    use crate::nn::{Devices, Mlp, matrix, to_host};
-    use crate::optim::grads_of;
+    use crate::gradcheck::{assert_gradients_close, central_differences, mlp_forward, widen};
     use rand::{Rng, SeedableRng};
 
     fn close(a: &[f32], b: &[f32], tol: f32, what: &str) {
@@ -676,23 +648,16 @@ mod tests {
         }
     }
 
-    /// The host forward pass and every gradient equal burn's autodiff on the same network
-    /// and loss `Σ c ⊙ y` (to 1e-5), for both activations and a deep and a wide shape.
+    /// The host forward pass equals the `f64` one and every gradient equals central
+    /// differences of the same loss `Σ c ⊙ y` in `f64` (to 10⁻⁴), for both activations and a
+    /// deep and a wide shape.
     #[test]
-    fn host_gradients_match_burn_autodiff() {
-        let d = Devices::flex();
+    fn host_gradients_match_central_differences() {
         for act in [Activation::Tanh, Activation::Relu] {
             for sizes in [vec![5, 16, 16, 3], vec![7, 33, 1]] {
                 let mut rng = ChaCha8Rng::seed_from_u64(4);
                 let init = Init::Orthogonal { output_gain: 0.5 };
                 let host = HostMlp::new(&sizes, act, init, &mut rng);
-                let burn = Mlp::with_init(
-                    &sizes,
-                    act,
-                    init,
-                    &mut ChaCha8Rng::seed_from_u64(4),
-                    &d.grad,
-                );
                 let rows = 9;
                 let (fi, fo) = (sizes[0], *sizes.last().unwrap());
                 let x: Vec<f32> = (0..rows * fi)
@@ -701,20 +666,19 @@ mod tests {
                 let c: Vec<f32> = (0..rows * fo)
                     .map(|_| rng.random_range(-1.0..1.0))
                     .collect();
+                let (x64, c64) = (crate::gradcheck::widen1(&x), crate::gradcheck::widen1(&c));
                 let mut tape = Tape::default();
                 let y = host.forward(&x, rows, &mut tape).to_vec();
-                let yb = burn.forward(matrix(x.clone(), rows, fi, &d.grad));
-                close(&y, &to_host(yb.clone()), 1e-5, "forward");
-                let loss = (yb * matrix(c.clone(), rows, fo, &d.grad)).sum();
-                let want: Vec<Vec<f32>> = grads_of(&burn, &loss.backward())
-                    .into_iter()
-                    .map(to_host)
-                    .collect();
+                let y64 = mlp_forward(&sizes, act, &widen(host.params()), &x64, rows);
+                let y64: Vec<f32> = y64.iter().map(|&v| v as f32).collect();
+                close(&y, &y64, 1e-5, "forward");
+                let want = central_differences(&widen(host.params()), 1e-6, |p| {
+                    let y = mlp_forward(&sizes, act, p, &x64, rows);
+                    y.iter().zip(&c64).map(|(a, b)| a * b).sum()
+                });
                 let mut got = host.zero_grads();
                 host.backward(&mut tape, &c, &mut got);
-                for (i, (g, w)) in got.iter().zip(&want).enumerate() {
-                    close(g, w, 1e-5, &format!("{act:?} {sizes:?} grad {i}"));
-                }
+                assert_gradients_close(&got, &want, 1e-4, &format!("{act:?} {sizes:?}"));
             }
         }
     }
@@ -774,12 +738,11 @@ mod tests {
         }
     }
 
-    /// Host Adam takes the same steps as the tensor Adam.
+    /// Host Adam takes the steps of Kingma & Ba's algorithm in PyTorch's form, written out
+    /// in `f64` (`θ ← θ − lr · m̂ / (√v̂ + ε)`), on five random gradients.
     #[test]
-    fn host_adam_matches_the_tensor_adam() {
-        let d = Devices::flex();
+    fn host_adam_takes_the_textbook_steps() {
         let sizes = [3, 4, 2];
-        let mut burn = Mlp::new(&sizes, &mut ChaCha8Rng::seed_from_u64(1), &d.grad);
         let mut host = HostMlp::new(
             &sizes,
             Activation::Relu,
@@ -787,30 +750,35 @@ mod tests {
             &mut ChaCha8Rng::seed_from_u64(1),
         );
         let cfg = AdamConfig::with_lr(1e-2);
-        let mut tensor_adam = crate::optim::Adam::new(cfg, &burn, &d.plain);
         let mut host_adam = HostAdam::new(cfg, host.params());
+        let mut theta = widen(host.params());
+        let mut m: Vec<Vec<f64>> = theta.iter().map(|p| vec![0.0; p.len()]).collect();
+        let mut v = m.clone();
         let mut rng = ChaCha8Rng::seed_from_u64(9);
-        for _ in 0..5 {
+        for t in 1..=5 {
             let g: Vec<Vec<f32>> = host
                 .params()
                 .iter()
                 .map(|p| p.iter().map(|_| rng.random_range(-1.0..1.0)).collect())
                 .collect();
-            let shapes = HostMlp::shapes_of(&sizes);
-            let gt = g
-                .iter()
-                .zip(&shapes)
-                .map(|(g, &[r, c])| matrix(g.clone(), r, c, &d.grad))
-                .collect();
-            tensor_adam.step(&mut burn, gt, None, &d.grad);
             let mut params: Vec<&mut [f32]> = host
                 .params_mut()
                 .iter_mut()
                 .map(Vec::as_mut_slice)
                 .collect();
             host_adam.step(&mut params, &g);
+            let (c1, c2) = (1.0 - cfg.beta1.powi(t), 1.0 - cfg.beta2.powi(t));
+            for p in 0..theta.len() {
+                for i in 0..theta[p].len() {
+                    let gi = f64::from(g[p][i]);
+                    m[p][i] = cfg.beta1 * m[p][i] + (1.0 - cfg.beta1) * gi;
+                    v[p][i] = cfg.beta2 * v[p][i] + (1.0 - cfg.beta2) * gi * gi;
+                    theta[p][i] -= cfg.lr * (m[p][i] / c1) / ((v[p][i] / c2).sqrt() + cfg.eps);
+                }
+            }
         }
-        for (h, b) in host.params().iter().zip(burn.to_host()) {
+        for (h, b) in host.params().iter().zip(&theta) {
+            let b: Vec<f32> = b.iter().map(|&x| x as f32).collect();
             close(h, &b, 1e-6, "adam");
         }
     }

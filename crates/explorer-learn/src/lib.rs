@@ -7,16 +7,15 @@
 //!
 //! All five learners run on host networks with their backward passes written out ([`host`],
 //! [`gru`]: plain buffers, products by our [`matmul`] kernel with one summation order on
-//! every CPU), each checked against burn 0.22's
-//! autodiff (Flex CPU backend, docs/DECISIONS.md) in a test; burn stays the reference of
-//! those tests, the home of the shared `nn`/`dist`/`optim` tensor code they use, and the
-//! engine of the grid-cell network. The learners see the
+//! every CPU), each checked in a test against central differences of its loss written out
+//! in `f64` ([`gradcheck`]). The learners see the
 //! game only through [`env::Environment`]; the adapter lives in [`game`], the decision
 //! interval in [`decision`].
 //!
-//! Code map: [`session`] (train / load any algorithm), [`nn`] (networks), [`matmul`] (the
-//! matrix product), [`host`] (host MLPs and Adam), [`gru`] (the recurrent policy's GRU), [`optim`] (Adam, shared RMSProp,
-//! clipping, soft update), [`dist`] (tanh and Gaussian heads), [`replay`] (memory,
+//! Code map: [`session`] (train / load any algorithm), [`nn`] (activations, initialisers),
+//! [`matmul`] (the matrix product), [`host`] (host MLPs and Adam), [`gru`] (the recurrent
+//! policy's GRU), [`optim`] (shared RMSProp, clipping, scalar Adam), [`dist`] (tanh and
+//! Gaussian heads), [`gradcheck`] (the finite-difference tests of every backward pass), [`replay`] (memory,
 //! bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings, the
 //! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian policy,
 //! GAE, trajectories), [`rollout`] (the on-policy rollout buffer: segments, cuts,
@@ -38,6 +37,7 @@ pub mod dist;
 pub mod env;
 pub mod eval;
 pub mod game;
+pub mod gradcheck;
 pub mod gru;
 pub mod host;
 pub mod matmul;

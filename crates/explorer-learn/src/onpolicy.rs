@@ -11,10 +11,6 @@ use crate::LearnError;
 use crate::common::{derive_seed, stream_rng, streams, validate_actor_critic};
 use crate::env::EpisodeSummary;
 use crate::nn::{Activation, Init};
-#[cfg(feature = "reference")]
-use crate::nn::{Mlp, Params, forward_layers, leaf, matrix, to_host};
-#[cfg(feature = "reference")]
-use burn::tensor::{Device, Tensor};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -58,37 +54,6 @@ pub struct OnPolicyConfig {
 }
 
 impl OnPolicyConfig {
-    #[cfg(feature = "reference")]
-    /// A fresh Gaussian policy for these settings, drawn from `rng`.
-    pub fn actor(
-        &self,
-        obs_dim: usize,
-        act_dim: usize,
-        rng: &mut ChaCha8Rng,
-        device: &Device,
-    ) -> GaussianActor {
-        GaussianActor::with_init(
-            &self.layers(obs_dim, act_dim),
-            self.log_std_init,
-            self.activation,
-            self.init(0.01),
-            rng,
-            device,
-        )
-    }
-
-    #[cfg(feature = "reference")]
-    /// A fresh critic `V(s)` for these settings, drawn from `rng`.
-    pub fn critic(&self, obs_dim: usize, rng: &mut ChaCha8Rng, device: &Device) -> Mlp {
-        Mlp::with_init(
-            &self.layers(obs_dim, 1),
-            self.activation,
-            self.init(1.0),
-            rng,
-            device,
-        )
-    }
-
     /// The initialisation of these settings for an output layer of gain `output_gain`.
     pub fn init(&self, output_gain: f64) -> Init {
         if self.orthogonal_init {
@@ -146,86 +111,6 @@ impl OnPolicyConfig {
     }
 }
 
-#[cfg(feature = "reference")]
-/// The Gaussian policy `π(·|s) = N(μ(s), diag σ²)`: an MLP for the mean and one learned
-/// log-std row `[1, act]` shared by all states (Schulman et al. 2017's continuous-control
-/// setting). Parameters: the MLP's `l0.w, l0.b, …`, then `log_std`.
-#[derive(Clone, Debug)]
-pub struct GaussianActor {
-    params: Vec<Tensor<2>>,
-    activation: Activation,
-}
-
-#[cfg(feature = "reference")]
-impl GaussianActor {
-    /// A new policy: mean network `sizes` initialised from `rng` (as [`Mlp::new`]), every
-    /// log-std entry `log_std_init`.
-    pub fn new(sizes: &[usize], log_std_init: f64, rng: &mut ChaCha8Rng, device: &Device) -> Self {
-        Self::with_init(
-            sizes,
-            log_std_init,
-            Activation::Relu,
-            Init::Uniform,
-            rng,
-            device,
-        )
-    }
-
-    /// A new policy whose mean network has the given activation and initialisation.
-    pub fn with_init(
-        sizes: &[usize],
-        log_std_init: f64,
-        activation: Activation,
-        init: Init,
-        rng: &mut ChaCha8Rng,
-        device: &Device,
-    ) -> Self {
-        let mean = Mlp::with_init(sizes, activation, init, rng, device);
-        let act = *sizes.last().expect("an MLP has an output size");
-        let mut params = mean.params().to_vec();
-        params.push(leaf(matrix(vec![log_std_init as f32; act], 1, act, device)));
-        Self { params, activation }
-    }
-
-    /// The mean `μ(x)`, `[batch, act]`.
-    pub fn mean(&self, x: Tensor<2>) -> Tensor<2> {
-        forward_layers(&self.params[..self.params.len() - 1], x, self.activation)
-    }
-
-    /// The log standard deviation, `[1, act]` (broadcasts over a batch).
-    pub fn log_std(&self) -> Tensor<2> {
-        self.params[self.params.len() - 1].clone()
-    }
-
-    /// A copy whose parameters record no autodiff (for acting and for the old policy).
-    pub fn frozen(&self) -> Self {
-        Self {
-            params: self.params.iter().map(|p| p.clone().inner()).collect(),
-            activation: self.activation,
-        }
-    }
-}
-
-#[cfg(feature = "reference")]
-impl Params for GaussianActor {
-    fn params(&self) -> &[Tensor<2>] {
-        &self.params
-    }
-
-    fn set_params(&mut self, params: Vec<Tensor<2>>) {
-        assert_eq!(params.len(), self.params.len());
-        self.params = params;
-    }
-
-    fn param_names(&self) -> Vec<String> {
-        let layers = (self.params.len() - 1) / 2;
-        (0..layers)
-            .flat_map(|i| [format!("l{i}.w"), format!("l{i}.b")])
-            .chain(["log_std".to_string()])
-            .collect()
-    }
-}
-
 /// Samples a raw (unclipped) action `μ + σ ε`, `ε ~ N(0, I)` from `rng`, for one state.
 pub fn sample_action(mean: &[f32], log_std: &[f32], rng: &mut ChaCha8Rng) -> Vec<f32> {
     mean.iter()
@@ -247,13 +132,6 @@ pub fn clip_action(raw: &[f32]) -> Vec<f32> {
 /// (stream 11 of the episode's seed; the game draws from stream 0 of the same seed).
 pub fn episode_rng(seed: u64, episode: u64) -> ChaCha8Rng {
     stream_rng(derive_seed(seed, episode), streams::EPISODE_NOISE)
-}
-
-#[cfg(feature = "reference")]
-/// The deterministic action of a Gaussian policy: its mean, clipped to the action box.
-pub fn deterministic_action(actor: &GaussianActor, obs: Vec<f32>, obs_dim: usize) -> Vec<f32> {
-    let x = matrix(obs, 1, obs_dim, &actor.params[0].device());
-    clip_action(&to_host(actor.mean(x)))
 }
 
 /// Generalised advantage estimation (Schulman et al. 2016) over a flat run of steps, as
@@ -425,8 +303,6 @@ impl ReturnNorm {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::{Devices, to_host};
-    use rand::SeedableRng;
 
     /// Hand computation, γ = 0.5, λ = 0.5, two episodes in one batch: steps 0–1 end in a
     /// truncation (bootstrapped from V(S_final) = 4), steps 2–3 in a termination.
@@ -474,22 +350,5 @@ mod tests {
         let back = ReturnNorm::from_json(&n.to_json(), 2, 0.99).unwrap();
         assert_eq!(back, n);
         assert!(ReturnNorm::from_json(&n.to_json(), 3, 0.99).is_err());
-    }
-
-    #[test]
-    fn gaussian_actor_has_a_learned_log_std_row() {
-        let d = Devices::flex();
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let a = GaussianActor::new(&[4, 8, 2], -0.5, &mut rng, &d.grad);
-        assert_eq!(a.param_names(), ["l0.w", "l0.b", "l1.w", "l1.b", "log_std"]);
-        assert_eq!(to_host(a.log_std()), vec![-0.5, -0.5]);
-        let m = a.mean(matrix(vec![0.1; 12], 3, 4, &d.grad));
-        assert_eq!(m.dims(), [3, 2]);
-        // The mean network is exactly an MLP drawn from the same generator.
-        let mlp = Mlp::new(&[4, 8, 2], &mut ChaCha8Rng::seed_from_u64(3), &d.plain);
-        assert_eq!(
-            to_host(a.frozen().mean(matrix(vec![0.1; 4], 1, 4, &d.plain))),
-            to_host(mlp.forward(matrix(vec![0.1; 4], 1, 4, &d.plain)))
-        );
     }
 }

@@ -7,14 +7,6 @@
 //! `m̂ = m/(1−β₁ᵗ)`, `v̂ = v/(1−β₂ᵗ)`. Its moments are plain tensors kept in parameter order,
 //! so a checkpoint stores and restores them exactly.
 
-#[cfg(feature = "reference")]
-use crate::nn::{Mlp, Params, new_leaf, to_host};
-#[cfg(feature = "reference")]
-use burn::tensor::{Device, Tensor};
-
-#[cfg(feature = "reference")]
-use burn::tensor::Gradients;
-
 /// Adam hyper-parameters.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AdamConfig {
@@ -38,151 +30,6 @@ impl AdamConfig {
             eps: 1e-8,
         }
     }
-}
-
-#[cfg(feature = "reference")]
-/// Adam state for one network.
-#[derive(Clone, Debug)]
-pub struct Adam {
-    config: AdamConfig,
-    /// Number of steps taken.
-    t: u64,
-    m: Vec<Tensor<2>>,
-    v: Vec<Tensor<2>>,
-}
-
-#[cfg(feature = "reference")]
-impl Adam {
-    /// Fresh state (zero moments) for `net`, whose moments live on `plain`.
-    pub fn new(config: AdamConfig, net: &impl Params, plain: &Device) -> Self {
-        let zeros = |p: &Tensor<2>| Tensor::zeros(p.dims(), plain);
-        Self {
-            config,
-            t: 0,
-            m: net.params().iter().map(zeros).collect(),
-            v: net.params().iter().map(zeros).collect(),
-        }
-    }
-
-    /// Steps taken so far.
-    pub fn steps(&self) -> u64 {
-        self.t
-    }
-
-    /// One update of `net` with its gradients `grads` (parameter order), which are first
-    /// scaled to a global L2 norm of at most `max_grad_norm` when that is given.
-    /// Returns the gradient norm before clipping when clipping was asked for.
-    pub fn step(
-        &mut self,
-        net: &mut impl Params,
-        mut grads: Vec<Tensor<2>>,
-        max_grad_norm: Option<f64>,
-        grad_device: &Device,
-    ) -> Option<f64> {
-        let norm = max_grad_norm.map(|max| clip_grad_norm(&mut grads, max));
-        self.t += 1;
-        let AdamConfig {
-            lr,
-            beta1,
-            beta2,
-            eps,
-        } = self.config;
-        let bc1 = 1.0 - beta1.powf(self.t as f64);
-        let bc2 = 1.0 - beta2.powf(self.t as f64);
-        let step_size = lr / bc1;
-        let mut updated = Vec::with_capacity(grads.len());
-        for (i, (p, g)) in net.params().iter().zip(grads).enumerate() {
-            let g = g.inner();
-            let m = self.m[i].clone().mul_scalar(beta1) + g.clone().mul_scalar(1.0 - beta1);
-            let v = self.v[i].clone().mul_scalar(beta2) + g.square().mul_scalar(1.0 - beta2);
-            let denom = v.clone().div_scalar(bc2).sqrt().add_scalar(eps);
-            let value = p.clone().inner() - m.clone().div(denom).mul_scalar(step_size);
-            self.m[i] = m;
-            self.v[i] = v;
-            updated.push(new_leaf(value, grad_device));
-        }
-        net.set_params(updated);
-        norm
-    }
-
-    /// The moments as host vectors: `(t, m, v)` in parameter order.
-    pub fn to_host(&self) -> (u64, Vec<Vec<f32>>, Vec<Vec<f32>>) {
-        (
-            self.t,
-            self.m.iter().map(|t| to_host(t.clone())).collect(),
-            self.v.iter().map(|t| to_host(t.clone())).collect(),
-        )
-    }
-
-    /// Restores moments saved by [`Adam::to_host`] for a network of shapes `net`.
-    pub fn from_host(
-        config: AdamConfig,
-        net: &impl Params,
-        t: u64,
-        m: Vec<Vec<f32>>,
-        v: Vec<Vec<f32>>,
-        plain: &Device,
-    ) -> Self {
-        let build = |host: Vec<Vec<f32>>| -> Vec<Tensor<2>> {
-            host.into_iter()
-                .zip(net.params())
-                .map(|(h, p)| {
-                    let [r, c] = p.dims();
-                    crate::nn::matrix(h, r, c, plain)
-                })
-                .collect()
-        };
-        Self {
-            config,
-            t,
-            m: build(m),
-            v: build(v),
-        }
-    }
-}
-
-#[cfg(feature = "reference")]
-/// The gradients of `net`'s parameters from a backward pass, in parameter order.
-/// A parameter that did not take part in the loss gets a zero gradient.
-pub fn grads_of(net: &impl Params, grads: &Gradients) -> Vec<Tensor<2>> {
-    net.params()
-        .iter()
-        .map(|p| {
-            p.grad(grads)
-                .unwrap_or_else(|| Tensor::zeros(p.dims(), &p.device()))
-        })
-        .collect()
-}
-
-#[cfg(feature = "reference")]
-/// Scales `grads` in place so that their global L2 norm is at most `max_norm`; returns the
-/// norm before scaling.
-pub fn clip_grad_norm(grads: &mut [Tensor<2>], max_norm: f64) -> f64 {
-    let total: f64 = grads
-        .iter()
-        .map(|g| g.clone().square().sum().into_scalar::<f32>() as f64)
-        .sum::<f64>()
-        .sqrt();
-    if total > max_norm {
-        let scale = max_norm / (total + 1e-6);
-        for g in grads.iter_mut() {
-            *g = g.clone().mul_scalar(scale);
-        }
-    }
-    total
-}
-
-#[cfg(feature = "reference")]
-/// Soft target update, Eq. 14: `θ' ← σ θ + (1 − σ) θ'` for every parameter pair.
-/// `target` is a frozen (non-autodiff) network of the same shape as `online`.
-pub fn soft_update(online: &Mlp, target: &mut Mlp, sigma: f64) {
-    let params = online
-        .params()
-        .iter()
-        .zip(target.params())
-        .map(|(o, t)| o.clone().inner().mul_scalar(sigma) + t.clone().mul_scalar(1.0 - sigma))
-        .collect();
-    target.set_params(params);
 }
 
 /// RMSProp hyper-parameters (PyTorch's form, no momentum, not centred).
@@ -320,57 +167,48 @@ impl ScalarAdam {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::{Devices, matrix};
+    use crate::host::{HostAdam, HostMlp};
+    use crate::nn::Activation;
 
-    fn net(values: [f32; 2], d: &Device) -> Mlp {
+    fn net(values: [f32; 2]) -> HostMlp {
         // A single 1→1 layer: y = w x + b.
-        Mlp::from_host(&[1, 1], vec![vec![values[0]], vec![values[1]]], d)
+        HostMlp::from_host(
+            &[1, 1],
+            Activation::Relu,
+            vec![vec![values[0]], vec![values[1]]],
+        )
     }
 
     #[test]
     fn soft_update_arithmetic() {
-        let d = Devices::flex();
-        let online = net([1.0, -2.0], &d.grad);
-        let mut target = net([3.0, 4.0], &d.plain);
-        soft_update(&online, &mut target, 0.25);
+        let online = net([1.0, -2.0]);
+        let mut target = net([3.0, 4.0]);
+        crate::ddpg::soft_update_host(&online, &mut target, 0.25);
         // 0.25·1 + 0.75·3 = 2.5; 0.25·(−2) + 0.75·4 = 2.5.
-        assert_eq!(target.to_host(), vec![vec![2.5], vec![2.5]]);
-        soft_update(&online, &mut target, 1.0);
-        assert_eq!(target.to_host(), online.to_host());
+        assert_eq!(target.params(), [vec![2.5], vec![2.5]]);
+        crate::ddpg::soft_update_host(&online, &mut target, 1.0);
+        assert_eq!(target.params(), online.params());
     }
 
     #[test]
     fn adam_first_step_moves_by_lr_against_the_gradient_sign() {
-        let d = Devices::flex();
-        let mut n = net([1.0, 0.0], &d.grad);
-        let mut opt = Adam::new(AdamConfig::with_lr(0.1), &n, &d.plain);
+        let mut n = net([1.0, 0.0]);
+        let mut opt = HostAdam::new(AdamConfig::with_lr(0.1), n.params());
         // loss = (w·2 + b)² at w=1, b=0: dL/dw = 2·2·2 = 8, dL/db = 4.
-        let y = n.forward(matrix(vec![2.0], 1, 1, &d.grad));
-        let loss = y.square().sum();
-        let g = grads_of(&n, &loss.backward());
-        assert_eq!(to_host(g[0].clone()), vec![8.0]);
-        opt.step(&mut n, g, None, &d.grad);
-        let h = n.to_host();
+        let mut tape = crate::host::Tape::default();
+        let y = n.forward(&[2.0], 1, &mut tape)[0];
+        let mut g = n.zero_grads();
+        n.backward(&mut tape, &[2.0 * y], &mut g);
+        assert_eq!(g, [vec![8.0], vec![4.0]]);
+        let mut params: Vec<&mut [f32]> =
+            n.params_mut().iter_mut().map(Vec::as_mut_slice).collect();
+        opt.step(&mut params, &g);
+        let h = n.params();
         // Adam's first step is lr · sign(g) (up to ε).
         assert!(
             (h[0][0] - 0.9).abs() < 1e-6 && (h[1][0] + 0.1).abs() < 1e-6,
             "{h:?}"
         );
-        assert_eq!(opt.steps(), 1);
-    }
-
-    #[test]
-    fn clip_grad_norm_scales_to_the_limit() {
-        let d = Devices::flex();
-        let mut g = vec![
-            matrix(vec![3.0], 1, 1, &d.plain),
-            matrix(vec![4.0], 1, 1, &d.plain),
-        ];
-        let n = clip_grad_norm(&mut g, 1.0);
-        assert!((n - 5.0).abs() < 1e-6);
-        let a = to_host(g[0].clone())[0];
-        let b = to_host(g[1].clone())[0];
-        assert!((a - 0.6).abs() < 1e-5 && (b - 0.8).abs() < 1e-5, "{a} {b}");
     }
 
     #[test]

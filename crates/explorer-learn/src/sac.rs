@@ -13,8 +13,8 @@
 //!
 //! The networks are host MLPs ([`crate::host`]) with their backward passes written out:
 //! the critics' regression, and the policy's reparameterised gradient through the tanh
-//! squashing, the bounded log-std and the critics' input. A test checks both losses'
-//! gradients against burn's autodiff through `crate::dist::tanh_gaussian_sample`.
+//! squashing, the bounded log-std and the critics' input ([`crate::dist::tanh_gaussian_sample`]).
+//! A test checks both losses' gradients against central differences ([`crate::gradcheck`]).
 
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
@@ -23,8 +23,8 @@ use crate::common::{
     rng_to_json, uniform_action,
 };
 use crate::ddpg::{adam_step, concat_rows, soft_update_host, weighted_td};
-use crate::dist::{LOG_STD_MAX, LOG_STD_MIN};
-use crate::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam, tanh};
+use crate::dist::{LOG_STD_MAX, LOG_STD_MIN, tanh_gaussian_sample};
+use crate::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam};
 use crate::nn::{Activation, Init};
 use crate::optim::{AdamConfig, ScalarAdam};
 use crate::replay::{Batch, ReplayMemory, td_target};
@@ -153,61 +153,9 @@ struct Scratch {
     critic_grads: [Vec<Vec<f32>>; 2],
 }
 
-/// `ln(2π)/2` ([`crate::dist::HALF_LN_2PI`]).
-const HALF_LN_2PI: f32 = crate::dist::HALF_LN_2PI as f32;
-
-/// `ln(1 + eˣ)`, without overflow.
-fn softplus(x: f32) -> f32 {
-    x.max(0.0) + (-x.abs()).exp().ln_1p()
-}
-
-/// A reparameterised tanh-Gaussian sample of a batch, with what its gradient needs
-/// (`crate::dist::tanh_gaussian_sample` on the host).
-struct Sample {
-    /// `a = tanh(μ + σ ε)`, `[n, act]`.
-    action: Vec<f32>,
-    /// `log π(a|s)` per row.
-    log_prob: Vec<f32>,
-    /// The bounded log-std's `tanh(raw)` and σ, `[n, act]` each.
-    tanh_raw: Vec<f32>,
-    std: Vec<f32>,
-    /// The noise ε, `[n, act]`.
-    eps: Vec<f32>,
-}
-
-/// The sample of the actor's output `out` (`[n, 2 act]`: mean ‖ raw log-std) with noise `eps`.
-fn tanh_gaussian(out: &[f32], act: usize, eps: Vec<f32>) -> Sample {
-    let n = out.len() / (2 * act);
-    let half = 0.5 * (LOG_STD_MAX - LOG_STD_MIN) as f32;
-    let (mut action, mut tanh_raw, mut std) =
-        (vec![0.0; n * act], vec![0.0; n * act], vec![0.0; n * act]);
-    let mut log_prob = vec![0.0; n];
-    for i in 0..n {
-        let row = &out[i * 2 * act..(i + 1) * 2 * act];
-        for j in 0..act {
-            let k = i * act + j;
-            let t = tanh(row[act + j]);
-            let log_std = (t + 1.0) * half + LOG_STD_MIN as f32;
-            let s = log_std.exp();
-            let u = row[j] + s * eps[k];
-            let log_normal = -0.5 * eps[k] * eps[k] - log_std - HALF_LN_2PI;
-            let log_det = 2.0 * (std::f32::consts::LN_2 - u - softplus(-2.0 * u));
-            log_prob[i] += log_normal - log_det;
-            (action[k], tanh_raw[k], std[k]) = (tanh(u), t, s);
-        }
-    }
-    Sample {
-        action,
-        log_prob,
-        tanh_raw,
-        std,
-        eps,
-    }
-}
-
 impl Sac {
-    /// A fresh learner; networks are initialised from `rng` (as the burn MLPs of
-    /// `crate::nn::Mlp::new` would be), which the learner then keeps for its sampling.
+    /// A fresh learner; networks are initialised from `rng`, which the learner then keeps
+    /// for its sampling.
     pub fn new(
         cfg: SacConfig,
         obs_dim: usize,
@@ -280,7 +228,7 @@ impl Sac {
         let eps = self.normals(n);
         let sc = &mut self.scratch;
         let out = self.actor.forward(&b.next_obs, n, &mut sc.actor);
-        let next = tanh_gaussian(out, ad, eps);
+        let next = tanh_gaussian_sample(out, ad, eps);
         concat_rows(&b.next_obs, od, &next.action, ad, &mut sc.input);
         let q1 = self.targets[0]
             .forward(&sc.input, n, &mut sc.critics[0])
@@ -319,7 +267,7 @@ impl Sac {
         let eps = self.normals(n);
         let sc = &mut self.scratch;
         let out = self.actor.forward(&b.obs, n, &mut sc.actor);
-        let pi = tanh_gaussian(out, ad, eps);
+        let pi = tanh_gaussian_sample(out, ad, eps);
         concat_rows(&b.obs, od, &pi.action, ad, &mut sc.input);
         let q1 = self.critics[0]
             .forward(&sc.input, n, &mut sc.critics[0])
@@ -530,17 +478,43 @@ impl OffPolicyAgent for Sac {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dist::{bounded_log_std, tanh_gaussian_sample};
-    use crate::host::testing::{assert_close, burn_copy};
-    use crate::nn::{Devices, Mlp, matrix, to_host};
-    use crate::optim::grads_of;
-    use burn::tensor::Tensor;
+    use crate::gradcheck::{
+        assert_gradients_close, central_differences, concat, mlp_forward, widen, widen1,
+    };
     use rand::{Rng, SeedableRng};
 
-    /// The written-out gradients of the critic and policy losses equal burn's autodiff
-    /// through the same losses and the same noise, to 1e-5.
+    /// Eq. 22's reparameterised sample in `f64` from the actor's outputs `[n, 2·act]` (means,
+    /// then raw log σ bounded by tanh) and the noise: the actions `tanh(μ + σ ε)` and
+    /// `log π = Σ [log N(u; μ, σ) − log(1 − tanh² u)]`.
+    fn sample(out: &[f64], eps: &[f64], ad: usize) -> (Vec<f64>, Vec<f64>) {
+        let n = eps.len() / ad;
+        let (mut actions, mut log_prob) = (Vec::new(), Vec::new());
+        for i in 0..n {
+            let mut lp = 0.0;
+            for j in 0..ad {
+                let (m, raw, e) = (
+                    out[i * 2 * ad + j],
+                    out[i * 2 * ad + ad + j],
+                    eps[i * ad + j],
+                );
+                let log_std = LOG_STD_MIN + (LOG_STD_MAX - LOG_STD_MIN) * (raw.tanh() + 1.0) / 2.0;
+                let u = m + log_std.exp() * e;
+                let a = u.tanh();
+                lp += -0.5 * e * e
+                    - log_std
+                    - 0.5 * (2.0 * std::f64::consts::PI).ln()
+                    - (1.0 - a * a).ln();
+                actions.push(a);
+            }
+            log_prob.push(lp);
+        }
+        (actions, log_prob)
+    }
+
+    /// The written-out gradients of the critic and policy losses equal central differences
+    /// of the same losses, with the same noise, written out in `f64` (to 10⁻⁴).
     #[test]
-    fn host_gradients_match_burn_autodiff() {
+    fn host_gradients_match_central_differences() {
         let (od, ad, n) = (5, 2, 16);
         let mut cfg = SacConfig::fast();
         cfg.common.hidden = vec![8, 6];
@@ -565,80 +539,83 @@ mod tests {
             weights: v(n).into_iter().map(|w| 0.5 + w.abs()).collect(),
         };
         let alpha = 0.3;
-        let dev = Devices::flex();
-        let x = |v: &[f32], w: usize| matrix(v.to_vec(), n, w, &dev.grad);
-        let heads = |out: Tensor<2>| {
-            let mean = out.clone().slice([0..n, 0..ad]);
-            (mean, bounded_log_std(out.slice([0..n, ad..2 * ad])))
+        let net = |m: &HostMlp, p: &[Vec<f64>], x: &[f64]| {
+            mlp_forward(m.sizes(), m.activation(), p, x, n)
         };
+        // The noise the host update draws next.
+        let next_noise = |sac: &Sac| -> Vec<f64> {
+            let mut probe = sac.rng.clone();
+            (0..n * ad)
+                .map(|_| {
+                    let z: f64 = StandardNormal.sample(&mut probe);
+                    f64::from(z as f32)
+                })
+                .collect()
+        };
+        let (obs, next_obs) = (widen1(&b.obs), widen1(&b.next_obs));
 
-        // Critics: the same noise as the host update will draw next.
-        let mut probe = sac.rng.clone();
-        let eps: Vec<f32> = (0..n * ad)
-            .map(|_| {
-                let z: f64 = StandardNormal.sample(&mut probe);
-                z as f32
+        // Critics: y = R + γ(1 − terminated)(min_k Q'_k(S', Ã') − α log π(Ã'|S')), a constant.
+        let eps = next_noise(&sac);
+        let (next_a, next_lp) = sample(
+            &net(&sac.actor, &widen(sac.actor.params()), &next_obs),
+            &eps,
+            ad,
+        );
+        let next_in = concat(&next_obs, od, &next_a, ad);
+        let q1 = net(&sac.targets[0], &widen(sac.targets[0].params()), &next_in);
+        let q2 = net(&sac.targets[1], &widen(sac.targets[1].params()), &next_in);
+        let gamma = sac.cfg.common.gamma;
+        let y: Vec<f64> = (0..n)
+            .map(|i| {
+                let v_next = q1[i].min(q2[i]) - alpha * next_lp[i];
+                f64::from(b.rewards[i]) + gamma * (1.0 - f64::from(b.terminated[i])) * v_next
             })
+            .collect();
+        let sa = concat(&obs, od, &widen1(&b.actions), ad);
+        let critic_loss = |k: usize| {
+            let (sac, sa, y, w) = (&sac, &sa, &y, &b.weights);
+            move |p: &[Vec<f64>]| {
+                let q = net(&sac.critics[k], p, sa);
+                (0..n)
+                    .map(|i| f64::from(w[i]) * (q[i] - y[i]).powi(2))
+                    .sum::<f64>()
+                    / n as f64
+            }
+        };
+        let want = critic_loss(0)(&widen(sac.critics[0].params()))
+            + critic_loss(1)(&widen(sac.critics[1].params()));
+        let fd: Vec<_> = (0..2)
+            .map(|k| central_differences(&widen(sac.critics[k].params()), 1e-6, critic_loss(k)))
             .collect();
         let (loss, _) = sac.critic_grads(&b, alpha);
-        let actor = burn_copy(&sac.actor, &dev);
-        let (m, ls) = heads(actor.frozen().forward(x(&b.next_obs, od)));
-        let next = tanh_gaussian_sample(m, ls, matrix(eps, n, ad, &dev.plain));
-        let next_in = Tensor::cat(vec![x(&b.next_obs, od).inner(), next.action], 1);
-        let t: Vec<Mlp> = sac.targets.iter().map(|t| burn_copy(t, &dev)).collect();
-        let q_next = t[0]
-            .frozen()
-            .forward(next_in.clone())
-            .min_pair(t[1].frozen().forward(next_in));
-        let v_next = to_host(q_next - next.log_prob.mul_scalar(alpha));
-        let gamma = sac.cfg.common.gamma;
-        let y = matrix(
-            td_target(&b.rewards, &b.terminated, &v_next, gamma),
-            n,
-            1,
-            &dev.grad,
-        );
-        let w = matrix(b.weights.clone(), n, 1, &dev.grad);
-        let critics: Vec<Mlp> = sac.critics.iter().map(|c| burn_copy(c, &dev)).collect();
-        let sa = Tensor::cat(vec![x(&b.obs, od), x(&b.actions, ad)], 1);
-        let burn_loss = ((critics[0].forward(sa.clone()) - y.clone()).square() * w.clone()).mean()
-            + ((critics[1].forward(sa) - y).square() * w).mean();
-        let value = burn_loss.clone().into_scalar::<f32>() as f64;
         assert!(
-            (loss - value).abs() < 1e-4 * (1.0 + value.abs()),
-            "{loss} vs {value}"
+            (loss - want).abs() < 1e-4 * (1.0 + want.abs()),
+            "{loss} vs {want}"
         );
-        let grads = burn_loss.backward();
-        for (host, critic) in sac.scratch.critic_grads.iter().zip(&critics) {
-            assert_close(host, grads_of(critic, &grads), "critic");
+        for (got, want) in sac.scratch.critic_grads.iter().zip(&fd) {
+            assert_gradients_close(got, want, 1e-4, "critic");
         }
 
-        // Policy.
-        let mut probe = sac.rng.clone();
-        let eps: Vec<f32> = (0..n * ad)
-            .map(|_| {
-                let z: f64 = StandardNormal.sample(&mut probe);
-                z as f32
-            })
-            .collect();
+        // Policy: mean(α log π(Ã|S) − min_k Q_k(S, Ã)), the critics frozen.
+        let eps = next_noise(&sac);
+        let critics: Vec<Vec<Vec<f64>>> = sac.critics.iter().map(|c| widen(c.params())).collect();
+        let actor_loss = |p: &[Vec<f64>]| {
+            let (a, lp) = sample(&net(&sac.actor, p, &obs), &eps, ad);
+            let s_pi = concat(&obs, od, &a, ad);
+            let q1 = net(&sac.critics[0], &critics[0], &s_pi);
+            let q2 = net(&sac.critics[1], &critics[1], &s_pi);
+            (0..n)
+                .map(|i| alpha * lp[i] - q1[i].min(q2[i]))
+                .sum::<f64>()
+                / n as f64
+        };
+        let want = actor_loss(&widen(sac.actor.params()));
+        let fd = central_differences(&widen(sac.actor.params()), 1e-6, actor_loss);
         let (loss, _) = sac.actor_grads(&b, alpha);
-        let (m, ls) = heads(actor.forward(x(&b.obs, od)));
-        let pi = tanh_gaussian_sample(m, ls, matrix(eps, n, ad, &dev.grad));
-        let s_pi = Tensor::cat(vec![x(&b.obs, od), pi.action], 1);
-        let q = critics[0]
-            .frozen()
-            .forward(s_pi.clone())
-            .min_pair(critics[1].frozen().forward(s_pi));
-        let burn_loss = (pi.log_prob.mul_scalar(alpha) - q).mean();
-        let value = burn_loss.clone().into_scalar::<f32>() as f64;
         assert!(
-            (loss - value).abs() < 1e-4 * (1.0 + value.abs()),
-            "{loss} vs {value}"
+            (loss - want).abs() < 1e-4 * (1.0 + want.abs()),
+            "{loss} vs {want}"
         );
-        assert_close(
-            &sac.scratch.actor_grads,
-            grads_of(&actor, &burn_loss.backward()),
-            "actor",
-        );
+        assert_gradients_close(&sac.scratch.actor_grads, &fd, 1e-4, "actor");
     }
 }

@@ -193,10 +193,10 @@ pub fn encode(scalars: &[Scalar], start_time: f64) -> Vec<u8> {
     out
 }
 
-/// The scalars of a run folder: every [`EVERY`] episodes the means of the last [`WINDOW`]
+/// The scalars of a run folder: every `EVERY` episodes the means of the last `WINDOW`
 /// episodes (`rollout/ep_rew_mean`, `rollout/ep_len_mean`, `rollout/win_rate`), the
 /// learner's losses and diagnostics of the episode (`train/critic_loss`,
-/// `train/actor_loss`, and those of [`DIAGNOSTICS`] the learner has), the rate
+/// `train/actor_loss`, and those of `DIAGNOSTICS` the learner has), the rate
 /// (`time/fps`), and every validation's win rate (`eval/win_rate`, `eval/mean_steps`).
 pub fn run_scalars(run_dir: &Path, start_time: f64) -> Result<Vec<Scalar>, LearnError> {
     let path = run_dir.join(METRICS_FILE);

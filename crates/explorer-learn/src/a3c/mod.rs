@@ -16,7 +16,7 @@
 //!    local gradients, and the worker copies the result back (step 1).
 //!
 //! The networks are host MLPs ([`crate::host`]) with the gradients of Eqs. 20–21 written
-//! out; a test checks them against burn's autodiff.
+//! out; a test checks them against central differences ([`crate::gradcheck`]).
 //!
 //! Reproducibility: with one worker a run is deterministic and a resumed run equals an
 //! uninterrupted one. With W > 1, which episode a worker plays and the order in which
@@ -186,8 +186,8 @@ pub struct A3c {
     rng: ChaCha8Rng,
 }
 
-/// The policy's and the critic's host networks for `cfg`, drawn from `rng` as the burn
-/// networks of [`OnPolicyConfig::actor`] and [`OnPolicyConfig::critic`] would be.
+/// The policy's and the critic's host networks for `cfg`, drawn from `rng` (the policy
+/// first, then the critic).
 fn networks(
     c: &OnPolicyConfig,
     obs_dim: usize,
@@ -347,7 +347,7 @@ struct A3cState {
 }
 
 /// A worker's local networks `θ_i` (host MLPs with written-out backward passes; a test
-/// checks Eqs. 20–21's gradients against burn's autodiff).
+/// checks Eqs. 20–21's gradients against central differences).
 pub(crate) struct Local<'a> {
     global: &'a Mutex<Global>,
     cfg: &'a A3cConfig,
@@ -591,17 +591,16 @@ pub use train::A3cRun;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dist::{gaussian_entropy, gaussian_log_prob};
-    use crate::host::testing::assert_close;
-    use crate::nn::{Devices, Mlp, matrix, set_params_from_host};
-    use crate::onpolicy::GaussianActor;
-    use crate::optim::grads_of;
+    use crate::gradcheck::{
+        assert_gradients_close, central_differences, gaussian_log_density, mlp_forward, widen,
+        widen1,
+    };
     use rand::Rng;
 
-    /// The written-out gradients of Eqs. 20 and 21 equal burn's autodiff through
-    /// `dist::gaussian_log_prob` and the squared error, to 1e-5.
+    /// The written-out gradients of Eqs. 20 and 21 equal central differences of the same
+    /// losses written out in `f64` (to 10⁻⁴).
     #[test]
-    fn host_gradients_match_burn_autodiff() {
+    fn host_gradients_match_central_differences() {
         let (od, ad, n) = (5, 2, 7);
         let mut cfg = A3cConfig::fast();
         cfg.common.hidden = vec![8, 6];
@@ -620,31 +619,34 @@ mod tests {
         let adv: Vec<f64> = v(n).iter().map(|&x| f64::from(x) * 2.0).collect();
         let (loss, grads) = local.actor_gradient(&obs, &actions, &adv);
 
-        let dev = Devices::flex();
+        // Eq. 20: −mean(log π(a|s) Â) − c_H · H(π), in f64 over the mean network and log σ.
         let c = &a3c.cfg.common;
-        let mut scratch = ChaCha8Rng::seed_from_u64(0);
-        let mut actor: GaussianActor = c.actor(od, ad, &mut scratch, &dev.grad);
-        let mut host = local.mean.params().to_vec();
-        host.push(local.log_std.clone());
-        set_params_from_host(&mut actor, host, &dev.grad);
-        let x = matrix(obs.clone(), n, od, &dev.grad);
-        let logp = gaussian_log_prob(
-            actor.mean(x),
-            actor.log_std(),
-            matrix(actions, n, ad, &dev.grad),
-        );
-        let adv_t = matrix(adv.iter().map(|&a| a as f32).collect(), n, 1, &dev.grad);
-        let entropy = gaussian_entropy(actor.log_std()).mean();
-        let burn_loss = (logp * adv_t).mean().neg() - entropy.mul_scalar(c.entropy_coef);
-        let value = burn_loss.clone().into_scalar::<f32>() as f64;
+        let (x, a) = (widen1(&obs), widen1(&actions));
+        let mlp = &local.mean;
+        let layers = mlp.sizes().len() - 1;
+        let actor_loss = |p: &[Vec<f64>]| {
+            let mu = mlp_forward(mlp.sizes(), mlp.activation(), &p[..2 * layers], &x, n);
+            let ls = &p[2 * layers];
+            let pg: f64 = (0..n)
+                .map(|i| {
+                    let row = i * ad..(i + 1) * ad;
+                    gaussian_log_density(&mu[row.clone()], ls, &a[row]) * adv[i]
+                })
+                .sum();
+            let entropy: f64 = ls.iter().map(|s| s + 0.5 + HALF_LN_2PI).sum();
+            -pg / n as f64 - c.entropy_coef * entropy
+        };
+        let mut params = widen(mlp.params());
+        params.push(widen1(&local.log_std));
+        let want = actor_loss(&params);
         assert!(
-            (loss - value).abs() < 1e-4 * (1.0 + value.abs()),
-            "{loss} vs {value}"
+            (loss - want).abs() < 1e-4 * (1.0 + want.abs()),
+            "{loss} vs {want}"
         );
-        let g = grads_of(&actor, &burn_loss.backward());
-        assert_close(&grads, g, "actor");
+        let fd = central_differences(&params, 1e-6, actor_loss);
+        assert_gradients_close(&grads, &fd, 1e-4, "actor");
 
-        // Eq. 21 through the host critic's backward pass.
+        // Eq. 21 through the host critic's backward pass: c_V · mean (V(s) − R)².
         let ret: Vec<f32> = (0..n).map(|i| i as f32 * 0.3 - 1.0).collect();
         let values = local
             .critic
@@ -657,14 +659,17 @@ mod tests {
             .collect();
         let mut gc = local.critic.zero_grads();
         local.critic.backward(&mut local.critic_tape, &dv, &mut gc);
-        let mut critic: Mlp = c.critic(od, &mut scratch, &dev.grad);
-        set_params_from_host(&mut critic, local.critic.params().to_vec(), &dev.grad);
-        let x = matrix(obs, n, od, &dev.grad);
-        let burn_loss = (critic.forward(x) - matrix(ret, n, 1, &dev.grad))
-            .square()
-            .mean()
-            .mul_scalar(c.value_coef);
-        let g = grads_of(&critic, &burn_loss.backward());
-        assert_close(&gc, g, "critic");
+        let critic = &local.critic;
+        let critic_loss = |p: &[Vec<f64>]| {
+            let v = mlp_forward(critic.sizes(), critic.activation(), p, &x, n);
+            v.iter()
+                .zip(&ret)
+                .map(|(v, r)| (v - f64::from(*r)).powi(2))
+                .sum::<f64>()
+                / n as f64
+                * c.value_coef
+        };
+        let fd = central_differences(&widen(critic.params()), 1e-6, critic_loss);
+        assert_gradients_close(&gc, &fd, 1e-4, "critic");
     }
 }

@@ -45,6 +45,7 @@ pub use train::{PpoRun, bench};
 use crate::LearnError;
 use crate::checkpoint::TensorMap;
 use crate::common::{Agent, ObsNorm, UpdateStats, rng_from_json, rng_to_json};
+use crate::dist::gaussian_log_density;
 use crate::gru::{RecurrentMlp, RecurrentTape};
 use crate::host::{HostAdam, take_shaped};
 use crate::nn::Activation;
@@ -53,8 +54,6 @@ use crate::optim::{AdamConfig, clip_host_grad_norm, clip_joint_grad_norm};
 use batch::{
     Chunk, ChunkBatch, EpisodePass, chunk_states, chunks, episode_pass, episode_rows, minibatches,
 };
-#[cfg(feature = "reference")]
-use burn::tensor::Tensor;
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -474,42 +473,6 @@ impl PpoClipConfig {
         }
         Ok(())
     }
-}
-
-#[cfg(feature = "reference")]
-/// Eq. 19 per row: `min(r Â, clip(r, 1 − ε, 1 + ε) Â)`.
-pub fn clipped_surrogate(ratio: Tensor<2>, adv: Tensor<2>, epsilon: f64) -> Tensor<2> {
-    let unclipped = ratio.clone() * adv.clone();
-    let clipped = ratio.clamp(1.0 - epsilon, 1.0 + epsilon) * adv;
-    unclipped.min_pair(clipped)
-}
-
-#[cfg(feature = "reference")]
-/// Eq. 18 per row: `r Â − β KL`.
-pub fn kl_penalised_surrogate(
-    ratio: Tensor<2>,
-    adv: Tensor<2>,
-    kl: Tensor<2>,
-    beta: f64,
-) -> Tensor<2> {
-    ratio * adv - kl.mul_scalar(beta)
-}
-
-#[cfg(feature = "reference")]
-/// `KL[N(μ_old, σ_old²) ‖ N(μ, σ²)]` of diagonal Gaussians, summed over the action
-/// dimension: `Σ log(σ/σ_old) + (σ_old² + (μ_old − μ)²) / (2σ²) − 1/2`, `[batch, 1]`.
-pub fn gaussian_kl(
-    mean_old: Tensor<2>,
-    log_std_old: Tensor<2>,
-    mean: Tensor<2>,
-    log_std: Tensor<2>,
-) -> Tensor<2> {
-    let var_old = log_std_old.clone().mul_scalar(2.0).exp();
-    let var = log_std.clone().mul_scalar(2.0).exp();
-    let d = (mean_old - mean).square();
-    ((log_std - log_std_old) + (var_old + d).div(var.mul_scalar(2.0)))
-        .sub_scalar(0.5)
-        .sum_dim(1)
 }
 
 /// The adaptive rule of Schulman et al. (2017, §4): β/2 when `kl < target/1.5`, 2β when
@@ -1152,21 +1115,6 @@ impl Critic {
     }
 }
 
-use crate::dist::HALF_LN_2PI;
-
-/// `log N(a; μ, diag σ²)`, summed over the action dimension.
-fn gaussian_log_density(mean: &[f32], log_std: &[f32], action: &[f32]) -> f64 {
-    mean.iter()
-        .zip(log_std)
-        .zip(action)
-        .map(|((&m, &s), &a)| {
-            let s = f64::from(s);
-            let z = (f64::from(a) - f64::from(m)) * (-s).exp();
-            -0.5 * z * z - s - HALF_LN_2PI
-        })
-        .sum()
-}
-
 /// The rows `rows` of a row-major matrix of width `w`.
 fn gather(rows: &[usize], src: &[f32], w: usize) -> Vec<f32> {
     let mut out = Vec::with_capacity(rows.len() * w);
@@ -1336,18 +1284,14 @@ mod tests {
             assert!((s.entropy - want_entropy).abs() < 1e-12, "{s:?}");
         }
     }
-    use crate::dist::{gaussian_entropy, gaussian_log_prob};
-    use crate::nn::{Devices, Params, matrix, to_host};
-    use crate::optim::grads_of;
+    use crate::gradcheck::{assert_gradients_close, central_differences, mlp_forward, widen};
     use rand::{Rng, SeedableRng};
 
-    /// The host gradients of the policy loss (written out in `Ppo::policy_loss`) equal burn's
-    /// autodiff through the tensor forms of Eq. 18 / Eq. 19 above, to 1e-5, with an entropy
-    /// bonus and rows on both sides of the clipping interval. (One long test: the burn side
-    /// and the host side of the same batch, set beside each other.)
+    /// The host gradients of the policy loss (written out in `Ppo::policy_loss`) equal
+    /// central differences of Eq. 18 / Eq. 19 written out in `f64` (to 10⁻⁴), with an
+    /// entropy bonus and rows on both sides of the clipping interval.
     #[test]
-    fn policy_gradients_match_burn_autodiff_for_both_objectives() {
-        let d = Devices::flex();
+    fn policy_gradients_match_central_differences_for_both_objectives() {
         let (od, ad, m) = (5, 2, 16);
         for objective in [
             Objective::Clip { epsilon: 0.2 },
@@ -1361,16 +1305,14 @@ mod tests {
             cfg.common.log_std_init = -0.3;
             let ppo =
                 Ppo::new(cfg.clone(), objective, od, ad, ChaCha8Rng::seed_from_u64(5)).unwrap();
-            let mut burn_actor =
-                cfg.common
-                    .actor(od, ad, &mut ChaCha8Rng::seed_from_u64(5), &d.grad);
             let mut rng = ChaCha8Rng::seed_from_u64(8);
             let mut draw = |k: usize, r: f32| -> Vec<f32> {
                 (0..k).map(|_| rng.random_range(-r..r)).collect()
             };
             let (x, actions) = (draw(m * od, 2.0), draw(m * ad, 1.5));
             let adv: Vec<f64> = draw(m, 2.0).into_iter().map(f64::from).collect();
-            let mean = ppo.actor.net.mlp.predict(&x, m);
+            let mlp = &ppo.actor.net.mlp;
+            let mean = mlp.predict(&x, m);
             // An old policy a little away from the current one, so ratios leave [0.8, 1.2].
             let old_mean: Vec<f32> = mean
                 .iter()
@@ -1403,106 +1345,119 @@ mod tests {
                 &adv,
             );
             let mut tape = crate::host::Tape::default();
-            ppo.actor.net.mlp.forward(&x, m, &mut tape);
-            let mut host = ppo.actor.net.mlp.zero_grads();
-            ppo.actor
-                .net
-                .mlp
-                .backward(&mut tape, &rows.d_mean, &mut host);
+            mlp.forward(&x, m, &mut tape);
+            let mut host = mlp.zero_grads();
+            mlp.backward(&mut tape, &rows.d_mean, &mut host);
             host.push(rows.d_log_std.clone());
 
-            let g = &d.grad;
-            let mean_t = burn_actor.mean(matrix(x.clone(), m, od, g));
-            let log_std = burn_actor.log_std();
-            let logp = gaussian_log_prob(
-                mean_t.clone(),
-                log_std.clone(),
-                matrix(actions.clone(), m, ad, g),
+            // The loss in f64: the mean network's parameters, then log σ.
+            let (x64, a64) = (
+                crate::gradcheck::widen1(&x),
+                crate::gradcheck::widen1(&actions),
             );
-            let old_lp: Vec<f32> = old_logp.iter().map(|&v| v as f32).collect();
-            let ratio = (logp - matrix(old_lp, m, 1, g)).exp();
-            let adv_t = matrix(adv.iter().map(|&a| a as f32).collect(), m, 1, g);
-            let surrogate = match objective {
-                Objective::Clip { epsilon } => clipped_surrogate(ratio, adv_t, epsilon),
-                Objective::Kl(_) => {
-                    let kl = gaussian_kl(
-                        matrix(old_mean.clone(), m, ad, g),
-                        matrix(old_log_std.clone(), 1, ad, g),
-                        mean_t,
-                        log_std.clone(),
+            let (om, os) = (
+                crate::gradcheck::widen1(&old_mean),
+                crate::gradcheck::widen1(&old_log_std),
+            );
+            let layers = mlp.sizes().len() - 1;
+            let loss = |p: &[Vec<f64>]| {
+                let mu = mlp_forward(mlp.sizes(), mlp.activation(), &p[..2 * layers], &x64, m);
+                let ls = &p[2 * layers];
+                let mut surrogate = 0.0;
+                for i in 0..m {
+                    let row = i * ad..(i + 1) * ad;
+                    let logp = crate::gradcheck::gaussian_log_density(
+                        &mu[row.clone()],
+                        ls,
+                        &a64[row.clone()],
                     );
-                    kl_penalised_surrogate(ratio, adv_t, kl, 0.7)
+                    let r = (logp - old_logp[i]).exp();
+                    surrogate += match objective {
+                        Objective::Clip { epsilon } => {
+                            (r * adv[i]).min(r.clamp(1.0 - epsilon, 1.0 + epsilon) * adv[i])
+                        }
+                        Objective::Kl(_) => {
+                            // KL[N(μ_old, σ_old²) ‖ N(μ, σ²)], summed over the dimensions.
+                            let kl: f64 = (0..ad)
+                                .map(|d| {
+                                    let (vo, v) = ((2.0 * os[d]).exp(), (2.0 * ls[d]).exp());
+                                    let dm = om[i * ad + d] - mu[i * ad + d];
+                                    ls[d] - os[d] + (vo + dm * dm) / (2.0 * v) - 0.5
+                                })
+                                .sum();
+                            r * adv[i] - beta * kl
+                        }
+                    };
                 }
+                let entropy: f64 = ls
+                    .iter()
+                    .map(|s| s + 0.5 + 0.5 * (2.0 * std::f64::consts::PI).ln())
+                    .sum();
+                -surrogate / m as f64 - 0.05 * entropy
             };
-            let loss = surrogate.mean().neg() - gaussian_entropy(log_std).mean().mul_scalar(0.05);
-            let want_loss = loss.clone().into_scalar::<f32>() as f64;
+            let mut params = widen(mlp.params());
+            params.push(crate::gradcheck::widen1(&ppo.actor.log_std));
+            let want_loss = loss(&params);
             assert!(
                 (rows.stats.loss - want_loss).abs() < 1e-5 * (1.0 + want_loss.abs()),
                 "{} vs {want_loss}",
                 rows.stats.loss
             );
-            let want: Vec<Vec<f32>> = grads_of(&burn_actor, &loss.backward())
-                .into_iter()
-                .map(to_host)
-                .collect();
-            assert_eq!(burn_actor.param_names().len(), host.len());
-            for (i, (h, w)) in host.iter().zip(&want).enumerate() {
-                for (a, b) in h.iter().zip(w) {
-                    assert!(
-                        (a - b).abs() <= 1e-5 * (1.0 + b.abs()),
-                        "{objective:?} param {i}: {a} vs {b}"
-                    );
-                }
-            }
-            // The burn actor is only the reference: keep it alive to the end.
-            burn_actor.set_params(burn_actor.params().to_vec());
+            let want = central_differences(&params, 1e-6, loss);
+            assert_gradients_close(&host, &want, 1e-4, &format!("{objective:?}"));
         }
     }
 
-    fn col(v: &[f32], d: &burn::tensor::Device) -> Tensor<2> {
-        matrix(v.to_vec(), v.len(), 1, d)
-    }
-
+    /// The clipped objective and the KL penalty on hand-made ratios, through the host loss:
+    /// ε = 0.2, rows (r, Â) → min(rÂ, clip(r, 0.8, 1.2)Â): (1.5, 2) → 2.4, (0.5, 2) → 1,
+    /// (1.5, −2) → −3, (0.5, −2) → −1.6, (1.1, 1) → 1.1; the loss is minus their mean. With
+    /// β = 0.5 and the old policy's mean moved by 1 (σ = 1), every row also pays
+    /// β · KL = 0.5 · ½ = 0.25.
     #[test]
-    fn clipped_objective_on_hand_made_ratios() {
-        let d = Devices::flex().plain;
-        // ε = 0.2. Rows: (r, Â) → min(rÂ, clip(r, 0.8, 1.2)Â).
-        // (1.5, 2) → min(3, 2.4) = 2.4;   (0.5, 2) → min(1, 1.6) = 1;
-        // (1.5, −2) → min(−3, −2.4) = −3; (0.5, −2) → min(−1, −1.6) = −1.6;
-        // (1.1, 1) → 1.1 (inside the interval).
-        let r = [1.5, 0.5, 1.5, 0.5, 1.1];
-        let a = [2.0, 2.0, -2.0, -2.0, 1.0];
-        let got = to_host(clipped_surrogate(col(&r, &d), col(&a, &d), 0.2));
-        let want = [2.4, 1.0, -3.0, -1.6, 1.1];
-        for (g, w) in got.iter().zip(want) {
-            assert!((g - w).abs() < 1e-6, "{got:?}");
-        }
-    }
-
-    #[test]
-    fn kl_penalty_on_hand_made_ratios() {
-        let d = Devices::flex().plain;
-        // β = 0.5: (r, Â, KL) → rÂ − 0.5 KL.
-        let got = to_host(kl_penalised_surrogate(
-            col(&[1.5, 0.5], &d),
-            col(&[2.0, -1.0], &d),
-            col(&[0.2, 0.4], &d),
-            0.5,
-        ));
-        assert!(
-            (got[0] - 2.9).abs() < 1e-6 && (got[1] + 0.7).abs() < 1e-6,
-            "{got:?}"
+    fn both_objectives_on_hand_made_ratios() {
+        let ppo = Ppo::new(
+            PpoConfig::fast(),
+            Objective::Clip { epsilon: 0.2 },
+            1,
+            1,
+            ChaCha8Rng::seed_from_u64(1),
+        )
+        .unwrap();
+        let r = [1.5f64, 0.5, 1.5, 0.5, 1.1];
+        let adv = [2.0, 2.0, -2.0, -2.0, 1.0];
+        let (mean, actions, log_std) = (vec![0.0f32; 5], vec![0.3f32; 5], vec![0.0f32]);
+        let old_logp: Vec<f64> = r
+            .iter()
+            .map(|r| gaussian_log_density(&[0.0], &log_std, &[0.3]) - r.ln())
+            .collect();
+        let clip = ppo.actor.policy_loss(
+            Objective::Clip { epsilon: 0.2 },
+            0.0,
+            0.0,
+            &mean,
+            &actions,
+            &mean,
+            &log_std,
+            &old_logp,
+            &adv,
         );
-        // KL of N(0, 1) ‖ N(1, e²) (one dimension): log σ₂/σ₁ + (σ₁² + 1)/(2σ₂²) − ½
-        // = 1 + 2/(2e²) − 0.5; a second dimension with equal Gaussians adds 0.
-        let kl = to_host(gaussian_kl(
-            matrix(vec![0.0, 0.3], 1, 2, &d),
-            matrix(vec![0.0, -0.2], 1, 2, &d),
-            matrix(vec![1.0, 0.3], 1, 2, &d),
-            matrix(vec![1.0, -0.2], 1, 2, &d),
-        ))[0] as f64;
-        let want = 1.0 + 1.0 / (1.0f64).exp().powi(2) - 0.5;
-        assert!((kl - want).abs() < 1e-5, "{kl} vs {want}");
+        let want = -(2.4 + 1.0 - 3.0 - 1.6 + 1.1) / 5.0;
+        assert!((clip.stats.loss - want).abs() < 1e-6, "{:?}", clip.stats);
+        let old_mean = vec![1.0f32; 5];
+        let kl = ppo.actor.policy_loss(
+            Objective::Kl(KlPenalty::Fixed { beta: 0.5 }),
+            0.5,
+            0.0,
+            &mean,
+            &actions,
+            &old_mean,
+            &log_std,
+            &old_logp,
+            &adv,
+        );
+        let surrogate: f64 = r.iter().zip(&adv).map(|(r, a)| r * a).sum::<f64>() / 5.0;
+        let want = -(surrogate - 0.25);
+        assert!((kl.stats.loss - want).abs() < 1e-6, "{:?}", kl.stats);
         assert_eq!(adapt_beta(0.5, 0.001, 0.01), 0.25);
         assert_eq!(adapt_beta(0.5, 0.02, 0.01), 1.0);
         assert_eq!(adapt_beta(0.5, 0.01, 0.01), 0.5);
