@@ -98,7 +98,7 @@ fn ppo_with_a_gru_under_the_papers_protocol_matches_its_record() {
 /// `EXPLORER_KERNEL`, trains exactly the recorded runs.
 #[test]
 fn every_matrix_kernel_trains_the_recorded_bits() {
-    for kernel in explorer_learn::matmul::Kernel::available() {
+    for kernel in explorer_nn::matmul::Kernel::available() {
         let k = Some(kernel.name());
         train_with("ppo-paper-gru", &PAPER_GRU, k);
         train_with(

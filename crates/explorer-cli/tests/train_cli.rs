@@ -2,7 +2,7 @@
 //! algorithms train, checkpoint, resume and evaluate through the binary; `eval --json` has the keys of
 //! `explorer baseline --json`.
 
-use explorer_learn::checkpoint::TensorMap;
+use explorer_nn::tensors::TensorMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 

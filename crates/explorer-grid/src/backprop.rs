@@ -1,6 +1,6 @@
 //! Eq. 7 and its gradient on the host: the grid network's forward pass over a whole
 //! minibatch block, then backpropagation through time, written out over
-//! [`explorer_learn::host::gemm`] (plain `f32` buffers, no tensor library).
+//! [`explorer_nn::host::gemm`] (plain `f32` buffers, no tensor library).
 //!
 //! Shapes, time-major as in [`TrainBatch`]: `B` trajectories of `L` states, `R = L·B` rows.
 //! The LSTM (gates stacked input, forget, cell, output, as [`crate::network::Engine`]
@@ -16,10 +16,10 @@
 //!
 //! The backward pass runs the same products transposed; the recurrent part goes step by
 //! step from the last state to the first, and the weight gradients of all steps are summed
-//! in one product each. Every product is [`explorer_learn::host::gemm`]'s, so the result is
+//! in one product each. Every product is [`explorer_nn::host::gemm`]'s, so the result is
 //! the same bits on any number of threads.
 
-use explorer_learn::host::{gemm, tanh_in_place};
+use explorer_nn::host::{gemm, tanh_in_place};
 
 use crate::network::{Dims, TrainBatch, gate_activations, idx};
 
@@ -419,7 +419,7 @@ pub(crate) mod tests_support {
         mask: Option<&[f32]>,
     ) -> (f64, Vec<f64>) {
         use crate::network::idx;
-        use explorer_learn::gradcheck::affine;
+        use explorer_nn::gradcheck::affine;
         let (b, len, h) = (batch.batch, batch.len, dims.hidden);
         let rows = b * len;
         let sigmoid = |x: f64| 1.0 / (1.0 + (-x).exp());
@@ -549,7 +549,7 @@ mod tests {
     /// reference and the host gradient equals its central differences.
     #[test]
     fn the_gradient_matches_central_differences() {
-        use explorer_learn::gradcheck::{central_differences, widen};
+        use explorer_nn::gradcheck::{central_differences, widen};
         for learned_init in [false, true] {
             let (dims, params, batch, mask) = small(learned_init, 3);
             let (loss, _, grads) = loss_and_gradient(dims, &params.values, &batch, Some(&mask));

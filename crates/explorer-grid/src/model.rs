@@ -3,7 +3,7 @@
 //! under `explorer_grid`, every setting and the training counters as JSON. Writes are
 //! atomic (a temporary file renamed over the old one).
 
-use explorer_learn::checkpoint::TensorMap;
+use explorer_nn::tensors::TensorMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use safetensors::tensor::Dtype;

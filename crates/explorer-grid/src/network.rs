@@ -5,7 +5,7 @@
 //! `(h₀, c₀)` comes from the initial place and head-direction activations through two
 //! learned linear maps (Banino et al. 2018).
 //!
-//! The parameters are one ordered, named list ([`Params`]), as in `explorer_learn::nn`.
+//! The parameters are one ordered, named list ([`Params`]), as in `explorer_nn::init`.
 //! Training runs on the host ([`crate::backprop`]); everything else (evaluation, rate maps,
 //! the `grid` observation) runs the host [`Engine`], plain `f32` loops that give the same
 //! features whatever the batch (bit for bit, independent of threads).
@@ -201,7 +201,7 @@ fn accumulate(x: &[f32], w: &[f32], y: &mut [f32]) {
 
 /// The LSTM's gate nonlinearities in place on pre-activations `a` (rows of `[i, f, g, o]`,
 /// `H` each): `σ` on the input, forget and output gates, `tanh` on the cell candidate, both
-/// through [`explorer_learn::host::tanh`] (`σ(x) = (1 + tanh(x/2)) / 2`), vectorised, and
+/// through [`explorer_nn::host::tanh`] (`σ(x) = (1 + tanh(x/2)) / 2`), vectorised, and
 /// the same in training and inference.
 pub fn gate_activations(a: &mut [f32], h: usize) {
     for row in a.chunks_exact_mut(4 * h) {
@@ -211,7 +211,7 @@ pub fn gate_activations(a: &mut [f32], h: usize) {
             .chain(o.iter_mut())
             .for_each(|v| *v *= 0.5);
     }
-    explorer_learn::host::tanh_in_place(a);
+    explorer_nn::host::tanh_in_place(a);
     for row in a.chunks_exact_mut(4 * h) {
         let (ifg, o) = row.split_at_mut(3 * h);
         ifg[..2 * h]
@@ -290,7 +290,7 @@ impl Engine {
             state.c[k] = gates[h + k] * state.c[k] + gates[k] * gates[2 * h + k];
         }
         state.h.copy_from_slice(&state.c);
-        explorer_learn::host::tanh_in_place(&mut state.h);
+        explorer_nn::host::tanh_in_place(&mut state.h);
         for k in 0..h {
             state.h[k] *= gates[3 * h + k];
         }
@@ -365,7 +365,7 @@ mod tests {
             init,
             positions: vec![[0.0; 3]; len],
         };
-        let p64 = explorer_learn::gradcheck::widen(&params.values);
+        let p64 = explorer_nn::gradcheck::widen(&params.values);
         let (_, log_pc) = crate::backprop::tests_support::loss64(dims, &p64, &batch, None);
         let mut s = engine.initial_state(&place, &hd, [0.3, 0.6, 0.2], 0.7);
         let (mut g, mut gates, mut probs) = (vec![0.0; 7], vec![0.0; 20], vec![0.0; 8]);

@@ -8,8 +8,8 @@
 //! resumed run sees the same data as an uninterrupted one.
 
 use explorer_learn::common::{derive_seed, stream_rng, streams};
-use explorer_learn::host::HostAdam;
-use explorer_learn::optim::{AdamConfig, clip_host_grad_norm};
+use explorer_nn::host::HostAdam;
+use explorer_nn::optim::{AdamConfig, clip_host_grad_norm};
 use std::path::PathBuf;
 use std::time::Instant;
 

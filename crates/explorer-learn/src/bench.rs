@@ -7,7 +7,7 @@
 //! FLOP accounting (multiply-add = 2 FLOPs, `B` the batch, `M_a`, `M_c` the per-row
 //! multiply-adds of the actor and of one critic; a backward pass costs two forwards; `G_c`
 //! the per-row multiply-adds of a frozen critic's action gradient,
-//! [`crate::host::HostMlp::input_gradient`]: its layers after the first whole, of the first
+//! [`explorer_nn::host::HostMlp::input_gradient`]: its layers after the first whole, of the first
 //! only the action columns):
 //! - SAC: target actor forward (1·M_a) + actor forward/backward (3·M_a); per critic: target
 //!   forward (1), forward/backward (3), frozen forward (1) and action gradient (G_c) in the
@@ -158,7 +158,7 @@ pub fn bench_updates(
     })
 }
 
-/// The rate of the matrix product every learner runs on ([`crate::matmul::gemm`], the kernel
+/// The rate of the matrix product every learner runs on ([`explorer_nn::matmul::gemm`], the kernel
 /// the CPU selects) for a `[m, k] × [k, n]` product, GFLOP/s (best of 3 rounds of `reps`
 /// products, after a warm-up).
 pub fn bench_matmul(m: usize, k: usize, n: usize, reps: usize) -> f64 {
@@ -167,7 +167,7 @@ pub fn bench_matmul(m: usize, k: usize, n: usize, reps: usize) -> f64 {
         |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-1.0..1.0)).collect() };
     let (a, b) = (rand(m * k), rand(k * n));
     let mut c = vec![0.0f32; m * n];
-    let mut product = || crate::host::gemm(m, k, n, &a, false, &b, false, 0.0, &mut c);
+    let mut product = || explorer_nn::host::gemm(m, k, n, &a, false, &b, false, 0.0, &mut c);
     product();
     let mut best: f64 = 0.0;
     for _ in 0..3 {

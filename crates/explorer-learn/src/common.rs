@@ -4,8 +4,8 @@
 //! random-number helpers and the conversion of a replay batch into tensors.
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::replay::{PriorityConfig, ReplayMemory};
+use explorer_nn::tensors::TensorMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

@@ -9,21 +9,21 @@
 //!    `−mean Q(S, μ(S))` with the critic frozen (every `policy_delay` updates);
 //! 3. **soft update** of both targets.
 //!
-//! The networks are host MLPs ([`crate::host`]) with their backward passes written out, the
+//! The networks are host MLPs ([`explorer_nn::host`]) with their backward passes written out, the
 //! actor's gradient through the critic's input (`∂Q/∂A`) included; a test checks both
-//! losses' gradients against central differences ([`crate::gradcheck`]).
+//! losses' gradients against central differences ([`explorer_nn::gradcheck`]).
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
 };
-use crate::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam, tanh};
-use crate::nn::{Activation, Init};
 use crate::noise::{Noise, NoiseConfig};
-use crate::optim::{AdamConfig, clip_host_grad_norm};
 use crate::replay::{Batch, ReplayMemory, td_target};
+use explorer_nn::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam, tanh};
+use explorer_nn::init::{Activation, Init};
+use explorer_nn::optim::{AdamConfig, clip_host_grad_norm};
+use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 
 /// DDPG settings.
@@ -159,7 +159,7 @@ pub(crate) fn weighted_td(q: &[f32], y: &[f32], w: &[f32]) -> (f32, Vec<f32>, Ve
 /// Soft update, Eq. 14: `θ' ← σ θ + (1 − σ) θ'`.
 pub(crate) fn soft_update_host(online: &HostMlp, target: &mut HostMlp, sigma: f64) {
     for (t, o) in target.params_mut().iter_mut().zip(online.params()) {
-        crate::host::soft_update(t, o, sigma);
+        explorer_nn::host::soft_update(t, o, sigma);
     }
 }
 
@@ -445,7 +445,7 @@ impl OffPolicyAgent for Ddpg {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gradcheck::{
+    use explorer_nn::gradcheck::{
         assert_gradients_close, central_differences, concat, mlp_forward, widen, widen1,
     };
     use rand::{Rng, SeedableRng};

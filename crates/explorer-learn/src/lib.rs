@@ -5,17 +5,14 @@
 //! and the evaluation of a frozen policy. [`session::train`] and [`session::load_agent`] are
 //! the one entry point for every algorithm.
 //!
-//! All five learners run on host networks with their backward passes written out ([`host`],
-//! [`gru`]: plain buffers, products by our [`matmul`] kernel with one summation order on
-//! every CPU), each checked in a test against central differences of its loss written out
-//! in `f64` ([`gradcheck`]). The learners see the
+//! All five learners run on the networks of [`explorer_nn`] (host MLPs and a GRU with their
+//! backward passes written out, products by our own matrix kernel with one summation order
+//! on every CPU); each learner's losses are checked in a test against central differences
+//! written out in `f64` ([`explorer_nn::gradcheck`]). The learners see the
 //! game only through [`env::Environment`]; the adapter lives in [`game`], the decision
 //! interval in [`decision`].
 //!
-//! Code map: [`session`] (train / load any algorithm), [`nn`] (activations, initialisers),
-//! [`matmul`] (the matrix product), [`host`] (host MLPs and Adam), [`gru`] (the recurrent
-//! policy's GRU), [`optim`] (shared RMSProp, clipping, scalar Adam), [`dist`] (tanh and
-//! Gaussian heads), [`gradcheck`] (the finite-difference tests of every backward pass), [`replay`] (memory,
+//! Code map: [`session`] (train / load any algorithm), [`replay`] (memory,
 //! bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings, the
 //! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian policy,
 //! GAE, trajectories), [`rollout`] (the on-policy rollout buffer: segments, cuts,
@@ -33,19 +30,12 @@ pub mod checkpoint;
 pub mod common;
 pub mod ddpg;
 pub mod decision;
-pub mod dist;
 pub mod env;
 pub mod eval;
 pub mod game;
-pub mod gradcheck;
-pub mod gru;
-pub mod host;
-pub mod matmul;
-pub mod nn;
 pub mod noise;
 pub mod offpolicy;
 pub mod onpolicy;
-pub mod optim;
 pub mod ppo;
 pub mod preset;
 pub mod replay;
@@ -100,6 +90,15 @@ pub enum LearnError {
         /// Who holds it, as its lock file says (`pid N`), or that it did not say yet.
         holder: String,
     },
+}
+
+impl From<explorer_nn::NnError> for LearnError {
+    fn from(e: explorer_nn::NnError) -> Self {
+        match e {
+            explorer_nn::NnError::Io { path, cause } => LearnError::Io { path, cause },
+            explorer_nn::NnError::Tensors(message) => LearnError::Checkpoint(message),
+        }
+    }
 }
 
 impl LearnError {

@@ -4,11 +4,11 @@
 //! `gradient_steps` updates on minibatches drawn from it (§4.2, "Memory replay").
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::{OffPolicyAgent, OffPolicyConfig, UpdateStats, derive_seed};
 use crate::env::Environment;
 use crate::replay::{MemoryState, ReplayMemory};
 use crate::trainer::{Finished, Learner, Run, episode_report};
+use explorer_nn::tensors::TensorMap;
 use std::ops::Range;
 
 /// A replay learner with its environment and memory.

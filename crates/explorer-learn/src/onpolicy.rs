@@ -10,7 +10,7 @@
 use crate::LearnError;
 use crate::common::{derive_seed, stream_rng, streams, validate_actor_critic};
 use crate::env::EpisodeSummary;
-use crate::nn::{Activation, Init};
+use explorer_nn::init::{Activation, Init};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 

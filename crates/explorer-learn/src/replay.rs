@@ -6,7 +6,7 @@
 //! not bootstrap (see [`td_target`]).
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
+use explorer_nn::tensors::TensorMap;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 

@@ -16,9 +16,9 @@
 //! [`gae`]: crate::onpolicy::gae
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::env::EpisodeSummary;
 use crate::onpolicy::Trajectory;
+use explorer_nn::tensors::TensorMap;
 
 /// The segments of N environments since the last update: each environment's open segment
 /// (the steps of its current episode so far) and the closed ones, in the order they closed.

@@ -11,23 +11,23 @@
 //! 4. **temperature loss** — `−δ · mean(log π + H̄)`, target entropy `H̄ = −|𝒜|` (auto mode);
 //! 5. **soft update** of both target critics.
 //!
-//! The networks are host MLPs ([`crate::host`]) with their backward passes written out:
+//! The networks are host MLPs ([`explorer_nn::host`]) with their backward passes written out:
 //! the critics' regression, and the policy's reparameterised gradient through the tanh
-//! squashing, the bounded log-std and the critics' input ([`crate::dist::tanh_gaussian_sample`]).
-//! A test checks both losses' gradients against central differences ([`crate::gradcheck`]).
+//! squashing, the bounded log-std and the critics' input ([`explorer_nn::dist::tanh_gaussian_sample`]).
+//! A test checks both losses' gradients against central differences ([`explorer_nn::gradcheck`]).
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
 };
 use crate::ddpg::{adam_step, concat_rows, soft_update_host, weighted_td};
-use crate::dist::{LOG_STD_MAX, LOG_STD_MIN, tanh_gaussian_sample};
-use crate::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam};
-use crate::nn::{Activation, Init};
-use crate::optim::{AdamConfig, ScalarAdam};
 use crate::replay::{Batch, ReplayMemory, td_target};
+use explorer_nn::dist::{LOG_STD_MAX, LOG_STD_MIN, tanh_gaussian_sample};
+use explorer_nn::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam};
+use explorer_nn::init::{Activation, Init};
+use explorer_nn::optim::{AdamConfig, ScalarAdam};
+use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -478,7 +478,7 @@ impl OffPolicyAgent for Sac {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gradcheck::{
+    use explorer_nn::gradcheck::{
         assert_gradients_close, central_differences, concat, mlp_forward, widen, widen1,
     };
     use rand::{Rng, SeedableRng};

@@ -17,7 +17,6 @@
 //! The networks, their backward passes and the helpers are DDPG's ([`crate::ddpg`]).
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
@@ -26,11 +25,12 @@ use crate::ddpg::{
     Scratch, actor_gradient_through, adam_step, concat_rows, soft_update_host, tanh_policy_action,
     weighted_td,
 };
-use crate::host::{HostAdam, HostMlp, load_with_adam, save_with_adam, tanh};
-use crate::nn::{Activation, Init};
 use crate::noise::{Noise, NoiseConfig};
-use crate::optim::AdamConfig;
 use crate::replay::{Batch, ReplayMemory, td_target};
+use explorer_nn::host::{HostAdam, HostMlp, load_with_adam, save_with_adam, tanh};
+use explorer_nn::init::{Activation, Init};
+use explorer_nn::optim::AdamConfig;
+use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 

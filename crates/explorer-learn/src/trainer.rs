@@ -16,10 +16,10 @@
 //! whole episodes ([`crate::ppo`]) and A3C's workers ([`crate::a3c`]).
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::UpdateStats;
 use crate::env::{EpisodeSummary, StepResult};
 use crate::run_folder::{EpisodeRow, RunLog, in_checkpoint};
+use explorer_nn::tensors::TensorMap;
 use std::collections::BTreeMap;
 use std::ops::Range;
 use std::path::PathBuf;

@@ -5,7 +5,7 @@
 //!
 //! `EXPLORER_BLESS=1 cargo test --release --test NAME` rewrites the records (only for a
 //! change of behaviour that is meant, said in the commit). Every product runs in one
-//! summation order whatever kernel the CPU selects (`explorer_learn::matmul`), so one
+//! summation order whatever kernel the CPU selects (`explorer_nn::matmul`), so one
 //! record, `tests/golden/{name}.txt`, holds on every machine, and a missing record fails.
 
 #![allow(dead_code)]

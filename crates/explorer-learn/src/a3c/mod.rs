@@ -15,8 +15,8 @@
 //! 6. **global update** — under one lock, shared RMSProp steps the global networks with the
 //!    local gradients, and the worker copies the result back (step 1).
 //!
-//! The networks are host MLPs ([`crate::host`]) with the gradients of Eqs. 20–21 written
-//! out; a test checks them against central differences ([`crate::gradcheck`]).
+//! The networks are host MLPs ([`explorer_nn::host`]) with the gradients of Eqs. 20–21 written
+//! out; a test checks them against central differences ([`explorer_nn::gradcheck`]).
 //!
 //! Reproducibility: with one worker a run is deterministic and a resumed run equals an
 //! uninterrupted one. With W > 1, which episode a worker plays and the order in which
@@ -26,14 +26,14 @@
 //! checkpoints are consistent (they are taken when no episode is in flight).
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::{Agent, UpdateStats, derive_seed};
 use crate::env::Environment;
-use crate::host::{HostMlp, Tape};
-use crate::nn::Activation;
 use crate::onpolicy::{OnPolicyConfig, clip_action, episode_rng, gae, sample_action};
-use crate::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm};
 use crate::trainer::{Finished, episode_report};
+use explorer_nn::host::{HostMlp, Tape};
+use explorer_nn::init::Activation;
+use explorer_nn::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm};
+use explorer_nn::tensors::TensorMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::sync::Mutex;
@@ -403,7 +403,7 @@ impl<'a> Local<'a> {
     /// The entropy of the worker's Gaussian policy, nats.
     fn entropy(&self) -> f64 {
         let log_std: Vec<f64> = self.log_std.iter().map(|&s| f64::from(s)).collect();
-        crate::dist::diagonal_gaussian_entropy(&log_std)
+        explorer_nn::dist::diagonal_gaussian_entropy(&log_std)
     }
 
     fn set(&mut self, mut actor: Vec<Vec<f32>>, critic: Vec<Vec<f32>>) {
@@ -553,7 +553,7 @@ impl<'a> Local<'a> {
             }
             sum += logp * a;
         }
-        let entropy = crate::dist::diagonal_gaussian_entropy(&log_std);
+        let entropy = explorer_nn::dist::diagonal_gaussian_entropy(&log_std);
         let loss = -sum / n as f64 - c_h * entropy;
         let mut grads = self.mean.zero_grads();
         self.mean
@@ -583,7 +583,7 @@ impl<'a> Local<'a> {
     }
 }
 
-use crate::dist::HALF_LN_2PI;
+use explorer_nn::dist::HALF_LN_2PI;
 
 mod train;
 pub use train::A3cRun;
@@ -591,7 +591,7 @@ pub use train::A3cRun;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::gradcheck::{
+    use explorer_nn::gradcheck::{
         assert_gradients_close, central_differences, gaussian_log_density, mlp_forward, widen,
         widen1,
     };

@@ -4,10 +4,10 @@
 
 use super::{A3c, A3cConfig, Local};
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::Agent;
 use crate::env::Environment;
 use crate::trainer::{Finished, Learner, Run, with_threads};
+use explorer_nn::tensors::TensorMap;
 use std::ops::Range;
 use std::sync::mpsc;
 use std::sync::{Condvar, Mutex};

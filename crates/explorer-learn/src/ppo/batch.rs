@@ -4,8 +4,8 @@
 //! episodes that gives `V_old`, `π_old` and the recurrent states the minibatches start from.
 
 use super::PpoConfig;
-use crate::gru::{RecurrentMlp, RecurrentTape};
 use crate::onpolicy::Trajectory;
+use explorer_nn::gru::{RecurrentMlp, RecurrentTape};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 

@@ -43,17 +43,17 @@ pub use rollouts::PpoRolloutRun;
 pub use train::{PpoRun, bench};
 
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::{Agent, ObsNorm, UpdateStats, rng_from_json, rng_to_json};
-use crate::dist::gaussian_log_density;
-use crate::gru::{RecurrentMlp, RecurrentTape};
-use crate::host::{HostAdam, take_shaped};
-use crate::nn::Activation;
 use crate::onpolicy::{OnPolicyConfig, Trajectory, clip_action, gae, sample_action};
-use crate::optim::{AdamConfig, clip_host_grad_norm, clip_joint_grad_norm};
 use batch::{
     Chunk, ChunkBatch, EpisodePass, chunk_states, chunks, episode_pass, episode_rows, minibatches,
 };
+use explorer_nn::dist::gaussian_log_density;
+use explorer_nn::gru::{RecurrentMlp, RecurrentTape};
+use explorer_nn::host::{HostAdam, take_shaped};
+use explorer_nn::init::Activation;
+use explorer_nn::optim::{AdamConfig, clip_host_grad_norm, clip_joint_grad_norm};
+use explorer_nn::tensors::TensorMap;
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -490,7 +490,7 @@ pub fn adapt_beta(beta: f64, kl: f64, target: f64) -> f64 {
 
 /// A PPO learner (either objective). Its networks are host networks ([`RecurrentMlp`]: an
 /// MLP, optionally on the state of a GRU); the update writes out the gradients of Eq. 18/19
-/// and of the value loss (modules [`crate::host`], [`crate::gru`]).
+/// and of the value loss (modules [`explorer_nn::host`], [`explorer_nn::gru`]).
 pub struct Ppo {
     cfg: PpoConfig,
     objective: Objective,
@@ -1022,7 +1022,7 @@ impl Actor {
             surrogate_sum += s;
         }
         let c_h = entropy_coef;
-        let entropy = crate::dist::diagonal_gaussian_entropy(&log_std);
+        let entropy = explorer_nn::dist::diagonal_gaussian_entropy(&log_std);
         PolicyRows {
             d_mean,
             d_log_std: d_log_std.iter().map(|d| (d - c_h) as f32).collect(),
@@ -1270,7 +1270,7 @@ mod tests {
         let adv = vec![1.0; m];
         let want_kl = ratios.iter().map(|r| (r - 1.0) - r.ln()).sum::<f64>() / m as f64;
         let std64: Vec<f64> = log_std.iter().map(|&s| f64::from(s)).collect();
-        let want_entropy = crate::dist::diagonal_gaussian_entropy(&std64);
+        let want_entropy = explorer_nn::dist::diagonal_gaussian_entropy(&std64);
         for (objective, want_clipped) in [
             (Objective::Clip { epsilon: 0.2 }, 2.0 / 5.0),
             (Objective::Kl(KlPenalty::Fixed { beta: 0.5 }), 0.0),
@@ -1284,7 +1284,7 @@ mod tests {
             assert!((s.entropy - want_entropy).abs() < 1e-12, "{s:?}");
         }
     }
-    use crate::gradcheck::{assert_gradients_close, central_differences, mlp_forward, widen};
+    use explorer_nn::gradcheck::{assert_gradients_close, central_differences, mlp_forward, widen};
     use rand::{Rng, SeedableRng};
 
     /// The host gradients of the policy loss (written out in `Ppo::policy_loss`) equal
@@ -1344,7 +1344,7 @@ mod tests {
                 &old_logp,
                 &adv,
             );
-            let mut tape = crate::host::Tape::default();
+            let mut tape = explorer_nn::host::Tape::default();
             mlp.forward(&x, m, &mut tape);
             let mut host = mlp.zero_grads();
             mlp.backward(&mut tape, &rows.d_mean, &mut host);
@@ -1352,12 +1352,12 @@ mod tests {
 
             // The loss in f64: the mean network's parameters, then log σ.
             let (x64, a64) = (
-                crate::gradcheck::widen1(&x),
-                crate::gradcheck::widen1(&actions),
+                explorer_nn::gradcheck::widen1(&x),
+                explorer_nn::gradcheck::widen1(&actions),
             );
             let (om, os) = (
-                crate::gradcheck::widen1(&old_mean),
-                crate::gradcheck::widen1(&old_log_std),
+                explorer_nn::gradcheck::widen1(&old_mean),
+                explorer_nn::gradcheck::widen1(&old_log_std),
             );
             let layers = mlp.sizes().len() - 1;
             let loss = |p: &[Vec<f64>]| {
@@ -1366,7 +1366,7 @@ mod tests {
                 let mut surrogate = 0.0;
                 for i in 0..m {
                     let row = i * ad..(i + 1) * ad;
-                    let logp = crate::gradcheck::gaussian_log_density(
+                    let logp = explorer_nn::gradcheck::gaussian_log_density(
                         &mu[row.clone()],
                         ls,
                         &a64[row.clone()],
@@ -1396,7 +1396,7 @@ mod tests {
                 -surrogate / m as f64 - 0.05 * entropy
             };
             let mut params = widen(mlp.params());
-            params.push(crate::gradcheck::widen1(&ppo.actor.log_std));
+            params.push(explorer_nn::gradcheck::widen1(&ppo.actor.log_std));
             let want_loss = loss(&params);
             assert!(
                 (rows.stats.loss - want_loss).abs() < 1e-5 * (1.0 + want_loss.abs()),

@@ -18,12 +18,12 @@
 
 use super::{Objective, Ppo, PpoConfig};
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::{Agent, UpdateStats, derive_seed, rng_from_json, rng_to_json};
 use crate::env::{Environment, EpisodeSummary};
 use crate::onpolicy::{ReturnNorm, clip_action, episode_rng, sample_action};
 use crate::rollout::RolloutBuffer;
 use crate::trainer::{Finished, Learner, Run, episode_report};
+use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 use std::ops::Range;

@@ -4,12 +4,12 @@
 
 use super::{Objective, Ppo, PpoConfig};
 use crate::LearnError;
-use crate::checkpoint::TensorMap;
 use crate::common::{Agent, derive_seed};
 use crate::env::Environment;
 use crate::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
 use crate::rollout::{load_segments, save_segments};
 use crate::trainer::{Finished, Learner, Run, episode_report};
+use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use std::ops::Range;
 

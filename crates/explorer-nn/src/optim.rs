@@ -1,10 +1,11 @@
-//! Optimisation pieces shared by all learners: Adam over a network's parameter list, a scalar
-//! Adam (for SAC's temperature), RMSProp with statistics shared by A3C's workers,
-//! gradient-norm clipping, and the soft target update (Eq. 14).
+//! Optimisation pieces shared by all learners: Adam's settings (its parameter-list form is
+//! [`crate::host::HostAdam`]), a scalar Adam (for SAC's temperature), RMSProp with statistics
+//! shared by A3C's workers, and gradient-norm clipping (the soft target update of Eq. 14 is
+//! [`crate::host::soft_update`]).
 //!
 //! Adam follows Kingma & Ba (2015) in PyTorch's form: `m ← β₁m + (1−β₁)g`,
 //! `v ← β₂v + (1−β₂)g²`, `θ ← θ − lr · m̂ / (√v̂ + ε)` with the bias corrections
-//! `m̂ = m/(1−β₁ᵗ)`, `v̂ = v/(1−β₂ᵗ)`. Its moments are plain tensors kept in parameter order,
+//! `m̂ = m/(1−β₁ᵗ)`, `v̂ = v/(1−β₂ᵗ)`. Its moments are plain buffers kept in parameter order,
 //! so a checkpoint stores and restores them exactly.
 
 /// Adam hyper-parameters.
@@ -168,7 +169,7 @@ impl ScalarAdam {
 mod tests {
     use super::*;
     use crate::host::{HostAdam, HostMlp};
-    use crate::nn::Activation;
+    use crate::init::Activation;
 
     fn net(values: [f32; 2]) -> HostMlp {
         // A single 1→1 layer: y = w x + b.
@@ -183,10 +184,14 @@ mod tests {
     fn soft_update_arithmetic() {
         let online = net([1.0, -2.0]);
         let mut target = net([3.0, 4.0]);
-        crate::ddpg::soft_update_host(&online, &mut target, 0.25);
+        for (t, o) in target.params_mut().iter_mut().zip(online.params()) {
+            crate::host::soft_update(t, o, 0.25);
+        }
         // 0.25·1 + 0.75·3 = 2.5; 0.25·(−2) + 0.75·4 = 2.5.
         assert_eq!(target.params(), [vec![2.5], vec![2.5]]);
-        crate::ddpg::soft_update_host(&online, &mut target, 1.0);
+        for (t, o) in target.params_mut().iter_mut().zip(online.params()) {
+            crate::host::soft_update(t, o, 1.0);
+        }
         assert_eq!(target.params(), online.params());
     }
 

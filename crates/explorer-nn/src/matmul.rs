@@ -751,10 +751,9 @@ mod tests {
                     for kernel in Kernel::available() {
                         for threads in [1, 2] {
                             let mut got = c0.clone();
-                            crate::trainer::with_threads(threads, || {
+                            crate::with_threads(threads, || {
                                 gemm_with(kernel, m, k, n, &a, a_t, &b, b_t, beta, &mut got)
-                            })
-                            .unwrap();
+                            });
                             assert!(
                                 got.iter()
                                     .zip(&want)

@@ -1,6 +1,6 @@
-//! `cargo bench -p explorer-learn --bench gemm`: the matrix kernel of the host networks
+//! `cargo bench -p explorer-nn --bench gemm`: the matrix kernel of the host networks
 //! (docs/PERFORMANCE.md, "The matrix kernel"), on the products the learners run:
-//! [`explorer_learn::matmul::gemm`] (ours, one summation order on every CPU; the kernel
+//! [`explorer_nn::matmul::gemm`] (ours, one summation order on every CPU; the kernel
 //! the CPU selects) on one thread and on two (it splits products of `PARALLEL_MACS` and
 //! more), against the kernels it replaced on one thread: the `gemm` crate (AVX-512 or AVX2
 //! kernels chosen by CPU, its blocking by cache size) and `matrixmultiply`'s `sgemm`, best
@@ -144,7 +144,7 @@ fn main() {
     println!(
         "| product | m × k × n | operands | ours ({}), 1 thread | ours, 2 threads \
          | `gemm` crate, 1 thread | matrixmultiply, 1 thread | ours / `gemm` |",
-        explorer_learn::matmul::selected().name()
+        explorer_nn::matmul::selected().name()
     );
     println!("|---|---|---|---:|---:|---:|---:|---:|");
     let (one, two) = (pool(1), pool(2));
@@ -164,7 +164,7 @@ fn main() {
         let gemm_on = |pool: &rayon::ThreadPool, c: &mut [f32], calls: usize| {
             pool.install(|| {
                 for _ in 0..calls {
-                    explorer_learn::matmul::gemm(m, k, n, &a, a_t, &b, b_t, 0.0, c);
+                    explorer_nn::matmul::gemm(m, k, n, &a, a_t, &b, b_t, 0.0, c);
                 }
             })
         };

@@ -1,4 +1,4 @@
-//! Networks on the host: the multilayer perceptron of [`crate::nn`] as plain `f32` buffers
+//! Networks on the host: the multilayer perceptron of [`crate::init`] as plain `f32` buffers
 //! with an explicit forward and backward pass, and Adam over such buffers.
 //!
 //! The on-policy learners update 64-wide networks on minibatches of 64 rows thousands of
@@ -14,10 +14,10 @@
 //!
 //! The layout: weights `[in, out]` row-major, biases `[1, out]`, names `l0.w`, `l0.b`, ….
 
-use crate::LearnError;
-use crate::checkpoint::TensorMap;
-use crate::nn::{Activation, Init, init_host};
+use crate::NnError;
+use crate::init::{Activation, Init, init_host};
 use crate::optim::AdamConfig;
+use crate::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -369,7 +369,7 @@ impl HostMlp {
         }
     }
 
-    /// Stores the parameters as `{name}.{param}` (shapes as `crate::checkpoint::save_net`).
+    /// Stores the parameters as `{name}.{param}` (`{name}.l0.w`, `{name}.l0.b`, …).
     pub fn save(&self, t: &mut TensorMap, name: &str) {
         for ((p, [r, c]), data) in self
             .param_names()
@@ -382,7 +382,7 @@ impl HostMlp {
     }
 
     /// Loads the parameters saved by [`HostMlp::save`] under `name`, checking every shape.
-    pub fn load(&mut self, t: &mut TensorMap, name: &str) -> Result<(), LearnError> {
+    pub fn load(&mut self, t: &mut TensorMap, name: &str) -> Result<(), NnError> {
         let shapes = Self::shapes_of(&self.sizes);
         for (i, p) in self.param_names().iter().enumerate() {
             self.params[i] = take_shaped(t, &format!("{name}.{p}"), &shapes[i])?;
@@ -411,7 +411,7 @@ pub fn load_with_adam(
     net: &mut HostMlp,
     lr: f64,
     steps: u64,
-) -> Result<HostAdam, LearnError> {
+) -> Result<HostAdam, NnError> {
     net.load(t, name)?;
     let shapes = HostMlp::shapes_of(net.sizes());
     HostAdam::load(
@@ -426,15 +426,12 @@ pub fn load_with_adam(
 
 /// Removes tensor `name` from `t`, with an error naming it and both shapes when its shape is
 /// not `[rows, cols]` ([`TensorMap::take_shaped`]).
-pub fn take_shaped(
-    t: &mut TensorMap,
-    name: &str,
-    shape: &[usize; 2],
-) -> Result<Vec<f32>, LearnError> {
+pub fn take_shaped(t: &mut TensorMap, name: &str, shape: &[usize; 2]) -> Result<Vec<f32>, NnError> {
     t.take_shaped(name, shape)
 }
 
-/// Adam over host parameter buffers: the same update as `crate::optim::Adam`, in `f32`.
+/// Adam over host parameter buffers, in `f32` (Kingma & Ba 2015 in PyTorch's form; see
+/// [`crate::optim`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct HostAdam {
     /// Hyper-parameters.
@@ -516,20 +513,20 @@ impl HostAdam {
         t: u64,
         m: Vec<Vec<f32>>,
         v: Vec<Vec<f32>>,
-    ) -> Result<Self, LearnError> {
+    ) -> Result<Self, NnError> {
         let fits = |x: &[Vec<f32>]| {
             x.len() == params.len() && x.iter().zip(params).all(|(a, p)| a.len() == p.len())
         };
         if !fits(&m) || !fits(&v) {
-            return Err(LearnError::Checkpoint(
+            return Err(NnError::Tensors(
                 "Adam moments do not match the parameters' shapes".into(),
             ));
         }
         Ok(Self { config, t, m, v })
     }
 
-    /// Stores the moments as `{name}.{param}.adam_m` / `.adam_v` (`crate::checkpoint::save_net`'s
-    /// names) for parameters `names` of shapes `shapes`.
+    /// Stores the moments as `{name}.{param}.adam_m` / `.adam_v` for parameters `names` of
+    /// shapes `shapes`.
     pub fn save(&self, t: &mut TensorMap, name: &str, names: &[String], shapes: &[[usize; 2]]) {
         for (((p, s), m), v) in names.iter().zip(shapes).zip(&self.m).zip(&self.v) {
             t.insert(format!("{name}.{p}.adam_m"), s.to_vec(), m.clone());
@@ -545,7 +542,7 @@ impl HostAdam {
         name: &str,
         names: &[String],
         shapes: &[[usize; 2]],
-    ) -> Result<Self, LearnError> {
+    ) -> Result<Self, NnError> {
         let mut m = Vec::with_capacity(names.len());
         let mut v = Vec::with_capacity(names.len());
         for (p, s) in names.iter().zip(shapes) {
@@ -721,12 +718,11 @@ mod tests {
             let a: Vec<f32> = (0..m * k).map(|_| rng.random_range(-1.0..1.0)).collect();
             let b: Vec<f32> = (0..k * n).map(|_| rng.random_range(-1.0..1.0)).collect();
             let product = |threads: usize| {
-                crate::trainer::with_threads(threads, || {
+                crate::with_threads(threads, || {
                     let mut c = vec![0.5f32; m * n];
                     gemm(m, k, n, &a, a_t, &b, b_t, 1.0, &mut c);
                     c
                 })
-                .unwrap()
             };
             let (one, two) = (product(1), product(2));
             assert!(

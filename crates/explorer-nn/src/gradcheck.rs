@@ -8,7 +8,7 @@
 //! about `10⁻¹⁰` — far below the `f32` rounding of the gradient being checked, and far below
 //! any mistake in a chain rule. A new learner checks its losses the same way.
 
-use crate::nn::Activation;
+use crate::init::Activation;
 
 /// `f32` parameters widened to `f64`, in the same order and shapes.
 pub fn widen(params: &[Vec<f32>]) -> Vec<Vec<f64>> {

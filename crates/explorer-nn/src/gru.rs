@@ -12,10 +12,10 @@
 //! Padding after a sequence's end is harmless: it comes after every valid step, so it cannot
 //! change them, and a zero gradient there contributes nothing.
 
-use crate::LearnError;
-use crate::checkpoint::TensorMap;
+use crate::NnError;
 use crate::host::{HostMlp, Tape, gemm, take_shaped};
-use crate::nn::{Activation, Init};
+use crate::init::{Activation, Init};
+use crate::tensors::TensorMap;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -300,7 +300,7 @@ impl HostGru {
     }
 
     /// Loads parameters saved by [`HostGru::save`], checking every shape.
-    pub fn load(&mut self, t: &mut TensorMap, name: &str) -> Result<(), LearnError> {
+    pub fn load(&mut self, t: &mut TensorMap, name: &str) -> Result<(), NnError> {
         let shapes = self.shapes();
         for (i, p) in self.param_names().iter().enumerate() {
             self.params[i] = take_shaped(t, &format!("{name}.{p}"), &shapes[i])?;
@@ -468,7 +468,7 @@ impl RecurrentMlp {
     }
 
     /// Loads parameters saved by [`RecurrentMlp::save`], checking every shape.
-    pub fn load(&mut self, t: &mut TensorMap, name: &str) -> Result<(), LearnError> {
+    pub fn load(&mut self, t: &mut TensorMap, name: &str) -> Result<(), NnError> {
         self.mlp.load(t, name)?;
         if let Some(gru) = &mut self.gru {
             gru.load(t, name)?;
@@ -482,10 +482,42 @@ mod tests {
     use super::*;
     use rand::SeedableRng;
 
-    /// `L = Σ c ⊙ h_t` over all steps; every gradient against central finite differences in
-    /// f64 arithmetic of the same f32 forward pass.
+    use crate::gradcheck::{
+        assert_gradients_close, central_differences, concat, mlp_forward, widen, widen1,
+    };
+
+    /// The GRU of the module docs in `f64`, from the definitions: the outputs `h_1 … h_T`
+    /// (time-major) of `x` from `h0`, with parameters `wx, bx, wh, bh`.
+    fn gru64(p: &[Vec<f64>], x: &[f64], h0: &[f64], steps: usize, batch: usize) -> Vec<f64> {
+        let hd = h0.len() / batch;
+        let input = x.len() / (steps * batch);
+        let sigmoid = |v: f64| 1.0 / (1.0 + (-v).exp());
+        let mut h = h0.to_vec();
+        let mut out = Vec::with_capacity(steps * batch * hd);
+        for t in 0..steps {
+            let xt = &x[t * batch * input..(t + 1) * batch * input];
+            let gx = crate::gradcheck::affine(xt, batch, &p[0], &p[1]);
+            let gh = crate::gradcheck::affine(&h, batch, &p[2], &p[3]);
+            let mut next = vec![0.0; batch * hd];
+            for b in 0..batch {
+                for j in 0..hd {
+                    let at = |v: &[f64], gate: usize| v[b * 3 * hd + gate * hd + j];
+                    let r = sigmoid(at(&gx, 0) + at(&gh, 0));
+                    let z = sigmoid(at(&gx, 1) + at(&gh, 1));
+                    let n = (at(&gx, 2) + r * at(&gh, 2)).tanh();
+                    next[b * hd + j] = (1.0 - z) * n + z * h[b * hd + j];
+                }
+            }
+            out.extend_from_slice(&next);
+            h = next;
+        }
+        out
+    }
+
+    /// `L = Σ c ⊙ h_t` over all steps; every gradient (parameters and inputs) against central
+    /// differences of the `f64` GRU.
     #[test]
-    fn bptt_gradients_match_finite_differences() {
+    fn bptt_gradients_match_central_differences() {
         let (input, hidden, steps, batch) = (3, 4, 5, 2);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let gru = HostGru::new(input, hidden, &mut rng);
@@ -498,50 +530,26 @@ mod tests {
         let c: Vec<f32> = (0..steps * batch * hidden)
             .map(|_| rng.random_range(-1.0..1.0))
             .collect();
-        let loss = |g: &HostGru, x: &[f32]| -> f64 {
-            let mut tape = GruTape::default();
-            g.forward(x, &h0, steps, batch, &mut tape);
-            tape.outputs(hidden)
-                .iter()
-                .zip(&c)
-                .map(|(a, b)| f64::from(a * b))
-                .sum()
+        let (x64, h64, c64) = (widen1(&x), widen1(&h0), widen1(&c));
+        let loss = |p: &[Vec<f64>], x: &[f64]| -> f64 {
+            let h = gru64(p, x, &h64, steps, batch);
+            h.iter().zip(&c64).map(|(a, b)| a * b).sum()
         };
         let mut tape = GruTape::default();
         gru.forward(&x, &h0, steps, batch, &mut tape);
         let mut grads = gru.zero_grads();
         let dx = gru.backward(&tape, &c, &mut grads);
-        let eps = 1e-2f32;
-        for (p, grad) in grads.iter().enumerate() {
-            for (i, &g) in grad.iter().enumerate() {
-                let mut plus = gru.clone();
-                plus.params[p][i] += eps;
-                let mut minus = gru.clone();
-                minus.params[p][i] -= eps;
-                let fd = (loss(&plus, &x) - loss(&minus, &x)) / (2.0 * f64::from(eps));
-                assert!(
-                    (fd - f64::from(g)).abs() < 2e-3 * (1.0 + fd.abs()),
-                    "param {p}[{i}]: {fd} vs {g}"
-                );
-            }
-        }
-        for (i, &d) in dx.iter().enumerate() {
-            let mut xp = x.clone();
-            xp[i] += eps;
-            let mut xm = x.clone();
-            xm[i] -= eps;
-            let fd = (loss(&gru, &xp) - loss(&gru, &xm)) / (2.0 * f64::from(eps));
-            assert!(
-                (fd - f64::from(d)).abs() < 2e-3 * (1.0 + fd.abs()),
-                "x[{i}]: {fd} vs {d}"
-            );
-        }
+        let p64 = widen(gru.params());
+        let fd = central_differences(&p64, 1e-6, |p| loss(p, &x64));
+        assert_gradients_close(&grads, &fd, 1e-4, "gru");
+        let fd_x = central_differences(std::slice::from_ref(&x64), 1e-6, |q| loss(&p64, &q[0]));
+        assert_gradients_close(&[dx], &fd_x, 1e-4, "gru input");
     }
 
     /// The recurrent MLP's gradients (through the MLP, into the GRU state, through time)
-    /// against finite differences.
+    /// against central differences of the same network in `f64`.
     #[test]
-    fn recurrent_mlp_gradients_match_finite_differences() {
+    fn recurrent_mlp_gradients_match_central_differences() {
         let (od, steps, batch) = (3, 4, 2);
         let mut rng = ChaCha8Rng::seed_from_u64(6);
         let net = RecurrentMlp::new(
@@ -562,32 +570,29 @@ mod tests {
         let c: Vec<f32> = (0..steps * batch * 2)
             .map(|_| rng.random_range(-1.0..1.0))
             .collect();
-        let loss = |n: &RecurrentMlp| -> f64 {
-            let mut tape = RecurrentTape::default();
-            let y = n.forward(&x, &h0, steps, batch, &mut tape);
-            y.iter().zip(&c).map(|(a, b)| f64::from(a * b)).sum()
+        let (x64, h64, c64) = (widen1(&x), widen1(&h0), widen1(&c));
+        let mlp = &net.mlp;
+        let layers = mlp.sizes().len() - 1;
+        let loss = |p: &[Vec<f64>]| -> f64 {
+            let h = gru64(&p[2 * layers..], &x64, &h64, steps, batch);
+            let input = concat(&x64, od, &h, 4);
+            let y = mlp_forward(
+                mlp.sizes(),
+                mlp.activation(),
+                &p[..2 * layers],
+                &input,
+                steps * batch,
+            );
+            y.iter().zip(&c64).map(|(a, b)| a * b).sum()
         };
         let mut tape = RecurrentTape::default();
         net.forward(&x, &h0, steps, batch, &mut tape);
         let mut grads = net.zero_grads();
         net.backward(&mut tape, &c, &mut grads);
-        let eps = 1e-2f32;
-        for (p, grad) in grads.iter().enumerate() {
-            for (i, &g) in grad.iter().enumerate() {
-                let bump = |d: f32| {
-                    let mut n = net.clone();
-                    let mut params = n.params_mut();
-                    params[p][i] += d;
-                    drop(params);
-                    loss(&n)
-                };
-                let fd = (bump(eps) - bump(-eps)) / (2.0 * f64::from(eps));
-                assert!(
-                    (fd - f64::from(g)).abs() < 2e-3 * (1.0 + fd.abs()),
-                    "param {p}[{i}]: {fd} vs {g}"
-                );
-            }
-        }
+        let mut p64 = widen(mlp.params());
+        p64.extend(widen(net.gru.as_ref().unwrap().params()));
+        let fd = central_differences(&p64, 1e-6, loss);
+        assert_gradients_close(&grads, &fd, 1e-4, "recurrent mlp");
     }
 
     /// Stepping one row at a time gives the forward pass over the whole sequence.

@@ -3,7 +3,7 @@
 //!
 //! A network is a list of `(weight, bias)` pairs of plain `f32` buffers ([`crate::host`]).
 //! Keeping the parameters explicit makes the optimiser state (see [`crate::optim`]), the soft
-//! target update (Eq. 14) and the checkpoints (see [`crate::checkpoint`]) simple, ordered and
+//! target update (Eq. 14) and the files (see [`crate::tensors`]) simple, ordered and
 //! bit-reproducible: every parameter has a stable name (`l0.w`, `l0.b`, …), and the
 //! initialisation draws from our own seeded generator.
 
