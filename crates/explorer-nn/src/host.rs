@@ -49,34 +49,46 @@ pub fn tanh(x: f32) -> f32 {
 }
 
 /// Defines `fn NAME(args)` that calls `BODY(args)` (an `#[inline(always)]` function of plain
-/// arithmetic loops) from a copy of it compiled for AVX-512F when the CPU has it, else as
-/// the baseline x86-64 build compiles it (SSE2, 4 lanes of `f32`). The build targets baseline
-/// x86-64 so that its binaries and wheels run on any such CPU; the copy gives the same bits,
-/// each lane doing the scalar code's operations (no fused multiply-adds are formed, and
-/// division and square root are correctly rounded at any width).
-macro_rules! with_avx512 {
+/// arithmetic loops) from a copy of it compiled for AVX-512F when the CPU has it, else for
+/// AVX2 (8 lanes of `f32`), else as the baseline x86-64 build compiles it (SSE2, 4 lanes).
+/// The build targets baseline x86-64 so that its binaries and wheels run on any such CPU;
+/// every copy gives the same bits, each lane doing the scalar code's operations (no fused
+/// multiply-adds are formed — FMA is not enabled for these copies, and Rust never contracts
+/// `a * b + c` on its own — and division and square root are correctly rounded at any width).
+macro_rules! with_simd {
     ($(#[$meta:meta])* $vis:vis fn $name:ident = $body:ident($($arg:ident: $ty:ty),* $(,)?)) => {
         $(#[$meta])*
         $vis fn $name($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                #[target_feature(enable = "avx512f")]
-                unsafe fn wide($($arg: $ty),*) {
-                    $body($($arg),*)
+            {
+                if std::arch::is_x86_feature_detected!("avx512f") {
+                    #[target_feature(enable = "avx512f")]
+                    unsafe fn wide($($arg: $ty),*) {
+                        $body($($arg),*)
+                    }
+                    // SAFETY: the CPU has AVX-512F, checked just above.
+                    unsafe { wide($($arg),*) };
+                    return;
                 }
-                // SAFETY: the CPU has AVX-512F, checked just above.
-                unsafe { wide($($arg),*) };
-                return;
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    #[target_feature(enable = "avx2")]
+                    unsafe fn avx2($($arg: $ty),*) {
+                        $body($($arg),*)
+                    }
+                    // SAFETY: the CPU has AVX2, checked just above.
+                    unsafe { avx2($($arg),*) };
+                    return;
+                }
             }
             $body($($arg),*)
         }
     };
 }
-pub(crate) use with_avx512;
+pub(crate) use with_simd;
 
-with_avx512! {
-    /// [`tanh`] of every element of `h`, in place, 16 lanes wide on CPUs with AVX-512
-    /// (`with_avx512`; the same bits as the scalar function).
+with_simd! {
+    /// [`tanh`] of every element of `h`, in place, 16 lanes wide on CPUs with AVX-512 and 8
+    /// with AVX2 (`with_simd`; the same bits as the scalar function).
     pub fn tanh_in_place = tanh_each(h: &mut [f32])
 }
 

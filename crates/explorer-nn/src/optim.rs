@@ -76,9 +76,9 @@ impl RmsProp {
     }
 }
 
-crate::host::with_avx512! {
-    /// [`rmsprop_update`] from its AVX-512 copy where the CPU has one (16 lanes of `f32`
-    /// instead of 4; the same bits). The shared RMSProp was a third of an A3C worker's time,
+crate::host::with_simd! {
+    /// [`rmsprop_update`] from its AVX-512 or AVX2 copy where the CPU has one (16 or 8 lanes
+    /// of `f32` instead of 4; the same bits). The shared RMSProp was a third of an A3C worker's time,
     /// inside the global lock.
     fn rmsprop = rmsprop_update(p: &mut [f32], g: &[f32], v: &mut [f32], c: &RmsPropConfig)
 }
