@@ -481,5 +481,46 @@ fn plan_then_single_cells_then_a_report_that_names_the_missing_cells() {
     let table = read(&dir.join("table3.md"));
     assert!(table.contains("Not finished (3)"), "{table}");
     assert!(table.contains("| R′ | 0 |"), "{table}");
+
+    // A finished cell copied from another experiment of the same plan is refused by the
+    // report (exit 2) and by the runner (the cell fails: exit 1), naming the file; it is
+    // not merged.
+    let other = out_dir("plan-other");
+    let o_dir = other.to_str().unwrap();
+    let mut plan_other = vec!["experiment", "--out", o_dir, "--plan"];
+    plan_other.extend(spec);
+    ok(&explorer(&plan_other));
+    ok(&explorer(&[
+        "experiment",
+        "--out",
+        o_dir,
+        "--cell",
+        "facing-l0-random-s1",
+    ]));
+    let copied = dir.join("cells/facing-l0-random-s1");
+    std::fs::create_dir_all(&copied).unwrap();
+    for f in ["cell.json", "config.json", "episodes.csv"] {
+        std::fs::copy(
+            other.join("cells/facing-l0-random-s1").join(f),
+            copied.join(f),
+        )
+        .unwrap();
+    }
+    for (args, code) in [
+        (vec!["report", d], 2),
+        (
+            vec!["experiment", "--out", d, "--cell", "facing-l0-random-s1"],
+            1,
+        ),
+    ] {
+        let o = explorer(&args);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(code), "{args:?}: {err}");
+        assert!(
+            err.contains("facing-l0-random-s1/cell.json") && err.contains("another experiment"),
+            "{args:?}: {err}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&other);
 }

@@ -183,7 +183,15 @@ pub(crate) struct RunLog {
     wall_offset: f64,
     /// The run's id from its `config.json`, written into every checkpoint.
     run_id: Option<String>,
+    /// CRC-32C of `metrics.csv` as written so far, kept in every checkpoint
+    /// ([`METRICS_CHECKSUM_KEY`]) so that a resumed run refuses a file that is not the one
+    /// its checkpoint was saved with.
+    csv_crc: u32,
 }
+
+/// The key of `metrics.csv`'s checksum (up to the checkpoint's episode) in a checkpoint's
+/// `state.json`.
+pub const METRICS_CHECKSUM_KEY: &str = "metrics_crc32c";
 
 /// The id of the run in the folder `run` (its `config.json`'s `run_id`), if it has one.
 pub fn run_id(run: &Path) -> Option<String> {
@@ -229,6 +237,7 @@ impl RunLog {
         let ckpt_dir = out.join(CHECKPOINT_DIR);
         let mut state = RunState::default();
         let mut restored = None;
+        let csv_crc;
         if resume {
             let found = checkpoint::find_checkpoint(&ckpt_dir).ok_or_else(|| {
                 LearnError::Checkpoint(format!("no checkpoint in {}", out.display()))
@@ -236,11 +245,13 @@ impl RunLog {
             let (tensors, json) = checkpoint::load(&found)?;
             check_run_id(out, &json, &found)?;
             state = RunState::from_json(&json).map_err(|e| in_checkpoint(&found, e))?;
-            resume_csv(&csv_path, state.episode)?;
+            let want = json.get(METRICS_CHECKSUM_KEY).and_then(|v| v.as_str());
+            csv_crc = resume_csv(&csv_path, state.episode, want)?;
             restored = Some((tensors, json));
         } else {
-            std::fs::write(&csv_path, format!("{CSV_HEADER}\n"))
-                .map_err(|e| LearnError::io(&csv_path, e))?;
+            let header = format!("{CSV_HEADER}\n");
+            std::fs::write(&csv_path, &header).map_err(|e| LearnError::io(&csv_path, e))?;
+            csv_crc = crc32c::crc32c(header.as_bytes());
         }
         let csv = std::fs::OpenOptions::new()
             .append(true)
@@ -255,6 +266,7 @@ impl RunLog {
                 state,
                 start: Instant::now(),
                 run_id: run_id(out),
+                csv_crc,
             },
             restored,
         ))
@@ -293,7 +305,11 @@ impl RunLog {
             stats,
             wall_s: self.wall_s(),
         };
-        writeln!(self.csv, "{}", row.csv()).map_err(|e| LearnError::io(&self.csv_path, e))?;
+        let line = format!("{}\n", row.csv());
+        self.csv
+            .write_all(line.as_bytes())
+            .map_err(|e| LearnError::io(&self.csv_path, e))?;
+        self.csv_crc = crc32c::crc32c_append(self.csv_crc, line.as_bytes());
         self.state.episode += 1;
         Ok(row)
     }
@@ -316,6 +332,7 @@ impl RunLog {
         if let Some(id) = &self.run_id {
             json["run_id"] = serde_json::json!(id);
         }
+        json[METRICS_CHECKSUM_KEY] = serde_json::json!(format!("{:08x}", self.csv_crc));
         if let (Some(map), serde_json::Value::Object(more)) = (json.as_object_mut(), extra) {
             map.extend(more);
         }
@@ -334,9 +351,15 @@ impl RunLog {
 /// the rows of episodes `< episodes`: the rows after them (those of a session killed after its
 /// last checkpoint, a cut last row among them) are dropped, so the file is repaired. A file
 /// whose header is not [`CSV_HEADER`], or whose first `episodes` rows are not episodes
-/// `0 … episodes − 1`, whole and in order, is refused with what is wrong: resuming would
-/// append to a history that is not the checkpoint's. The file is rewritten atomically.
-pub(crate) fn resume_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
+/// `0 … episodes − 1`, whole and in order, or whose checksum differs from the checkpoint's
+/// (`want_crc`, [`METRICS_CHECKSUM_KEY`]: the rows of another run, or edited ones), is
+/// refused with what is wrong: resuming would append to a history that is not the
+/// checkpoint's. The file is rewritten atomically; returns the kept bytes' checksum.
+pub(crate) fn resume_csv(
+    path: &Path,
+    episodes: u64,
+    want_crc: Option<&str>,
+) -> Result<u32, LearnError> {
     let text = std::fs::read_to_string(path).map_err(|e| LearnError::io(path, e))?;
     let damaged = |what: String| {
         LearnError::Checkpoint(format!(
@@ -376,7 +399,20 @@ pub(crate) fn resume_csv(path: &Path, episodes: u64) -> Result<(), LearnError> {
         out.push_str(row);
         out.push('\n');
     }
-    write_atomic(path, out.as_bytes())
+    let crc = crc32c::crc32c(out.as_bytes());
+    if let Some(want) = want_crc
+        && format!("{crc:08x}") != want
+    {
+        return Err(LearnError::Checkpoint(format!(
+            "{}: its first {episodes} episodes are not the ones the checkpoint was saved with \
+             (their checksum is {crc:08x}, the checkpoint's state.json says {want}): the file \
+             is another run's or was edited; restore this run's metrics.csv from a copy, or \
+             start the run again with --overwrite",
+            path.display()
+        )));
+    }
+    write_atomic(path, out.as_bytes())?;
+    Ok(crc)
 }
 
 /// The lock file of a folder that a process is writing (see [`FolderLock`]).

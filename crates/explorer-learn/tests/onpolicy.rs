@@ -384,7 +384,8 @@ fn a_failed_checkpoint_write_fails_the_run_instead_of_hanging() {
 }
 
 /// `metrics.csv` is checked against the checkpoint on resume: missing, repeated or garbled
-/// rows, a wrong header, an empty file and a checkpoint ahead of the file are refused with
+/// rows, rows of another run (its checksum), a wrong header, an empty file and a checkpoint
+/// ahead of the file are refused with
 /// what is wrong; rows after the checkpoint, a cut last row among them, are dropped and the
 /// run resumes as if uninterrupted.
 #[test]
@@ -438,6 +439,18 @@ fn a_damaged_metrics_file_is_refused_on_resume_and_a_cut_last_row_repaired() {
             "an empty file",
             Box::new(|_| String::new()),
             "not the metrics header",
+        ),
+        (
+            "another run's rows (one value differs)",
+            Box::new(move |t| {
+                let mut l = lines(t);
+                let mut fields: Vec<String> =
+                    l[10].trim_end().split(',').map(String::from).collect();
+                fields[1].push('9');
+                l[10] = fields.join(",") + "\n";
+                l.concat()
+            }),
+            "not the ones the checkpoint was saved with",
         ),
         (
             "a cut row inside the checkpoint's episodes",

@@ -56,16 +56,46 @@ pub struct CellSummary {
     pub wall_s: f64,
     /// The `explorer` version that ran it.
     pub version: String,
+    /// The id of the experiment it belongs to ([`ExperimentSpec::id`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub experiment_id: Option<String>,
 }
 
 impl CellSummary {
-    /// The summary of the finished cell `cell` of the experiment folder `out`, if it is.
-    pub fn load(out: &Path, cell: &Cell) -> Result<Option<CellSummary>> {
+    /// The summary of the finished cell `cell` of the experiment `spec` in the folder `out`,
+    /// if it is. A `cell.json` of another cell, or of another experiment (its id), is refused
+    /// by name: it was copied in, and counting it would merge two experiments.
+    pub fn load(out: &Path, cell: &Cell, spec: &ExperimentSpec) -> Result<Option<CellSummary>> {
         let path = cell_dir(out, cell).join(CELL_FILE);
         if !path.exists() {
             return Ok(None);
         }
-        crate::read_json(&path).map(Some)
+        let summary: CellSummary = crate::read_json(&path)?;
+        let foreign = |what: String| {
+            Err(ProtocolError::usage(format!(
+                "{}: {what}; it was copied from another experiment folder: delete {} to run \
+                 the cell in this experiment",
+                path.display(),
+                cell_dir(out, cell).display()
+            )))
+        };
+        if summary.cell != *cell {
+            return foreign(format!("this is the summary of cell {}", summary.cell.id()));
+        }
+        if let Some(ours) = &spec.id
+            && summary.experiment_id.as_ref() != Some(ours)
+        {
+            return foreign(format!(
+                "this cell belongs to {}, not to experiment {ours} (experiment.json)",
+                summary
+                    .experiment_id
+                    .as_ref()
+                    .map_or("an experiment without an id".to_string(), |t| format!(
+                        "experiment {t}"
+                    ))
+            ));
+        }
+        Ok(Some(summary))
     }
 }
 
@@ -161,7 +191,7 @@ pub type OnProgress<'a> = &'a mut (dyn FnMut(&CellProgress) + Send);
 #[derive(Clone, Debug, PartialEq)]
 pub enum CellOutcome {
     /// The cell is finished (its `cell.json` written).
-    Finished(CellSummary),
+    Finished(Box<CellSummary>),
     /// The deadline stopped its training first (its run folder is checkpointed; run it again
     /// to continue).
     Stopped,
@@ -177,15 +207,15 @@ pub fn run_cell(
     deadline: Option<Instant>,
     progress: OnProgress<'_>,
 ) -> Result<CellOutcome> {
-    if let Some(done) = CellSummary::load(out, cell)? {
-        return Ok(CellOutcome::Finished(done));
+    if let Some(done) = CellSummary::load(out, cell, spec)? {
+        return Ok(CellOutcome::Finished(Box::new(done)));
     }
     let dir = cell_dir(out, cell);
     // One writer per cell (its folder holds the cell's files and its run folder); another
     // process may have finished it while this one looked.
     let _writer = run_folder::FolderLock::acquire(&dir)?;
-    if let Some(done) = CellSummary::load(out, cell)? {
-        return Ok(CellOutcome::Finished(done));
+    if let Some(done) = CellSummary::load(out, cell, spec)? {
+        return Ok(CellOutcome::Finished(Box::new(done)));
     }
     let game = spec.game(cell)?;
     let start = Instant::now();
@@ -193,7 +223,9 @@ pub fn run_cell(
         Player::Random | Player::Expert => {
             write_json_atomic(
                 &dir.join("config.json"),
-                &serde_json::json!({ "cell": cell, "game": game, "player": cell.algo }),
+                &serde_json::json!({
+                    "cell": cell, "game": game, "player": cell.algo, "experiment_id": spec.id,
+                }),
             )?;
             play_scripted(&game, cell.algo, cell.seed, spec, progress)?
         }
@@ -203,9 +235,11 @@ pub fn run_cell(
                 &dir.join("config.json"),
                 &serde_json::json!({
                     "cell": cell, "game": game, "learn": learn, "preset": spec.preset,
+                    "experiment_id": spec.id,
                 }),
             )?;
             let learner = Learner {
+                cell,
                 game: &game,
                 learn: &learn,
                 seed: cell.seed,
@@ -217,13 +251,14 @@ pub fn run_cell(
             }
         }
     };
-    let summary = write_cell(cell, &dir, &lines, start)?;
-    Ok(CellOutcome::Finished(summary))
+    let summary = write_cell(cell, spec, &dir, &lines, start)?;
+    Ok(CellOutcome::Finished(Box::new(summary)))
 }
 
 /// Writes a finished cell's `episodes.csv`, then its `cell.json`.
 fn write_cell(
     cell: &Cell,
+    spec: &ExperimentSpec,
     dir: &Path,
     lines: &[EpisodeLine],
     start: Instant,
@@ -257,6 +292,7 @@ fn write_cell(
             .last()
             .map_or(start.elapsed().as_secs_f64(), |l| l.wall_s),
         version: env!("CARGO_PKG_VERSION").to_string(),
+        experiment_id: spec.id.clone(),
     };
     write_json_atomic(&dir.join(CELL_FILE), &summary)?;
     Ok(summary)
@@ -305,6 +341,7 @@ fn play_scripted(
 
 /// A learner cell: its game, settings and seed.
 struct Learner<'a> {
+    cell: &'a Cell,
     game: &'a GameConfig,
     learn: &'a AlgoConfig,
     seed: u64,
@@ -368,7 +405,11 @@ impl Learner<'_> {
             side: spec.side_for(self.game.reward),
             validation: spec.validation,
             recipe: None,
-            run_id: None,
+            // The cell's run is its experiment's: a checkpoint of another one is refused.
+            run_id: spec
+                .id
+                .as_ref()
+                .map(|id| format!("{id}-{}", self.cell.id())),
         }
         .save(&run_dir)?;
         let summary = self.train(&opts, progress)?;

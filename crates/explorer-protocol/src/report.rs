@@ -147,7 +147,7 @@ pub fn write_report(dir: &Path) -> Result<Report> {
     let mut finished: Vec<CellSummary> = Vec::new();
     let mut unfinished: Vec<Cell> = Vec::new();
     for cell in spec.cells() {
-        match CellSummary::load(dir, &cell)? {
+        match CellSummary::load(dir, &cell, &spec)? {
             Some(done) => finished.push(done),
             None => unfinished.push(cell),
         }

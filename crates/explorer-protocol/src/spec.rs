@@ -144,6 +144,11 @@ pub struct ExperimentSpec {
     pub recipe: RecipeName,
     /// The `explorer` version that created the experiment.
     pub version: String,
+    /// The experiment's id, drawn when it is created and written into every cell's files, so
+    /// that a cell folder copied from another experiment is refused, never merged
+    /// (experiments before it: none, and no check).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub id: Option<String>,
 }
 
 fn paper_recipe() -> RecipeName {
@@ -339,6 +344,7 @@ impl ExperimentSpec {
             validation: ra.validation(&recipe)?,
             recipe: recipe.name,
             version: env!("CARGO_PKG_VERSION").to_string(),
+            id: Some(format!("{:016x}", rand::random::<u64>())),
         };
         spec.check()?;
         Ok(spec)
