@@ -1,6 +1,7 @@
 //! Command-line options that choose a game, shared by every subcommand that plays one.
 
 use clap::Args;
+use explorer_game::search::CoverRule;
 use explorer_game::{Bodies, CollisionMode, GameConfig, Level, ObsSpec, RewardKind};
 
 /// Options that define the game.
@@ -22,6 +23,33 @@ pub struct GameArgs {
     /// rule; off by default, see SPEC §11).
     #[arg(long, value_name = "CYCLES")]
     pub track_end_cycles: Option<u32>,
+    /// How the coverage memory (the `cover`, `aim` and `ahead` blocks) picks its next
+    /// target: the weights TURN,EDGE[,HOLE] of its turning, edge and hole terms (ours;
+    /// default 5,1,0; 0,0 is the nearest uncovered cell).
+    #[arg(long, value_name = "TURN,EDGE[,HOLE]", value_parser = parse_cover_rule)]
+    pub cover_rule: Option<CoverRule>,
+}
+
+fn parse_cover_rule(s: &str) -> Result<CoverRule, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if !(2..=3).contains(&parts.len()) {
+        return Err(format!(
+            "{s:?}: give two or three weights TURN,EDGE[,HOLE], e.g. 5,1 or 5,1,0.5"
+        ));
+    }
+    let mut w = [0.0f64; 3];
+    for (slot, part) in w.iter_mut().zip(&parts) {
+        *slot = part
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && *v >= 0.0)
+            .ok_or_else(|| format!("{part:?} is not a finite weight >= 0 (in {s:?})"))?;
+    }
+    Ok(CoverRule {
+        turn: w[0],
+        edge: w[1],
+        hole: w[2],
+    })
 }
 
 impl GameArgs {
@@ -34,6 +62,7 @@ impl GameArgs {
             bodies: self.bodies,
             track_end_cycles: self.track_end_cycles,
             observation: obs,
+            cover_rule: self.cover_rule.unwrap_or_default(),
             ..GameConfig::default()
         }
     }

@@ -261,6 +261,10 @@ fn resume_conflicts(
             "--track-end-cycles",
             game.track_end_cycles != stored_game.track_end_cycles,
         ),
+        (
+            "--cover-rule",
+            game.cover_rule.unwrap_or_default() != stored_game.cover_rule,
+        ),
         ("--seed", args.seed != stored.seed),
         ("--spawn-min-km", spawn != stored_game.spawn),
     ];

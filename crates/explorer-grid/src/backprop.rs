@@ -14,14 +14,16 @@
 //! loss = −(Σ y·ŷ + Σ z·ẑ) / R                                               (Eq. 7)
 //! ```
 //!
-//! The backward pass runs the same products transposed; the recurrent part goes step by
-//! step from the last state to the first, and the weight gradients of all steps are summed
-//! in one product each. Every product is [`explorer_nn::host::gemm`]'s, so the result is
-//! the same bits on any number of threads.
+//! The LSTM and its backpropagation through time are [`explorer_nn::lstm`]'s; this module
+//! keeps the network's own parts: the learned initial state, the bottleneck with its dropout,
+//! the two heads and Eq. 7. The backward pass runs the same products transposed. Every
+//! product is [`explorer_nn::host::gemm`]'s, so the result is the same bits on any CPU and
+//! number of threads.
 
-use explorer_nn::host::{gemm, tanh_in_place};
+use explorer_nn::host::gemm;
+use explorer_nn::lstm::{self, LstmGrads, LstmTape, LstmWeights};
 
-use crate::network::{Dims, TrainBatch, gate_activations, idx};
+use crate::network::{Dims, TrainBatch, idx};
 
 /// `C [m, n] = A [m, k] · B [k, n]` (row-major; `a_t`/`b_t`: the operand is stored
 /// transposed), accumulated into `C` when `add`.
@@ -96,9 +98,8 @@ pub fn loss_and_gradient(
     mask: Option<&[f32]>,
 ) -> (f64, Vec<f32>, Vec<Vec<f32>>) {
     let (b, len, h) = (batch.batch, batch.len, dims.hidden);
-    let (gw, np, nh, ni) = (dims.bottleneck, dims.place, dims.hd, dims.input);
+    let (gw, np, nh) = (dims.bottleneck, dims.place, dims.hd);
     let rows = b * len;
-    let h4 = 4 * h;
     let p = |i: usize| params[i].as_slice();
 
     // Forward. The initial state (h₀, c₀): learned from the start's cells, or zero.
@@ -130,61 +131,21 @@ pub fn loss_and_gradient(
         );
         add_bias(&mut c0, p(idx::B_C0));
     }
-    // Gate activations (after σ / tanh) of every step, the cell states, tanh(c) and the
-    // LSTM outputs h_t (the rows of M).
-    let mut gates = vec![0.0f32; rows * h4];
-    product(
-        rows,
-        ni,
-        h4,
-        &batch.inputs,
-        false,
-        p(idx::W_IH),
-        false,
-        false,
-        &mut gates,
-    );
-    add_bias(&mut gates, p(idx::B));
-    let mut cell = vec![0.0f32; rows * h];
-    let mut tanh_c = vec![0.0f32; rows * h];
-    let mut out = vec![0.0f32; rows * h];
-    for t in 0..len {
-        let (prev_h, prev_c): (&[f32], &[f32]) = if t == 0 {
-            (&h0, &c0)
-        } else {
-            let r = (t - 1) * b * h..t * b * h;
-            (&out[r.clone()], &cell[r])
-        };
-        let prev_h = prev_h.to_vec();
-        let prev_c = prev_c.to_vec();
-        let a = &mut gates[t * b * h4..(t + 1) * b * h4];
-        product(b, h, h4, &prev_h, false, p(idx::W_HH), false, true, a);
-        gate_activations(a, h);
-        let rows_t = t * b * h..(t + 1) * b * h;
-        for r in 0..b {
-            let a = &a[r * h4..(r + 1) * h4];
-            let row = (t * b + r) * h;
-            for k in 0..h {
-                cell[row + k] = a[h + k] * prev_c[r * h + k] + a[k] * a[2 * h + k];
-            }
-        }
-        tanh_c[rows_t.clone()].copy_from_slice(&cell[rows_t.clone()]);
-        tanh_in_place(&mut tanh_c[rows_t.clone()]);
-        for r in 0..b {
-            let a = &a[r * h4..(r + 1) * h4];
-            let row = (t * b + r) * h;
-            for k in 0..h {
-                out[row + k] = a[3 * h + k] * tanh_c[row + k];
-            }
-        }
-    }
+    // The LSTM over the block (explorer_nn::lstm); its outputs h_t are the rows of M.
+    let lstm = LstmWeights {
+        w_ih: p(idx::W_IH),
+        w_hh: p(idx::W_HH),
+        b: p(idx::B),
+    };
+    let mut tape = LstmTape::default();
+    let out = lstm::forward(lstm, &batch.inputs, &h0, &c0, (len, b), &mut tape);
     // The bottleneck g_t and the two heads.
     let mut bottleneck = vec![0.0f32; rows * gw];
     product(
         rows,
         h,
         gw,
-        &out,
+        out,
         false,
         p(idx::W_G),
         false,
@@ -288,7 +249,7 @@ pub fn loss_and_gradient(
         h,
         rows,
         gw,
-        &out,
+        out,
         true,
         &d_g,
         false,
@@ -309,67 +270,13 @@ pub fn loss_and_gradient(
         &mut d_out,
     );
 
-    // Through time, from the last step to the first: the gradient of every step's gate
-    // pre-activations (d_a), carrying dh and dc backwards.
-    let mut d_a = vec![0.0f32; rows * h4];
-    let mut dh_next = vec![0.0f32; b * h];
-    let mut dc_next = vec![0.0f32; b * h];
-    for t in (0..len).rev() {
-        let a = &gates[t * b * h4..(t + 1) * b * h4];
-        let da = &mut d_a[t * b * h4..(t + 1) * b * h4];
-        for r in 0..b {
-            let row = (t * b + r) * h;
-            for k in 0..h {
-                let (i, f, g, o) = (
-                    a[r * h4 + k],
-                    a[r * h4 + h + k],
-                    a[r * h4 + 2 * h + k],
-                    a[r * h4 + 3 * h + k],
-                );
-                let prev_c = if t == 0 {
-                    c0[r * h + k]
-                } else {
-                    cell[row - b * h + k]
-                };
-                let tc = tanh_c[row + k];
-                let dh = d_out[row + k] + dh_next[r * h + k];
-                let dc = dh * o * (1.0 - tc * tc) + dc_next[r * h + k];
-                dc_next[r * h + k] = dc * f;
-                da[r * h4 + k] = dc * g * i * (1.0 - i);
-                da[r * h4 + h + k] = dc * prev_c * f * (1.0 - f);
-                da[r * h4 + 2 * h + k] = dc * i * (1.0 - g * g);
-                da[r * h4 + 3 * h + k] = dh * tc * o * (1.0 - o);
-            }
-        }
-        product(b, h4, h, da, false, p(idx::W_HH), true, false, &mut dh_next);
-    }
-    // The gates' weights: dW_ih = Xᵀ·dA, db = Σ dA, dW_hh = H_prevᵀ·dA (H_prev: h₀, then
-    // the outputs of every step but the last).
-    product(
-        ni,
-        rows,
-        h4,
-        &batch.inputs,
-        true,
-        &d_a,
-        false,
-        false,
-        &mut grads[idx::W_IH],
-    );
-    column_sums(&d_a, h4, &mut grads[idx::B]);
-    let mut prev = h0;
-    prev.extend_from_slice(&out[..(len - 1) * b * h]);
-    product(
-        h,
-        rows,
-        h4,
-        &prev,
-        true,
-        &d_a,
-        false,
-        false,
-        &mut grads[idx::W_HH],
-    );
+    // Through time (explorer_nn::lstm), then the gates' weights.
+    let (mut d_a, mut lg) = (Vec::new(), LstmGrads::default());
+    lstm::backward(lstm, &batch.inputs, &tape, &d_out, &mut d_a, &mut lg);
+    grads[idx::W_IH] = lg.w_ih;
+    grads[idx::B] = lg.b;
+    grads[idx::W_HH] = lg.w_hh;
+    let (dh_next, dc_next) = (lg.h0, lg.c0);
     // The learned initial state: dh₀ and dc₀ are what reached the first step.
     if dims.learned_init {
         product(

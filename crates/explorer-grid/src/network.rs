@@ -199,28 +199,6 @@ fn accumulate(x: &[f32], w: &[f32], y: &mut [f32]) {
     }
 }
 
-/// The LSTM's gate nonlinearities in place on pre-activations `a` (rows of `[i, f, g, o]`,
-/// `H` each): `σ` on the input, forget and output gates, `tanh` on the cell candidate, both
-/// through [`explorer_nn::host::tanh`] (`σ(x) = (1 + tanh(x/2)) / 2`), vectorised, and
-/// the same in training and inference.
-pub fn gate_activations(a: &mut [f32], h: usize) {
-    for row in a.chunks_exact_mut(4 * h) {
-        let (ifg, o) = row.split_at_mut(3 * h);
-        ifg[..2 * h]
-            .iter_mut()
-            .chain(o.iter_mut())
-            .for_each(|v| *v *= 0.5);
-    }
-    explorer_nn::host::tanh_in_place(a);
-    for row in a.chunks_exact_mut(4 * h) {
-        let (ifg, o) = row.split_at_mut(3 * h);
-        ifg[..2 * h]
-            .iter_mut()
-            .chain(o.iter_mut())
-            .for_each(|v| *v = 0.5 + 0.5 * *v);
-    }
-}
-
 /// In-place softmax.
 pub fn softmax(v: &mut [f32]) {
     let max = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
@@ -285,7 +263,7 @@ impl Engine {
         let h = self.dims().hidden;
         affine(input, self.w(idx::W_IH), self.w(idx::B), gates);
         accumulate(&state.h, self.w(idx::W_HH), gates);
-        gate_activations(gates, h);
+        explorer_nn::lstm::gate_activations(gates, h);
         for k in 0..h {
             state.c[k] = gates[h + k] * state.c[k] + gates[k] * gates[2 * h + k];
         }

@@ -8,6 +8,7 @@
 //! - [`host`]: multilayer perceptrons as plain `f32` buffers with written-out forward and
 //!   backward passes, Adam over such buffers, and the vectorised `tanh`;
 //! - [`gru`]: the recurrent policy's GRU with backpropagation through time;
+//! - [`lstm`]: the grid-cell network's LSTM with backpropagation through time;
 //! - [`init`]: the activations and the seeded initialisers (PyTorch's uniform, orthogonal);
 //! - [`dist`]: the policy heads (diagonal Gaussian, tanh-squashed Gaussian);
 //! - [`optim`]: RMSProp with statistics shared between workers, gradient-norm clipping, a
@@ -22,6 +23,7 @@ pub mod gradcheck;
 pub mod gru;
 pub mod host;
 pub mod init;
+pub mod lstm;
 pub mod matmul;
 pub mod optim;
 pub mod tensors;
