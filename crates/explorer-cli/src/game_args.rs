@@ -24,31 +24,26 @@ pub struct GameArgs {
     #[arg(long, value_name = "CYCLES")]
     pub track_end_cycles: Option<u32>,
     /// How the coverage memory (the `cover`, `aim` and `ahead` blocks) picks its next
-    /// target: the weights TURN,EDGE[,HOLE] of its turning, edge and hole terms (ours;
-    /// default 5,1,0; 0,0 is the nearest uncovered cell).
-    #[arg(long, value_name = "TURN,EDGE[,HOLE]", value_parser = parse_cover_rule)]
+    /// target: the weights TURN,EDGE of its turning and edge terms in km (ours; default 5,1;
+    /// 0,0 is the nearest uncovered cell).
+    #[arg(long, value_name = "TURN,EDGE", value_parser = parse_cover_rule)]
     pub cover_rule: Option<CoverRule>,
 }
 
 fn parse_cover_rule(s: &str) -> Result<CoverRule, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
-    if !(2..=3).contains(&parts.len()) {
-        return Err(format!(
-            "{s:?}: give two or three weights TURN,EDGE[,HOLE], e.g. 5,1 or 5,1,0.5"
-        ));
-    }
-    let mut w = [0.0f64; 3];
-    for (slot, part) in w.iter_mut().zip(&parts) {
-        *slot = part
-            .parse::<f64>()
+    let [turn, edge] = parts[..] else {
+        return Err(format!("{s:?}: give two weights TURN,EDGE, e.g. 5,1"));
+    };
+    let weight = |part: &str| {
+        part.parse::<f64>()
             .ok()
             .filter(|v| v.is_finite() && *v >= 0.0)
-            .ok_or_else(|| format!("{part:?} is not a finite weight >= 0 (in {s:?})"))?;
-    }
+            .ok_or_else(|| format!("{part:?} is not a finite weight >= 0 (in {s:?})"))
+    };
     Ok(CoverRule {
-        turn: w[0],
-        edge: w[1],
-        hole: w[2],
+        turn: weight(turn)?,
+        edge: weight(edge)?,
     })
 }
 

@@ -469,7 +469,6 @@ impl GameConfig {
         for (value, field) in [
             (rule.turn, "cover_rule.turn"),
             (rule.edge, "cover_rule.edge"),
-            (rule.hole, "cover_rule.hole"),
         ] {
             check(value.is_finite() && value >= 0.0, field, || {
                 format!(
@@ -593,7 +592,6 @@ mod tests {
             cover_rule: CoverRule {
                 turn: -1.0,
                 edge: 1.0,
-                hole: 0.0,
             },
             ..GameConfig::default()
         };

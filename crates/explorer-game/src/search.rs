@@ -169,11 +169,6 @@ impl Default for Coverage {
 /// term sweeps the border before the middle, so no strip along a wall is left for a long
 /// flight back. `turn = edge = 0` is the plain nearest cell ([`CoverRule::NEAREST`], the
 /// rule of sessions 3–8 and of every run folder written before the rule existed).
-///
-/// A third term, `− hole · n(c)` with `n(c)` the number of `c`'s eight neighbours that are
-/// covered or outside the square, prefers cells the sweep has already surrounded, so that no
-/// hole is left behind for a long flight back (session 11; `hole = 0`, the default, leaves
-/// the rule as it was).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CoverRule {
@@ -181,13 +176,6 @@ pub struct CoverRule {
     pub turn: f64,
     /// Weight of the edge term (km of flight per km from the edge).
     pub edge: f64,
-    /// Weight of the hole term, km per surrounded neighbour (0: none).
-    #[serde(default, skip_serializing_if = "is_zero")]
-    pub hole: f64,
-}
-
-fn is_zero(x: &f64) -> bool {
-    *x == 0.0
 }
 
 impl CoverRule {
@@ -195,7 +183,6 @@ impl CoverRule {
     pub const NEAREST: CoverRule = CoverRule {
         turn: 0.0,
         edge: 0.0,
-        hole: 0.0,
     };
 
     /// [`CoverRule::NEAREST`], as serde's default for a configuration written before the
@@ -213,7 +200,6 @@ impl Default for CoverRule {
         CoverRule {
             turn: 5.0,
             edge: 1.0,
-            hole: 0.0,
         }
     }
 }
@@ -285,26 +271,6 @@ impl Coverage {
         self.last = Some([p.x, p.y]);
     }
 
-    /// How many of cell `k`'s eight neighbours are covered or outside the square.
-    fn surrounded(&self, k: usize) -> u32 {
-        let (i, j) = ((k % COVER_GRID) as isize, (k / COVER_GRID) as isize);
-        let n = COVER_GRID as isize;
-        let mut count = 0;
-        for dj in -1..=1 {
-            for di in -1..=1 {
-                if di == 0 && dj == 0 {
-                    continue;
-                }
-                let (a, b) = (i + di, j + dj);
-                let outside = a < 0 || b < 0 || a >= n || b >= n;
-                if outside || self.is_covered((b * n + a) as usize) {
-                    count += 1;
-                }
-            }
-        }
-        count
-    }
-
     /// The uncovered cell of least cost under `rule` for a UCAV at `p` (the lowest index on
     /// a tie). [`CoverRule::NEAREST`] compares squared distances, as the rule always did, so
     /// its ties break as they did.
@@ -331,12 +297,7 @@ impl Coverage {
                     _ => 0.0,
                 };
                 let edge = (COVER_HALF_KM - c.x.abs()).min(COVER_HALF_KM - c.y.abs());
-                let hole = if rule.hole == 0.0 {
-                    0.0
-                } else {
-                    rule.hole * f64::from(self.surrounded(k))
-                };
-                d + rule.turn * turn + rule.edge * edge - hole
+                d + rule.turn * turn + rule.edge * edge
             };
             if cost < best.0 {
                 best = (cost, k);
@@ -452,33 +413,6 @@ mod tests {
         assert!(sweeps.count() < COVER_CELLS as u32);
     }
 
-    /// The hole term: with every cell covered but one isolated hole and a north-south strip
-    /// of cells (each with six of eight neighbours covered) nearer the UCAV, the nearest rule
-    /// takes a strip cell and a rule with a hole weight takes the hole, all eight of whose
-    /// neighbours are covered.
-    #[test]
-    fn the_hole_term_prefers_a_surrounded_cell() {
-        let n = COVER_GRID;
-        let (hole, strip) = (3 * n + 3, n / 2 + 3);
-        let mut c = Coverage::default();
-        for k in 0..COVER_CELLS {
-            if k != hole && k % n != strip {
-                c.covered[k / 64] |= 1 << (k % 64);
-            }
-        }
-        let near = (n / 2) * n + strip;
-        assert_eq!((c.surrounded(hole), c.surrounded(near)), (8, 6));
-        let p = Coverage::centre(near - 2);
-        let pick = |rule| Coverage::centre(c.cheapest_uncovered(p, rule));
-        let (h, e) = (Coverage::centre(hole), Coverage::centre(near));
-        assert_eq!(pick(CoverRule::NEAREST), e);
-        let with_hole = CoverRule {
-            hole: 10.0,
-            ..CoverRule::NEAREST
-        };
-        assert_eq!(pick(with_hole), h, "the hole beats the nearer strip cell");
-    }
-
     /// The default rule's two terms: from the middle of the square, flying east, the next
     /// target lies ahead (east) where the nearest rule may pick a cell behind; with only the
     /// edge term, among cells at equal distance the one nearer the edge wins.
@@ -509,7 +443,6 @@ mod tests {
         let edge_only = CoverRule {
             turn: 0.0,
             edge: 1.0,
-            hole: 0.0,
         };
         let t = fly(edge_only, west, MapPoint::new(0.0, 5.0, 4.25));
         let to_edge = (COVER_HALF_KM - t.x.abs()).min(COVER_HALF_KM - t.y.abs());
