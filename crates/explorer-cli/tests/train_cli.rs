@@ -185,7 +185,10 @@ fn bad_settings_are_usage_errors() {
             "--max-minutes 0: give a positive number",
         ),
         (&["--cover-rule", "5"][..], "give two weights TURN,EDGE"),
-        (&["--cover-rule", "5,-1"][..], "\"-1\" is not a finite weight"),
+        (
+            &["--cover-rule", "5,-1"][..],
+            "\"-1\" is not a finite weight",
+        ),
     ] {
         let o = train("sac", &out, "2", extra);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -90,221 +90,255 @@ fn head_loss_and_logit_grad(log_p: &mut [f32], target: &[f32], n: usize, scale: 
 /// Eq. 7 averaged over batch and time on the parameters `params` ([`Dims::layout`] order),
 /// with the bottleneck's dropout `mask` (`[R, G]`, entries 0 or `1/(1 − p)`) or none. Returns
 /// the loss, the place cells' log-probabilities `[R, N]` and the gradient of the loss with
-/// respect to every parameter, in layout order.
+/// respect to every parameter, in layout order. (A training loop keeps a [`Workspace`]
+/// instead, whose buffers outlive the step.)
 pub fn loss_and_gradient(
     dims: Dims,
     params: &[Vec<f32>],
     batch: &TrainBatch,
     mask: Option<&[f32]>,
 ) -> (f64, Vec<f32>, Vec<Vec<f32>>) {
-    let (b, len, h) = (batch.batch, batch.len, dims.hidden);
-    let (gw, np, nh) = (dims.bottleneck, dims.place, dims.hd);
-    let rows = b * len;
-    let p = |i: usize| params[i].as_slice();
+    let mut ws = Workspace::default();
+    let loss = ws.run(dims, params, batch, mask);
+    (loss, ws.place_log_probs, ws.grads)
+}
 
-    // Forward. The initial state (h₀, c₀): learned from the start's cells, or zero.
-    let cells = dims.place + dims.hd;
-    let (mut h0, mut c0) = (vec![0.0f32; b * h], vec![0.0f32; b * h]);
-    if dims.learned_init {
+/// The buffers of one training step, kept from one step to the next: allocated afresh, the
+/// megabytes of a step's activations cost their page faults and zeroing every time.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    h0: Vec<f32>,
+    c0: Vec<f32>,
+    tape: LstmTape,
+    bottleneck: Vec<f32>,
+    log_pc: Vec<f32>,
+    log_hd: Vec<f32>,
+    place_log_probs: Vec<f32>,
+    d_g: Vec<f32>,
+    d_out: Vec<f32>,
+    d_a: Vec<f32>,
+    lstm: LstmGrads,
+    grads: Vec<Vec<f32>>,
+}
+
+impl Workspace {
+    /// The place cells' log-probabilities `[R, N]` of the last [`Workspace::run`].
+    pub fn place_log_probs(&self) -> &[f32] {
+        &self.place_log_probs
+    }
+
+    /// The gradient of the last [`Workspace::run`], in layout order.
+    pub fn grads_mut(&mut self) -> &mut [Vec<f32>] {
+        &mut self.grads
+    }
+
+    /// [`loss_and_gradient`] in this workspace: returns the loss; the log-probabilities and
+    /// the gradient stay here.
+    pub fn run(
+        &mut self,
+        dims: Dims,
+        params: &[Vec<f32>],
+        batch: &TrainBatch,
+        mask: Option<&[f32]>,
+    ) -> f64 {
+        let Workspace {
+            h0,
+            c0,
+            tape,
+            bottleneck,
+            log_pc,
+            log_hd,
+            place_log_probs,
+            d_g,
+            d_out,
+            d_a,
+            lstm: lg,
+            grads,
+        } = self;
+        let (b, len, h) = (batch.batch, batch.len, dims.hidden);
+        let (gw, np, nh) = (dims.bottleneck, dims.place, dims.hd);
+        let rows = b * len;
+        let p = |i: usize| params[i].as_slice();
+
+        // Forward. The initial state (h₀, c₀): learned from the start's cells, or zero.
+        let cells = dims.place + dims.hd;
+        for v in [&mut *h0, &mut *c0] {
+            v.clear();
+            v.resize(b * h, 0.0);
+        }
+        if dims.learned_init {
+            product(
+                b,
+                cells,
+                h,
+                &batch.init,
+                false,
+                p(idx::W_H0),
+                false,
+                false,
+                h0,
+            );
+            add_bias(h0, p(idx::B_H0));
+            product(
+                b,
+                cells,
+                h,
+                &batch.init,
+                false,
+                p(idx::W_C0),
+                false,
+                false,
+                c0,
+            );
+            add_bias(c0, p(idx::B_C0));
+        }
+        // The LSTM over the block (explorer_nn::lstm); its outputs h_t are the rows of M.
+        let lstm = LstmWeights {
+            w_ih: p(idx::W_IH),
+            w_hh: p(idx::W_HH),
+            b: p(idx::B),
+        };
+        let out = lstm::forward(lstm, &batch.inputs, h0, c0, (len, b), tape);
+        // The bottleneck g_t and the two heads.
+        bottleneck.resize(rows * gw, 0.0);
         product(
-            b,
-            cells,
+            rows,
             h,
-            &batch.init,
+            gw,
+            out,
             false,
-            p(idx::W_H0),
+            p(idx::W_G),
             false,
             false,
-            &mut h0,
+            bottleneck,
         );
-        add_bias(&mut h0, p(idx::B_H0));
+        add_bias(bottleneck, p(idx::B_G));
+        if let Some(mask) = mask {
+            bottleneck.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
+        }
+        log_pc.resize(rows * np, 0.0);
         product(
-            b,
-            cells,
-            h,
-            &batch.init,
+            rows,
+            gw,
+            np,
+            bottleneck,
             false,
-            p(idx::W_C0),
+            p(idx::W_PC),
             false,
             false,
-            &mut c0,
+            log_pc,
         );
-        add_bias(&mut c0, p(idx::B_C0));
-    }
-    // The LSTM over the block (explorer_nn::lstm); its outputs h_t are the rows of M.
-    let lstm = LstmWeights {
-        w_ih: p(idx::W_IH),
-        w_hh: p(idx::W_HH),
-        b: p(idx::B),
-    };
-    let mut tape = LstmTape::default();
-    let out = lstm::forward(lstm, &batch.inputs, &h0, &c0, (len, b), &mut tape);
-    // The bottleneck g_t and the two heads.
-    let mut bottleneck = vec![0.0f32; rows * gw];
-    product(
-        rows,
-        h,
-        gw,
-        out,
-        false,
-        p(idx::W_G),
-        false,
-        false,
-        &mut bottleneck,
-    );
-    add_bias(&mut bottleneck, p(idx::B_G));
-    if let Some(mask) = mask {
-        bottleneck.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
-    }
-    let mut log_pc = vec![0.0f32; rows * np];
-    product(
-        rows,
-        gw,
-        np,
-        &bottleneck,
-        false,
-        p(idx::W_PC),
-        false,
-        false,
-        &mut log_pc,
-    );
-    add_bias(&mut log_pc, p(idx::B_PC));
-    log_softmax_rows(&mut log_pc, np);
-    let mut log_hd = vec![0.0f32; rows * nh];
-    product(
-        rows,
-        gw,
-        nh,
-        &bottleneck,
-        false,
-        p(idx::W_HD),
-        false,
-        false,
-        &mut log_hd,
-    );
-    add_bias(&mut log_hd, p(idx::B_HD));
-    log_softmax_rows(&mut log_hd, nh);
-    let place_log_probs = log_pc.clone();
-
-    // Eq. 7, and the gradients of the heads' logits (over their log-probabilities).
-    let scale = rows as f64;
-    let ce = head_loss_and_logit_grad(&mut log_pc, &batch.place, np, scale)
-        + head_loss_and_logit_grad(&mut log_hd, &batch.hd, nh, scale);
-    let (d_pc, d_hd) = (log_pc, log_hd);
-
-    let mut grads: Vec<Vec<f32>> = params.iter().map(|v| vec![0.0; v.len()]).collect();
-    // Heads: dW = gᵀ·dZ, db = Σ dZ; dg = dZ·Wᵀ over both heads.
-    product(
-        gw,
-        rows,
-        np,
-        &bottleneck,
-        true,
-        &d_pc,
-        false,
-        false,
-        &mut grads[idx::W_PC],
-    );
-    column_sums(&d_pc, np, &mut grads[idx::B_PC]);
-    product(
-        gw,
-        rows,
-        nh,
-        &bottleneck,
-        true,
-        &d_hd,
-        false,
-        false,
-        &mut grads[idx::W_HD],
-    );
-    column_sums(&d_hd, nh, &mut grads[idx::B_HD]);
-    let mut d_g = vec![0.0f32; rows * gw];
-    product(
-        rows,
-        np,
-        gw,
-        &d_pc,
-        false,
-        p(idx::W_PC),
-        true,
-        false,
-        &mut d_g,
-    );
-    product(
-        rows,
-        nh,
-        gw,
-        &d_hd,
-        false,
-        p(idx::W_HD),
-        true,
-        true,
-        &mut d_g,
-    );
-    if let Some(mask) = mask {
-        d_g.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
-    }
-    // Bottleneck: dW_G = Mᵀ·dg, db_G = Σ dg, dM = dg·W_Gᵀ.
-    product(
-        h,
-        rows,
-        gw,
-        out,
-        true,
-        &d_g,
-        false,
-        false,
-        &mut grads[idx::W_G],
-    );
-    column_sums(&d_g, gw, &mut grads[idx::B_G]);
-    let mut d_out = vec![0.0f32; rows * h];
-    product(
-        rows,
-        gw,
-        h,
-        &d_g,
-        false,
-        p(idx::W_G),
-        true,
-        false,
-        &mut d_out,
-    );
-
-    // Through time (explorer_nn::lstm), then the gates' weights.
-    let (mut d_a, mut lg) = (Vec::new(), LstmGrads::default());
-    lstm::backward(lstm, &batch.inputs, &tape, &d_out, &mut d_a, &mut lg);
-    grads[idx::W_IH] = lg.w_ih;
-    grads[idx::B] = lg.b;
-    grads[idx::W_HH] = lg.w_hh;
-    let (dh_next, dc_next) = (lg.h0, lg.c0);
-    // The learned initial state: dh₀ and dc₀ are what reached the first step.
-    if dims.learned_init {
+        add_bias(log_pc, p(idx::B_PC));
+        log_softmax_rows(log_pc, np);
+        log_hd.resize(rows * nh, 0.0);
         product(
-            cells,
-            b,
-            h,
-            &batch.init,
+            rows,
+            gw,
+            nh,
+            bottleneck,
+            false,
+            p(idx::W_HD),
+            false,
+            false,
+            log_hd,
+        );
+        add_bias(log_hd, p(idx::B_HD));
+        log_softmax_rows(log_hd, nh);
+        place_log_probs.clear();
+        place_log_probs.extend_from_slice(log_pc);
+
+        // Eq. 7, and the gradients of the heads' logits (over their log-probabilities).
+        let scale = rows as f64;
+        let ce = head_loss_and_logit_grad(log_pc, &batch.place, np, scale)
+            + head_loss_and_logit_grad(log_hd, &batch.hd, nh, scale);
+        let (d_pc, d_hd) = (&*log_pc, &*log_hd);
+
+        grads.resize_with(params.len(), Vec::new);
+        for (g, v) in grads.iter_mut().zip(params) {
+            g.resize(v.len(), 0.0);
+        }
+        // Heads: dW = gᵀ·dZ, db = Σ dZ; dg = dZ·Wᵀ over both heads.
+        product(
+            gw,
+            rows,
+            np,
+            bottleneck,
             true,
-            &dh_next,
+            d_pc,
             false,
             false,
-            &mut grads[idx::W_H0],
+            &mut grads[idx::W_PC],
         );
-        column_sums(&dh_next, h, &mut grads[idx::B_H0]);
+        column_sums(d_pc, np, &mut grads[idx::B_PC]);
         product(
-            cells,
-            b,
-            h,
-            &batch.init,
+            gw,
+            rows,
+            nh,
+            bottleneck,
             true,
-            &dc_next,
+            d_hd,
             false,
             false,
-            &mut grads[idx::W_C0],
+            &mut grads[idx::W_HD],
         );
-        column_sums(&dc_next, h, &mut grads[idx::B_C0]);
+        column_sums(d_hd, nh, &mut grads[idx::B_HD]);
+        d_g.resize(rows * gw, 0.0);
+        product(rows, np, gw, d_pc, false, p(idx::W_PC), true, false, d_g);
+        product(rows, nh, gw, d_hd, false, p(idx::W_HD), true, true, d_g);
+        if let Some(mask) = mask {
+            d_g.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
+        }
+        // Bottleneck: dW_G = Mᵀ·dg, db_G = Σ dg, dM = dg·W_Gᵀ.
+        product(
+            h,
+            rows,
+            gw,
+            out,
+            true,
+            d_g,
+            false,
+            false,
+            &mut grads[idx::W_G],
+        );
+        column_sums(d_g, gw, &mut grads[idx::B_G]);
+        d_out.resize(rows * h, 0.0);
+        product(rows, gw, h, d_g, false, p(idx::W_G), true, false, d_out);
+
+        // Through time (explorer_nn::lstm), then the gates' weights.
+        lstm::backward(lstm, &batch.inputs, tape, d_out, d_a, lg);
+        grads[idx::W_IH].copy_from_slice(&lg.w_ih);
+        grads[idx::B].copy_from_slice(&lg.b);
+        grads[idx::W_HH].copy_from_slice(&lg.w_hh);
+        let (dh_next, dc_next) = (&lg.h0, &lg.c0);
+        // The learned initial state: dh₀ and dc₀ are what reached the first step.
+        if dims.learned_init {
+            product(
+                cells,
+                b,
+                h,
+                &batch.init,
+                true,
+                dh_next,
+                false,
+                false,
+                &mut grads[idx::W_H0],
+            );
+            column_sums(dh_next, h, &mut grads[idx::B_H0]);
+            product(
+                cells,
+                b,
+                h,
+                &batch.init,
+                true,
+                dc_next,
+                false,
+                false,
+                &mut grads[idx::W_C0],
+            );
+            column_sums(dc_next, h, &mut grads[idx::B_C0]);
+        }
+        ce / scale
     }
-    (ce / scale, place_log_probs, grads)
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::GridError;
-use crate::backprop::loss_and_gradient;
+use crate::backprop::Workspace;
 use crate::config::InputMode;
 use crate::eval::{self, EvalReport, denormalise, distance_km, input_of};
 use crate::model::GridModel;
@@ -150,6 +150,7 @@ pub fn train(
         model.adam = None;
         result
     };
+    let mut workspace = Workspace::default();
     while model.training.steps < opts.steps {
         if opts
             .time_limit_s
@@ -167,27 +168,27 @@ pub fn train(
             );
             dropout_mask(rows, dims.bottleneck, model.config.dropout, &mut rng)
         });
-        let (loss_value, log_pc, mut grads) =
-            loss_and_gradient(dims, &model.params.values, &batch, mask.as_deref());
+        let loss_value = workspace.run(dims, &model.params.values, &batch, mask.as_deref());
+        let grads = workspace.grads_mut();
         if !loss_value.is_finite() || grads.iter().flatten().any(|g| !g.is_finite()) {
             return Err(GridError::Model(format!(
                 "step {k}: the loss or its gradient is not finite (loss {loss_value}); the \
                  model file holds the last good step; try a smaller --lr"
             )));
         }
-        clip_host_grad_norm(&mut grads, model.config.max_grad_norm);
+        clip_host_grad_norm(grads, model.config.max_grad_norm);
         let mut views: Vec<&mut [f32]> = model
             .params
             .values
             .iter_mut()
             .map(Vec::as_mut_slice)
             .collect();
-        adam.step(&mut views, &grads);
+        adam.step(&mut views, grads);
         model.training.steps += 1;
         model.training.last_loss = Some(loss_value);
         losses.push(loss_value);
 
-        let train_error_km = batch_error_km(model, &batch, log_pc);
+        let train_error_km = batch_error_km(model, &batch, workspace.place_log_probs());
         let step = model.training.steps;
         let eval = (opts.eval_every > 0 && step.is_multiple_of(opts.eval_every)).then(|| {
             eval::evaluate(
@@ -235,7 +236,7 @@ pub fn train(
 }
 
 /// Mean decoding error (km) of a minibatch's predicted place cells.
-fn batch_error_km(model: &GridModel, batch: &TrainBatch, log_pc: Vec<f32>) -> f64 {
+fn batch_error_km(model: &GridModel, batch: &TrainBatch, log_pc: &[f32]) -> f64 {
     let n = model.config.place_cells;
     let mut probs = vec![0.0; n];
     let mut sum = 0.0;
