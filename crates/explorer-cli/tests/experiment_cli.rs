@@ -114,6 +114,12 @@ fn quick_experiment_writes_every_file_and_resumes_without_rerunning() {
             assert_eq!(config["game"]["level"], level);
             if algo != "random" && algo != "expert" {
                 assert!(cell.join("run").join("metrics.csv").exists());
+                // Every cell's run folder shows how it learned, as `explorer train`'s does.
+                assert!(cell.join("run").join("curves.png").exists(), "{cell:?}");
+                let tb = std::fs::read_dir(cell.join("run").join("tb"))
+                    .unwrap()
+                    .count();
+                assert_eq!(tb, 1, "{cell:?}: one TensorBoard file");
                 assert!(config["learn"].is_object());
             }
         }

@@ -448,6 +448,9 @@ impl Learner<'_> {
                 .map_err(|e| LearnError::config("game", e.to_string()))
         };
         let mut wins = VecDeque::new();
+        let start_time = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0.0, |d| d.as_secs_f64());
         let mut on_episode = |row: &EpisodeRow| {
             wins.push_back(row.report.outcome == Outcome::Win);
             if wins.len() > 100 {
@@ -460,11 +463,21 @@ impl Learner<'_> {
                 phase: "train",
                 train_wr: Some(wr),
             });
+            if (row.episode + 1).is_multiple_of(opts.checkpoint_every.max(1)) {
+                // The curves so far, as `explorer train` draws them (drawn again at the end).
+                let _ = explorer_learn::tensorboard::write_run_events(&opts.out, start_time);
+                let _ = crate::curves::write_curves(&opts.out);
+            }
         };
-        Ok(with_threads(1, || match &spec.validation {
+        let summary = with_threads(1, || match &spec.validation {
             Some(v) => session::train_validated(&make_env, self.learn, opts, v, &mut on_episode),
             None => session::train(&make_env, self.learn, opts, &mut on_episode),
-        })??)
+        })??;
+        // The cell's run folder shows how it learned, like any run folder: `curves.png` and
+        // the TensorBoard file.
+        explorer_learn::tensorboard::write_run_events(&opts.out, start_time)?;
+        crate::curves::write_curves(&opts.out)?;
+        Ok(summary)
     }
 
     /// The frozen, deterministic policy on the rest of the stream (`ct`: training seconds,
