@@ -507,10 +507,15 @@ fn a_run_folder_has_one_writer() {
 
 #[test]
 fn a_checkpoint_of_another_run_is_refused() {
-    // Two runs; the first one's checkpoint and kept policy copied into the second: resume,
-    // eval and render refuse them by the run ids in config.json and state.json.
+    // Two runs (of two network shapes); the first one's checkpoint and kept policy copied into the
+    // second: resume, eval and render refuse them by the run ids in config.json and
+    // state.json, and say how the runs differ.
     let (a, b) = (run_dir("identity-a"), run_dir("identity-b"));
-    assert!(train("ppo-clip", &a, "3", &[]).status.success());
+    assert!(
+        train("ppo-clip", &a, "3", &["--set", "hidden=[32,32]"])
+            .status
+            .success()
+    );
     assert!(train("ppo-clip", &b, "3", &[]).status.success());
     let id = |d: &Path| -> String {
         let cfg: serde_json::Value =
@@ -531,7 +536,11 @@ fn a_checkpoint_of_another_run_is_refused() {
     every_load_fails(
         dir,
         Some(&resume),
-        &["copied from another run folder", &id(&a)],
+        &[
+            "copied from another run folder",
+            &id(&a),
+            "hidden [32,32] (this run: [64,64])",
+        ],
     );
     // Two runs in one picture; a bad metric or a folder that is not a run is refused.
     let png = a.join("both.png");

@@ -183,6 +183,8 @@ pub(crate) struct RunLog {
     wall_offset: f64,
     /// The run's id from its `config.json`, written into every checkpoint.
     run_id: Option<String>,
+    /// What the run is ([`run_summary`]), written into every checkpoint.
+    summary: Option<serde_json::Value>,
     /// CRC-32C of `metrics.csv` as written so far, kept in every checkpoint
     /// ([`METRICS_CHECKSUM_KEY`]) so that a resumed run refuses a file that is not the one
     /// its checkpoint was saved with.
@@ -192,6 +194,43 @@ pub(crate) struct RunLog {
 /// The key of `metrics.csv`'s checksum (up to the checkpoint's episode) in a checkpoint's
 /// `state.json`.
 pub const METRICS_CHECKSUM_KEY: &str = "metrics_crc32c";
+
+/// What a run is, in the words of its `config.json`: level, reward, body sizes, observation,
+/// algorithm and hidden layers. Every checkpoint keeps it (`state.json`'s `run`), so that a
+/// checkpoint refused as another run's can say how that run differs.
+fn run_summary(run: &Path) -> Option<serde_json::Value> {
+    let text = std::fs::read_to_string(run.join(CONFIG_FILE)).ok()?;
+    let json: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let (game, learn) = (json.get("game")?, json.get("learn")?);
+    Some(serde_json::json!({
+        "level": game.get("level"),
+        "reward": game.get("reward"),
+        "bodies": game.get("bodies"),
+        "observation": game.get("observation"),
+        "algo": learn.get("algo"),
+        "hidden": learn.get("hidden"),
+    }))
+}
+
+/// How the run `theirs` (a checkpoint's `run`) differs from `ours`: `", level 2 (this run:
+/// 0), reward pure (this run: facing)"`, or nothing when either is unknown or they agree.
+fn differences(theirs: Option<&serde_json::Value>, ours: Option<&serde_json::Value>) -> String {
+    let (Some(theirs), Some(ours)) = (theirs, ours) else {
+        return String::new();
+    };
+    let show = |v: &serde_json::Value| match v {
+        serde_json::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    let mut out = String::new();
+    for key in ["level", "reward", "bodies", "observation", "algo", "hidden"] {
+        let (a, b) = (&theirs[key], &ours[key]);
+        if a != b && !a.is_null() {
+            out.push_str(&format!(", {key} {} (this run: {})", show(a), show(b)));
+        }
+    }
+    out
+}
 
 /// The id of the run in the folder `run` (its `config.json`'s `run_id`), if it has one.
 pub fn run_id(run: &Path) -> Option<String> {
@@ -211,7 +250,7 @@ pub fn check_run_id(run: &Path, state: &serde_json::Value, found: &Path) -> Resu
     match state.get("run_id").and_then(|v| v.as_str()) {
         Some(theirs) if theirs == ours => Ok(()),
         theirs => Err(LearnError::Checkpoint(format!(
-            "{}: this checkpoint is of {}, not of the run in {} (run {ours}, its config.json): \
+            "{}: this checkpoint is of {}{}, not of the run in {} (run {ours}, its config.json): \
              it was copied from another run folder; copy the whole run folder instead, or \
              train this run afresh (--overwrite)",
             found.display(),
@@ -219,6 +258,7 @@ pub fn check_run_id(run: &Path, state: &serde_json::Value, found: &Path) -> Resu
                 "no run id (another run, or an older version)".to_string(),
                 |t| { format!("run {t}") }
             ),
+            differences(state.get("run"), run_summary(run).as_ref()),
             run.display()
         ))),
     }
@@ -266,6 +306,7 @@ impl RunLog {
                 state,
                 start: Instant::now(),
                 run_id: run_id(out),
+                summary: run_summary(out),
                 csv_crc,
             },
             restored,
@@ -331,6 +372,9 @@ impl RunLog {
         });
         if let Some(id) = &self.run_id {
             json["run_id"] = serde_json::json!(id);
+        }
+        if let Some(summary) = &self.summary {
+            json["run"] = summary.clone();
         }
         json[METRICS_CHECKSUM_KEY] = serde_json::json!(format!("{:08x}", self.csv_crc));
         if let (Some(map), serde_json::Value::Object(more)) = (json.as_object_mut(), extra) {
