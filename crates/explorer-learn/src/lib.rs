@@ -14,12 +14,13 @@
 //!
 //! Code map: [`session`] (train / load any algorithm), [`replay`] (memory,
 //! bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings, the
-//! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (Gaussian policy,
-//! GAE, trajectories), [`rollout`] (the on-policy rollout buffer: segments, cuts,
+//! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (on-policy
+//! settings, GAE, trajectories, reward scaling), [`rollout`] (the on-policy rollout buffer: segments, cuts,
 //! bootstrapping), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`trainer`] (the one training
 //! loop and its `Learner` trait), [`offpolicy`] (the replay learners' family), [`run_folder`]
 //! (metrics, counters, settings, atomic writes), [`eval`] (frozen-policy evaluation),
-//! [`checkpoint`] (files), [`preset`] (named settings), [`game`]
+//! [`checkpoint`] (files), [`preset`] (named settings), [`registry`] (every learner's name,
+//! title, source, family, presets and colour, once), [`game`]
 //! (the game as an environment, the learner side), [`decision`] (held actions, reward scale,
 //! action frame).
 #![deny(missing_docs)]
@@ -38,6 +39,7 @@ pub mod offpolicy;
 pub mod onpolicy;
 pub mod ppo;
 pub mod preset;
+pub mod registry;
 pub mod replay;
 pub mod rollout;
 pub mod run_folder;

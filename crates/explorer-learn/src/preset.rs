@@ -39,21 +39,15 @@ impl Algo {
         Algo::Td3,
     ];
 
-    /// The command-line name (`ddpg`, `ppo-kl`, `ppo-clip`, `a3c`, `sac`, `td3`).
+    /// The command-line name (`ddpg`, `ppo-kl`, `ppo-clip`, `a3c`, `sac`, `td3`; its
+    /// [`crate::registry`] row's).
     pub fn name(self) -> &'static str {
-        match self {
-            Algo::Ddpg => "ddpg",
-            Algo::PpoKl => "ppo-kl",
-            Algo::PpoClip => "ppo-clip",
-            Algo::A3c => "a3c",
-            Algo::Sac => "sac",
-            Algo::Td3 => "td3",
-        }
+        crate::registry::entry(self).name
     }
 
     /// Whether the algorithm learns from a replay memory (DDPG, SAC, TD3).
     pub fn is_off_policy(self) -> bool {
-        matches!(self, Algo::Ddpg | Algo::Sac | Algo::Td3)
+        crate::registry::entry(self).family == crate::registry::Family::OffPolicy
     }
 }
 
@@ -66,16 +60,12 @@ impl std::fmt::Display for Algo {
 impl std::str::FromStr for Algo {
     type Err = LearnError;
     fn from_str(s: &str) -> Result<Self, LearnError> {
-        Algo::ALL
-            .into_iter()
-            .find(|a| a.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<&str> = Algo::ALL.iter().map(|a| a.name()).collect();
-                LearnError::config(
-                    "algo",
-                    format!("unknown algorithm `{s}` ({})", names.join(", ")),
-                )
-            })
+        crate::registry::by_name(s).map(|e| e.algo).ok_or_else(|| {
+            LearnError::config(
+                "algo",
+                format!("unknown algorithm `{s}` ({})", crate::registry::names()),
+            )
+        })
     }
 }
 
@@ -145,23 +135,7 @@ pub enum AlgoConfig {
 impl AlgoConfig {
     /// The preset `preset` of `algo`.
     pub fn preset(algo: Algo, preset: Preset) -> Self {
-        match (algo, preset) {
-            (Algo::Ddpg, Preset::Paper) => AlgoConfig::Ddpg(DdpgConfig::paper()),
-            (Algo::Ddpg, Preset::Fast | Preset::Standard) => AlgoConfig::Ddpg(DdpgConfig::fast()),
-            (Algo::Sac, Preset::Paper) => AlgoConfig::Sac(SacConfig::paper()),
-            (Algo::Sac, Preset::Fast | Preset::Standard) => AlgoConfig::Sac(SacConfig::fast()),
-            (Algo::Td3, Preset::Paper) => AlgoConfig::Td3(Td3Config::paper()),
-            (Algo::Td3, Preset::Fast | Preset::Standard) => AlgoConfig::Td3(Td3Config::fast()),
-            (Algo::PpoKl, Preset::Paper) => AlgoConfig::PpoKl(PpoKlConfig::paper()),
-            (Algo::PpoKl, Preset::Fast) => AlgoConfig::PpoKl(PpoKlConfig::fast()),
-            (Algo::PpoKl, Preset::Standard) => AlgoConfig::PpoKl(PpoKlConfig::standard()),
-            (Algo::PpoClip, Preset::Paper) => AlgoConfig::PpoClip(PpoClipConfig::paper()),
-            (Algo::PpoClip, Preset::Fast) => AlgoConfig::PpoClip(PpoClipConfig::fast()),
-            (Algo::PpoClip, Preset::Standard) => AlgoConfig::PpoClip(PpoClipConfig::standard()),
-            (Algo::A3c, Preset::Paper) => AlgoConfig::A3c(A3cConfig::paper()),
-            (Algo::A3c, Preset::Fast) => AlgoConfig::A3c(A3cConfig::fast()),
-            (Algo::A3c, Preset::Standard) => AlgoConfig::A3c(A3cConfig::standard()),
-        }
+        (crate::registry::entry(algo).preset)(preset)
     }
 
     /// Which algorithm.

@@ -546,16 +546,13 @@ fn figure_error(path: &Path, e: impl std::fmt::Display) -> ProtocolError {
 
 /// The colour of a player's line.
 fn colour(algo: Player) -> RGBColor {
-    match algo.name() {
-        "random" => RGBColor(140, 140, 140),
-        "expert" => RGBColor(20, 20, 20),
-        "ddpg" => RGBColor(31, 119, 180),
-        "sac" => RGBColor(255, 127, 14),
-        "a3c" => RGBColor(44, 160, 44),
-        "ppo-kl" => RGBColor(214, 39, 40),
-        "ppo-clip" => RGBColor(148, 103, 189),
-        "td3" => RGBColor(140, 86, 75),
-        _ => RGBColor(23, 190, 207),
+    match algo {
+        Player::Random => RGBColor(140, 140, 140),
+        Player::Expert => RGBColor(20, 20, 20),
+        Player::Learner(a) => {
+            let [r, g, b] = explorer_learn::registry::entry(a).colour;
+            RGBColor(r, g, b)
+        }
     }
 }
 

@@ -56,12 +56,7 @@ impl Player {
         match self {
             Player::Random => "Random",
             Player::Expert => "Expert",
-            Player::Learner(Algo::Ddpg) => "DDPG",
-            Player::Learner(Algo::Sac) => "SAC",
-            Player::Learner(Algo::A3c) => "A3C",
-            Player::Learner(Algo::PpoKl) => "PPO(KL)",
-            Player::Learner(Algo::PpoClip) => "PPO(CLIP)",
-            Player::Learner(Algo::Td3) => "TD3",
+            Player::Learner(a) => explorer_learn::registry::entry(a).title,
         }
     }
 }
