@@ -10,7 +10,7 @@ use clap::{Args, Subcommand};
 use explorer_game::{GameConfig, Level};
 use explorer_grid::eval::{EvalReport, REPORT_STEPS, evaluate};
 use explorer_grid::train::{TrainOptions, train};
-use explorer_grid::{GridConfig, GridError, GridModel, InputMode};
+use explorer_grid::{GridConfig, GridError, GridModel, GridOptimizer, InputMode};
 use explorer_learn::env::Environment;
 use explorer_learn::game::LearnerSide;
 use explorer_protocol::env::TrainEnv;
@@ -119,9 +119,19 @@ pub struct TrainArgs {
     /// Place-cell scale σ in normalised box units.
     #[arg(long)]
     place_scale: Option<f64>,
-    /// Adam learning rate.
+    /// Learning rate (default 1e-3; Banino et al. 2018: 1e-5 with rmsprop).
     #[arg(long)]
     lr: Option<f64>,
+    /// The optimiser: adam (ours, the default) or rmsprop (Banino et al. 2018's: decay 0.9,
+    /// momentum 0.9, ε 1e-10).
+    #[arg(long, value_parser = ["adam", "rmsprop"])]
+    optimizer: Option<String>,
+    /// RMSProp's momentum (with --optimizer rmsprop; default 0.9).
+    #[arg(long)]
+    momentum: Option<f64>,
+    /// Also clip every gradient element into [-C, C] (Banino et al. 2018: 1e-5).
+    #[arg(long, value_name = "C")]
+    clip_element: Option<f64>,
     /// Evaluate on held-out paths every this many steps (0: never).
     #[arg(long, default_value_t = 100)]
     eval_every: u64,
@@ -280,6 +290,25 @@ fn run_train(args: TrainArgs) -> Result<()> {
         if let Some(lr) = args.lr {
             config.lr = lr;
         }
+        match (args.optimizer.as_deref(), args.momentum) {
+            (Some("rmsprop"), momentum) => {
+                let GridOptimizer::Rmsprop { alpha, eps, .. } = GridOptimizer::BANINO else {
+                    unreachable!("Banino's optimiser is RMSProp")
+                };
+                config.optimizer = GridOptimizer::Rmsprop {
+                    alpha,
+                    momentum: momentum.unwrap_or(0.9),
+                    eps,
+                };
+            }
+            (_, Some(_)) => {
+                return Err(usage(
+                    "--momentum is RMSProp's: add --optimizer rmsprop (Adam has none)",
+                ));
+            }
+            _ => {}
+        }
+        config.clip_element = args.clip_element.or(config.clip_element);
         GridModel::new(config, args.seed).map_err(grid_err)?
     };
     let opts = TrainOptions {
@@ -291,7 +320,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
     };
     let c = &model.config;
     eprintln!(
-        "grid network: inputs {}, level {}, N = {} place cells (σ = {}), M = {} head-direction cells (κ = {}), LSTM {} → {} features, batch {}, Adam lr {}",
+        "grid network: inputs {}, level {}, N = {} place cells (σ = {}), M = {} head-direction cells (κ = {}), LSTM {} → {} features, batch {}, {} lr {}{}",
         c.inputs,
         c.level.index(),
         c.place_cells,
@@ -301,7 +330,14 @@ fn run_train(args: TrainArgs) -> Result<()> {
         c.lstm_units,
         c.bottleneck,
         c.batch,
-        c.lr
+        match c.optimizer {
+            GridOptimizer::Adam => "Adam".to_string(),
+            GridOptimizer::Rmsprop { momentum, .. } => format!("RMSProp (momentum {momentum})"),
+        },
+        c.lr,
+        c.clip_element
+            .map(|e| format!(", per-element clip {e}"))
+            .unwrap_or_default()
     );
     let bar = ProgressBar::new(args.steps);
     bar.set_style(

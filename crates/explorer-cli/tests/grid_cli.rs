@@ -45,6 +45,46 @@ fn grid_errors_exit_2_with_a_message() {
         &explorer(&["grid", "train", "--level", "7", "--steps", "1", "--out", m]),
         "level",
     );
+    assert_usage(
+        &explorer(&[
+            "grid",
+            "train",
+            "--momentum",
+            "0.9",
+            "--steps",
+            "1",
+            "--out",
+            m,
+        ]),
+        "--optimizer rmsprop",
+    );
+    assert_usage(
+        &explorer(&[
+            "grid",
+            "train",
+            "--optimizer",
+            "rmsprop",
+            "--momentum",
+            "1.5",
+            "--steps",
+            "1",
+            "--out",
+            m,
+        ]),
+        "optimizer.momentum",
+    );
+    assert_usage(
+        &explorer(&[
+            "grid",
+            "train",
+            "--clip-element=-1",
+            "--steps",
+            "1",
+            "--out",
+            m,
+        ]),
+        "clip_element",
+    );
     assert_usage(&explorer(&["grid", "eval", "--model", m]), "does not exist");
     assert_usage(
         &explorer(&["grid", "maps", "--model", m, "--out", "x"]),

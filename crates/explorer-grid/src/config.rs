@@ -97,6 +97,36 @@ impl Default for SteeringConfig {
     }
 }
 
+/// The optimiser of the grid network's training.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GridOptimizer {
+    /// Adam (β₁ 0.9, β₂ 0.999, ε 10⁻⁸), ours: it trains the 3-D network far faster than
+    /// Banino's setting at the step counts we can afford.
+    #[default]
+    Adam,
+    /// RMSProp (PyTorch's form, `explorer_nn::optim::RmsProp`) with decay `alpha`, `momentum`
+    /// and `eps`: Banino et al. 2018 train with decay 0.9 and momentum 0.9 (learning rate
+    /// 10⁻⁵, per-element clipping 10⁻⁵).
+    Rmsprop {
+        /// Decay of the running mean of squared gradients.
+        alpha: f64,
+        /// Momentum.
+        momentum: f64,
+        /// Denominator fuzz.
+        eps: f64,
+    },
+}
+
+impl GridOptimizer {
+    /// Banino et al.'s RMSProp: decay 0.9, momentum 0.9, ε 10⁻¹⁰.
+    pub const BANINO: GridOptimizer = GridOptimizer::Rmsprop {
+        alpha: 0.9,
+        momentum: 0.9,
+        eps: 1e-10,
+    };
+}
+
 /// Every setting of a grid-cell model and its training. Stored in the model file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -126,10 +156,15 @@ pub struct GridConfig {
     pub block_steps: usize,
     /// Trajectories per minibatch. Default 10 (Banino).
     pub batch: usize,
-    /// Adam learning rate. Default 1e−3 (measured, docs/DECISIONS.md).
+    /// Learning rate. Default 1e−3 (Adam; measured, docs/DECISIONS.md).
     pub lr: f64,
     /// Clip the gradient to this global L2 norm. Default 1.
     pub max_grad_norm: f64,
+    /// The optimiser. Default Adam.
+    pub optimizer: GridOptimizer,
+    /// Also clip every gradient element into `[−c, c]` (Banino et al. 2018: 10⁻⁵). Default
+    /// none.
+    pub clip_element: Option<f64>,
     /// The trajectory generator's steering.
     pub steering: SteeringConfig,
 }
@@ -150,6 +185,8 @@ impl Default for GridConfig {
             batch: 10,
             lr: 1e-3,
             max_grad_norm: 1.0,
+            optimizer: GridOptimizer::Adam,
+            clip_element: None,
             steering: SteeringConfig::default(),
         }
     }
@@ -200,6 +237,29 @@ impl GridConfig {
         check(self.batch >= 1, "batch", || "must be at least 1".into())?;
         positive(self.lr, "lr")?;
         positive(self.max_grad_norm, "max_grad_norm")?;
+        if let GridOptimizer::Rmsprop {
+            alpha,
+            momentum,
+            eps,
+        } = self.optimizer
+        {
+            check(
+                alpha.is_finite() && (0.0..1.0).contains(&alpha),
+                "optimizer.alpha",
+                || format!("{alpha} must be in [0, 1) (Banino: 0.9)"),
+            )?;
+            check(
+                momentum.is_finite() && (0.0..1.0).contains(&momentum),
+                "optimizer.momentum",
+                || format!("{momentum} must be in [0, 1) (Banino: 0.9)"),
+            )?;
+            check(eps.is_finite() && eps >= 0.0, "optimizer.eps", || {
+                format!("{eps} must be a finite number >= 0")
+            })?;
+        }
+        if let Some(c) = self.clip_element {
+            positive(c, "clip_element")?;
+        }
         let s = &self.steering;
         positive(s.turn_std, "steering.turn_std")?;
         positive(s.pitch_std, "steering.pitch_std")?;

@@ -27,7 +27,7 @@ pub mod score;
 pub mod train;
 pub mod trajectory;
 
-pub use config::{GridConfig, InputMode, SteeringConfig};
+pub use config::{GridConfig, GridOptimizer, InputMode, SteeringConfig};
 pub use features::{GridEnv, GridFeatures};
 pub use model::GridModel;
 

@@ -64,6 +64,9 @@ pub struct GridModel {
     pub training: TrainingState,
     /// Adam's moments (absent before the first step).
     pub adam: Option<AdamMoments>,
+    /// RMSProp's state when the model trains with it: steps, running means of squared
+    /// gradients and momentum buffers, in layout order (absent before the first step).
+    pub rmsprop: Option<AdamMoments>,
 }
 
 impl GridModel {
@@ -86,6 +89,7 @@ impl GridModel {
             params,
             training: TrainingState::default(),
             adam: None,
+            rmsprop: None,
         })
     }
 
@@ -118,6 +122,17 @@ impl GridModel {
                 tensors.insert(format!("adam.v.{name}"), (vec![*r, *c], v.clone()));
             }
         }
+        let mut rmsprop_t = None;
+        if let Some((t, v, b)) = &self.rmsprop {
+            rmsprop_t = Some(*t);
+            for ((name, [r, c]), v) in layout.iter().zip(v) {
+                tensors.insert(format!("rmsprop.v.{name}"), (vec![*r, *c], v.clone()));
+            }
+            // Momentum buffers only with momentum (none: an empty list).
+            for ((name, [r, c]), b) in layout.iter().zip(b) {
+                tensors.insert(format!("rmsprop.b.{name}"), (vec![*r, *c], b.clone()));
+            }
+        }
         let header = Header {
             format_version: FORMAT_VERSION,
             version: env!("CARGO_PKG_VERSION").to_string(),
@@ -128,6 +143,10 @@ impl GridModel {
         let mut json =
             serde_json::to_value(&header).map_err(|e| GridError::Model(e.to_string()))?;
         json["adam_t"] = serde_json::json!(adam_t);
+        if let Some((_, _, b)) = &self.rmsprop {
+            json["rmsprop_t"] = serde_json::json!(rmsprop_t);
+            json["rmsprop_momentum"] = serde_json::json!(!b.is_empty());
+        }
         let metadata = HashMap::from([(METADATA_KEY.to_string(), json.to_string())]);
         let tmp = path.with_extension("safetensors.tmp");
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -219,6 +238,20 @@ impl GridModel {
             }
             None => None,
         };
+        let rmsprop = match value["rmsprop_t"].as_u64() {
+            Some(t) => {
+                let (mut v, mut b) = (Vec::new(), Vec::new());
+                let momentum = value["rmsprop_momentum"].as_bool().unwrap_or(false);
+                for (n, [r, c]) in &layout {
+                    v.push(read(&format!("rmsprop.v.{n}"), r * c)?);
+                    if momentum {
+                        b.push(read(&format!("rmsprop.b.{n}"), r * c)?);
+                    }
+                }
+                Some((t, v, b))
+            }
+            None => None,
+        };
         Ok(Self {
             config,
             seed: header.seed,
@@ -227,6 +260,7 @@ impl GridModel {
             params: Params { dims, values },
             training: header.training,
             adam,
+            rmsprop,
         })
     }
 }

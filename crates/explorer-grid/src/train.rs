@@ -9,13 +9,15 @@
 
 use explorer_learn::common::{derive_seed, stream_rng, streams};
 use explorer_nn::host::HostAdam;
-use explorer_nn::optim::{AdamConfig, clip_host_grad_norm};
+use explorer_nn::optim::{
+    AdamConfig, RmsProp, RmsPropConfig, clip_elementwise, clip_host_grad_norm,
+};
 use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::GridError;
 use crate::backprop::Workspace;
-use crate::config::InputMode;
+use crate::config::{GridOptimizer, InputMode};
 use crate::eval::{self, EvalReport, denormalise, distance_km, input_of};
 use crate::model::GridModel;
 use crate::network::{Dims, TrainBatch, dropout_mask};
@@ -124,6 +126,80 @@ pub fn batch_of(model: &GridModel, generator: &Generator, k: u64) -> TrainBatch 
     batch
 }
 
+/// The optimiser of a training session, restored from the model's state when it has one.
+enum Optimizer {
+    Adam(HostAdam),
+    RmsProp(RmsProp),
+}
+
+impl Optimizer {
+    fn of(model: &mut GridModel) -> Result<Self, explorer_nn::NnError> {
+        let c = &model.config;
+        let params = &model.params.values;
+        Ok(match c.optimizer {
+            GridOptimizer::Adam => {
+                let config = AdamConfig::with_lr(c.lr);
+                Optimizer::Adam(match model.adam.take() {
+                    Some((t, m, v)) => HostAdam::from_moments(config, params, t, m, v)?,
+                    None => HostAdam::new(config, params),
+                })
+            }
+            GridOptimizer::Rmsprop {
+                alpha,
+                momentum,
+                eps,
+            } => {
+                let config = RmsPropConfig {
+                    lr: c.lr,
+                    alpha,
+                    eps,
+                    momentum,
+                };
+                let mut opt = RmsProp::new(config, params.iter().map(Vec::len));
+                if let Some((t, v, b)) = model.rmsprop.take() {
+                    let fits = |s: &[Vec<f32>]| {
+                        s.len() == params.len()
+                            && s.iter().zip(params).all(|(a, p)| a.len() == p.len())
+                    };
+                    if !fits(&v) || (momentum != 0.0 && !fits(&b)) {
+                        return Err(explorer_nn::NnError::Tensors(
+                            "the RMSProp state does not fit the network".into(),
+                        ));
+                    }
+                    (opt.steps, opt.square_avg) = (t, v);
+                    if momentum != 0.0 {
+                        opt.momentum = b;
+                    }
+                }
+                Optimizer::RmsProp(opt)
+            }
+        })
+    }
+
+    fn step(&mut self, params: &mut [Vec<f32>], grads: &[Vec<f32>]) {
+        match self {
+            Optimizer::Adam(adam) => {
+                let mut views: Vec<&mut [f32]> = params.iter_mut().map(Vec::as_mut_slice).collect();
+                adam.step(&mut views, grads);
+            }
+            Optimizer::RmsProp(rms) => rms.step(params, grads),
+        }
+    }
+
+    /// Puts the optimiser's state into `model` for its file.
+    fn store(&self, model: &mut GridModel) {
+        match self {
+            Optimizer::Adam(adam) => {
+                let (t, m, v) = adam.moments();
+                model.adam = Some((t, m.to_vec(), v.to_vec()));
+            }
+            Optimizer::RmsProp(rms) => {
+                model.rmsprop = Some((rms.steps, rms.square_avg.clone(), rms.momentum.clone()));
+            }
+        }
+    }
+}
+
 /// Trains `model` in place up to `opts.steps` steps, writing `opts.out` periodically.
 pub fn train(
     model: &mut GridModel,
@@ -132,22 +208,17 @@ pub fn train(
 ) -> Result<TrainSummary, GridError> {
     let dims = Dims::of(&model.config);
     let generator = Generator::new(&model.config);
-    let adam_config = AdamConfig::with_lr(model.config.lr);
-    let mut adam = match model.adam.take() {
-        Some((t, m, v)) => HostAdam::from_moments(adam_config, &model.params.values, t, m, v)
-            .map_err(|e| GridError::Model(format!("{}: {e}", opts.out.display())))?,
-        None => HostAdam::new(adam_config, &model.params.values),
-    };
+    let mut optimizer = Optimizer::of(model)
+        .map_err(|e| GridError::Model(format!("{}: {e}", opts.out.display())))?;
     let start = Instant::now();
     let wall_offset = model.training.wall_s;
     let first_step = model.training.steps;
     let mut losses = Vec::new();
-    let store = |model: &mut GridModel, adam: &HostAdam, wall: f64| {
-        let (t, m, v) = adam.moments();
-        model.adam = Some((t, m.to_vec(), v.to_vec()));
+    let store = |model: &mut GridModel, optimizer: &Optimizer, wall: f64| {
+        optimizer.store(model);
         model.training.wall_s = wall;
         let result = model.save(&opts.out);
-        model.adam = None;
+        (model.adam, model.rmsprop) = (None, None);
         result
     };
     let mut workspace = Workspace::default();
@@ -176,14 +247,11 @@ pub fn train(
                  model file holds the last good step; try a smaller --lr"
             )));
         }
+        if let Some(limit) = model.config.clip_element {
+            clip_elementwise(grads, limit as f32);
+        }
         clip_host_grad_norm(grads, model.config.max_grad_norm);
-        let mut views: Vec<&mut [f32]> = model
-            .params
-            .values
-            .iter_mut()
-            .map(Vec::as_mut_slice)
-            .collect();
-        adam.step(&mut views, grads);
+        optimizer.step(&mut model.params.values, grads);
         model.training.steps += 1;
         model.training.last_loss = Some(loss_value);
         losses.push(loss_value);
@@ -203,7 +271,7 @@ pub fn train(
             && step.is_multiple_of(opts.checkpoint_every)
             && step < opts.steps
         {
-            store(model, &adam, wall_offset + session_s)?;
+            store(model, &optimizer, wall_offset + session_s)?;
         }
         on_progress(&Progress {
             step,
@@ -214,7 +282,7 @@ pub fn train(
         });
     }
     let session_s = start.elapsed().as_secs_f64();
-    store(model, &adam, wall_offset + session_s)?;
+    store(model, &optimizer, wall_offset + session_s)?;
     let n = losses.len();
     let tenth = (n / 10).max(1).min(n.max(1));
     let mean = |s: &[f64]| {

@@ -46,3 +46,47 @@ fn a_short_training_run_lowers_the_loss_and_decodes_position() {
     assert_eq!(back.params, model.params);
     std::fs::remove_file(&out).unwrap();
 }
+
+/// Banino et al.'s optimiser (RMSProp with momentum 0.9, per-element clipping): four steps in
+/// one session equal two, a save, a reload and two more, bit for bit (its state is in the
+/// model file), and differ from Adam's.
+#[test]
+fn rmsprop_with_momentum_resumes_exactly() {
+    let config = GridConfig {
+        inputs: InputMode::Velocity,
+        place_cells: 16,
+        lstm_units: 8,
+        bottleneck: 12,
+        block_steps: 10,
+        batch: 2,
+        lr: 1e-3,
+        optimizer: explorer_grid::GridOptimizer::BANINO,
+        clip_element: Some(1e-2),
+        ..GridConfig::default()
+    };
+    let dir = std::env::temp_dir().join(format!("explorer-grid-rms-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let opts = |steps: u64, name: &str| TrainOptions {
+        steps,
+        eval_every: 0,
+        checkpoint_every: 0,
+        out: dir.join(name),
+        time_limit_s: None,
+    };
+    let mut whole = GridModel::new(config.clone(), 5).unwrap();
+    train(&mut whole, &opts(4, "whole.safetensors"), |_| {}).unwrap();
+    let mut first = GridModel::new(config.clone(), 5).unwrap();
+    train(&mut first, &opts(2, "parts.safetensors"), |_| {}).unwrap();
+    let mut resumed = GridModel::load(&dir.join("parts.safetensors")).unwrap();
+    assert!(resumed.rmsprop.is_some() && resumed.adam.is_none());
+    train(&mut resumed, &opts(4, "parts.safetensors"), |_| {}).unwrap();
+    assert_eq!(resumed.params, whole.params);
+    let adam = GridConfig {
+        optimizer: explorer_grid::GridOptimizer::Adam,
+        ..config
+    };
+    let mut other = GridModel::new(adam, 5).unwrap();
+    train(&mut other, &opts(4, "adam.safetensors"), |_| {}).unwrap();
+    assert_ne!(other.params, whole.params);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

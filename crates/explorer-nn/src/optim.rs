@@ -33,7 +33,7 @@ impl AdamConfig {
     }
 }
 
-/// RMSProp hyper-parameters (PyTorch's form, no momentum, not centred).
+/// RMSProp hyper-parameters (PyTorch's form, not centred).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RmsPropConfig {
     /// Learning rate η.
@@ -42,17 +42,23 @@ pub struct RmsPropConfig {
     pub alpha: f64,
     /// Denominator fuzz ε (default 1e−5).
     pub eps: f64,
+    /// Momentum μ (0: none, A3C's; Banino et al. 2018 train the grid network with 0.9).
+    #[serde(default)]
+    pub momentum: f64,
 }
 
-/// RMSProp on host parameter vectors, `v ← α v + (1 − α) g²`, `θ ← θ − η g / (√v + ε)`.
-/// A3C keeps one per global network and every worker's gradients go through it, so the
-/// statistics `v` are shared across workers ("shared RMSProp", Mnih et al. 2016, §4).
+/// RMSProp on host parameter vectors, `v ← α v + (1 − α) g²`, `θ ← θ − η g / (√v + ε)`;
+/// with momentum μ > 0 (PyTorch's form) `b ← μ b + g / (√v + ε)`, `θ ← θ − η b`. A3C keeps one
+/// per global network and every worker's gradients go through it, so the statistics `v` are
+/// shared across workers ("shared RMSProp", Mnih et al. 2016, §4).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RmsProp {
     /// Hyper-parameters.
     pub config: RmsPropConfig,
     /// Running mean of squared gradients, in parameter order.
     pub square_avg: Vec<Vec<f32>>,
+    /// The momentum buffers `b`, in parameter order (empty without momentum).
+    pub momentum: Vec<Vec<f32>>,
     /// Steps taken.
     pub steps: u64,
 }
@@ -60,20 +66,86 @@ pub struct RmsProp {
 impl RmsProp {
     /// Zero statistics for parameters of the given lengths.
     pub fn new(config: RmsPropConfig, lens: impl IntoIterator<Item = usize>) -> Self {
+        let square_avg: Vec<Vec<f32>> = lens.into_iter().map(|n| vec![0.0; n]).collect();
+        let momentum = if config.momentum == 0.0 {
+            Vec::new()
+        } else {
+            square_avg.clone()
+        };
         Self {
             config,
-            square_avg: lens.into_iter().map(|n| vec![0.0; n]).collect(),
+            square_avg,
+            momentum,
             steps: 0,
         }
     }
 
     /// One step of `params` along `grads` (same layout).
     pub fn step(&mut self, params: &mut [Vec<f32>], grads: &[Vec<f32>]) {
-        for ((p, g), v) in params.iter_mut().zip(grads).zip(&mut self.square_avg) {
-            rmsprop(p, g, v, &self.config);
+        if self.config.momentum == 0.0 {
+            for ((p, g), v) in params.iter_mut().zip(grads).zip(&mut self.square_avg) {
+                rmsprop(p, g, v, &self.config);
+            }
+        } else {
+            for (((p, g), v), b) in params
+                .iter_mut()
+                .zip(grads)
+                .zip(&mut self.square_avg)
+                .zip(&mut self.momentum)
+            {
+                rmsprop_momentum(p, g, v, b, &self.config);
+            }
         }
         self.steps += 1;
     }
+}
+
+crate::host::with_simd! {
+    /// [`rmsprop_momentum_update`] from its AVX-512 or AVX2 copy (the same bits).
+    fn rmsprop_momentum = rmsprop_momentum_update(
+        p: &mut [f32],
+        g: &[f32],
+        v: &mut [f32],
+        b: &mut [f32],
+        c: &RmsPropConfig,
+    )
+}
+
+/// RMSProp with momentum on one parameter buffer, in `f32` as PyTorch's `RMSprop` computes
+/// it (averages below `f32`'s smallest normal stored as zero, as [`rmsprop_update`] does).
+#[inline(always)]
+fn rmsprop_momentum_update(
+    p: &mut [f32],
+    g: &[f32],
+    v: &mut [f32],
+    b: &mut [f32],
+    c: &RmsPropConfig,
+) {
+    let (lr, alpha, eps, mu) = (c.lr as f32, c.alpha as f32, c.eps as f32, c.momentum as f32);
+    let decay = 1.0 - alpha;
+    let n = p.len().min(g.len()).min(v.len()).min(b.len());
+    let (p, g, v, b) = (&mut p[..n], &g[..n], &mut v[..n], &mut b[..n]);
+    for i in 0..n {
+        let gi = g[i];
+        let nv = alpha * v[i] + decay * gi * gi;
+        let nv = if nv < f32::MIN_POSITIVE { 0.0 } else { nv };
+        v[i] = nv;
+        let nb = mu * b[i] + gi / (nv.sqrt() + eps);
+        b[i] = nb;
+        p[i] -= lr * nb;
+    }
+}
+
+/// Clips every gradient element into `[−limit, limit]` (per-element clipping, Banino et al.
+/// 2018's for the grid network); returns how many elements it changed.
+pub fn clip_elementwise(grads: &mut [Vec<f32>], limit: f32) -> usize {
+    let mut clipped = 0;
+    for v in grads.iter_mut().flatten() {
+        let c = v.clamp(-limit, limit);
+        clipped += usize::from(c != *v);
+        *v = c;
+    }
+    clipped
 }
 
 crate::host::with_simd! {
@@ -225,6 +297,7 @@ mod tests {
             lr: 0.1,
             alpha: 0.9,
             eps: 0.0,
+            momentum: 0.0,
         };
         let mut opt = RmsProp::new(cfg, [1]);
         let mut theta = vec![vec![1.0f32]];
@@ -241,6 +314,38 @@ mod tests {
         let mut t = vec![vec![t1 as f32]];
         alone.step(&mut t, &[vec![-1.0]]);
         assert!((t[0][0] as f64 - (t1 + 0.1 / 0.1f64.sqrt())).abs() < 1e-6);
+    }
+
+    /// With momentum μ: `b₁ = g₁/(√v₁ + ε)`, `θ₁ = θ₀ − η b₁`; `b₂ = μ b₁ + g₂/(√v₂ + ε)`.
+    /// Per-element clipping clamps each value and counts the ones it changed.
+    #[test]
+    fn rmsprop_with_momentum_and_elementwise_clipping() {
+        let cfg = RmsPropConfig {
+            lr: 0.1,
+            alpha: 0.9,
+            eps: 0.0,
+            momentum: 0.5,
+        };
+        let mut opt = RmsProp::new(cfg, [1]);
+        let mut theta = vec![vec![1.0f32]];
+        opt.step(&mut theta, &[vec![2.0]]);
+        let (v1, b1) = (0.4f64, 2.0 / 0.4f64.sqrt());
+        assert!(
+            (f64::from(theta[0][0]) - (1.0 - 0.1 * b1)).abs() < 1e-6,
+            "{theta:?}"
+        );
+        opt.step(&mut theta, &[vec![-1.0]]);
+        let v2 = 0.9 * v1 + 0.1;
+        let b2 = 0.5 * b1 - 1.0 / v2.sqrt();
+        let want = 1.0 - 0.1 * b1 - 0.1 * b2;
+        assert!(
+            (f64::from(theta[0][0]) - want).abs() < 1e-6,
+            "{theta:?} vs {want}"
+        );
+        assert!((f64::from(opt.momentum[0][0]) - b2).abs() < 1e-6);
+        let mut g = vec![vec![1e-6f32, -3e-5, 2e-5], vec![0.0]];
+        assert_eq!(clip_elementwise(&mut g, 1e-5), 2);
+        assert_eq!(g, [vec![1e-6, -1e-5, 1e-5], vec![0.0]]);
     }
 
     #[test]

@@ -158,6 +158,7 @@ impl A3cConfig {
             lr,
             alpha: self.rmsprop_alpha,
             eps: self.rmsprop_eps,
+            momentum: 0.0,
         }
     }
 }
