@@ -227,6 +227,12 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
     ] {
         assert!(maps.join(f).is_file(), "{f}");
     }
+    // The scores come with both controls: shuffled maps and the untrained network.
+    let out = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(
+        out.contains("spatially shuffled maps") && out.contains("the untrained network"),
+        "{out}"
+    );
     // SAC on the 518-value grid observation, then its evaluation.
     let run = tmp("grid-run");
     let r = run.to_str().unwrap();

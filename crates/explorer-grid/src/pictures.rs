@@ -488,17 +488,25 @@ pub fn write_all(
     );
     let top = scores.ranking();
     let shuffled = UnitScores::shuffled(&maps, seed);
+    // The untrained control: the same settings and seed, so the same initial weights.
+    let untrained = UnitScores::of(&rate_maps(
+        &GridModel::new(model.config.clone(), model.seed)?,
+        trajectories,
+        seed,
+    ));
     let _ = writeln!(
         summary,
-        "grid scores over {} units: {:.1} % above 0.3 (best slice; spatially shuffled maps: {:.1} %), {:.1} % above 0.8; {:.1} % above 0.3 in the middle slice; 90° score: {:.1} % above 0.3 (shuffled {:.1} %); top unit {} scores {:.2}",
+        "grid scores over {} units: {:.1} % above 0.3 (best slice; spatially shuffled maps: {:.1} %; the untrained network: {:.1} %), {:.1} % above 0.8; {:.1} % above 0.3 in the middle slice; 90° score: {:.1} % above 0.3 (shuffled {:.1} %, untrained {:.1} %); top unit {} scores {:.2}",
         scores.best.len(),
         100.0 * scores.share_above(0.3),
         100.0 * shuffled.share_above(0.3),
+        100.0 * untrained.share_above(0.3),
         100.0 * scores.share_above(0.8),
         100.0 * scores.per_slice.iter().filter(|s| s[1] > 0.3).count() as f64
             / scores.best.len() as f64,
         100.0 * scores.share_above_90(0.3),
         100.0 * shuffled.share_above_90(0.3),
+        100.0 * untrained.share_above_90(0.3),
         top[0],
         scores.best[top[0]]
     );
