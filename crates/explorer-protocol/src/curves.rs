@@ -162,7 +162,7 @@ fn draw<DB: DrawingBackend>(
         let ys = lines.iter().flat_map(|(_, l)| l.iter()).chain(&dots);
         let (lo, hi) = y_range(ys.map(|p| p.1));
         let caption = if lines.is_empty() {
-            format!("{} — not reported by this learner", panel.caption)
+            format!("{} — none in this run", panel.caption)
         } else {
             panel.caption.to_string()
         };
