@@ -20,8 +20,15 @@ games of ``explorer eval --seed TEST_SEED`` (the same game seeds, computed here 
 Prints one JSON line per run (``side`` = ``sb3`` or ``ours``): the settings, the training
 curve (win rate of training episodes per block of 100k steps), the test WR/TR, mean steps and
 the wall time; then a table of the means. Runs one after another on one thread each; SB3's
-SAC and DDPG make about 30 steps/s on one core, so give them days (``--save DIR`` keeps each
-finished SB3 run's JSON there, and a rerun skips the runs already saved).
+SAC and DDPG make about 30 steps/s on one core, so give them days: ``--save DIR`` keeps each
+finished SB3 run's JSON there (a rerun skips the runs already saved), and with it an SB3 run
+is checkpointed into ``DIR`` every ``--checkpoint-every`` steps (the model, its replay buffer,
+the training curve so far), so a killed or ``--max-minutes``-stopped run continues from its
+last checkpoint when the same command is run again. A resumed SB3 run is not bit for bit the
+uninterrupted one (the environments' episodes in flight are not saved: they start afresh).
+
+    python3 scripts/sb3_compare.py --algo sac --steps 1000000 --seed 1 --save sb3runs \
+        --max-minutes 600        # again and again, until the run's JSON is in sb3runs
 """
 import argparse
 import csv
@@ -63,7 +70,12 @@ def test_seeds(args):
     return [derive_seed(args.test_seed ^ salt, j) for j in range(args.test)]
 
 
-def sb3_run(args, seed, seeds):
+class Stopped(Exception):
+    """The SB3 run reached --max-minutes; its checkpoint is saved."""
+
+
+def sb3_run(args, seed, seeds, ckpt=None):
+    """Trains and tests SB3's learner; with ``ckpt`` (a path prefix) checkpoints and resumes."""
     import gymnasium as gym
     import torch
     import stable_baselines3 as sb3
@@ -94,11 +106,58 @@ def sb3_run(args, seed, seeds):
                     self.blocks[b] = (w + (info["outcome"] == "win"), n + 1)
             return True
 
+    class Checkpoints(BaseCallback):
+        """Saves the model, its replay buffer and the curve every --checkpoint-every steps
+        (atomically: written beside, then renamed), and stops at --max-minutes."""
+
+        def __init__(self, outcomes, start, earlier_s):
+            super().__init__()
+            self.outcomes, self.start, self.earlier_s = outcomes, start, earlier_s
+            self.last = None
+
+        def save(self):
+            self.model.save(ckpt + ".model.tmp.zip")
+            if hasattr(self.model, "replay_buffer"):
+                self.model.save_replay_buffer(ckpt + ".buffer.tmp.pkl")
+                os.replace(ckpt + ".buffer.tmp.pkl", ckpt + ".buffer.pkl")
+            os.replace(ckpt + ".model.tmp.zip", ckpt + ".model.zip")
+            state = dict(steps=self.num_timesteps, blocks=self.outcomes.blocks,
+                         train_s=self.earlier_s + time.time() - self.start)
+            with open(ckpt + ".state.tmp", "w") as f:
+                json.dump({**state, "blocks": {str(k): v for k, v in state["blocks"].items()}}, f)
+            os.replace(ckpt + ".state.tmp", ckpt + ".state.json")
+
+        def _on_step(self):
+            if self.last is None:
+                self.last = self.num_timesteps
+            if self.num_timesteps - self.last >= args.checkpoint_every:
+                self.save()
+                self.last = self.num_timesteps
+            if args.max_minutes and time.time() - self.start > 60 * args.max_minutes:
+                self.save()
+                raise Stopped()
+            return True
+
     cb = Outcomes()
-    model = learner("MlpPolicy", venv, seed=seed, verbose=0)
+    earlier_s, done_steps = 0.0, 0
+    if ckpt and os.path.exists(ckpt + ".state.json"):
+        with open(ckpt + ".state.json") as f:
+            state = json.load(f)
+        model = learner.load(ckpt + ".model.zip", env=venv)
+        if os.path.exists(ckpt + ".buffer.pkl"):
+            model.load_replay_buffer(ckpt + ".buffer.pkl")
+        cb.blocks = {int(k): tuple(v) for k, v in state["blocks"].items()}
+        earlier_s, done_steps = state["train_s"], state["steps"]
+        print(f"resuming {ckpt} at step {done_steps}", file=sys.stderr)
+    else:
+        model = learner("MlpPolicy", venv, seed=seed, verbose=0)
     t0 = time.time()
-    model.learn(total_timesteps=args.steps, callback=cb)
-    train_s = time.time() - t0
+    callbacks = [cb]
+    if ckpt:
+        callbacks.append(Checkpoints(cb, t0, earlier_s))
+    model.learn(total_timesteps=max(args.steps - done_steps, 0), callback=callbacks,
+                reset_num_timesteps=done_steps == 0)
+    train_s = earlier_s + time.time() - t0
     env = gym.make("Explorer-v0", **kwargs)
     outcomes, steps = [], []
     for game_seed in seeds:
@@ -176,6 +235,10 @@ def main():
                     help="the explorer binary")
     ap.add_argument("--save", default=None, help="folder for each run's JSON (reruns skip)")
     ap.add_argument("--work", default=None, help="folder for our run folders (default: temp)")
+    ap.add_argument("--checkpoint-every", type=int, default=50_000,
+                    help="with --save: checkpoint an SB3 run every this many steps")
+    ap.add_argument("--max-minutes", type=float, default=None,
+                    help="with --save: stop an SB3 run (checkpointed) after this many minutes")
     args = ap.parse_args()
     seeds = [args.seed] if args.seed is not None else [int(s) for s in args.seeds.split(",")]
     games = test_seeds(args)
@@ -190,7 +253,18 @@ def main():
                 with open(saved) as f:
                     row = json.load(f)
             else:
-                row = sb3_run(args, seed, games) if side == "sb3" else ours_run(args, seed, work)
+                if side == "sb3":
+                    ckpt = os.path.join(args.save, tag) if args.save else None
+                    if ckpt:
+                        os.makedirs(args.save, exist_ok=True)
+                    try:
+                        row = sb3_run(args, seed, games, ckpt)
+                    except Stopped:
+                        print(f"{tag}: stopped at --max-minutes, checkpointed in {args.save}; "
+                              "run the same command again to continue", file=sys.stderr)
+                        return
+                else:
+                    row = ours_run(args, seed, work)
                 row["settings"] = vars(args)
                 if saved:
                     os.makedirs(args.save, exist_ok=True)
