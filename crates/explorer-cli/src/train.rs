@@ -403,12 +403,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     let tensorboard = !args.no_tensorboard;
     let mut last_validation = last_validation_wr(&args.out);
     // The wall time of the run's step 0 (a resumed run: now, less the time already trained).
-    let start_time = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0.0, |d| d.as_secs_f64())
-        - explorer_learn::run_folder::last_wall_s(
-            &args.out.join(explorer_learn::run_folder::METRICS_FILE),
-        );
+    let start_time = explorer_learn::tensorboard::run_start_time(&args.out);
     let algo = run.learn.algo();
     let validation = run.validation;
     let summary = explorer_learn::trainer::with_threads(args.threads, || {

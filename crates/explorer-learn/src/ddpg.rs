@@ -482,9 +482,7 @@ mod tests {
             p.iter_mut().for_each(|v| *v *= 0.9);
         }
         let b = batch(n, od, ad, &mut ChaCha8Rng::seed_from_u64(4));
-        let net = |m: &HostMlp, p: &[Vec<f64>], x: &[f64]| {
-            mlp_forward(m.sizes(), m.activation(), p, x, n)
-        };
+        let net = |m: &HostMlp, p: &[Vec<f64>], x: &[f64]| mlp_forward(m, p, x, n);
         let (obs, next_obs) = (widen1(&b.obs), widen1(&b.next_obs));
         // Eq. 16: y = R + γ(1 − terminated) Q'(S', tanh μ'(S')), a constant of the loss.
         let next_a: Vec<f64> = net(

@@ -539,9 +539,7 @@ mod tests {
             weights: v(n).into_iter().map(|w| 0.5 + w.abs()).collect(),
         };
         let alpha = 0.3;
-        let net = |m: &HostMlp, p: &[Vec<f64>], x: &[f64]| {
-            mlp_forward(m.sizes(), m.activation(), p, x, n)
-        };
+        let net = |m: &HostMlp, p: &[Vec<f64>], x: &[f64]| mlp_forward(m, p, x, n);
         // The noise the host update draws next.
         let next_noise = |sac: &Sac| -> Vec<f64> {
             let mut probe = sac.rng.clone();

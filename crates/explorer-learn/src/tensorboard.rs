@@ -272,6 +272,16 @@ pub fn run_scalars(run_dir: &Path, start_time: f64) -> Result<Vec<Scalar>, Learn
     Ok(out)
 }
 
+/// The wall time (seconds since the epoch) of the step 0 of the run in `run_dir`: now, less
+/// the time its `metrics.csv` says it has already trained (0 for a fresh run), so that a
+/// resumed run's events continue its first session's clock.
+pub fn run_start_time(run_dir: &Path) -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+        - crate::run_folder::last_wall_s(&run_dir.join(METRICS_FILE))
+}
+
 /// Rebuilds the run folder's event file ([`TB_DIR`]/[`EVENTS_FILE`]) from its files,
 /// atomically. `start_time` (seconds since the epoch) is the wall time of step 0.
 pub fn write_run_events(run_dir: &Path, start_time: f64) -> Result<(), LearnError> {

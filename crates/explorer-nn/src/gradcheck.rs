@@ -8,6 +8,7 @@
 //! about `10⁻¹⁰` — far below the `f32` rounding of the gradient being checked, and far below
 //! any mistake in a chain rule. A new learner checks its losses the same way.
 
+use crate::host::HostMlp;
 use crate::init::Activation;
 
 /// `f32` parameters widened to `f64`, in the same order and shapes.
@@ -81,16 +82,11 @@ pub fn affine(x: &[f64], rows: usize, w: &[f64], b: &[f64]) -> Vec<f64> {
     y
 }
 
-/// The forward pass of a [`crate::host::HostMlp`] with layer sizes `sizes` in `f64`:
-/// parameters in its order (weight `[in, out]`, bias `[out]`, per layer), `activation` on the
-/// hidden layers, a linear output.
-pub fn mlp_forward(
-    sizes: &[usize],
-    activation: Activation,
-    params: &[Vec<f64>],
-    x: &[f64],
-    rows: usize,
-) -> Vec<f64> {
+/// The forward pass of the [`HostMlp`] `net`'s shape and activation in `f64`, on the
+/// parameters `params` (in its order: weight `[in, out]`, bias `[out]`, per layer; the loss's
+/// variable, so not `net`'s own), the activation on the hidden layers, a linear output.
+pub fn mlp_forward(net: &HostMlp, params: &[Vec<f64>], x: &[f64], rows: usize) -> Vec<f64> {
+    let (sizes, activation) = (net.sizes(), net.activation());
     let layers = sizes.len() - 1;
     assert_eq!(params.len(), 2 * layers, "parameter count");
     let mut a = x.to_vec();

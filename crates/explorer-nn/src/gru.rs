@@ -576,13 +576,7 @@ mod tests {
         let loss = |p: &[Vec<f64>]| -> f64 {
             let h = gru64(&p[2 * layers..], &x64, &h64, steps, batch);
             let input = concat(&x64, od, &h, 4);
-            let y = mlp_forward(
-                mlp.sizes(),
-                mlp.activation(),
-                &p[..2 * layers],
-                &input,
-                steps * batch,
-            );
+            let y = mlp_forward(mlp, &p[..2 * layers], &input, steps * batch);
             y.iter().zip(&c64).map(|(a, b)| a * b).sum()
         };
         let mut tape = RecurrentTape::default();

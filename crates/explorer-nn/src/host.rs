@@ -678,11 +678,11 @@ mod tests {
                 let (x64, c64) = (crate::gradcheck::widen1(&x), crate::gradcheck::widen1(&c));
                 let mut tape = Tape::default();
                 let y = host.forward(&x, rows, &mut tape).to_vec();
-                let y64 = mlp_forward(&sizes, act, &widen(host.params()), &x64, rows);
+                let y64 = mlp_forward(&host, &widen(host.params()), &x64, rows);
                 let y64: Vec<f32> = y64.iter().map(|&v| v as f32).collect();
                 close(&y, &y64, 1e-5, "forward");
                 let want = central_differences(&widen(host.params()), 1e-6, |p| {
-                    let y = mlp_forward(&sizes, act, p, &x64, rows);
+                    let y = mlp_forward(&host, p, &x64, rows);
                     y.iter().zip(&c64).map(|(a, b)| a * b).sum()
                 });
                 let mut got = host.zero_grads();

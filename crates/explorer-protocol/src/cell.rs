@@ -448,9 +448,7 @@ impl Learner<'_> {
                 .map_err(|e| LearnError::config("game", e.to_string()))
         };
         let mut wins = VecDeque::new();
-        let start_time = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0.0, |d| d.as_secs_f64());
+        let start_time = explorer_learn::tensorboard::run_start_time(&opts.out);
         let mut on_episode = |row: &EpisodeRow| {
             wins.push_back(row.report.outcome == Outcome::Win);
             if wins.len() > 100 {

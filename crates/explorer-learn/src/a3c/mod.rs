@@ -626,7 +626,7 @@ mod tests {
         let mlp = &local.mean;
         let layers = mlp.sizes().len() - 1;
         let actor_loss = |p: &[Vec<f64>]| {
-            let mu = mlp_forward(mlp.sizes(), mlp.activation(), &p[..2 * layers], &x, n);
+            let mu = mlp_forward(mlp, &p[..2 * layers], &x, n);
             let ls = &p[2 * layers];
             let pg: f64 = (0..n)
                 .map(|i| {
@@ -662,7 +662,7 @@ mod tests {
         local.critic.backward(&mut local.critic_tape, &dv, &mut gc);
         let critic = &local.critic;
         let critic_loss = |p: &[Vec<f64>]| {
-            let v = mlp_forward(critic.sizes(), critic.activation(), p, &x, n);
+            let v = mlp_forward(critic, p, &x, n);
             v.iter()
                 .zip(&ret)
                 .map(|(v, r)| (v - f64::from(*r)).powi(2))

@@ -1361,7 +1361,7 @@ mod tests {
             );
             let layers = mlp.sizes().len() - 1;
             let loss = |p: &[Vec<f64>]| {
-                let mu = mlp_forward(mlp.sizes(), mlp.activation(), &p[..2 * layers], &x64, m);
+                let mu = mlp_forward(mlp, &p[..2 * layers], &x64, m);
                 let ls = &p[2 * layers];
                 let mut surrogate = 0.0;
                 for i in 0..m {
