@@ -149,6 +149,10 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
         );
         return Ok(());
     }
+    let finished = cells
+        .iter()
+        .filter(|c| experiment::status(&args.out, c) == CellStatus::Finished)
+        .count();
     let todo: Vec<Cell> = match &args.cell {
         Some(key) => vec![spec.cell(key)?],
         None => cells
@@ -161,12 +165,12 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
         "experiment {}: {} cells ({} finished), {} episodes each ({} train), {} parallel",
         args.out.display(),
         cells.len(),
-        cells.len() - todo.len(),
+        finished,
         spec.episodes,
         spec.train,
         jobs.min(todo.len().max(1))
     );
-    let bars = Bars::new(cells.len() as u64, (cells.len() - todo.len()) as u64);
+    let bars = Bars::new(cells.len() as u64, finished as u64);
     let summary = experiment::run_cells(&args.out, &spec, &todo, jobs, deadline, &bars);
     bars.overall.finish_and_clear();
     if args.cell.is_none() {

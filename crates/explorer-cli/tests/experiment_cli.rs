@@ -440,14 +440,12 @@ fn plan_then_single_cells_then_a_report_that_names_the_missing_cells() {
     ]));
     let cell = dir.join("cells/facing-l0-expert-s2/cell.json");
     let first = read(&cell);
-    ok(&explorer(&[
-        "experiment",
-        "--out",
-        d,
-        "--cell",
-        "facing-l0-expert-s2",
-    ]));
+    let again = explorer(&["experiment", "--out", d, "--cell", "facing-l0-expert-s2"]);
+    ok(&again);
     assert_eq!(read(&cell), first);
+    // The header counts the finished cells of the folder, not the ones left out of this run.
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(err.contains("4 cells (1 finished)"), "{err}");
     assert!(
         !dir.join("cells/facing-l0-random-s1").exists(),
         "only the one cell ran"

@@ -16,6 +16,12 @@
 //!   row-major `A` (a critic's value, a policy's mean) put the lanes over 8 rows of `C`
 //!   instead, from a copy of `A`'s rows transposed in registers; other narrow products
 //!   (`n < 16`) are computed transposed, `Cᵀ = Bᵀ Aᵀ`. The chains are the same.
+//! - **AVX-512** (`avx512f`, with AVX2 and FMA): the AVX2 kernel, whose tiles of products of
+//!   more than two rows and at least 32 columns are 6 rows × 32 columns of 16-lane vectors
+//!   (the same 12 chains per step of `p`, twice the lanes). Products of one or two rows and
+//!   the narrow ones keep the AVX2 tiles: they are bound by the chains' latency or would
+//!   waste lanes. On a Zen 5 EPYC this doubles the rate of most products
+//!   (docs/PERFORMANCE.md).
 //! - **scalar**: the same chains one element column at a time (`f32::mul_add`, a correctly
 //!   rounded fused multiply-add on any CPU; compiled with the FMA instruction where the CPU
 //!   has it).
@@ -23,7 +29,7 @@
 //! Products of at least [`PARALLEL_MACS`] multiply-adds split their row blocks over the
 //! current rayon pool's threads.
 //!
-//! The environment variable `EXPLORER_KERNEL` forces a path (`scalar`, `avx2`; unset or
+//! The environment variable `EXPLORER_KERNEL` forces a path (`scalar`, `avx2`, `avx512`; unset or
 //! `auto`: the fastest the CPU has), for the test that compares their bits on a recorded
 //! training. The `gemm` crate, which this replaced, picks kernels and blockings of the sum
 //! by CPU and cache size, so a run's bits differed between an AVX2 and an AVX-512 machine
@@ -41,6 +47,9 @@ pub enum Kernel {
     Scalar,
     /// Register tiles of AVX2 + FMA vectors (module docs).
     Avx2,
+    /// The AVX2 kernel with tiles of 16-lane AVX-512 vectors for products of more than
+    /// two rows (module docs).
+    Avx512,
 }
 
 impl Kernel {
@@ -49,6 +58,9 @@ impl Kernel {
         let mut v = vec![Kernel::Scalar];
         if avx2_fma() {
             v.push(Kernel::Avx2);
+            if avx512f() {
+                v.push(Kernel::Avx512);
+            }
         }
         v
     }
@@ -58,6 +70,7 @@ impl Kernel {
         match self {
             Kernel::Scalar => "scalar",
             Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
         }
     }
 }
@@ -66,6 +79,17 @@ fn avx2_fma() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+fn avx512f() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -185,7 +209,15 @@ pub fn gemm_with(
         Kernel::Avx2 => {
             assert!(avx2_fma(), "the AVX2 kernel needs AVX2 and FMA");
             #[cfg(target_arch = "x86_64")]
-            avx2::gemm(a, b, beta, c);
+            avx2::gemm(a, b, beta, c, false);
+        }
+        Kernel::Avx512 => {
+            assert!(
+                avx2_fma() && avx512f(),
+                "the AVX-512 kernel needs AVX2, FMA and AVX-512F"
+            );
+            #[cfg(target_arch = "x86_64")]
+            avx2::gemm(a, b, beta, c, true);
         }
     }
 }
@@ -302,7 +334,8 @@ mod avx2 {
     /// `C ← A B + β C`: products of at most 4 columns with a row-major `A` by [`narrow`];
     /// other narrow ones (`n < 16`, `m > n`), and those of a transposed `B` and fewer than
     /// 16 rows, as `Cᵀ = Bᵀ Aᵀ`; the rest directly.
-    pub(super) fn gemm(a: View<'_>, b: View<'_>, beta: f32, c: &mut [f32]) {
+    /// With `wide`, the tiles of products of more than two rows are of AVX-512 vectors.
+    pub(super) fn gemm(a: View<'_>, b: View<'_>, beta: f32, c: &mut [f32], wide: bool) {
         let (m, n) = (a.rows, b.cols);
         // Taken out while in use, so that a product that rayon starts on this thread while
         // it waits for a parallel one packs into fresh buffers.
@@ -328,7 +361,16 @@ mod avx2 {
                 rows: n,
                 cols: m,
             };
-            run(b.t(), a.t(), beta, out, &mut dense, &mut edge, &mut rows);
+            run(
+                b.t(),
+                a.t(),
+                beta,
+                out,
+                wide,
+                &mut dense,
+                &mut edge,
+                &mut rows,
+            );
         } else {
             let out = Out {
                 ptr,
@@ -337,19 +379,22 @@ mod avx2 {
                 rows: m,
                 cols: n,
             };
-            run(a, b, beta, out, &mut dense, &mut edge, &mut rows);
+            run(a, b, beta, out, wide, &mut dense, &mut edge, &mut rows);
         }
         SCRATCH.with_borrow_mut(|s| *s = [dense, edge, rows]);
     }
 
     /// `out ← A B + β out` with `B` made row-major (transposed into `dense` if need be),
     /// its last partial panel zero-padded into `edge`, and the tiles run over row blocks
-    /// (on the pool's threads for big products).
+    /// (on the pool's threads for big products); with `wide`, products of more than two rows
+    /// run on tiles of AVX-512 vectors.
+    #[allow(clippy::too_many_arguments)]
     fn run(
         a: View<'_>,
         b: View<'_>,
         beta: f32,
         out: Out,
+        wide: bool,
         dense: &mut Vec<f32>,
         edge: &mut Vec<f32>,
         a_panels: &mut Vec<f32>,
@@ -366,14 +411,17 @@ mod avx2 {
         } else {
             b.data
         };
-        // Vectors of 8 columns per tile row: wide tiles for one or two rows, so that enough
-        // independent chains are in flight.
+        // Vectors of 8 columns per tile row (16 on AVX-512 tiles): wide tiles for one or two
+        // rows, so that enough independent chains are in flight. One or two rows (a
+        // policy's action) are bound by the chains' latency, not the vectors' width, and
+        // fewer than 32 columns would waste lanes: they keep 8 lanes.
         let v = match m {
             1 => 8,
             2 => 4,
             _ => 2,
         };
-        let width = 8 * v;
+        let lanes = if wide && m > 2 && n >= 32 { 16 } else { 8 };
+        let width = lanes * v;
         // Wide `B`s are copied into panels of `width` contiguous columns when enough rows
         // reuse them (their rows lie 4 KiB and more apart, where a panel's reads would share
         // cache sets); other `B`s are read in place and only the last partial panel is
@@ -441,10 +489,17 @@ mod avx2 {
                     j0,
                     cols: width.min(n - j0),
                 };
-                // SAFETY: the CPU has AVX2 and FMA (as above); `a` holds rows i0.. of A
-                // with these strides, `b` k rows of `width` columns at `stride`, and
-                // `out` the result rows i0..i0 + rows.
-                unsafe { t.run(rows, v) };
+                // SAFETY: the CPU has AVX2 and FMA (as above), and AVX-512F where `lanes`
+                // is 16 (`wide`: the AVX-512 kernel); `a` holds rows i0.. of A with these
+                // strides, `b` k rows of `width` columns at `stride`, and `out` the result
+                // rows i0..i0 + rows.
+                unsafe {
+                    if lanes == 16 {
+                        t.run512(rows)
+                    } else {
+                        t.run(rows, v)
+                    }
+                };
             }
         };
         let blocks = m.div_ceil(rows_per_block);
@@ -536,6 +591,75 @@ mod avx2 {
                         let mut t = [[0.0f32; 8]; V];
                         for (h, &s) in acc.iter().enumerate() {
                             _mm256_storeu_ps(t[h].as_mut_ptr(), s);
+                        }
+                        for (col, &s) in t.iter().flatten().take(self.cols).enumerate() {
+                            let e = base.add(col * o.cs);
+                            *e = finish(self.beta, *e, s);
+                        }
+                    }
+                }
+            }
+        }
+
+        /// The tile of `rows` rows and two AVX-512 vectors of 16 columns.
+        #[target_feature(enable = "avx512f")]
+        unsafe fn run512(&self, rows: usize) {
+            // SAFETY (every arm): as `run`'s caller states.
+            unsafe {
+                match rows {
+                    6 => self.tile512::<6, 2>(),
+                    5 => self.tile512::<5, 2>(),
+                    4 => self.tile512::<4, 2>(),
+                    3 => self.tile512::<3, 2>(),
+                    2 => self.tile512::<2, 2>(),
+                    _ => self.tile512::<1, 2>(),
+                }
+            }
+        }
+
+        /// [`Tile::tile`] with 16-lane vectors: the same chains, one fused multiply-add per
+        /// element and step of `p`.
+        #[target_feature(enable = "avx512f")]
+        #[inline]
+        unsafe fn tile512<const R: usize, const V: usize>(&self) {
+            let mut acc = [[_mm512_setzero_ps(); V]; R];
+            for p in 0..self.k {
+                // SAFETY: p < k: inside the operands (`run`'s caller).
+                unsafe {
+                    let row = self.b.add(p * self.b_stride);
+                    let mut bv = [_mm512_setzero_ps(); V];
+                    for (h, x) in bv.iter_mut().enumerate() {
+                        *x = _mm512_loadu_ps(row.add(16 * h));
+                    }
+                    let ap = self.a.add(p * self.a_cs);
+                    for (r, acc) in acc.iter_mut().enumerate() {
+                        let x = _mm512_set1_ps(*ap.add(r * self.a_rs));
+                        for (s, &y) in acc.iter_mut().zip(&bv) {
+                            *s = _mm512_fmadd_ps(x, y, *s);
+                        }
+                    }
+                }
+            }
+            let o = self.out;
+            let vb = _mm512_set1_ps(self.beta);
+            for (r, acc) in acc.iter().enumerate() {
+                // SAFETY: row i0 + r and columns j0.. are inside the result.
+                unsafe {
+                    let base = o.ptr.add((self.i0 + r) * o.rs + self.j0 * o.cs);
+                    if o.cs == 1 && self.cols == 16 * V {
+                        for (h, &s) in acc.iter().enumerate() {
+                            let ptr = base.add(16 * h);
+                            let y = if self.beta == 0.0 {
+                                s
+                            } else {
+                                _mm512_fmadd_ps(vb, _mm512_loadu_ps(ptr), s)
+                            };
+                            _mm512_storeu_ps(ptr, y);
+                        }
+                    } else {
+                        let mut t = [[0.0f32; 16]; V];
+                        for (h, &s) in acc.iter().enumerate() {
+                            _mm512_storeu_ps(t[h].as_mut_ptr(), s);
                         }
                         for (col, &s) in t.iter().flatten().take(self.cols).enumerate() {
                             let e = base.add(col * o.cs);
@@ -727,6 +851,10 @@ mod tests {
             (33, 17, 47),
             (5, 0, 4),
             (128, 520, 64),
+            (37, 20, 3),
+            (21, 9, 4),
+            (40, 33, 40),
+            (10, 130, 97),
         ];
         for (m, k, n) in shapes {
             for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
