@@ -17,8 +17,8 @@
 //!   instead, from a copy of `A`'s rows transposed in registers; other narrow products
 //!   (`n < 16`) are computed transposed, `Cᵀ = Bᵀ Aᵀ`. The chains are the same.
 //! - **AVX-512** (`avx512f`, with AVX2 and FMA): the AVX2 kernel, whose tiles of products of
-//!   more than two rows and at least 32 columns are 6 rows × 32 columns of 16-lane vectors
-//!   (the same 12 chains per step of `p`, twice the lanes). Products of one or two rows and
+//!   more than two rows and at least 32 columns are 8 rows × 32 columns of 16-lane vectors
+//!   (16 chains of 16 lanes per step of `p`). Products of one or two rows and
 //!   the narrow ones keep the AVX2 tiles: they are bound by the chains' latency or would
 //!   waste lanes. On a Zen 5 EPYC this doubles the rate of most products
 //!   (docs/PERFORMANCE.md).
@@ -302,6 +302,8 @@ mod avx2 {
 
     /// Rows of the register tile of products with more than two rows.
     const MR: usize = 6;
+    /// Rows of the AVX-512 register tile (16 accumulators of 16 lanes).
+    const MR512: usize = 8;
 
     /// `B`s wider than this many columns are copied into panels, in products of at least
     /// [`PACK_ROWS`] rows (fewer rows do not repay the copy: the grid LSTM's 10-row steps).
@@ -441,11 +443,17 @@ mod avx2 {
                 }
             }
         }
-        let rows_per_block = if m <= 2 { m } else { MR };
+        let rows_per_block = if m <= 2 {
+            m
+        } else if lanes == 16 {
+            MR512
+        } else {
+            MR
+        };
         // A transposed `A` with long chains (the grid network's ∂W over 2,010 states) is
         // copied into row panels (`rows` values per step
         // of `p`, contiguous), so that a tile reads 24 bytes per step instead of a line.
-        let pack_a = a.transposed && k >= 1024 && m >= 2 * MR;
+        let pack_a = a.transposed && k >= 1024 && m >= 2 * rows_per_block;
         if pack_a {
             if a_panels.len() < m * k {
                 a_panels.resize(m * k, 0.0);
@@ -601,12 +609,14 @@ mod avx2 {
             }
         }
 
-        /// The tile of `rows` rows and two AVX-512 vectors of 16 columns.
+        /// The tile of `rows` (at most [`MR512`]) rows and two AVX-512 vectors of 16 columns.
         #[target_feature(enable = "avx512f")]
         unsafe fn run512(&self, rows: usize) {
             // SAFETY (every arm): as `run`'s caller states.
             unsafe {
                 match rows {
+                    8 => self.tile512::<8, 2>(),
+                    7 => self.tile512::<7, 2>(),
                     6 => self.tile512::<6, 2>(),
                     5 => self.tile512::<5, 2>(),
                     4 => self.tile512::<4, 2>(),
@@ -855,6 +865,9 @@ mod tests {
             (21, 9, 4),
             (40, 33, 40),
             (10, 130, 97),
+            (15, 7, 33),
+            (11, 40, 64),
+            (30, 1100, 36),
         ];
         for (m, k, n) in shapes {
             for (a_t, b_t) in [(false, false), (true, false), (false, true), (true, true)] {
