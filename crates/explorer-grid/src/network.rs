@@ -140,7 +140,7 @@ impl Params {
 }
 
 /// One training minibatch, time-major: row `t·B + b` is step `t` of trajectory `b`.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct TrainBatch {
     /// Trajectories `B`.
     pub batch: usize,
@@ -294,16 +294,27 @@ impl Engine {
     }
 }
 
-/// Draws an inverted-dropout mask `[rows, cols]` (entries 0 or `1/(1 − p)`) from `rng`.
-pub fn dropout_mask(rows: usize, cols: usize, p: f64, rng: &mut ChaCha8Rng) -> Vec<f32> {
+/// Draws an inverted-dropout mask `[rows, cols]` (entries 0 or `1/(1 − p)`) from `rng` into
+/// `mask`, with `bits` as the draws' buffer (both kept between steps: 2 MB each at the
+/// network's size, which fresh allocations would page in every step).
+pub fn dropout_mask_into(
+    rows: usize,
+    cols: usize,
+    p: f64,
+    rng: &mut ChaCha8Rng,
+    bits: &mut Vec<u32>,
+    mask: &mut Vec<f32>,
+) {
     let keep = (1.0 / (1.0 - p)) as f32;
     // One 32-bit draw per entry, dropped when below p·2³².
     let threshold = (p * 4_294_967_296.0) as u64;
-    let mut bits = vec![0u32; rows * cols];
+    bits.resize(rows * cols, 0);
     rng.fill(&mut bits[..]);
-    bits.iter()
-        .map(|&x| if u64::from(x) < threshold { 0.0 } else { keep })
-        .collect()
+    mask.clear();
+    mask.extend(
+        bits.iter()
+            .map(|&x| if u64::from(x) < threshold { 0.0 } else { keep }),
+    );
 }
 
 #[cfg(test)]

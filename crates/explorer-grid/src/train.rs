@@ -20,7 +20,7 @@ use crate::backprop::Workspace;
 use crate::config::{GridOptimizer, InputMode};
 use crate::eval::{self, EvalReport, denormalise, distance_km, input_of};
 use crate::model::GridModel;
-use crate::network::{Dims, TrainBatch, dropout_mask};
+use crate::network::{Dims, TrainBatch, dropout_mask_into};
 use crate::trajectory::Generator;
 
 /// Salt of the training trajectory seeds.
@@ -73,6 +73,14 @@ pub struct TrainSummary {
 
 /// The minibatch of step `k`.
 pub fn batch_of(model: &GridModel, generator: &Generator, k: u64) -> TrainBatch {
+    let mut batch = TrainBatch::default();
+    fill_batch(model, generator, k, &mut batch);
+    batch
+}
+
+/// [`batch_of`] into `batch`, whose buffers are reused (2 MB of place-cell targets at the
+/// network's size, which a fresh allocation would page in every step).
+fn fill_batch(model: &GridModel, generator: &Generator, k: u64, batch: &mut TrainBatch) {
     let c = &model.config;
     let (b, len) = (c.batch, c.block_steps + 1);
     let dims = Dims::of(c);
@@ -84,15 +92,16 @@ pub fn batch_of(model: &GridModel, generator: &Generator, k: u64) -> TrainBatch 
             ))
         })
         .collect();
-    let mut batch = TrainBatch {
-        batch: b,
-        len,
-        inputs: vec![0.0; len * b * dims.input],
-        place: vec![0.0; len * b * dims.place],
-        hd: vec![0.0; len * b * dims.hd],
-        init: Vec::new(),
-        positions: Vec::with_capacity(len * b),
+    let reset = |v: &mut Vec<f32>, n: usize| {
+        v.clear();
+        v.resize(n, 0.0);
     };
+    (batch.batch, batch.len) = (b, len);
+    reset(&mut batch.inputs, len * b * dims.input);
+    reset(&mut batch.place, len * b * dims.place);
+    reset(&mut batch.hd, len * b * dims.hd);
+    batch.init.clear();
+    batch.positions.clear();
     for t in 0..len {
         for (i, block) in blocks.iter().enumerate() {
             let row = t * b + i;
@@ -115,7 +124,7 @@ pub fn batch_of(model: &GridModel, generator: &Generator, k: u64) -> TrainBatch 
     }
     if c.inputs == InputMode::Velocity {
         let cells = dims.place + dims.hd;
-        batch.init = vec![0.0; b * cells];
+        reset(&mut batch.init, b * cells);
         for (i, block) in blocks.iter().enumerate() {
             let row = &mut batch.init[i * cells..(i + 1) * cells];
             let (pc, hc) = row.split_at_mut(dims.place);
@@ -123,7 +132,6 @@ pub fn batch_of(model: &GridModel, generator: &Generator, k: u64) -> TrainBatch 
             model.hd.activations(block.heading[0], hc);
         }
     }
-    batch
 }
 
 /// The optimiser of a training session, restored from the model's state when it has one.
@@ -222,6 +230,8 @@ pub fn train(
         result
     };
     let mut workspace = Workspace::default();
+    let (mut bits, mut mask) = (Vec::new(), Vec::new());
+    let mut batch = TrainBatch::default();
     while model.training.steps < opts.steps {
         if opts
             .time_limit_s
@@ -230,16 +240,19 @@ pub fn train(
             break;
         }
         let k = model.training.steps;
-        let batch = batch_of(model, &generator, k);
+        fill_batch(model, &generator, k, &mut batch);
         let rows = batch.batch * batch.len;
-        let mask = (model.config.dropout > 0.0).then(|| {
+        let dropout = model.config.dropout > 0.0;
+        if dropout {
             let mut rng = stream_rng(
                 derive_seed(model.seed ^ TRAIN_SALT, k),
                 streams::GRID_DROPOUT,
             );
-            dropout_mask(rows, dims.bottleneck, model.config.dropout, &mut rng)
-        });
-        let loss_value = workspace.run(dims, &model.params.values, &batch, mask.as_deref());
+            let p = model.config.dropout;
+            dropout_mask_into(rows, dims.bottleneck, p, &mut rng, &mut bits, &mut mask);
+        }
+        let mask = dropout.then_some(&mask[..]);
+        let loss_value = workspace.run(dims, &model.params.values, &batch, mask);
         let grads = workspace.grads_mut();
         if !loss_value.is_finite() || grads.iter().flatten().any(|g| !g.is_finite()) {
             return Err(GridError::Model(format!(
