@@ -72,16 +72,27 @@ fn log_softmax_rows(z: &mut [f32], n: usize) {
 }
 
 /// One softmax head's part of Eq. 7: `−Σ y·log p` over all rows (in f64), and the
-/// gradient of `loss = that / scale` with respect to the head's logits, written over
-/// `log_p` (`(p·Σy − y) / scale` per row).
-fn head_loss_and_logit_grad(log_p: &mut [f32], target: &[f32], n: usize, scale: f64) -> f64 {
+/// gradient of `loss = that / scale` with respect to the head's logits, written into `grad`
+/// (`(p·Σy − y) / scale` per row; `log_p` is left as it is).
+fn head_loss_and_logit_grad(
+    log_p: &[f32],
+    target: &[f32],
+    n: usize,
+    scale: f64,
+    grad: &mut Vec<f32>,
+) -> f64 {
     let mut ce = 0.0f64;
     let inv = (1.0 / scale) as f32;
-    for (lp, y) in log_p.chunks_exact_mut(n).zip(target.chunks_exact(n)) {
+    grad.resize(log_p.len(), 0.0);
+    for ((lp, y), g) in log_p
+        .chunks_exact(n)
+        .zip(target.chunks_exact(n))
+        .zip(grad.chunks_exact_mut(n))
+    {
         let mass: f32 = y.iter().sum();
-        for (l, &t) in lp.iter_mut().zip(y) {
-            ce -= f64::from(t) * f64::from(*l);
-            *l = (l.exp() * mass - t) * inv;
+        for ((&l, &t), g) in lp.iter().zip(y).zip(g) {
+            ce -= f64::from(t) * f64::from(l);
+            *g = (l.exp() * mass - t) * inv;
         }
     }
     ce
@@ -100,7 +111,7 @@ pub fn loss_and_gradient(
 ) -> (f64, Vec<f32>, Vec<Vec<f32>>) {
     let mut ws = Workspace::default();
     let loss = ws.run(dims, params, batch, mask);
-    (loss, ws.place_log_probs, ws.grads)
+    (loss, ws.log_pc, ws.grads)
 }
 
 /// The buffers of one training step, kept from one step to the next: allocated afresh, the
@@ -113,7 +124,8 @@ pub struct Workspace {
     bottleneck: Vec<f32>,
     log_pc: Vec<f32>,
     log_hd: Vec<f32>,
-    place_log_probs: Vec<f32>,
+    d_pc: Vec<f32>,
+    d_hd: Vec<f32>,
     d_g: Vec<f32>,
     d_out: Vec<f32>,
     d_a: Vec<f32>,
@@ -124,7 +136,7 @@ pub struct Workspace {
 impl Workspace {
     /// The place cells' log-probabilities `[R, N]` of the last [`Workspace::run`].
     pub fn place_log_probs(&self) -> &[f32] {
-        &self.place_log_probs
+        &self.log_pc
     }
 
     /// The gradient of the last [`Workspace::run`], in layout order.
@@ -148,7 +160,8 @@ impl Workspace {
             bottleneck,
             log_pc,
             log_hd,
-            place_log_probs,
+            d_pc,
+            d_hd,
             d_g,
             d_out,
             d_a,
@@ -244,14 +257,12 @@ impl Workspace {
         );
         add_bias(log_hd, p(idx::B_HD));
         log_softmax_rows(log_hd, nh);
-        place_log_probs.clear();
-        place_log_probs.extend_from_slice(log_pc);
 
-        // Eq. 7, and the gradients of the heads' logits (over their log-probabilities).
+        // Eq. 7, and the gradients of the heads' logits.
         let scale = rows as f64;
-        let ce = head_loss_and_logit_grad(log_pc, &batch.place, np, scale)
-            + head_loss_and_logit_grad(log_hd, &batch.hd, nh, scale);
-        let (d_pc, d_hd) = (&*log_pc, &*log_hd);
+        let ce = head_loss_and_logit_grad(log_pc, &batch.place, np, scale, d_pc)
+            + head_loss_and_logit_grad(log_hd, &batch.hd, nh, scale, d_hd);
+        let (d_pc, d_hd) = (&*d_pc, &*d_hd);
 
         grads.resize_with(params.len(), Vec::new);
         for (g, v) in grads.iter_mut().zip(params) {

@@ -198,37 +198,36 @@ pub fn backward(
     grads.h0.resize(batch * h, 0.0);
     grads.c0.clear();
     grads.c0.resize(batch * h, 0.0);
+    // `W_hhᵀ` (`[4H, H]`) once for every step's `∂h = ∂A W_hhᵀ`: a row-major operand
+    // puts that product of a few rows on the kernel's wide tiles (the same chains).
+    let mut w_hh_t = vec![0.0f32; h4 * h];
+    for (j, row) in w.w_hh.chunks_exact(h4).enumerate() {
+        for (p, &v) in row.iter().enumerate() {
+            w_hh_t[p * h + j] = v;
+        }
+    }
     // From the last step to the first: the gate pre-activations' gradient of every step,
     // carrying ∂h (in `grads.h0`) and ∂c (in `grads.c0`) backwards.
     let (dh_next, dc_next) = (&mut grads.h0, &mut grads.c0);
+    let bh = batch * h;
     for t in (0..steps).rev() {
-        let a = &tape.gates[t * batch * h4..(t + 1) * batch * h4];
+        let prev_c = if t == 0 {
+            &tape.c0[..bh]
+        } else {
+            &tape.cell[(t - 1) * bh..t * bh]
+        };
         let da = &mut d_a[t * batch * h4..(t + 1) * batch * h4];
-        for r in 0..batch {
-            let row = (t * batch + r) * h;
-            for k in 0..h {
-                let (i, f, g, o) = (
-                    a[r * h4 + k],
-                    a[r * h4 + h + k],
-                    a[r * h4 + 2 * h + k],
-                    a[r * h4 + 3 * h + k],
-                );
-                let prev_c = if t == 0 {
-                    tape.c0[r * h + k]
-                } else {
-                    tape.cell[row - batch * h + k]
-                };
-                let tc = tape.tanh_c[row + k];
-                let dh = d_out[row + k] + dh_next[r * h + k];
-                let dc = dh * o * (1.0 - tc * tc) + dc_next[r * h + k];
-                dc_next[r * h + k] = dc * f;
-                da[r * h4 + k] = dc * g * i * (1.0 - i);
-                da[r * h4 + h + k] = dc * prev_c * f * (1.0 - f);
-                da[r * h4 + 2 * h + k] = dc * i * (1.0 - g * g);
-                da[r * h4 + 3 * h + k] = dh * tc * o * (1.0 - o);
-            }
-        }
-        gemm(batch, h4, h, da, false, w.w_hh, true, 0.0, dh_next);
+        gate_gradients(
+            h,
+            &tape.gates[t * batch * h4..(t + 1) * batch * h4],
+            prev_c,
+            &tape.tanh_c[t * bh..(t + 1) * bh],
+            &d_out[t * bh..(t + 1) * bh],
+            dh_next,
+            dc_next,
+            da,
+        );
+        gemm(batch, h4, h, da, false, &w_hh_t, false, 0.0, dh_next);
     }
     // The weights: ∂W_ih = Xᵀ·∂A, ∂b = Σ ∂A, ∂W_hh = H_prevᵀ·∂A (H_prev: h₀, then the
     // outputs of every step but the last, the first T·B rows of the tape's states).
@@ -253,6 +252,68 @@ pub fn backward(
         0.0,
         &mut grads.w_hh,
     );
+}
+
+crate::host::with_simd! {
+    /// One step of [`backward`]'s recursion for every row `r` of the batch: from the gates
+    /// `a` (`[B, 4H]`, after their nonlinearities), the previous cell state, `tanh c_t`, the
+    /// output's gradient and the `∂h`, `∂c` carried from step `t + 1` (`[B, H]` each), the
+    /// gates' pre-activation gradients `da`, and `∂c` carried on (over `dc_next`; `dh_next`
+    /// is the caller's to overwrite). Compiled for AVX-512 or AVX2 where the CPU has it (the
+    /// same bits).
+    #[allow(clippy::too_many_arguments)]
+    fn gate_gradients = gate_gradients_each(
+        h: usize,
+        a: &[f32],
+        prev_c: &[f32],
+        tanh_c: &[f32],
+        d_out: &[f32],
+        dh_next: &[f32],
+        dc_next: &mut [f32],
+        da: &mut [f32],
+    )
+}
+
+/// [`gate_gradients`]' loop.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn gate_gradients_each(
+    h: usize,
+    a: &[f32],
+    prev_c: &[f32],
+    tanh_c: &[f32],
+    d_out: &[f32],
+    dh_next: &[f32],
+    dc_next: &mut [f32],
+    da: &mut [f32],
+) {
+    let rows = a
+        .chunks_exact(4 * h)
+        .zip(da.chunks_exact_mut(4 * h))
+        .zip(prev_c.chunks_exact(h))
+        .zip(tanh_c.chunks_exact(h))
+        .zip(d_out.chunks_exact(h))
+        .zip(dh_next.chunks_exact(h))
+        .zip(dc_next.chunks_exact_mut(h));
+    for ((((((a, da), prev_c), tanh_c), d_out), dh_next), dc_next) in rows {
+        let (ai, rest) = a.split_at(h);
+        let (af, rest) = rest.split_at(h);
+        let (ag, ao) = rest.split_at(h);
+        let (di, rest) = da.split_at_mut(h);
+        let (df, rest) = rest.split_at_mut(h);
+        let (dg, d_o) = rest.split_at_mut(h);
+        for k in 0..h {
+            let (i, f, g, o) = (ai[k], af[k], ag[k], ao[k]);
+            let tc = tanh_c[k];
+            let dh = d_out[k] + dh_next[k];
+            let dc = dh * o * (1.0 - tc * tc) + dc_next[k];
+            dc_next[k] = dc * f;
+            di[k] = dc * g * i * (1.0 - i);
+            df[k] = dc * prev_c[k] * f * (1.0 - f);
+            dg[k] = dc * i * (1.0 - g * g);
+            d_o[k] = dh * tc * o * (1.0 - o);
+        }
+    }
 }
 
 #[cfg(test)]
