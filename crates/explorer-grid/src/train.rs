@@ -92,10 +92,8 @@ fn fill_batch(model: &GridModel, generator: &Generator, k: u64, batch: &mut Trai
             ))
         })
         .collect();
-    let reset = |v: &mut Vec<f32>, n: usize| {
-        v.clear();
-        v.resize(n, 0.0);
-    };
+    // Every element is written below: the buffers are only sized, not cleared.
+    let reset = |v: &mut Vec<f32>, n: usize| v.resize(n, 0.0);
     (batch.batch, batch.len) = (b, len);
     reset(&mut batch.inputs, len * b * dims.input);
     reset(&mut batch.place, len * b * dims.place);
