@@ -220,6 +220,10 @@ pub struct UpdateStats {
     /// the others.
     #[serde(default)]
     pub clip_fraction: f64,
+    /// DDPG, TD3, SAC: the mean of the (first) critic's estimate `Q(S, A)` over the
+    /// minibatch (the value the critic puts on the stored actions); 0 for the others.
+    #[serde(default)]
+    pub q_mean: f64,
 }
 
 impl UpdateStats {
@@ -231,6 +235,7 @@ impl UpdateStats {
         self.entropy += other.entropy;
         self.approx_kl += other.approx_kl;
         self.clip_fraction += other.clip_fraction;
+        self.q_mean += other.q_mean;
     }
 
     /// These sums divided by `rounds` (unchanged when there were none).
@@ -246,6 +251,7 @@ impl UpdateStats {
             entropy: self.entropy / k,
             approx_kl: self.approx_kl / k,
             clip_fraction: self.clip_fraction / k,
+            q_mean: self.q_mean / k,
         }
     }
 }

@@ -145,6 +145,11 @@ pub(crate) fn concat_rows(x: &[f32], a: usize, y: &[f32], b: usize, out: &mut Ve
     }
 }
 
+/// The mean of the critic's estimates `q` (the `q_mean` diagnostic), in `f64`.
+pub(crate) fn mean_q(q: &[f32]) -> f64 {
+    q.iter().map(|&v| f64::from(v)).sum::<f64>() / q.len().max(1) as f64
+}
+
 /// Eq. 16's regression of the critic's `q` on the targets `y` with the memory's importance
 /// weights `w` (all 1 without prioritised replay): the loss `mean w (q − y)²`, the TD errors
 /// `q − y`, and `∂loss/∂q = 2 w (q − y) / n`.
@@ -213,7 +218,7 @@ impl Ddpg {
     }
 
     /// Step 1, Eq. 16: one critic step on `b`; returns the loss and the TD errors.
-    fn critic_step(&mut self, b: &Batch) -> (f64, Vec<f32>) {
+    fn critic_step(&mut self, b: &Batch) -> (f64, Vec<f32>, f64) {
         let out = self.critic_grads(b);
         let sc = &mut self.scratch;
         let max = self.cfg.common.max_grad_norm;
@@ -226,9 +231,9 @@ impl Ddpg {
         out
     }
 
-    /// Eq. 16's loss on `b`, its gradient left in `scratch.critic_grads`; returns the loss
-    /// and the TD errors `Q(S, A) − y`.
-    fn critic_grads(&mut self, b: &Batch) -> (f64, Vec<f32>) {
+    /// Eq. 16's loss on `b`, its gradient left in `scratch.critic_grads`; returns the loss,
+    /// the TD errors `Q(S, A) − y` and the mean `Q(S, A)`.
+    fn critic_grads(&mut self, b: &Batch) -> (f64, Vec<f32>, f64) {
         let (c, n, od, ad) = (&self.cfg.common, b.size, self.obs_dim, self.act_dim);
         let sc = &mut self.scratch;
         // y = R + γ(1 − terminated) Q'(S', μ'(S')).
@@ -246,13 +251,14 @@ impl Ddpg {
         let y = td_target(&b.rewards, &b.terminated, &q_next, c.gamma);
         concat_rows(&b.obs, od, &b.actions, ad, &mut sc.input);
         let q = self.critic.forward(&sc.input, n, &mut sc.critic);
+        let q_mean = mean_q(q);
         let (loss, td, dq) = weighted_td(q, &y, &b.weights);
         if sc.critic_grads.is_empty() {
             sc.critic_grads = self.critic.zero_grads();
         }
         self.critic
             .backward(&mut sc.critic, &dq, &mut sc.critic_grads);
-        (f64::from(loss), td)
+        (f64::from(loss), td, q_mean)
     }
 
     /// Step 2, Eq. 17: one actor step on `b`'s observations; returns the loss.
@@ -421,7 +427,7 @@ impl OffPolicyAgent for Ddpg {
             norm.apply(&mut b.obs);
             norm.apply(&mut b.next_obs);
         }
-        let (critic_loss, td) = self.critic_step(&b);
+        let (critic_loss, td, q_mean) = self.critic_step(&b);
         if memory.is_prioritized() {
             memory.update_priorities(&b.indices, &td);
         }
@@ -437,6 +443,7 @@ impl OffPolicyAgent for Ddpg {
         UpdateStats {
             critic_loss,
             actor_loss,
+            q_mean,
             ..UpdateStats::default()
         }
     }
@@ -514,7 +521,7 @@ mod tests {
         };
         let want = critic_loss(&widen(ddpg.critic.params()));
         let fd = central_differences(&widen(ddpg.critic.params()), 1e-6, critic_loss);
-        let (loss, _) = ddpg.critic_grads(&b);
+        let (loss, _, _) = ddpg.critic_grads(&b);
         assert!(
             (loss - want).abs() < 1e-4 * (1.0 + want.abs()),
             "{loss} vs {want}"

@@ -25,8 +25,12 @@ pub const CHECKPOINT_DIR: &str = "checkpoint";
 pub const CONFIG_FILE: &str = "config.json";
 /// Header of `metrics.csv`. `wall_s` (seconds since the run started, summed over resumed
 /// sessions) is last, the only column that differs between identical runs.
-/// The learner's diagnostics (`critic_loss` … `clip_fraction`) are an [`UpdateStats`].
-pub const CSV_HEADER: &str = "episode,steps,return,outcome,mar,bha,facing,total_steps,updates,critic_loss,actor_loss,alpha,entropy,approx_kl,clip_fraction,wall_s";
+/// The learner's diagnostics (`critic_loss` … `q_mean`) are an [`UpdateStats`].
+pub const CSV_HEADER: &str = "episode,steps,return,outcome,mar,bha,facing,total_steps,updates,critic_loss,actor_loss,alpha,entropy,approx_kl,clip_fraction,q_mean,wall_s";
+
+/// The header before `q_mean` (session 12): a run written with it is resumed with the
+/// column added (0, as the learners before it reported none) by [`resume_csv`].
+const CSV_HEADER_BEFORE_Q: &str = "episode,steps,return,outcome,mar,bha,facing,total_steps,updates,critic_loss,actor_loss,alpha,entropy,approx_kl,clip_fraction,wall_s";
 
 /// One row of `metrics.csv`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -50,7 +54,7 @@ impl EpisodeRow {
     pub fn csv(&self) -> String {
         let r = &self.report;
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:.3}",
             self.episode,
             r.steps,
             r.episode_return,
@@ -66,6 +70,7 @@ impl EpisodeRow {
             self.stats.entropy,
             self.stats.approx_kl,
             self.stats.clip_fraction,
+            self.stats.q_mean,
             self.wall_s
         )
     }
@@ -412,12 +417,14 @@ pub(crate) fn resume_csv(
             path.display()
         ))
     };
-    let fields = CSV_HEADER.split(',').count();
     let mut lines = text.split_inclusive('\n');
-    if lines.next().map(str::trim_end) != Some(CSV_HEADER) {
-        return Err(damaged("the first line is not the metrics header".into()));
-    }
-    let mut out = format!("{CSV_HEADER}\n");
+    // A file of a binary before `q_mean` is checked as it was written, then given the column.
+    let header = match lines.next().map(str::trim_end) {
+        Some(h) if h == CSV_HEADER || h == CSV_HEADER_BEFORE_Q => h,
+        _ => return Err(damaged("the first line is not the metrics header".into())),
+    };
+    let fields = header.split(',').count();
+    let mut out = format!("{header}\n");
     for want in 0..episodes {
         let line = match lines.next() {
             Some(l) if l.ends_with('\n') => l,
@@ -455,8 +462,22 @@ pub(crate) fn resume_csv(
             path.display()
         )));
     }
+    if header == CSV_HEADER_BEFORE_Q {
+        out = add_q_column(&out);
+    }
     write_atomic(path, out.as_bytes())?;
-    Ok(crc)
+    Ok(crc32c::crc32c(out.as_bytes()))
+}
+
+/// The rows of a `metrics.csv` in [`CSV_HEADER_BEFORE_Q`]'s columns with `q_mean` (0) added
+/// before the last column, under [`CSV_HEADER`].
+fn add_q_column(text: &str) -> String {
+    let mut out = format!("{CSV_HEADER}\n");
+    for row in text.lines().skip(1) {
+        let (head, wall) = row.rsplit_once(',').unwrap_or((row, ""));
+        out.push_str(&format!("{head},0,{wall}\n"));
+    }
+    out
 }
 
 /// The lock file of a folder that a process is writing (see [`FolderLock`]).
@@ -604,6 +625,46 @@ mod tests {
         drop(first);
         let again = FolderLock::acquire(&dir).unwrap();
         drop(again);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// A `metrics.csv` written before `q_mean` resumes: its rows are checked against the
+    /// checkpoint's checksum as written, then get the column (0) before `wall_s`; a row past
+    /// the checkpoint is dropped, and the returned checksum is the new file's.
+    #[test]
+    fn a_metrics_file_without_q_mean_resumes_with_the_column_added() {
+        let dir = std::env::temp_dir().join(format!("explorer-q-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(METRICS_FILE);
+        let rows = [
+            "0,400,-3.5,miss,0.1,0.5,0.5,400,0,0,0,0,0,0,0,1.000",
+            "1,200,50,win,2,0.4,0.3,600,12,1.5,2.5,0.1,0.2,0,0,2.000",
+        ];
+        let kept = format!("{CSV_HEADER_BEFORE_Q}\n{}\n{}\n", rows[0], rows[1]);
+        let want = format!("{:08x}", crc32c::crc32c(kept.as_bytes()));
+        std::fs::write(
+            &path,
+            format!("{kept}2,100,1,miss,0,0,0,700,13,0,0,0,0,0,0,3.0\n"),
+        )
+        .unwrap();
+        let crc = resume_csv(&path, 2, Some(&want)).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(
+            text,
+            format!(
+                "{CSV_HEADER}\n0,400,-3.5,miss,0.1,0.5,0.5,400,0,0,0,0,0,0,0,0,1.000\n\
+                 1,200,50,win,2,0.4,0.3,600,12,1.5,2.5,0.1,0.2,0,0,0,2.000\n"
+            )
+        );
+        assert_eq!(crc, crc32c::crc32c(text.as_bytes()));
+        // Resumed again, the file is in the current format and keeps its rows.
+        assert_eq!(
+            resume_csv(&path, 2, Some(&format!("{crc:08x}"))).unwrap(),
+            crc
+        );
+        // Another run's rows are still refused by their checksum.
+        std::fs::write(&path, &kept).unwrap();
+        assert!(resume_csv(&path, 2, Some("00000000")).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

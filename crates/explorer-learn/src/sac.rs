@@ -21,7 +21,7 @@ use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
 };
-use crate::ddpg::{adam_step, concat_rows, soft_update_host, weighted_td};
+use crate::ddpg::{adam_step, concat_rows, mean_q, soft_update_host, weighted_td};
 use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::dist::{LOG_STD_MAX, LOG_STD_MIN, tanh_gaussian_sample};
 use explorer_nn::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam};
@@ -223,7 +223,7 @@ impl Sac {
     /// Steps 1–2: the value target (a fresh sample `A' ~ π(·|S')`, clipped double-Q minus
     /// δ log π) and both critics' regression on it; the gradients left in
     /// `scratch.critic_grads`. Returns the loss and the first critic's TD errors.
-    fn critic_grads(&mut self, b: &Batch, alpha: f64) -> (f64, Vec<f32>) {
+    fn critic_grads(&mut self, b: &Batch, alpha: f64) -> (f64, Vec<f32>, f64) {
         let (n, od, ad) = (b.size, self.obs_dim, self.act_dim);
         let eps = self.normals(n);
         let sc = &mut self.scratch;
@@ -243,9 +243,12 @@ impl Sac {
         let y = td_target(&b.rewards, &b.terminated, &v_next, self.cfg.common.gamma);
         concat_rows(&b.obs, od, &b.actions, ad, &mut sc.input);
         let mut loss = 0.0f32;
-        let mut td_first = Vec::new();
+        let (mut td_first, mut q_mean) = (Vec::new(), 0.0);
         for k in 0..2 {
             let q = self.critics[k].forward(&sc.input, n, &mut sc.critics[k]);
+            if k == 0 {
+                q_mean = mean_q(q);
+            }
             let (critic_loss, td, dq) = weighted_td(q, &y, &b.weights);
             loss += critic_loss;
             if sc.critic_grads[k].is_empty() {
@@ -256,7 +259,7 @@ impl Sac {
                 td_first = td;
             }
         }
-        (f64::from(loss), td_first)
+        (f64::from(loss), td_first, q_mean)
     }
 
     /// Step 3, Eq. 22: the policy loss `mean(δ log π(Ã|S) − min_k Q_k(S, Ã))` of a fresh
@@ -435,7 +438,7 @@ impl OffPolicyAgent for Sac {
         }
         let alpha = self.alpha();
         // 1–2. value target and critic loss.
-        let (critic_loss, td) = self.critic_grads(&b, alpha);
+        let (critic_loss, td, q_mean) = self.critic_grads(&b, alpha);
         if memory.is_prioritized() {
             memory.update_priorities(&b.indices, &td);
         }
@@ -470,6 +473,7 @@ impl OffPolicyAgent for Sac {
             actor_loss,
             alpha,
             entropy: -mean_log_prob,
+            q_mean,
             ..UpdateStats::default()
         }
     }
@@ -585,10 +589,17 @@ mod tests {
         let fd: Vec<_> = (0..2)
             .map(|k| central_differences(&widen(sac.critics[k].params()), 1e-6, critic_loss(k)))
             .collect();
-        let (loss, _) = sac.critic_grads(&b, alpha);
+        let q_now = net(&sac.critics[0], &widen(sac.critics[0].params()), &sa);
+        let want_q = q_now.iter().sum::<f64>() / n as f64;
+        let (loss, _, q_mean) = sac.critic_grads(&b, alpha);
         assert!(
             (loss - want).abs() < 1e-4 * (1.0 + want.abs()),
             "{loss} vs {want}"
+        );
+        // The `q_mean` diagnostic: the first critic's mean estimate on the stored actions.
+        assert!(
+            (q_mean - want_q).abs() < 1e-5 * (1.0 + want_q.abs()),
+            "{q_mean} vs {want_q}"
         );
         for (got, want) in sac.scratch.critic_grads.iter().zip(&fd) {
             assert_gradients_close(got, want, 1e-4, "critic");

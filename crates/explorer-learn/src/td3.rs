@@ -22,8 +22,8 @@ use crate::common::{
     rng_to_json, uniform_action,
 };
 use crate::ddpg::{
-    Scratch, actor_gradient_through, adam_step, concat_rows, soft_update_host, tanh_policy_action,
-    weighted_td,
+    Scratch, actor_gradient_through, adam_step, concat_rows, mean_q, soft_update_host,
+    tanh_policy_action, weighted_td,
 };
 use crate::noise::{Noise, NoiseConfig};
 use crate::replay::{Batch, ReplayMemory, td_target};
@@ -214,11 +214,12 @@ impl Td3 {
 
     /// Step 2's regression of critic `k` on `y`: one Adam step; returns the loss and the TD
     /// errors `Q_k(S, A) − y`.
-    fn critic_step(&mut self, k: usize, b: &Batch, y: &[f32]) -> (f64, Vec<f32>) {
+    fn critic_step(&mut self, k: usize, b: &Batch, y: &[f32]) -> (f64, Vec<f32>, f64) {
         let (n, od, ad) = (b.size, self.obs_dim, self.act_dim);
         let sc = &mut self.scratch;
         concat_rows(&b.obs, od, &b.actions, ad, &mut sc.input);
         let q = self.critics[k].forward(&sc.input, n, &mut sc.critic);
+        let q_mean = mean_q(q);
         let (loss, td, dq) = weighted_td(q, y, &b.weights);
         if sc.critic_grads.is_empty() {
             // The twins have one shape; `backward` overwrites the gradients.
@@ -232,7 +233,7 @@ impl Td3 {
             &mut sc.critic_grads,
             max,
         );
-        (f64::from(loss), td)
+        (f64::from(loss), td, q_mean)
     }
 
     /// Step 3: one actor step on `−mean Q₁(S, μ(S))` with the critic frozen; returns the
@@ -360,8 +361,8 @@ impl OffPolicyAgent for Td3 {
             norm.apply(&mut b.next_obs);
         }
         let y = self.targets(&b);
-        let (loss1, td) = self.critic_step(0, &b, &y);
-        let (loss2, _) = self.critic_step(1, &b, &y);
+        let (loss1, td, q_mean) = self.critic_step(0, &b, &y);
+        let (loss2, _, _) = self.critic_step(1, &b, &y);
         if memory.is_prioritized() {
             memory.update_priorities(&b.indices, &td);
         }
@@ -378,6 +379,7 @@ impl OffPolicyAgent for Td3 {
         UpdateStats {
             critic_loss: 0.5 * (loss1 + loss2),
             actor_loss,
+            q_mean,
             ..UpdateStats::default()
         }
     }

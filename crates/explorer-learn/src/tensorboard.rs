@@ -46,11 +46,12 @@ struct Row {
 /// logged: SB3's names where the quantity is the same (`train/entropy_loss` is its negated
 /// entropy), ours for the rest. A tag is written only for a run where the column is not all
 /// zero (PPO (CLIP) has no β, DDPG no entropy).
-const DIAGNOSTICS: [(&str, &str, f64); 4] = [
+const DIAGNOSTICS: [(&str, &str, f64); 5] = [
     ("entropy", "train/entropy_loss", -1.0),
     ("approx_kl", "train/approx_kl", 1.0),
     ("clip_fraction", "train/clip_fraction", 1.0),
     ("alpha", "train/alpha", 1.0),
+    ("q_mean", "train/q_mean", 1.0),
 ];
 
 /// The rows of a `metrics.csv` text, by its header's column names; a row that does not parse

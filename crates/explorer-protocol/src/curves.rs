@@ -17,7 +17,7 @@ pub const CURVES_FILE: &str = "curves.png";
 /// The same picture as SVG, beside it.
 pub const CURVES_SVG_FILE: &str = "curves.svg";
 const W: u32 = 1400;
-const H: u32 = 1500;
+const H: u32 = 1800;
 
 /// One panel: title, y-axis label, its lines (tag, legend, factor on the value), and a tag
 /// drawn as points.
@@ -29,7 +29,7 @@ struct Panel {
 }
 
 /// The panels, row by row: how the games went, then what the learner reports of itself.
-const PANELS: [Panel; 8] = [
+const PANELS: [Panel; 10] = [
     Panel {
         caption: "win rate (training: last 100 episodes; dots: validation)",
         y_label: "win rate",
@@ -80,6 +80,18 @@ const PANELS: [Panel; 8] = [
         y_label: "coefficient",
         lines: &[("train/alpha", "alpha / beta", 1.0)],
         dots: None,
+    },
+    Panel {
+        caption: "DDPG, TD3, SAC: mean Q(S, A) of the minibatch",
+        y_label: "return",
+        lines: &[("train/q_mean", "Q", 1.0)],
+        dots: None,
+    },
+    Panel {
+        caption: "validation: mean steps of the games",
+        y_label: "steps",
+        lines: &[],
+        dots: Some("eval/mean_steps"),
     },
 ];
 
@@ -161,7 +173,7 @@ fn draw<DB: DrawingBackend>(
         let dots = panel.dots.map(|d| series(scalars, d)).unwrap_or_default();
         let ys = lines.iter().flat_map(|(_, l)| l.iter()).chain(&dots);
         let (lo, hi) = y_range(ys.map(|p| p.1));
-        let caption = if lines.is_empty() {
+        let caption = if lines.is_empty() && dots.is_empty() {
             format!("{} — none in this run", panel.caption)
         } else {
             panel.caption.to_string()
@@ -213,7 +225,7 @@ fn draw<DB: DrawingBackend>(
 pub fn write_curves(run_dir: &Path) -> Result<()> {
     let scalars = run_scalars(run_dir, 0.0)?;
     let title = format!("{}: how it learned", run_dir.display());
-    let panels = (&PANELS[..], (4, 2), "environment steps");
+    let panels = (&PANELS[..], (5, 2), "environment steps");
     write_png(&run_dir.join(CURVES_FILE), (W, H), &title, &scalars, panels)
 }
 

@@ -33,8 +33,9 @@ def test_a_run_writes_sb3_tags_that_tensorboard_reads(explorer_bin, tmp_path):
                 "time/fps", "train/critic_loss", "eval/win_rate",
                 "train/entropy_loss", "train/approx_kl", "train/clip_fraction"]:
         assert tag in s, (tag, sorted(s))
-    # PPO (CLIP) has no adaptive coefficient: no all-zero `train/alpha` curve.
-    assert "train/alpha" not in s
+    # PPO (CLIP) has no adaptive coefficient and no critic of actions: no all-zero
+    # `train/alpha` or `train/q_mean` curve.
+    assert "train/alpha" not in s and "train/q_mean" not in s
     # The learner's diagnostics start with its first update and are what PPO reports.
     kl, clip = s["train/approx_kl"], s["train/clip_fraction"]
     assert kl[0].step >= s["train/critic_loss"][0].step

@@ -34,7 +34,7 @@ fn hash(data: &[f32]) -> u64 {
 /// The learner's diagnostic columns of `metrics.csv` added after the records were made
 /// (issue 25): read off the same updates that the recorded columns and tensors pin down,
 /// so the records leave them out.
-const DIAGNOSTICS: [&str; 3] = ["entropy", "approx_kl", "clip_fraction"];
+const DIAGNOSTICS: [&str; 4] = ["entropy", "approx_kl", "clip_fraction", "q_mean"];
 
 /// A CSV without the columns named in `drop`.
 fn csv_without(text: &str, drop: &[&str]) -> String {
@@ -75,6 +75,7 @@ fn add(out: &mut String, root: &Path, rel: &str) {
                 DIAGNOSTICS[0],
                 DIAGNOSTICS[1],
                 DIAGNOSTICS[2],
+                DIAGNOSTICS[3],
             ],
         ));
     } else if let Some(found) = checkpoint::find_checkpoint(&p) {

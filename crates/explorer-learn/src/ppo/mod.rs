@@ -708,6 +708,7 @@ impl Ppo {
             entropy: policy.entropy,
             approx_kl: policy.approx_kl,
             clip_fraction: policy.clip_fraction,
+            q_mean: 0.0,
         };
         self.last
     }
