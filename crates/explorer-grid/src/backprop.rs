@@ -20,7 +20,7 @@
 //! product is [`explorer_nn::host::gemm`]'s, so the result is the same bits on any CPU and
 //! number of threads.
 
-use explorer_nn::host::gemm;
+use explorer_nn::host::{exp_in_place, gemm};
 use explorer_nn::lstm::{self, LstmGrads, LstmTape, LstmWeights};
 
 use crate::network::{Dims, TrainBatch, idx};
@@ -61,11 +61,15 @@ fn column_sums(dy: &[f32], n: usize, out: &mut [f32]) {
     }
 }
 
-/// Log-softmax of each row of `z [rows, n]` in place.
+/// Log-softmax of each row of `z [rows, n]` in place (the exponentials by
+/// [`explorer_nn::host::exp_in_place`], summed in order).
 fn log_softmax_rows(z: &mut [f32], n: usize) {
+    let mut e = vec![0.0f32; n];
     for row in z.chunks_exact_mut(n) {
         let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-        let sum: f32 = row.iter().map(|v| (v - max).exp()).sum();
+        e.iter_mut().zip(&*row).for_each(|(e, v)| *e = v - max);
+        exp_in_place(&mut e);
+        let sum: f32 = e.iter().sum();
         let log_sum = max + sum.ln();
         row.iter_mut().for_each(|v| *v -= log_sum);
     }
@@ -83,7 +87,9 @@ fn head_loss_and_logit_grad(
 ) -> f64 {
     let mut ce = 0.0f64;
     let inv = (1.0 / scale) as f32;
-    grad.resize(log_p.len(), 0.0);
+    grad.clear();
+    grad.extend_from_slice(log_p);
+    exp_in_place(grad);
     for ((lp, y), g) in log_p
         .chunks_exact(n)
         .zip(target.chunks_exact(n))
@@ -92,7 +98,7 @@ fn head_loss_and_logit_grad(
         let mass: f32 = y.iter().sum();
         for ((&l, &t), g) in lp.iter().zip(y).zip(g) {
             ce -= f64::from(t) * f64::from(l);
-            *g = (l.exp() * mass - t) * inv;
+            *g = (*g * mass - t) * inv;
         }
     }
     ce

@@ -114,14 +114,18 @@ impl HeadDirectionCells {
     }
 }
 
-/// The softmax of `logits` into `out`, with the maximum subtracted.
+/// The softmax of `logits` into `out`, with the maximum subtracted (in `f64`), the
+/// exponentials by [`explorer_nn::host::exp`] in `f32` (as the network's heads), summed in
+/// `f64`.
 fn softmax_into(logits: impl Iterator<Item = f64> + Clone, out: &mut [f32]) {
     let max = logits.clone().fold(f64::NEG_INFINITY, f64::max);
-    let mut sum = 0.0;
-    for (o, l) in out.iter_mut().zip(logits.clone()) {
-        let e = (l - max).exp();
-        *o = e as f32;
-        sum += e;
+    for (o, l) in out.iter_mut().zip(logits) {
+        *o = (l - max) as f32;
+    }
+    explorer_nn::host::exp_in_place(out);
+    let mut sum = 0.0f64;
+    for &o in out.iter() {
+        sum += f64::from(o);
     }
     let inv = (1.0 / sum) as f32;
     for o in out.iter_mut() {

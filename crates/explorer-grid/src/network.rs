@@ -199,12 +199,13 @@ fn accumulate(x: &[f32], w: &[f32], y: &mut [f32]) {
     }
 }
 
-/// In-place softmax.
+/// In-place softmax (the exponentials by [`explorer_nn::host::exp`], as in training).
 pub fn softmax(v: &mut [f32]) {
     let max = v.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    v.iter_mut().for_each(|x| *x -= max);
+    explorer_nn::host::exp_in_place(v);
     let mut sum = 0.0;
-    for x in v.iter_mut() {
-        *x = (*x - max).exp();
+    for x in v.iter() {
         sum += *x;
     }
     for x in v.iter_mut() {

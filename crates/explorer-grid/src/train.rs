@@ -320,9 +320,8 @@ fn batch_error_km(model: &GridModel, batch: &TrainBatch, log_pc: &[f32]) -> f64 
     let mut probs = vec![0.0; n];
     let mut sum = 0.0;
     for (r, truth) in batch.positions.iter().enumerate() {
-        for (p, l) in probs.iter_mut().zip(&log_pc[r * n..(r + 1) * n]) {
-            *p = l.exp();
-        }
+        probs.copy_from_slice(&log_pc[r * n..(r + 1) * n]);
+        explorer_nn::host::exp_in_place(&mut probs);
         let decoded = model.place.decode(&probs);
         sum += distance_km(denormalise(decoded), denormalise(*truth));
     }

@@ -86,6 +86,50 @@ macro_rules! with_simd {
 }
 pub(crate) use with_simd;
 
+/// `eˣ` in `f32` from plain arithmetic (Cephes' `expf`: `x = n ln 2 + r` with `n` rounded
+/// to nearest by adding and subtracting 1.5·2²³, `ln 2` in two parts, a degree-6
+/// polynomial for `eʳ` on `|r| ≤ ln 2 / 2`, and `2ⁿ` as two powers of two built from their
+/// exponent bits, so that results below `f32::MIN_POSITIVE` come out subnormal): within 2
+/// ulp of the exact value, 0 below −103.9, at most `f32::MAX`'s neighbourhood above 88.7,
+/// NaN kept. Unlike libm's `expf` (whose build, with FMA or without, the C library picks per
+/// machine) it is the same on every CPU, and loops over it vectorise ([`exp_in_place`]).
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // Cephes' coefficients as published.
+pub fn exp(x: f32) -> f32 {
+    const ROUND: f32 = 12_582_912.0; // 1.5 · 2²³
+    const LOW: f32 = -103.972_08;
+    let below = x < LOW;
+    let x = x.clamp(LOW, 88.722_83);
+    let t = x * std::f32::consts::LOG2_E + ROUND;
+    let n = t - ROUND;
+    let r = x - n * 0.693_359_375 - n * -2.121_944_4e-4;
+    let mut p = 1.987_569_15e-4f32;
+    p = p * r + 1.398_199_950_7e-3;
+    p = p * r + 8.333_451_907_3e-3;
+    p = p * r + 4.166_579_589_4e-2;
+    p = p * r + 1.666_666_545_9e-1;
+    p = p * r + 5.000_000_120_1e-1;
+    let e = p * (r * r) + r + 1.0;
+    // 2ⁿ = 2^k₁ · 2^k₂ with k₁ = ⌊n/2⌋, both within the normal exponents for n ∈ [−150, 128].
+    let k = (t.to_bits() as i32).wrapping_sub(ROUND.to_bits() as i32);
+    let (k1, k2) = (k >> 1, k - (k >> 1));
+    let pow2 = |k: i32| f32::from_bits(((k + 127) as u32) << 23);
+    let y = e * pow2(k1) * pow2(k2);
+    if below { 0.0 } else { y }
+}
+
+with_simd! {
+    /// [`exp`] of every element of `v`, in place (AVX-512 or AVX2 copies where the CPU has
+    /// them; the same bits).
+    pub fn exp_in_place = exp_each(v: &mut [f32])
+}
+
+/// [`exp_in_place`]'s loop.
+#[inline(always)]
+fn exp_each(v: &mut [f32]) {
+    v.iter_mut().for_each(|x| *x = exp(*x));
+}
+
 with_simd! {
     /// [`tanh`] of every element of `h`, in place, 16 lanes wide on CPUs with AVX-512 and 8
     /// with AVX2 (`with_simd`; the same bits as the scalar function).
@@ -806,5 +850,42 @@ mod tests {
         let mut t = TensorMap::default();
         let e = big.load(&mut t, "actor").unwrap_err().to_string();
         assert!(e.contains("missing"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod exp_tests {
+    use super::{exp, exp_in_place};
+
+    /// Within 2 ulp of `f64`'s `exp` over the range that does not underflow, exact at 0,
+    /// 0 far below, no overflow to infinity, NaN kept; the vectorised copy gives the same bits.
+    #[test]
+    fn exp_is_within_two_ulp_and_the_same_in_every_copy() {
+        let mut worst = 0.0f64;
+        let mut xs = Vec::new();
+        let mut x = -87.0f32;
+        while x < 88.0 {
+            xs.push(x);
+            x += 0.000_731;
+        }
+        for &x in &xs {
+            let want = f64::from(x).exp();
+            let got = f64::from(exp(x));
+            let ulp = f64::from(f32::EPSILON) * want.abs().max(f64::from(f32::MIN_POSITIVE));
+            worst = worst.max((got - want).abs() / ulp);
+        }
+        assert!(worst <= 2.0, "worst error {worst} ulp");
+        assert_eq!(exp(0.0), 1.0);
+        assert_eq!(exp(-200.0), 0.0);
+        assert_eq!(exp(f32::NEG_INFINITY), 0.0);
+        assert!(exp(200.0).is_finite() && exp(200.0) > 1e38);
+        assert!(exp(f32::NAN).is_nan());
+        let mut v = xs.clone();
+        exp_in_place(&mut v);
+        assert!(
+            v.iter()
+                .zip(&xs)
+                .all(|(a, &x)| a.to_bits() == exp(x).to_bits())
+        );
     }
 }
