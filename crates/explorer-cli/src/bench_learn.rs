@@ -13,8 +13,10 @@ use crate::usage::usage;
 /// Options of `explorer bench-learn`.
 #[derive(Args, Debug)]
 pub struct BenchLearnArgs {
-    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c, sac or td3.
-    #[arg(long, default_value = "sac")]
+    /// Learning algorithm (the names of the learner registry).
+    #[arg(long, default_value = "sac", help = format!(
+        "Learning algorithm: {}", explorer_learn::registry::names()
+    ))]
     algo: String,
     /// Preset the settings start from: paper or fast.
     #[arg(long, default_value = "paper")]
@@ -78,7 +80,7 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
             p.minibatch_size = Some(b);
         } else {
             cfg.off_policy_mut()
-                .ok_or_else(|| usage("--batch applies to ddpg, sac, ppo-kl and ppo-clip"))?
+                .ok_or_else(|| usage("--batch applies to every learner but a3c (whose updates are its n-step rollouts)"))?
                 .batch_size = b;
         }
     }

@@ -30,9 +30,13 @@ pub struct ExperimentArgs {
     /// distance,facing,pure].
     #[arg(long)]
     rewards: Option<String>,
-    /// Players: random, expert and the learners (ddpg, sac, a3c, ppo-kl, ppo-clip) [default:
-    /// random,expert,ddpg,sac,a3c,ppo-kl,ppo-clip].
-    #[arg(long)]
+    /// Players: random, expert and the learners of the registry [default: the paper's
+    /// Table 3, random,expert,ddpg,sac,a3c,ppo-kl,ppo-clip].
+    #[arg(long, help = format!(
+        "Players: random, expert and the learners ({}) [default: the paper's Table 3, \
+         random,expert,ddpg,sac,a3c,ppo-kl,ppo-clip]",
+        explorer_learn::registry::names()
+    ))]
     algos: Option<String>,
     /// Episodes per cell (the paper: 10,000) [default: 10000].
     #[arg(long, value_parser = crate::usage::held_episodes)]

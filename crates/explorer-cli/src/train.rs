@@ -31,9 +31,12 @@ pub struct TrainArgs {
     /// observation, Table 2's settings).
     #[arg(long, default_value = "ours")]
     recipe: String,
-    /// Learning algorithm: ddpg, ppo-kl, ppo-clip, a3c, sac or td3 (default: the recipe's,
+    /// Learning algorithm (the names of the learner registry; default: the recipe's,
     /// ppo-clip).
-    #[arg(long)]
+    #[arg(long, help = format!(
+        "Learning algorithm: {} (default: the recipe's, ppo-clip)",
+        explorer_learn::registry::names()
+    ))]
     algo: Option<String>,
     #[command(flatten)]
     game: GameArgs,
