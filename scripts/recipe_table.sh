@@ -9,6 +9,7 @@
 #
 #   scripts/recipe_table.sh OUT [SEEDS] [LEVELS] [BODIES] [REWARDS]
 #   # defaults: "1 2 3", "0 1 2 3", "reference table1", "facing"
+#   # TRAIN_ARGS="--cover-rule 5,1,sweep" adds options to every `explorer train`
 #
 # Writes OUT/<reward>-<bodies>-l<level>-s<seed>/ (run folders; `facing` runs keep the older
 # name OUT/<bodies>-l<level>-s<seed>/), OUT/<reward>-<bodies>-l<level>-expert.json,
@@ -35,7 +36,8 @@ one_run() { # reward bodies level seed
   run=$(run_name "$@")
   if [[ ! -f "$run/eval.json" ]]; then
     rm -rf "$run"
-    "$explorer" train --reward "$1" --level "$3" --bodies "$2" --seed "$4" --out "$run" 2> "$run.log" \
+    # shellcheck disable=SC2086 # TRAIN_ARGS is a list of options
+    "$explorer" train --reward "$1" --level "$3" --bodies "$2" --seed "$4" --out "$run" ${TRAIN_ARGS:-} 2> "$run.log" \
       || { cat "$run.log"; return 1; }
     "$explorer" eval --run "$run" --episodes 2500 --json > "$run/eval.json.tmp"
     mv "$run/eval.json.tmp" "$run/eval.json"

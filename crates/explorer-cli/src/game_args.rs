@@ -25,15 +25,29 @@ pub struct GameArgs {
     pub track_end_cycles: Option<u32>,
     /// How the coverage memory (the `cover`, `aim` and `ahead` blocks) picks its next
     /// target: the weights TURN,EDGE of its turning and edge terms in km (ours; default 5,1;
-    /// 0,0 is the nearest uncovered cell).
-    #[arg(long, value_name = "TURN,EDGE", value_parser = parse_cover_rule)]
+    /// 0,0 is the nearest uncovered cell), with `,sweep` (or `sweep` alone) a lawnmower of 4
+    /// lanes first.
+    #[arg(long, value_name = "TURN,EDGE[,sweep]", value_parser = parse_cover_rule)]
     pub cover_rule: Option<CoverRule>,
 }
 
 fn parse_cover_rule(s: &str) -> Result<CoverRule, String> {
-    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let mut parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let sweep = parts.last() == Some(&"sweep");
+    if sweep {
+        parts.pop();
+        if parts.is_empty() {
+            return Ok(CoverRule {
+                sweep,
+                ..CoverRule::default()
+            });
+        }
+    }
     let [turn, edge] = parts[..] else {
-        return Err(format!("{s:?}: give two weights TURN,EDGE, e.g. 5,1"));
+        return Err(format!(
+            "{s:?}: give two weights TURN,EDGE (e.g. 5,1), optionally followed by `sweep` \
+             (5,1,sweep), or `sweep` alone"
+        ));
     };
     let weight = |part: &str| {
         part.parse::<f64>()
@@ -44,6 +58,7 @@ fn parse_cover_rule(s: &str) -> Result<CoverRule, String> {
     Ok(CoverRule {
         turn: weight(turn)?,
         edge: weight(edge)?,
+        sweep,
     })
 }
 

@@ -145,7 +145,21 @@ pub struct Coverage {
     /// heading the rule's turning cost reads); `None` before the first.
     #[serde(default)]
     last: Option<[f64; 2]>,
+    /// The lawnmower of [`CoverRule::sweep`]: the signs of the corner it starts from and the
+    /// next of its [`SWEEP_WAYPOINTS`] waypoints; `None` without the rule or before the
+    /// first update.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    sweep: Option<([i8; 2], u8)>,
 }
+
+/// Waypoints of the lawnmower of [`CoverRule::sweep`]: both ends of 4 lanes.
+pub const SWEEP_WAYPOINTS: u8 = 8;
+/// The lanes' spacing, km: the spawn square's 14.4 km over 4 lanes, within the radar's swath
+/// at the spawn band's heights (2·√(ρ² − 1.875²) ≈ 4.7 km).
+const SWEEP_LANE_KM: f64 = 3.6;
+/// How close (horizontally, km) the UCAV comes to a waypoint before the next one is the
+/// target.
+const SWEEP_REACHED_KM: f64 = 1.0;
 
 impl Default for Coverage {
     fn default() -> Self {
@@ -153,6 +167,7 @@ impl Default for Coverage {
             covered: [0; COVER_WORDS],
             target: u16::MAX,
             last: None,
+            sweep: None,
         }
     }
 }
@@ -176,6 +191,11 @@ pub struct CoverRule {
     pub turn: f64,
     /// Weight of the edge term (km of flight per km from the edge).
     pub edge: f64,
+    /// First fly a lawnmower over the spawn square (ours, session 12): 4 lanes along `y`,
+    /// 3.6 km apart, from the corner nearest the UCAV's first position, their ends 1.8 km
+    /// inside the square; then the cheapest uncovered cells, as without it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub sweep: bool,
 }
 
 impl CoverRule {
@@ -183,6 +203,7 @@ impl CoverRule {
     pub const NEAREST: CoverRule = CoverRule {
         turn: 0.0,
         edge: 0.0,
+        sweep: false,
     };
 
     /// [`CoverRule::NEAREST`], as serde's default for a configuration written before the
@@ -200,6 +221,7 @@ impl Default for CoverRule {
         CoverRule {
             turn: 5.0,
             edge: 1.0,
+            sweep: false,
         }
     }
 }
@@ -222,8 +244,15 @@ impl Coverage {
         self.covered.iter().map(|w| w.count_ones()).sum()
     }
 
-    /// The cell to fly to next (see the type's docs).
+    /// The point to fly to next: the lawnmower's next waypoint while [`CoverRule::sweep`]
+    /// flies it, else the target cell's centre (see the type's docs).
     pub fn target(&self) -> MapPoint {
+        if let Some((corner, next)) = self.sweep
+            && next < SWEEP_WAYPOINTS
+        {
+            let [x, y] = sweep_waypoint(corner, next);
+            return MapPoint::new(x, y, SEARCH_HEIGHT_KM);
+        }
         Self::centre(usize::from(self.target).min(COVER_CELLS - 1))
     }
 
@@ -268,7 +297,25 @@ impl Coverage {
         if self.target == u16::MAX || self.is_covered(usize::from(self.target)) {
             self.target = self.cheapest_uncovered(p, rule) as u16;
         }
+        if rule.sweep && self.last.is_none() {
+            let side = |v: f64| if v < 0.0 { -1 } else { 1 };
+            self.sweep = Some(([side(p.x), side(p.y)], 0));
+        }
+        if let Some((corner, next)) = &mut self.sweep {
+            while *next < SWEEP_WAYPOINTS {
+                let [x, y] = sweep_waypoint(*corner, *next);
+                if (x - p.x).hypot(y - p.y) > SWEEP_REACHED_KM {
+                    break;
+                }
+                *next += 1;
+            }
+        }
         self.last = Some([p.x, p.y]);
+    }
+
+    /// Whether the lawnmower of [`CoverRule::sweep`] is still being flown.
+    pub fn sweeping(&self) -> bool {
+        self.sweep.is_some_and(|(_, next)| next < SWEEP_WAYPOINTS)
     }
 
     /// The uncovered cell of least cost under `rule` for a UCAV at `p` (the lowest index on
@@ -305,6 +352,20 @@ impl Coverage {
         }
         best.1
     }
+}
+
+/// Waypoint `k` of the lawnmower from `corner` (the signs of its `x` and `y`): lane `k / 2`
+/// from the corner's side, flown from the corner's `y` to the other side and back on
+/// alternate lanes.
+fn sweep_waypoint(corner: [i8; 2], k: u8) -> [f64; 2] {
+    let (sx, sy) = (f64::from(corner[0]), f64::from(corner[1]));
+    let lane = f64::from(k / 2);
+    let end = COVER_HALF_KM - SWEEP_LANE_KM / 2.0;
+    let x = sx * (end - lane * SWEEP_LANE_KM);
+    // Lane 0 runs from the corner's side to the other; each lane turns back.
+    let far = (k / 2 + k % 2) % 2 == 1;
+    let y = if far { -sy * end } else { sy * end };
+    [x, y]
 }
 
 /// The inverse-variance fix on the station (ours, behind the `fix` and `aim` blocks): the
@@ -346,6 +407,49 @@ impl Fix {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The sweep's target runs through both ends of 4 lanes from the corner nearest the
+    /// first position, lane by lane and turning back on each, each waypoint kept until the
+    /// UCAV comes within 1 km of it; then the cells' rule takes over.
+    #[test]
+    fn the_sweep_flies_four_lanes_from_the_nearest_corner_then_the_cells() {
+        let rule = CoverRule {
+            sweep: true,
+            ..CoverRule::default()
+        };
+        let mut c = Coverage::default();
+        let start = MapPoint::new(-6.5, 3.5, 4.25);
+        c.update(start, 3.0, rule);
+        assert!(c.sweeping());
+        let want = [
+            (-5.4, 5.4),
+            (-5.4, -5.4),
+            (-1.8, -5.4),
+            (-1.8, 5.4),
+            (1.8, 5.4),
+            (1.8, -5.4),
+            (5.4, -5.4),
+            (5.4, 5.4),
+        ];
+        for (x, y) in want {
+            let t = c.target();
+            assert!(
+                (t.x - x).abs() < 1e-9 && (t.y - y).abs() < 1e-9,
+                "{t:?} vs {x}, {y}"
+            );
+            // Not yet within 1 km: the waypoint stays.
+            c.update(MapPoint::new(x + 1.2, y, 4.25), 3.0, rule);
+            assert!((c.target().x - x).abs() < 1e-9);
+            c.update(MapPoint::new(x + 0.5, y, 4.25), 3.0, rule);
+        }
+        assert!(!c.sweeping());
+        let t = c.target();
+        assert!(t.x.abs() <= COVER_HALF_KM && t.y.abs() <= COVER_HALF_KM);
+        // Without the rule nothing changes: the cells' target from the first update on.
+        let mut plain = Coverage::default();
+        plain.update(start, 3.0, CoverRule::default());
+        assert!(!plain.sweeping());
+    }
 
     /// The coverage rule, checked point by point: after a flight, every point of a covered
     /// cell lies within radar range of some position of the flight for both ends of the
@@ -443,6 +547,7 @@ mod tests {
         let edge_only = CoverRule {
             turn: 0.0,
             edge: 1.0,
+            sweep: false,
         };
         let t = fly(edge_only, west, MapPoint::new(0.0, 5.0, 4.25));
         let to_edge = (COVER_HALF_KM - t.x.abs()).min(COVER_HALF_KM - t.y.abs());
