@@ -24,9 +24,9 @@ pub struct GameArgs {
     #[arg(long, value_name = "CYCLES")]
     pub track_end_cycles: Option<u32>,
     /// How the coverage memory (the `cover`, `aim` and `ahead` blocks) picks its next
-    /// target: the weights TURN,EDGE of its turning and edge terms in km (ours; default 5,1;
-    /// 0,0 is the nearest uncovered cell), with `,sweep` (or `sweep` alone) a lawnmower of 4
-    /// lanes first.
+    /// target: the weights TURN,EDGE of its turning and edge terms in km, with `,sweep` a
+    /// lawnmower of 4 lanes first (ours; default 5,1,sweep; `sweep` alone is the default;
+    /// 0,0 is the nearest uncovered cell, without a lawnmower).
     #[arg(long, value_name = "TURN,EDGE[,sweep]", value_parser = parse_cover_rule)]
     pub cover_rule: Option<CoverRule>,
 }

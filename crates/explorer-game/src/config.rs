@@ -588,14 +588,19 @@ mod tests {
         json.as_object_mut().unwrap().remove("cover_rule");
         let old: GameConfig = serde_json::from_value(json).unwrap();
         assert_eq!(old.cover_rule, CoverRule::NEAREST);
-        // A rule written before `sweep` reads back without it, and one without it is written
-        // as before (the field is left out).
+        // A rule written before `sweep` (session 12) reads back without it, and one without
+        // it is written as before (the field is left out); the default sweeps.
         let before: CoverRule = serde_json::from_str(r#"{"turn":5.0,"edge":1.0}"#).unwrap();
-        assert_eq!(before, CoverRule::default());
+        let unswept = CoverRule {
+            sweep: false,
+            ..CoverRule::default()
+        };
+        assert_eq!(before, unswept);
         assert_eq!(
-            serde_json::to_string(&CoverRule::default()).unwrap(),
+            serde_json::to_string(&unswept).unwrap(),
             r#"{"turn":5.0,"edge":1.0}"#
         );
+        assert!(CoverRule::default().sweep);
         let bad = GameConfig {
             cover_rule: CoverRule {
                 turn: -1.0,

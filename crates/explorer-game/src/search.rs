@@ -214,14 +214,15 @@ impl CoverRule {
 }
 
 impl Default for CoverRule {
-    /// `turn = 5` km, `edge = 1`: the recipe's mean steps to the end of a level-0 game fell
-    /// from 113 to 102 (the Expert's 103) on validation games, two training seeds
-    /// (docs/RESULTS.md, session 9).
+    /// The sweep first, then `turn = 5` km, `edge = 1`. The weights: the recipe's mean steps
+    /// to the end of a level-0 game fell from 113 to 102 (the Expert's 103) on validation
+    /// games, two training seeds (docs/RESULTS.md, session 9); the sweep: from 106–115 to
+    /// 96–101 with every reward (session 12), below the Expert's at every level.
     fn default() -> Self {
         CoverRule {
             turn: 5.0,
             edge: 1.0,
-            sweep: false,
+            sweep: true,
         }
     }
 }
@@ -447,7 +448,11 @@ mod tests {
         assert!(t.x.abs() <= COVER_HALF_KM && t.y.abs() <= COVER_HALF_KM);
         // Without the rule nothing changes: the cells' target from the first update on.
         let mut plain = Coverage::default();
-        plain.update(start, 3.0, CoverRule::default());
+        let unswept = CoverRule {
+            sweep: false,
+            ..CoverRule::default()
+        };
+        plain.update(start, 3.0, unswept);
         assert!(!plain.sweeping());
     }
 
@@ -533,7 +538,11 @@ mod tests {
             MapPoint::new(-1.0, 0.0, 4.25),
             MapPoint::new(0.0, 0.0, 4.25),
         );
-        let ahead = fly(CoverRule::default(), west, mid);
+        let weights = CoverRule {
+            sweep: false,
+            ..CoverRule::default()
+        };
+        let ahead = fly(weights, west, mid);
         assert!(
             ahead.x > mid.x,
             "flying east, the target is ahead: {ahead:?}"
