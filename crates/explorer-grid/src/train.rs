@@ -71,16 +71,10 @@ pub struct TrainSummary {
     pub loss_first_last: (f64, f64),
 }
 
-/// The minibatch of step `k`.
-pub fn batch_of(model: &GridModel, generator: &Generator, k: u64) -> TrainBatch {
-    let mut batch = TrainBatch::default();
-    fill_batch(model, generator, k, &mut batch);
-    batch
-}
-
-/// [`batch_of`] into `batch`, whose buffers are reused (2 MB of place-cell targets at the
-/// network's size, which a fresh allocation would page in every step).
-fn fill_batch(model: &GridModel, generator: &Generator, k: u64, batch: &mut TrainBatch) {
+/// The minibatch of step `k`, into `batch`, whose buffers are reused from step to step (2 MB
+/// of place-cell targets at the network's size, which a fresh allocation would page in every
+/// step).
+pub fn fill_batch(model: &GridModel, generator: &Generator, k: u64, batch: &mut TrainBatch) {
     let c = &model.config;
     let (b, len) = (c.batch, c.block_steps + 1);
     let dims = Dims::of(c);
