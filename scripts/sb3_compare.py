@@ -29,6 +29,10 @@ uninterrupted one (the environments' episodes in flight are not saved: they star
 
     python3 scripts/sb3_compare.py --algo sac --steps 1000000 --seed 1 --save sb3runs \
         --max-minutes 600        # again and again, until the run's JSON is in sb3runs
+
+With ``--tensorboard DIR`` SB3 writes its TensorBoard events (its own tags, and
+``rollout/win_rate``) to ``DIR/<run tag>_1``: ``tensorboard --logdir`` shows them beside our run
+folders, and ``explorer plot RUN... DIR/<run tag>_1 --out FILE.png`` draws them in one picture.
 """
 import argparse
 import csv
@@ -74,8 +78,9 @@ class Stopped(Exception):
     """The SB3 run reached --max-minutes; its checkpoint is saved."""
 
 
-def sb3_run(args, seed, seeds, ckpt=None):
-    """Trains and tests SB3's learner; with ``ckpt`` (a path prefix) checkpoints and resumes."""
+def sb3_run(args, seed, seeds, ckpt=None, tb_name="sb3"):
+    """Trains and tests SB3's learner; with ``ckpt`` (a path prefix) checkpoints and resumes;
+    with --tensorboard its event files go to ``TENSORBOARD/<tb_name>_1``."""
     import gymnasium as gym
     import torch
     import stable_baselines3 as sb3
@@ -92,11 +97,14 @@ def sb3_run(args, seed, seeds, ckpt=None):
     venv = make_vec_env("Explorer-v0", n_envs=envs, seed=seed, env_kwargs=kwargs)
 
     class Outcomes(BaseCallback):
-        """Win rate of the training episodes per block of 100k environment steps."""
+        """Win rate of the training episodes per block of 100k environment steps, and (with
+        --tensorboard) ``rollout/win_rate``, the win rate of the last 100 training episodes,
+        logged beside SB3's ``rollout/ep_rew_mean`` as ``explorer train`` logs it."""
 
         def __init__(self):
             super().__init__()
             self.blocks = {}
+            self.recent = []
 
         def _on_step(self):
             for info, done in zip(self.locals["infos"], self.locals["dones"]):
@@ -104,7 +112,12 @@ def sb3_run(args, seed, seeds, ckpt=None):
                     b = self.num_timesteps // 100_000
                     w, n = self.blocks.get(b, (0, 0))
                     self.blocks[b] = (w + (info["outcome"] == "win"), n + 1)
+                    self.recent = (self.recent + [info["outcome"] == "win"])[-100:]
             return True
+
+        def _on_rollout_end(self):
+            if self.recent:
+                self.logger.record("rollout/win_rate", float(np.mean(self.recent)))
 
     class Checkpoints(BaseCallback):
         """Saves the model, its replay buffer and the curve every --checkpoint-every steps
@@ -150,13 +163,14 @@ def sb3_run(args, seed, seeds, ckpt=None):
         earlier_s, done_steps = state["train_s"], state["steps"]
         print(f"resuming {ckpt} at step {done_steps}", file=sys.stderr)
     else:
-        model = learner("MlpPolicy", venv, seed=seed, verbose=0)
+        model = learner("MlpPolicy", venv, seed=seed, verbose=0,
+                        tensorboard_log=args.tensorboard)
     t0 = time.time()
     callbacks = [cb]
     if ckpt:
         callbacks.append(Checkpoints(cb, t0, earlier_s))
     model.learn(total_timesteps=max(args.steps - done_steps, 0), callback=callbacks,
-                reset_num_timesteps=done_steps == 0)
+                reset_num_timesteps=done_steps == 0, tb_log_name=tb_name)
     train_s = earlier_s + time.time() - t0
     env = gym.make("Explorer-v0", **kwargs)
     outcomes, steps = [], []
@@ -234,6 +248,9 @@ def main():
     ap.add_argument("--explorer", default=os.path.join("target", "release", "explorer"),
                     help="the explorer binary")
     ap.add_argument("--save", default=None, help="folder for each run's JSON (reruns skip)")
+    ap.add_argument("--tensorboard", default=None,
+                    help="SB3's tensorboard_log: event files in DIR/<run tag>_1, with "
+                         "rollout/win_rate beside SB3's own tags (explorer plot reads them)")
     ap.add_argument("--work", default=None, help="folder for our run folders (default: temp)")
     ap.add_argument("--checkpoint-every", type=int, default=50_000,
                     help="with --save: checkpoint an SB3 run every this many steps")
@@ -258,7 +275,7 @@ def main():
                     if ckpt:
                         os.makedirs(args.save, exist_ok=True)
                     try:
-                        row = sb3_run(args, seed, games, ckpt)
+                        row = sb3_run(args, seed, games, ckpt, tb_name=tag)
                     except Stopped:
                         print(f"{tag}: stopped at --max-minutes, checkpointed in {args.save}; "
                               "run the same command again to continue", file=sys.stderr)

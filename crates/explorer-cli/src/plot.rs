@@ -1,6 +1,7 @@
 //! `explorer plot RUN... --out FILE.png`: training curves of several run folders in one
 //! picture (`explorer_protocol::overlay` draws it): the seeds of one setting as a mean with a
 //! band, the settings by colour, the legend naming what differs in their `config.json`.
+//! Folders of TensorBoard event files (an SB3 run's) are drawn beside ours by their tags.
 
 use anyhow::Result;
 use clap::Args;
@@ -9,7 +10,9 @@ use std::path::PathBuf;
 /// Options of `explorer plot`.
 #[derive(Args, Debug)]
 pub struct PlotArgs {
-    /// Run folders (written by `explorer train`).
+    /// Run folders (written by `explorer train`), or folders of TensorBoard event files
+    /// (`events.out.tfevents.*`, in the folder or one below: another tool's runs, e.g.
+    /// Stable-Baselines3's `tensorboard_log`), drawn with the same tags.
     #[arg(required = true)]
     runs: Vec<PathBuf>,
     /// What to draw: win_rate (training, last 100 episodes), return, length or validation.
@@ -30,9 +33,10 @@ pub fn run(args: PlotArgs) -> Result<()> {
     }
     crate::usage::check_output_file("--out", &args.out)?;
     for run in &args.runs {
-        if !run.join(explorer_learn::run_folder::CONFIG_FILE).is_file() {
+        if !run.is_dir() {
             return Err(crate::usage::usage(format!(
-                "{}: not a run folder (no config.json); give folders written by `explorer train`",
+                "{}: not a run folder (no such folder); give folders written by `explorer \
+                 train` or folders of TensorBoard event files",
                 run.display()
             )));
         }

@@ -560,9 +560,35 @@ fn a_checkpoint_of_another_run_is_refused() {
     let o = plot(&["--metric", "speed"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("win_rate"));
-    let o = explorer(&["plot", "/tmp", "--out", png.to_str().unwrap()]);
+    let empty = run_dir("plot-empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = explorer(&[
+        "plot",
+        empty.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a run folder"));
+    // A folder of event files only (as SB3's `tensorboard_log` writes) is drawn beside ours.
+    let events = run_dir("plot-sb3-s1_1");
+    std::fs::create_dir_all(&events).unwrap();
+    std::fs::copy(
+        a.join("tb/events.out.tfevents.0.explorer"),
+        events.join("events.out.tfevents.1.host"),
+    )
+    .unwrap();
+    let o = explorer(&[
+        "plot",
+        a.to_str().unwrap(),
+        events.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for d in [empty, events] {
+        let _ = std::fs::remove_dir_all(d);
+    }
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(d);
     }

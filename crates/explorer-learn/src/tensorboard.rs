@@ -194,6 +194,156 @@ pub fn encode(scalars: &[Scalar], start_time: f64) -> Vec<u8> {
     out
 }
 
+/// One protobuf field: its number, its wire type and its value's bytes ([`fields`]).
+type Field<'a> = (u64, u8, &'a [u8]);
+
+/// A protobuf message's fields: `(field number, wire type, value)`, where the value is the
+/// payload of a length-delimited field (wire type 2) or the little-endian bytes of a fixed
+/// one (wire types 1 and 5) or a varint's bytes (wire type 0, decoded by [`read_varint`]).
+fn fields(mut bytes: &[u8]) -> Result<Vec<Field<'_>>, String> {
+    let mut out = Vec::new();
+    while !bytes.is_empty() {
+        let key = read_varint(&mut bytes)?;
+        let (field, wire) = (key >> 3, (key & 7) as u8);
+        let value = match wire {
+            0 => {
+                let start = bytes;
+                read_varint(&mut bytes)?;
+                &start[..start.len() - bytes.len()]
+            }
+            1 => take(&mut bytes, 8, field)?,
+            2 => {
+                let n = read_varint(&mut bytes)? as usize;
+                take(&mut bytes, n, field)?
+            }
+            5 => take(&mut bytes, 4, field)?,
+            other => return Err(format!("field {field} has the unknown wire type {other}")),
+        };
+        out.push((field, wire, value));
+    }
+    Ok(out)
+}
+
+/// Takes `n` bytes off the front of `bytes` (the value of field `field`).
+fn take<'a>(bytes: &mut &'a [u8], n: usize, field: u64) -> Result<&'a [u8], String> {
+    if bytes.len() < n {
+        return Err(format!("field {field} runs past its message"));
+    }
+    let (head, tail) = bytes.split_at(n);
+    *bytes = tail;
+    Ok(head)
+}
+
+/// Reads one protobuf varint off the front of `bytes`.
+fn read_varint(bytes: &mut &[u8]) -> Result<u64, String> {
+    let mut v = 0u64;
+    for (i, &b) in bytes.iter().enumerate().take(10) {
+        v |= u64::from(b & 0x7f) << (7 * i);
+        if b & 0x80 == 0 {
+            *bytes = &bytes[i + 1..];
+            return Ok(v);
+        }
+    }
+    Err("a varint runs past its message".into())
+}
+
+/// The scalar summaries (`simple_value`) of one event file's bytes, written by us, by
+/// Stable-Baselines3 (PyTorch's `SummaryWriter`) or by TensorFlow. A frame cut short at the
+/// end (a writer killed mid-record) ends the list, as it does for TensorBoard; a frame whose
+/// CRC does not match is an error naming its offset. Tensor-valued summaries (images,
+/// histograms, TF2's tensor scalars) are skipped.
+pub fn decode(bytes: &[u8]) -> Result<Vec<Scalar>, String> {
+    let mut out = Vec::new();
+    let mut at = 0;
+    while at + 12 <= bytes.len() {
+        let len_bytes = &bytes[at..at + 8];
+        let crc = |b: &[u8]| u32::from_le_bytes(b.try_into().expect("4 bytes"));
+        if crc(&bytes[at + 8..at + 12]) != masked_crc(len_bytes) {
+            return Err(format!("the record at byte {at} has a bad length CRC"));
+        }
+        let len = u64::from_le_bytes(len_bytes.try_into().expect("8 bytes")) as usize;
+        let Some(end) = (at + 12).checked_add(len).filter(|e| e + 4 <= bytes.len()) else {
+            break;
+        };
+        let data = &bytes[at + 12..end];
+        if crc(&bytes[end..end + 4]) != masked_crc(data) {
+            return Err(format!("the record at byte {at} has a bad data CRC"));
+        }
+        let (mut wall_time, mut step, mut summary) = (0.0, 0, None);
+        for (field, wire, value) in fields(data)? {
+            match (field, wire) {
+                (1, 1) => wall_time = f64::from_le_bytes(value.try_into().expect("8 bytes")),
+                (2, 0) => step = read_varint(&mut &value[..])?,
+                (5, 2) => summary = Some(value),
+                _ => {}
+            }
+        }
+        for (field, _, value) in fields(summary.unwrap_or_default())? {
+            if field != 1 {
+                continue;
+            }
+            let (mut tag, mut simple) = (None, None);
+            for (f, wire, v) in fields(value)? {
+                match (f, wire) {
+                    (1, 2) => tag = Some(String::from_utf8_lossy(v).into_owned()),
+                    (2, 5) => simple = Some(f32::from_le_bytes(v.try_into().expect("4 bytes"))),
+                    _ => {}
+                }
+            }
+            if let (Some(tag), Some(value)) = (tag, simple) {
+                out.push(Scalar {
+                    tag,
+                    step,
+                    wall_time,
+                    value,
+                });
+            }
+        }
+        at = end + 4;
+    }
+    Ok(out)
+}
+
+/// The scalars of every event file (`events.out.tfevents.*`) in `dir` and in its direct
+/// subfolders (SB3 writes `DIR/PPO_1/events…`), in the order of their paths. `None` when
+/// there is no event file.
+pub fn read_event_dir(dir: &Path) -> Result<Option<Vec<Scalar>>, LearnError> {
+    let mut files = Vec::new();
+    let list = |d: &Path, files: &mut Vec<std::path::PathBuf>| -> Result<(), LearnError> {
+        for e in std::fs::read_dir(d).map_err(|e| LearnError::io(d, e))? {
+            let path = e.map_err(|e| LearnError::io(d, e))?.path();
+            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+            if name.starts_with("events.out.tfevents.") && path.is_file() {
+                files.push(path);
+            }
+        }
+        Ok(())
+    };
+    list(dir, &mut files)?;
+    for e in std::fs::read_dir(dir).map_err(|e| LearnError::io(dir, e))? {
+        let path = e.map_err(|e| LearnError::io(dir, e))?.path();
+        if path.is_dir() {
+            list(&path, &mut files)?;
+        }
+    }
+    if files.is_empty() {
+        return Ok(None);
+    }
+    files.sort();
+    let mut out = Vec::new();
+    for f in files {
+        let bytes = std::fs::read(&f).map_err(|e| LearnError::io(&f, e))?;
+        let scalars = decode(&bytes).map_err(|what| {
+            LearnError::io(
+                &f,
+                std::io::Error::new(std::io::ErrorKind::InvalidData, what),
+            )
+        })?;
+        out.extend(scalars);
+    }
+    Ok(Some(out))
+}
+
 /// The scalars of a run folder: every `EVERY` episodes the means of the last `WINDOW`
 /// episodes (`rollout/ep_rew_mean`, `rollout/ep_len_mean`, `rollout/win_rate`), the
 /// learner's losses and diagnostics of the episode (`train/critic_loss`,
@@ -295,6 +445,27 @@ pub fn write_run_events(run_dir: &Path, start_time: f64) -> Result<(), LearnErro
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// What `encode` writes `decode` reads back, a cut last frame ends the list, and a
+    /// flipped byte is refused.
+    #[test]
+    fn decode_reads_back_encode() {
+        let scalars: Vec<Scalar> = (0..5)
+            .map(|i| Scalar {
+                tag: format!("rollout/t{i}"),
+                step: 1 << (7 * i),
+                wall_time: 10.0 + f64::from(i),
+                value: -1.5 * i as f32,
+            })
+            .collect();
+        let bytes = encode(&scalars, 1.0);
+        assert_eq!(decode(&bytes).unwrap(), scalars);
+        assert_eq!(decode(&bytes[..bytes.len() - 3]).unwrap(), scalars[..4]);
+        let mut bad = bytes.clone();
+        let n = bad.len();
+        bad[n - 6] ^= 1;
+        assert!(decode(&bad).unwrap_err().contains("bad data CRC"));
+    }
 
     #[test]
     fn records_are_framed_with_masked_crcs() {

@@ -5,7 +5,7 @@
 
 use crate::{ProtocolError, Result};
 use explorer_learn::run_folder::CONFIG_FILE;
-use explorer_learn::tensorboard::run_scalars;
+use explorer_learn::tensorboard::{read_event_dir, run_scalars};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -90,7 +90,139 @@ fn at(points: &[(f64, f64)], x: f64) -> Option<f64> {
     }
 }
 
-/// Draws `metric` (a name of [`METRICS`]) of `runs` into `out` (a `.png`).
+/// What the runs of one line share: the settings of our run folders, or the name of a
+/// folder of TensorBoard event files (another tool's run, e.g. Stable-Baselines3's) with
+/// its seed suffix (`-s1`, SB3's `_1`) taken off, so that the seeds of one setting are one
+/// line in both cases.
+#[derive(Clone, Debug, PartialEq)]
+enum Setting {
+    /// A folder written by `explorer train` (its flattened `config.json`).
+    Ours(Settings),
+    /// A folder of event files only.
+    Events(String),
+}
+
+/// The name of an event folder without its seed: `sb3-ppo-s2_1` → `sb3-ppo`.
+fn events_name(run: &Path) -> String {
+    let mut name = run.file_name().map_or_else(
+        || run.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
+    for sep in ["_", "-s"] {
+        if let Some((head, tail)) = name.rsplit_once(sep) {
+            if !head.is_empty() && !tail.is_empty() && tail.chars().all(|c| c.is_ascii_digit()) {
+                name = head.to_string();
+            }
+        }
+    }
+    name
+}
+
+/// The runs grouped by setting, in the order first given, each with its runs' `tag` series.
+/// A folder with a `config.json` is ours (its curves rebuilt from its own files); any other
+/// folder must hold TensorBoard event files, read as they are.
+fn load_groups(runs: &[PathBuf], tag: &str) -> Result<Vec<(Setting, Vec<Series>)>> {
+    let mut groups: Vec<(Setting, Vec<Series>)> = Vec::new();
+    for run in runs {
+        let (setting, scalars) = if run.join(CONFIG_FILE).is_file() {
+            (Setting::Ours(settings(run)?), run_scalars(run, 0.0)?)
+        } else {
+            let scalars = read_event_dir(run)?.ok_or_else(|| {
+                ProtocolError::usage(format!(
+                    "{}: not a run folder (no config.json) and no TensorBoard event files \
+                     (events.out.tfevents.*) in it or one folder below; give folders written \
+                     by `explorer train` or by a TensorBoard writer (SB3's tensorboard_log)",
+                    run.display()
+                ))
+            })?;
+            (Setting::Events(events_name(run)), scalars)
+        };
+        let mut points: Series = scalars
+            .into_iter()
+            .filter(|p| p.tag == tag)
+            .map(|p| (p.step as f64, f64::from(p.value)))
+            .collect();
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        match groups.iter_mut().find(|g| g.0 == setting) {
+            Some(g) => g.1.push(points),
+            None => groups.push((setting, vec![points])),
+        }
+    }
+    Ok(groups)
+}
+
+/// Each group's legend entry: for our runs the `config.json` keys whose values differ
+/// between our settings (or the learner's name, when only one of ours is drawn beside
+/// event folders), for an event folder its name; with the number of runs.
+fn legend_labels(groups: &[(Setting, Vec<Series>)]) -> Vec<String> {
+    let ours: Vec<&Settings> = groups
+        .iter()
+        .filter_map(|g| match &g.0 {
+            Setting::Ours(s) => Some(s),
+            Setting::Events(_) => None,
+        })
+        .collect();
+    let differing: Vec<&String> = ours
+        .first()
+        .map(|s| s.keys().collect::<Vec<_>>())
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|k| ours.iter().any(|s| s.get(*k) != ours[0].get(*k)))
+        .collect();
+    let mixed = ours.len() < groups.len();
+    groups
+        .iter()
+        .map(|(setting, series)| {
+            let what = match setting {
+                Setting::Events(name) => name.clone(),
+                Setting::Ours(s) if differing.is_empty() && mixed => {
+                    let algo = s.get("learn.algo").map_or("", String::as_str);
+                    format!("explorer {}", algo.trim_matches('"'))
+                }
+                Setting::Ours(_) if differing.is_empty() => "all runs".to_string(),
+                Setting::Ours(s) => differing
+                    .iter()
+                    .map(|k| format!("{k}={}", s.get(*k).map_or("-", String::as_str)))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            };
+            let what = if what.chars().count() > 110 {
+                what.chars().take(108).collect::<String>() + "…"
+            } else {
+                what
+            };
+            let runs = series.len();
+            format!("{what} ({runs} run{})", if runs == 1 { "" } else { "s" })
+        })
+        .collect()
+}
+
+/// The mean, lowest and highest of a setting's runs at `GRID + 1` steps from 0 to `max_x`,
+/// up to where every run has data (so the mean is over all of them).
+fn mean_band(series: &[Series], max_x: f64) -> Vec<(f64, f64, f64, f64)> {
+    let end = series
+        .iter()
+        .map(|p| p.last().map_or(0.0, |q| q.0))
+        .fold(f64::INFINITY, f64::min);
+    (0..=GRID)
+        .filter_map(|j| {
+            let x = max_x * j as f64 / GRID as f64;
+            if x > end {
+                return None;
+            }
+            let vals: Vec<f64> = series.iter().filter_map(|p| at(p, x)).collect();
+            (!vals.is_empty()).then(|| {
+                let mean = vals.iter().sum::<f64>() / vals.len() as f64;
+                let min = vals.iter().copied().fold(f64::INFINITY, f64::min);
+                let max = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                (x, mean, min, max)
+            })
+        })
+        .collect()
+}
+
+/// Draws `metric` (a name of [`METRICS`]) of `runs` into `out` (a `.png`): our run folders
+/// and folders of TensorBoard event files (another tool's runs with the same tags).
 pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
     let (_, tag, caption) = METRICS
         .iter()
@@ -103,46 +235,8 @@ pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
                 names.join(", ")
             ))
         })?;
-    // Settings, in the order first given, with their runs' series.
-    let mut groups: Vec<(Settings, Vec<Series>)> = Vec::new();
-    for run in runs {
-        let s = settings(run)?;
-        let points: Vec<(f64, f64)> = run_scalars(run, 0.0)?
-            .into_iter()
-            .filter(|p| p.tag == tag)
-            .map(|p| (p.step as f64, f64::from(p.value)))
-            .collect();
-        match groups.iter_mut().find(|g| g.0 == s) {
-            Some(g) => g.1.push(points),
-            None => groups.push((s, vec![points])),
-        }
-    }
-    // The legend: the keys whose values differ between settings.
-    let keys: Vec<&String> = groups
-        .first()
-        .map(|g| g.0.keys().collect())
-        .unwrap_or_default();
-    let differing: Vec<&String> = keys
-        .into_iter()
-        .filter(|k| groups.iter().any(|g| g.0.get(*k) != groups[0].0.get(*k)))
-        .collect();
-    let label = |g: &BTreeMap<String, String>, runs: usize| {
-        let named: Vec<String> = differing
-            .iter()
-            .map(|k| format!("{k}={}", g.get(*k).map_or("-", String::as_str)))
-            .collect();
-        let what = if named.is_empty() {
-            "all runs".to_string()
-        } else {
-            named.join(", ")
-        };
-        let what = if what.chars().count() > 110 {
-            what.chars().take(108).collect::<String>() + "…"
-        } else {
-            what
-        };
-        format!("{what} ({runs} run{})", if runs == 1 { "" } else { "s" })
-    };
+    let groups = load_groups(runs, tag)?;
+    let labels = legend_labels(&groups);
     let max_x = groups
         .iter()
         .flat_map(|g| g.1.iter().flatten().map(|p| p.0))
@@ -182,28 +276,9 @@ pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
             .light_line_style(RGBColor(235, 235, 235))
             .draw()
             .map_err(|e| fail(e.to_string()))?;
-        for (i, (s, series)) in groups.iter().enumerate() {
+        for (i, ((_, series), label)) in groups.iter().zip(labels).enumerate() {
             let c = COLOURS[i % COLOURS.len()];
-            // Up to where every run of the setting has data, so the mean is over all of them.
-            let end = series
-                .iter()
-                .map(|p| p.last().map_or(0.0, |q| q.0))
-                .fold(f64::INFINITY, f64::min);
-            let grid: Vec<(f64, f64, f64, f64)> = (0..=GRID)
-                .filter_map(|j| {
-                    let x = max_x * j as f64 / GRID as f64;
-                    if x > end {
-                        return None;
-                    }
-                    let vals: Vec<f64> = series.iter().filter_map(|p| at(p, x)).collect();
-                    (!vals.is_empty()).then(|| {
-                        let mean = vals.iter().sum::<f64>() / vals.len() as f64;
-                        let min = vals.iter().copied().fold(f64::INFINITY, f64::min);
-                        let max = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                        (x, mean, min, max)
-                    })
-                })
-                .collect();
+            let grid = mean_band(series, max_x);
             if series.len() > 1 && !grid.is_empty() {
                 let mut band: Vec<(f64, f64)> = grid.iter().map(|g| (g.0, g.3)).collect();
                 band.extend(grid.iter().rev().map(|g| (g.0, g.2)));
@@ -217,7 +292,7 @@ pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
                     c.stroke_width(3),
                 ))
                 .map_err(|e| fail(e.to_string()))?
-                .label(label(s, series.len()))
+                .label(label)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
                 });
@@ -233,4 +308,19 @@ pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
         root.present().map_err(|e| fail(e.to_string()))?;
     }
     crate::report::write_png_file(out, W, H, rgb)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn event_folders_lose_their_seed_suffix() {
+        let name = |s: &str| events_name(Path::new(s));
+        assert_eq!(name("runs/sb3-ppo-paper-s2_1"), "sb3-ppo-paper");
+        assert_eq!(name("PPO_3"), "PPO");
+        assert_eq!(name("sb3-ppo-s12"), "sb3-ppo");
+        assert_eq!(name("steps2700000"), "steps2700000");
+        assert_eq!(name("_1"), "_1");
+    }
 }
