@@ -20,7 +20,7 @@ use crate::LearnError;
 use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng, streams};
 use crate::env::{EnvError, Environment, EpisodeSummary, StepResult};
 use crate::offpolicy::OffPolicy;
-use crate::preset::{Algo, AlgoConfig};
+use crate::preset::AlgoConfig;
 use crate::trainer::{self, TrainOptions};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -86,33 +86,10 @@ impl Environment for DummyEnv {
     }
 }
 
-/// Matrix-multiply FLOPs of one gradient update (see the module docs).
+/// Matrix-multiply FLOPs of one gradient update (see the module docs; each learner's
+/// [`crate::registry::LearnerConfig::update_flops`]).
 pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
-    let Some(c) = cfg.off_policy() else {
-        return 0.0;
-    };
-    let macs = |sizes: Vec<usize>| sizes.windows(2).map(|p| p[0] * p[1]).sum::<usize>() as f64;
-    let b = c.batch_size as f64;
-    let critic = c.layers(obs_dim + act_dim, 1);
-    let mc = macs(critic.clone());
-    let gc = mc - ((obs_dim + act_dim) * critic[1]) as f64 + (act_dim * critic[1]) as f64;
-    match cfg.algo() {
-        Algo::Sac => {
-            let ma = macs(c.layers(obs_dim, 2 * act_dim));
-            2.0 * b * (4.0 * ma + 10.0 * mc + 2.0 * gc)
-        }
-        Algo::Ddpg => {
-            let ma = macs(c.layers(obs_dim, act_dim));
-            2.0 * b * (4.0 * ma + 5.0 * mc + gc)
-        }
-        // Target actor and twin target critics, both critics' steps, and the actor's step
-        // (through the first critic) every other update.
-        Algo::Td3 => {
-            let ma = macs(c.layers(obs_dim, act_dim));
-            2.0 * b * (2.5 * ma + 8.5 * mc + 0.5 * gc)
-        }
-        Algo::PpoKl | Algo::PpoClip | Algo::A3c => 0.0,
-    }
+    cfg.update_flops(obs_dim, act_dim)
 }
 
 /// Result of [`bench_updates`].
@@ -278,34 +255,28 @@ pub fn bench_on_policy(
             samples,
         })
     };
-    match cfg {
-        AlgoConfig::PpoKl(c) => ppo(&c.ppo, crate::ppo::Objective::Kl(c.penalty)),
-        AlgoConfig::PpoClip(c) => ppo(
-            &c.ppo,
-            crate::ppo::Objective::Clip {
-                epsilon: c.clip_epsilon,
-            },
-        ),
-        AlgoConfig::A3c(_) => {
-            let opts = TrainOptions {
-                episodes: rounds.max(1),
-                seed: 0,
-                checkpoint_every: 0,
-                out: out.to_path_buf(),
-                resume: false,
-                stop_after: None,
-                time_limit_s: None,
-                max_steps: None,
-            };
-            let make = |_slot: usize| Ok(DummyEnv::new(obs_dim));
-            let s = crate::session::train(&make, cfg, &opts, &mut |_| {})?;
-            Ok(OnPolicyBench {
-                collect_steps_per_s: None,
-                update_samples_per_s: None,
-                steps_per_s: s.total_steps as f64 / s.session_s,
-                samples: s.total_steps,
-            })
-        }
-        _ => Err(LearnError::config("algo", "not an on-policy algorithm")),
+    if let Some((c, objective)) = cfg.ppo() {
+        return ppo(c, objective);
     }
+    if crate::registry::entry(cfg.algo()).family != crate::registry::Family::Asynchronous {
+        return Err(LearnError::config("algo", "not an on-policy algorithm"));
+    }
+    let opts = TrainOptions {
+        episodes: rounds.max(1),
+        seed: 0,
+        checkpoint_every: 0,
+        out: out.to_path_buf(),
+        resume: false,
+        stop_after: None,
+        time_limit_s: None,
+        max_steps: None,
+    };
+    let make = |_slot: usize| Ok(DummyEnv::new(obs_dim));
+    let s = crate::session::train(&make, cfg, &opts, &mut |_| {})?;
+    Ok(OnPolicyBench {
+        collect_steps_per_s: None,
+        update_samples_per_s: None,
+        steps_per_s: s.total_steps as f64 / s.session_s,
+        samples: s.total_steps,
+    })
 }

@@ -135,6 +135,20 @@ impl OffPolicyConfig {
     pub fn memory(&self, obs_dim: usize, act_dim: usize) -> ReplayMemory {
         ReplayMemory::new(self.memory_capacity, obs_dim, act_dim, self.prioritized)
     }
+
+    /// The critic's multiply-accumulates per transition: of a forward pass, and of the
+    /// gradient with respect to its action input (the actor's update goes through it).
+    pub fn critic_macs(&self, obs_dim: usize, act_dim: usize) -> (f64, f64) {
+        let critic = self.layers(obs_dim + act_dim, 1);
+        let mc = network_macs(&critic);
+        let gc = mc - ((obs_dim + act_dim) * critic[1]) as f64 + (act_dim * critic[1]) as f64;
+        (mc, gc)
+    }
+}
+
+/// Multiply-accumulates of one forward pass of one input through layers of `sizes`.
+pub fn network_macs(sizes: &[usize]) -> f64 {
+    sizes.windows(2).map(|p| p[0] * p[1]).sum::<usize>() as f64
 }
 
 /// Running mean and variance of observations (Welford's algorithm), for the optional

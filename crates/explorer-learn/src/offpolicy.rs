@@ -4,10 +4,15 @@
 //! `gradient_steps` updates on minibatches drawn from it (§4.2, "Memory replay").
 
 use crate::LearnError;
-use crate::common::{OffPolicyAgent, OffPolicyConfig, UpdateStats, derive_seed};
+use crate::common::{
+    OffPolicyAgent, OffPolicyConfig, UpdateStats, derive_seed, stream_rng, streams,
+};
 use crate::env::Environment;
+use crate::registry::{LearnerConfig, MakeEnv};
 use crate::replay::{MemoryState, ReplayMemory};
+use crate::run_folder::EpisodeRow;
 use crate::trainer::{Finished, Learner, Run, episode_report};
+use crate::trainer::{TrainOptions, TrainSummary};
 use explorer_nn::tensors::TensorMap;
 use std::ops::Range;
 
@@ -17,6 +22,25 @@ pub struct OffPolicy<'a, E> {
     agent: &'a mut dyn OffPolicyAgent,
     memory: ReplayMemory,
     cfg: &'a OffPolicyConfig,
+}
+
+/// Trains an off-policy learner (DDPG, SAC, TD3) on one environment (slot 0) through the
+/// replay loop ([`LearnerConfig`]'s default `train`).
+pub fn train<L: LearnerConfig, E: Environment>(
+    learn: &L,
+    make_env: MakeEnv<'_, E>,
+    opts: &TrainOptions,
+    on_episode: &mut dyn FnMut(&EpisodeRow),
+) -> Result<TrainSummary, LearnError> {
+    let common = learn
+        .off_policy()
+        .ok_or_else(|| LearnError::config("algo", "an on-policy learner has no replay loop"))?;
+    let env = make_env(0)?;
+    let (obs_dim, act_dim) = (env.obs_dim(), env.action_dim());
+    let rng = stream_rng(opts.seed, streams::LEARNER);
+    let mut agent = learn.off_policy_agent(obs_dim, act_dim, rng)?;
+    let mut family = OffPolicy::new(env, agent.as_mut(), common);
+    crate::trainer::train(&mut family, opts, on_episode)
 }
 
 impl<'a, E: Environment> OffPolicy<'a, E> {

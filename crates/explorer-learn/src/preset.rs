@@ -1,44 +1,11 @@
-//! Named settings: which algorithm, and the `paper` (Table 2) or `fast` preset of it.
+//! Named settings: which algorithm (its name, parsed and shown), the presets (`paper`:
+//! Table 2, `fast`, `standard`), and settings replaced by name (`--set`). The algorithms and
+//! their settings enum are made by [`crate::registry`]'s table.
 
 use crate::LearnError;
-use crate::a3c::A3cConfig;
-use crate::common::OffPolicyAgent;
-use crate::ddpg::{Ddpg, DdpgConfig};
-use crate::ppo::{PpoClipConfig, PpoKlConfig};
-use crate::sac::{Sac, SacConfig};
-use crate::td3::{Td3, Td3Config};
-use rand_chacha::ChaCha8Rng;
-
-/// The learning algorithms of this crate (the five of the paper's framework, and TD3).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Algo {
-    /// DDPG, §4.2.1.
-    Ddpg,
-    /// PPO with the KL penalty, §4.2.2, Eq. 18.
-    PpoKl,
-    /// PPO with the clipped objective, §4.2.2, Eq. 19.
-    PpoClip,
-    /// A3C, §4.2.3.
-    A3c,
-    /// SAC, §4.2.4.
-    Sac,
-    /// TD3 (Fujimoto et al. 2018; not in the paper): DDPG with twin critics, delayed policy
-    /// updates and target policy smoothing.
-    Td3,
-}
+pub use crate::registry::{Algo, AlgoConfig};
 
 impl Algo {
-    /// Every algorithm, in the paper's order.
-    pub const ALL: [Algo; 6] = [
-        Algo::Ddpg,
-        Algo::PpoKl,
-        Algo::PpoClip,
-        Algo::A3c,
-        Algo::Sac,
-        Algo::Td3,
-    ];
-
     /// The command-line name (`ddpg`, `ppo-kl`, `ppo-clip`, `a3c`, `sac`, `td3`; its
     /// [`crate::registry`] row's).
     pub fn name(self) -> &'static str {
@@ -114,105 +81,10 @@ impl std::str::FromStr for Preset {
     }
 }
 
-/// The settings of one algorithm.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(tag = "algo", rename_all = "kebab-case")]
-pub enum AlgoConfig {
-    /// DDPG settings.
-    Ddpg(DdpgConfig),
-    /// PPO (KL) settings.
-    PpoKl(PpoKlConfig),
-    /// PPO (CLIP) settings.
-    PpoClip(PpoClipConfig),
-    /// A3C settings.
-    A3c(A3cConfig),
-    /// SAC settings.
-    Sac(SacConfig),
-    /// TD3 settings.
-    Td3(Td3Config),
-}
-
 impl AlgoConfig {
     /// The preset `preset` of `algo`.
     pub fn preset(algo: Algo, preset: Preset) -> Self {
         (crate::registry::entry(algo).preset)(preset)
-    }
-
-    /// Which algorithm.
-    pub fn algo(&self) -> Algo {
-        match self {
-            AlgoConfig::Ddpg(_) => Algo::Ddpg,
-            AlgoConfig::Sac(_) => Algo::Sac,
-            AlgoConfig::PpoKl(_) => Algo::PpoKl,
-            AlgoConfig::PpoClip(_) => Algo::PpoClip,
-            AlgoConfig::A3c(_) => Algo::A3c,
-            AlgoConfig::Td3(_) => Algo::Td3,
-        }
-    }
-
-    /// The shared replay settings of an off-policy algorithm (`None` for the on-policy ones).
-    pub fn off_policy(&self) -> Option<&crate::common::OffPolicyConfig> {
-        match self {
-            AlgoConfig::Ddpg(c) => Some(&c.common),
-            AlgoConfig::Sac(c) => Some(&c.common),
-            AlgoConfig::Td3(c) => Some(&c.common),
-            _ => None,
-        }
-    }
-
-    /// Mutable access to the shared replay settings (`None` for the on-policy algorithms).
-    pub fn off_policy_mut(&mut self) -> Option<&mut crate::common::OffPolicyConfig> {
-        match self {
-            AlgoConfig::Ddpg(c) => Some(&mut c.common),
-            AlgoConfig::Sac(c) => Some(&mut c.common),
-            AlgoConfig::Td3(c) => Some(&mut c.common),
-            _ => None,
-        }
-    }
-
-    /// The hidden layer widths of the actor and critic networks.
-    pub fn hidden_mut(&mut self) -> &mut Vec<usize> {
-        match self {
-            AlgoConfig::Ddpg(c) => &mut c.common.hidden,
-            AlgoConfig::Sac(c) => &mut c.common.hidden,
-            AlgoConfig::PpoKl(c) => &mut c.ppo.common.hidden,
-            AlgoConfig::PpoClip(c) => &mut c.ppo.common.hidden,
-            AlgoConfig::A3c(c) => &mut c.common.hidden,
-            AlgoConfig::Td3(c) => &mut c.common.hidden,
-        }
-    }
-
-    /// The shared on-policy settings (`None` for DDPG and SAC).
-    pub fn on_policy_mut(&mut self) -> Option<&mut crate::onpolicy::OnPolicyConfig> {
-        match self {
-            AlgoConfig::PpoKl(c) => Some(&mut c.ppo.common),
-            AlgoConfig::PpoClip(c) => Some(&mut c.ppo.common),
-            AlgoConfig::A3c(c) => Some(&mut c.common),
-            _ => None,
-        }
-    }
-
-    /// The PPO settings of either variant and its objective (`None` for the others).
-    pub fn ppo(&self) -> Option<(&crate::ppo::PpoConfig, crate::ppo::Objective)> {
-        match self {
-            AlgoConfig::PpoKl(c) => Some((&c.ppo, crate::ppo::Objective::Kl(c.penalty))),
-            AlgoConfig::PpoClip(c) => Some((
-                &c.ppo,
-                crate::ppo::Objective::Clip {
-                    epsilon: c.clip_epsilon,
-                },
-            )),
-            _ => None,
-        }
-    }
-
-    /// The PPO settings of either variant (`None` for the others).
-    pub fn ppo_mut(&mut self) -> Option<&mut crate::ppo::PpoConfig> {
-        match self {
-            AlgoConfig::PpoKl(c) => Some(&mut c.ppo),
-            AlgoConfig::PpoClip(c) => Some(&mut c.ppo),
-            _ => None,
-        }
     }
 
     /// These settings with some fields replaced, each `name=value` (the field names of
@@ -261,42 +133,6 @@ impl AlgoConfig {
         })?;
         out.validate()?;
         Ok(out)
-    }
-
-    /// Checks every field.
-    pub fn validate(&self) -> Result<(), LearnError> {
-        match self {
-            AlgoConfig::Ddpg(c) => c.validate(),
-            AlgoConfig::Sac(c) => c.validate(),
-            AlgoConfig::PpoKl(c) => c.validate(),
-            AlgoConfig::PpoClip(c) => c.validate(),
-            AlgoConfig::A3c(c) => c.validate(),
-            AlgoConfig::Td3(c) => c.validate(),
-        }
-    }
-
-    /// A fresh replay-based learner for these settings (DDPG, SAC, TD3); the on-policy
-    /// algorithms are built by their own training loops ([`crate::session::train`]).
-    pub fn build(
-        &self,
-        obs_dim: usize,
-        act_dim: usize,
-        rng: ChaCha8Rng,
-    ) -> Result<Box<dyn OffPolicyAgent>, LearnError> {
-        Ok(match self {
-            AlgoConfig::Ddpg(c) => Box::new(Ddpg::new(c.clone(), obs_dim, act_dim, rng)?),
-            AlgoConfig::Sac(c) => Box::new(Sac::new(c.clone(), obs_dim, act_dim, rng)?),
-            AlgoConfig::Td3(c) => Box::new(Td3::new(c.clone(), obs_dim, act_dim, rng)?),
-            other => {
-                return Err(LearnError::config(
-                    "algo",
-                    format!(
-                        "{} is on-policy: it trains through session::train",
-                        other.algo()
-                    ),
-                ));
-            }
-        })
     }
 }
 

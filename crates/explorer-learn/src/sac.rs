@@ -17,11 +17,14 @@
 //! A test checks both losses' gradients against central differences ([`explorer_nn::gradcheck`]).
 
 use crate::LearnError;
+use crate::common::network_macs;
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
 };
 use crate::ddpg::{adam_step, concat_rows, mean_q, soft_update_host, weighted_td};
+use crate::preset::Preset;
+use crate::registry::LearnerConfig;
 use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::dist::{LOG_STD_MAX, LOG_STD_MIN, tanh_gaussian_sample};
 use explorer_nn::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam};
@@ -121,6 +124,49 @@ impl SacConfig {
             }
             _ => Ok(()),
         }
+    }
+}
+
+impl LearnerConfig for SacConfig {
+    fn preset(preset: Preset) -> Self {
+        match preset {
+            Preset::Paper => Self::paper(),
+            Preset::Fast | Preset::Standard => Self::fast(),
+        }
+    }
+
+    fn check(&self) -> Result<(), LearnError> {
+        self.validate()
+    }
+
+    fn hidden_mut(&mut self) -> &mut Vec<usize> {
+        &mut self.common.hidden
+    }
+
+    fn off_policy(&self) -> Option<&OffPolicyConfig> {
+        Some(&self.common)
+    }
+
+    fn off_policy_mut(&mut self) -> Option<&mut OffPolicyConfig> {
+        Some(&mut self.common)
+    }
+
+    fn off_policy_agent(
+        &self,
+        obs_dim: usize,
+        act_dim: usize,
+        rng: ChaCha8Rng,
+    ) -> Result<Box<dyn OffPolicyAgent>, LearnError> {
+        Ok(Box::new(Sac::new(self.clone(), obs_dim, act_dim, rng)?))
+    }
+
+    /// The actor (mean and log σ heads) four times, the twin critics ten times and their input gradients twice, per transition of the batch.
+    fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
+        let c = &self.common;
+        let b = c.batch_size as f64;
+        let (mc, gc) = c.critic_macs(obs_dim, act_dim);
+        let ma = network_macs(&c.layers(obs_dim, 2 * act_dim));
+        2.0 * b * (4.0 * ma + 10.0 * mc + 2.0 * gc)
     }
 }
 

@@ -12,18 +12,15 @@
 //!   the environments `make_env` builds (e.g. 9 for `paper`, 518 with grid-cell features).
 
 use crate::LearnError;
-use crate::a3c::{A3c, A3cRun};
 use crate::checkpoint;
 use crate::common::{Agent, stream_rng, streams};
 use crate::env::Environment;
 use crate::eval::{EvalSummary, evaluate_agent};
-use crate::offpolicy::OffPolicy;
-use crate::ppo::{Ppo, PpoRolloutRun, PpoRun};
 use crate::preset::AlgoConfig;
 use crate::run_folder::{
     CHECKPOINT_DIR, EpisodeRow, load_agent_from, trained_episodes, write_atomic,
 };
-use crate::trainer::{self, TrainOptions, TrainSummary};
+use crate::trainer::{TrainOptions, TrainSummary};
 use std::path::Path;
 use std::time::Instant;
 
@@ -43,33 +40,7 @@ pub fn train<E: Environment + Send>(
     on_episode: &mut dyn FnMut(&EpisodeRow),
 ) -> Result<TrainSummary, LearnError> {
     learn.validate()?;
-    match learn {
-        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) | AlgoConfig::Td3(_) => {
-            let common = learn
-                .off_policy()
-                .expect("DDPG, SAC and TD3 are off-policy");
-            let env = make_env(0)?;
-            let (obs_dim, act_dim) = (env.obs_dim(), env.action_dim());
-            let rng = stream_rng(opts.seed, streams::LEARNER);
-            let mut agent = learn.build(obs_dim, act_dim, rng)?;
-            let mut family = OffPolicy::new(env, agent.as_mut(), common);
-            trainer::train(&mut family, opts, on_episode)
-        }
-        AlgoConfig::PpoKl(_) | AlgoConfig::PpoClip(_) => {
-            let (cfg, objective) = learn.ppo().expect("a PPO variant");
-            if cfg.rollout_steps.is_some() {
-                let mut family = PpoRolloutRun::new(make_env, cfg, objective, opts.seed)?;
-                trainer::train(&mut family, opts, on_episode)
-            } else {
-                let mut family = PpoRun::new(make_env, cfg, objective, opts.seed)?;
-                trainer::train(&mut family, opts, on_episode)
-            }
-        }
-        AlgoConfig::A3c(c) => {
-            let mut family = A3cRun::new(make_env, c, opts.seed)?;
-            trainer::train(&mut family, opts, on_episode)
-        }
-    }
+    learn.train(make_env, opts, on_episode)
 }
 
 /// Checkpoint selection on validation games (ours, issue 13): every `every` training
@@ -334,17 +305,7 @@ fn fresh_agent(
 ) -> Result<Box<dyn Agent>, LearnError> {
     learn.validate()?;
     let rng = stream_rng(0, streams::LEARNER);
-    let agent: Box<dyn Agent> = match learn {
-        AlgoConfig::Ddpg(_) | AlgoConfig::Sac(_) | AlgoConfig::Td3(_) => {
-            learn.build(obs_dim, act_dim, rng)?
-        }
-        AlgoConfig::PpoKl(_) | AlgoConfig::PpoClip(_) => {
-            let (cfg, objective) = learn.ppo().expect("a PPO variant");
-            Box::new(Ppo::new(cfg.clone(), objective, obs_dim, act_dim, rng)?)
-        }
-        AlgoConfig::A3c(c) => Box::new(A3c::new(c.clone(), obs_dim, act_dim, rng)?),
-    };
-    Ok(agent)
+    learn.agent(obs_dim, act_dim, rng)
 }
 
 /// The agent of the checkpoint folder `dir`.

@@ -17,6 +17,7 @@
 //! The networks, their backward passes and the helpers are DDPG's ([`crate::ddpg`]).
 
 use crate::LearnError;
+use crate::common::network_macs;
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
@@ -26,6 +27,8 @@ use crate::ddpg::{
     tanh_policy_action, weighted_td,
 };
 use crate::noise::{Noise, NoiseConfig};
+use crate::preset::Preset;
+use crate::registry::LearnerConfig;
 use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::host::{HostAdam, HostMlp, load_with_adam, save_with_adam, tanh};
 use explorer_nn::init::{Activation, Init};
@@ -127,6 +130,49 @@ impl Td3Config {
                 format!("σ, θ must be ≥ 0 and dt > 0, got {other:?}"),
             )),
         }
+    }
+}
+
+impl LearnerConfig for Td3Config {
+    fn preset(preset: Preset) -> Self {
+        match preset {
+            Preset::Paper => Self::paper(),
+            Preset::Fast | Preset::Standard => Self::fast(),
+        }
+    }
+
+    fn check(&self) -> Result<(), LearnError> {
+        self.validate()
+    }
+
+    fn hidden_mut(&mut self) -> &mut Vec<usize> {
+        &mut self.common.hidden
+    }
+
+    fn off_policy(&self) -> Option<&OffPolicyConfig> {
+        Some(&self.common)
+    }
+
+    fn off_policy_mut(&mut self) -> Option<&mut OffPolicyConfig> {
+        Some(&mut self.common)
+    }
+
+    fn off_policy_agent(
+        &self,
+        obs_dim: usize,
+        act_dim: usize,
+        rng: ChaCha8Rng,
+    ) -> Result<Box<dyn OffPolicyAgent>, LearnError> {
+        Ok(Box::new(Td3::new(self.clone(), obs_dim, act_dim, rng)?))
+    }
+
+    /// Target actor and twin target critics, both critics' steps, and the actor's step (through the first critic) every other update.
+    fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
+        let c = &self.common;
+        let b = c.batch_size as f64;
+        let (mc, gc) = c.critic_macs(obs_dim, act_dim);
+        let ma = network_macs(&c.layers(obs_dim, act_dim));
+        2.0 * b * (2.5 * ma + 8.5 * mc + 0.5 * gc)
     }
 }
 

@@ -29,7 +29,11 @@ use crate::LearnError;
 use crate::common::{Agent, UpdateStats, derive_seed};
 use crate::env::Environment;
 use crate::onpolicy::{OnPolicyConfig, clip_action, episode_rng, gae, sample_action};
+use crate::preset::Preset;
+use crate::registry::{LearnerConfig, MakeEnv};
+use crate::run_folder::EpisodeRow;
 use crate::trainer::{Finished, episode_report};
+use crate::trainer::{TrainOptions, TrainSummary};
 use explorer_nn::host::{HostMlp, Tape};
 use explorer_nn::init::Activation;
 use explorer_nn::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm};
@@ -160,6 +164,47 @@ impl A3cConfig {
             eps: self.rmsprop_eps,
             momentum: 0.0,
         }
+    }
+}
+
+impl LearnerConfig for A3cConfig {
+    fn preset(preset: Preset) -> Self {
+        match preset {
+            Preset::Paper => Self::paper(),
+            Preset::Fast => Self::fast(),
+            Preset::Standard => Self::standard(),
+        }
+    }
+
+    fn check(&self) -> Result<(), LearnError> {
+        self.validate()
+    }
+
+    fn hidden_mut(&mut self) -> &mut Vec<usize> {
+        &mut self.common.hidden
+    }
+
+    fn on_policy_mut(&mut self) -> Option<&mut OnPolicyConfig> {
+        Some(&mut self.common)
+    }
+
+    fn agent(
+        &self,
+        obs_dim: usize,
+        act_dim: usize,
+        rng: ChaCha8Rng,
+    ) -> Result<Box<dyn Agent>, LearnError> {
+        Ok(Box::new(A3c::new(self.clone(), obs_dim, act_dim, rng)?))
+    }
+
+    fn train<E: Environment + Send>(
+        &self,
+        make_env: MakeEnv<'_, E>,
+        opts: &TrainOptions,
+        on_episode: &mut dyn FnMut(&EpisodeRow),
+    ) -> Result<TrainSummary, LearnError> {
+        let mut family = A3cRun::new(make_env, self, opts.seed)?;
+        crate::trainer::train(&mut family, opts, on_episode)
     }
 }
 

@@ -44,7 +44,12 @@ pub use train::{PpoRun, bench};
 
 use crate::LearnError;
 use crate::common::{Agent, ObsNorm, UpdateStats, rng_from_json, rng_to_json};
+use crate::env::Environment;
 use crate::onpolicy::{OnPolicyConfig, Trajectory, clip_action, gae, sample_action};
+use crate::preset::Preset;
+use crate::registry::{LearnerConfig, MakeEnv};
+use crate::run_folder::EpisodeRow;
+use crate::trainer::{TrainOptions, TrainSummary};
 use batch::{
     Chunk, ChunkBatch, EpisodePass, chunk_states, chunks, episode_pass, episode_rows, minibatches,
 };
@@ -405,6 +410,11 @@ impl PpoKlConfig {
         }
     }
 
+    /// Eq. 18's objective with this penalty.
+    pub fn objective(&self) -> Objective {
+        Objective::Kl(self.penalty)
+    }
+
     /// Checks every field (errors name it, e.g. `ppo-kl.actor_lr`).
     pub fn validate(&self) -> Result<(), LearnError> {
         self.ppo.validate("ppo-kl")?;
@@ -462,6 +472,13 @@ impl PpoClipConfig {
         }
     }
 
+    /// Eq. 19's objective with this ε.
+    pub fn objective(&self) -> Objective {
+        Objective::Clip {
+            epsilon: self.clip_epsilon,
+        }
+    }
+
     /// Checks every field (errors name it, e.g. `ppo-clip.clip_epsilon`).
     pub fn validate(&self) -> Result<(), LearnError> {
         self.ppo.validate("ppo-clip")?;
@@ -474,6 +491,81 @@ impl PpoClipConfig {
         Ok(())
     }
 }
+
+/// Trains PPO with `objective` on the environments of `make_env`: on fixed-length rollouts
+/// over the environments when `cfg.rollout_steps` is set, else on batches of whole episodes.
+fn train_ppo<E: Environment + Send>(
+    make_env: MakeEnv<'_, E>,
+    cfg: &PpoConfig,
+    objective: Objective,
+    opts: &TrainOptions,
+    on_episode: &mut dyn FnMut(&EpisodeRow),
+) -> Result<TrainSummary, LearnError> {
+    if cfg.rollout_steps.is_some() {
+        let mut family = PpoRolloutRun::new(make_env, cfg, objective, opts.seed)?;
+        crate::trainer::train(&mut family, opts, on_episode)
+    } else {
+        let mut family = PpoRun::new(make_env, cfg, objective, opts.seed)?;
+        crate::trainer::train(&mut family, opts, on_episode)
+    }
+}
+
+/// [`LearnerConfig`] for a PPO variant's settings (a `ppo` field and an `objective()`).
+macro_rules! ppo_learner {
+    ($config:ty) => {
+        impl LearnerConfig for $config {
+            fn preset(preset: Preset) -> Self {
+                match preset {
+                    Preset::Paper => Self::paper(),
+                    Preset::Fast => Self::fast(),
+                    Preset::Standard => Self::standard(),
+                }
+            }
+
+            fn check(&self) -> Result<(), LearnError> {
+                self.validate()
+            }
+
+            fn hidden_mut(&mut self) -> &mut Vec<usize> {
+                &mut self.ppo.common.hidden
+            }
+
+            fn on_policy_mut(&mut self) -> Option<&mut OnPolicyConfig> {
+                Some(&mut self.ppo.common)
+            }
+
+            fn ppo(&self) -> Option<(&PpoConfig, Objective)> {
+                Some((&self.ppo, self.objective()))
+            }
+
+            fn ppo_mut(&mut self) -> Option<&mut PpoConfig> {
+                Some(&mut self.ppo)
+            }
+
+            fn agent(
+                &self,
+                obs_dim: usize,
+                act_dim: usize,
+                rng: ChaCha8Rng,
+            ) -> Result<Box<dyn Agent>, LearnError> {
+                let ppo = Ppo::new(self.ppo.clone(), self.objective(), obs_dim, act_dim, rng)?;
+                Ok(Box::new(ppo))
+            }
+
+            fn train<E: Environment + Send>(
+                &self,
+                make_env: MakeEnv<'_, E>,
+                opts: &TrainOptions,
+                on_episode: &mut dyn FnMut(&EpisodeRow),
+            ) -> Result<TrainSummary, LearnError> {
+                train_ppo(make_env, &self.ppo, self.objective(), opts, on_episode)
+            }
+        }
+    };
+}
+
+ppo_learner!(PpoKlConfig);
+ppo_learner!(PpoClipConfig);
 
 /// The adaptive rule of Schulman et al. (2017, §4): β/2 when `kl < target/1.5`, 2β when
 /// `kl > 1.5·target`, else unchanged (kept within [10⁻⁴, 10³]).
