@@ -17,7 +17,7 @@
 //! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (on-policy
 //! settings, GAE, trajectories, reward scaling), [`rollout`] (the on-policy rollout buffer: segments, cuts,
 //! bootstrapping), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`trainer`] (the one training
-//! loop and its `Learner` trait), [`offpolicy`] (the replay learners' family), [`run_folder`]
+//! loop and its `FamilyRun` trait), [`offpolicy`] (the replay learners' family), [`run_folder`]
 //! (metrics, counters, settings, atomic writes), [`eval`] (frozen-policy evaluation),
 //! [`checkpoint`] (files), [`preset`] (named settings), [`registry`] (every learner's name,
 //! title, source, family, presets and colour, once), [`game`]

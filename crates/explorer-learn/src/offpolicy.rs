@@ -11,7 +11,7 @@ use crate::env::Environment;
 use crate::registry::{LearnerConfig, MakeEnv};
 use crate::replay::{MemoryState, ReplayMemory};
 use crate::run_folder::EpisodeRow;
-use crate::trainer::{Finished, Learner, Run, episode_report};
+use crate::trainer::{FamilyRun, Finished, Run, episode_report};
 use crate::trainer::{TrainOptions, TrainSummary};
 use explorer_nn::tensors::TensorMap;
 use std::ops::Range;
@@ -104,7 +104,7 @@ impl<'a, E: Environment> OffPolicy<'a, E> {
     }
 }
 
-impl<E: Environment> Learner for OffPolicy<'_, E> {
+impl<E: Environment> FamilyRun for OffPolicy<'_, E> {
     type Episode = ();
 
     fn play(&mut self, episodes: Range<u64>, run: &mut Run<'_, ()>) -> Result<(), LearnError> {

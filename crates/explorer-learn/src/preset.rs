@@ -52,6 +52,7 @@ pub enum Preset {
     /// training). DDPG and SAC take their `fast` preset.
     ///
     /// [`PpoConfig::standard`]: crate::ppo::PpoConfig::standard
+    /// [`A3cConfig::standard`]: crate::a3c::A3cConfig::standard
     Standard,
 }
 

@@ -1,6 +1,6 @@
 //! The learners of the framework, one row each: what every front end, the protocol and the
 //! reports call a learner, where it is defined, which family trains it, its presets, and its
-//! line's colour in the figures. The table below ([`learners!`]) makes [`Algo`], the settings
+//! line's colour in the figures. The table below (`learners!`) makes [`Algo`], the settings
 //! enum [`AlgoConfig`] (with its serialised `algo` tag) and [`LEARNERS`]; `--algo`, the
 //! experiment's players, Table 3's row names and the figures' legends are read from them.
 //!

@@ -31,7 +31,7 @@ use std::time::Instant;
 ///
 /// DDPG and SAC use one environment (slot 0); PPO one per episode of a batch (slots
 /// `0..episodes_per_batch`); A3C one per worker (slots `0..W`). The tensor kernels run on the
-/// current rayon pool (wrap the call in [`trainer::with_threads`] to choose its size), except
+/// current rayon pool (wrap the call in [`crate::trainer::with_threads`] to choose its size), except
 /// A3C's workers, which each run in a pool of one thread.
 pub fn train<E: Environment + Send>(
     make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),

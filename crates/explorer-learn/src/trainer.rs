@@ -1,7 +1,7 @@
 //! The one training loop. It owns everything a run does around learning: the run folder
 //! ([`crate::run_folder`]), the episode order of `metrics.csv`, when a session stops (the
 //! run's episode count, `stop_after`, the time limit), checkpoints and resume. A learner
-//! family plugs in through [`Learner`]: it is asked to play a range of training episodes and
+//! family plugs in through [`FamilyRun`]: it is asked to play a range of training episodes and
 //! hands each finished one back through [`Run::finished`], in whatever order its episodes
 //! end; the trainer writes the rows in episode order.
 //!
@@ -10,7 +10,7 @@
 //! - a checkpoint falls between episodes: the trainer asks for ranges that end at the next
 //!   checkpoint (every `checkpoint_every` episodes and at the end of the session) and saves
 //!   once every episode of the range is written and handed back;
-//! - everything a family needs to continue is in what [`Learner::save`] stores.
+//! - everything a family needs to continue is in what [`FamilyRun::save`] stores.
 //!
 //! The families: the replay learners (DDPG, SAC: [`crate::offpolicy`]), PPO's batches of
 //! whole episodes ([`crate::ppo`]) and A3C's workers ([`crate::a3c`]).
@@ -64,8 +64,10 @@ pub struct TrainSummary {
     pub session_s: f64,
 }
 
-/// A family of learners as the trainer drives it.
-pub trait Learner {
+/// A run of one family of learners (`OffPolicy`, `PpoRun`, `PpoRolloutRun`, `A3cRun`) as the
+/// trainer drives it: the algorithm-independent loop is [`train`]; the family plays episodes
+/// and saves its state.
+pub trait FamilyRun {
     /// What a finished episode carries back to the learner once its row is written (PPO:
     /// its trajectory, for the batch; `()` for the others).
     type Episode;
@@ -89,7 +91,7 @@ pub trait Learner {
     /// fields of `state.json` (an object; `agent` holds the networks' state).
     fn save(&self, t: &mut TensorMap) -> serde_json::Value;
 
-    /// Inverse of [`Learner::save`].
+    /// Inverse of [`FamilyRun::save`].
     fn restore(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError>;
 
     /// Gradient updates so far.
@@ -122,7 +124,7 @@ pub struct Run<'a, T> {
     opts: &'a TrainOptions,
     waiting: BTreeMap<u64, Finished<T>>,
     on_episode: &'a mut dyn FnMut(&EpisodeRow),
-    /// [`Learner::REPLAYS_UNWRITTEN`] of the learner playing.
+    /// [`FamilyRun::REPLAYS_UNWRITTEN`] of the learner playing.
     strict_budget: bool,
 }
 
@@ -173,7 +175,7 @@ impl<T> Run<'_, T> {
     }
 
     /// Whether the rows written so far have used up the run's step budget. For a learner
-    /// that replays the episodes it handed back unwritten ([`Learner::REPLAYS_UNWRITTEN`]) no
+    /// that replays the episodes it handed back unwritten ([`FamilyRun::REPLAYS_UNWRITTEN`]) no
     /// row is written after that, so the budget ends the run at the first episode boundary
     /// at or after it; the others write the episodes they had in flight.
     pub fn steps_spent(&self) -> bool {
@@ -198,7 +200,7 @@ impl<T> Run<'_, T> {
         Ok(written)
     }
 
-    fn checkpoint<L: Learner<Episode = T>>(&mut self, learner: &L) -> Result<(), LearnError> {
+    fn checkpoint<L: FamilyRun<Episode = T>>(&mut self, learner: &L) -> Result<(), LearnError> {
         let mut t = TensorMap::default();
         let state = learner.save(&mut t);
         self.log.save(&t, state)
@@ -207,7 +209,7 @@ impl<T> Run<'_, T> {
 
 /// Trains `learner` as `opts` says (see the module docs); `on_episode` sees every row, in
 /// episode order, on the calling thread.
-pub fn train<L: Learner>(
+pub fn train<L: FamilyRun>(
     learner: &mut L,
     opts: &TrainOptions,
     on_episode: &mut dyn FnMut(&EpisodeRow),

@@ -6,7 +6,7 @@ use super::{A3c, A3cConfig, Local};
 use crate::LearnError;
 use crate::common::Agent;
 use crate::env::Environment;
-use crate::trainer::{Finished, Learner, Run, with_threads};
+use crate::trainer::{FamilyRun, Finished, Run, with_threads};
 use explorer_nn::tensors::TensorMap;
 use std::ops::Range;
 use std::sync::mpsc;
@@ -126,7 +126,7 @@ impl<E: Environment + Send> A3cRun<E> {
     }
 }
 
-impl<E: Environment + Send> Learner for A3cRun<E> {
+impl<E: Environment + Send> FamilyRun for A3cRun<E> {
     type Episode = ();
 
     fn play(&mut self, episodes: Range<u64>, run: &mut Run<'_, ()>) -> Result<(), LearnError> {

@@ -22,7 +22,7 @@ use crate::common::{Agent, UpdateStats, derive_seed, rng_from_json, rng_to_json}
 use crate::env::{Environment, EpisodeSummary};
 use crate::onpolicy::{ReturnNorm, clip_action, episode_rng, sample_action};
 use crate::rollout::RolloutBuffer;
-use crate::trainer::{Finished, Learner, Run, episode_report};
+use crate::trainer::{FamilyRun, Finished, Run, episode_report};
 use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
@@ -212,7 +212,7 @@ fn replay_error(slot: usize, episode: u64, what: &str) -> LearnError {
     ))
 }
 
-impl<E: Environment> Learner for PpoRolloutRun<E> {
+impl<E: Environment> FamilyRun for PpoRolloutRun<E> {
     type Episode = ();
     const REPLAYS_UNWRITTEN: bool = true;
 

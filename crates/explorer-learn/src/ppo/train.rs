@@ -8,7 +8,7 @@ use crate::common::{Agent, derive_seed};
 use crate::env::Environment;
 use crate::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
 use crate::rollout::{load_segments, save_segments};
-use crate::trainer::{Finished, Learner, Run, episode_report};
+use crate::trainer::{FamilyRun, Finished, Run, episode_report};
 use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use std::ops::Range;
@@ -107,7 +107,7 @@ impl<E: Environment> PpoRun<E> {
     }
 }
 
-impl<E: Environment> Learner for PpoRun<E> {
+impl<E: Environment> FamilyRun for PpoRun<E> {
     type Episode = Trajectory;
     const REPLAYS_UNWRITTEN: bool = true;
 
