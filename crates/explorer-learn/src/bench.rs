@@ -92,6 +92,20 @@ pub fn update_flops(cfg: &AlgoConfig, obs_dim: usize, act_dim: usize) -> f64 {
     cfg.update_flops(obs_dim, act_dim)
 }
 
+/// A fresh run of `episodes` episodes into `out`, seed 0, no checkpoints: a bench's run.
+fn bench_options(episodes: u64, out: &std::path::Path) -> TrainOptions {
+    TrainOptions {
+        episodes,
+        seed: 0,
+        checkpoint_every: 0,
+        out: out.to_path_buf(),
+        resume: false,
+        stop_after: None,
+        time_limit_s: None,
+        max_steps: None,
+    }
+}
+
 /// Result of [`bench_updates`].
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct UpdateBench {
@@ -190,16 +204,7 @@ pub fn bench_training(
     let mut agent: Box<dyn OffPolicyAgent> =
         cfg.build(obs_dim, 2, stream_rng(0, streams::LEARNER))?;
     let mut family = OffPolicy::new(env, agent.as_mut(), c);
-    let mut opts = TrainOptions {
-        episodes: 1,
-        seed: 0,
-        checkpoint_every: 0,
-        out: out.to_path_buf(),
-        resume: false,
-        stop_after: None,
-        time_limit_s: None,
-        max_steps: None,
-    };
+    let mut opts = bench_options(1, out);
     trainer::train(&mut family, &opts, &mut |_| {})?;
     opts.episodes = 1 + episodes;
     opts.resume = true;
@@ -261,16 +266,7 @@ pub fn bench_on_policy(
     if crate::registry::entry(cfg.algo()).family != crate::registry::Family::Asynchronous {
         return Err(LearnError::config("algo", "not an on-policy algorithm"));
     }
-    let opts = TrainOptions {
-        episodes: rounds.max(1),
-        seed: 0,
-        checkpoint_every: 0,
-        out: out.to_path_buf(),
-        resume: false,
-        stop_after: None,
-        time_limit_s: None,
-        max_steps: None,
-    };
+    let opts = bench_options(rounds.max(1), out);
     let make = |_slot: usize| Ok(DummyEnv::new(obs_dim));
     let s = crate::session::train(&make, cfg, &opts, &mut |_| {})?;
     Ok(OnPolicyBench {

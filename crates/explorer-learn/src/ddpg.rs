@@ -20,8 +20,6 @@ use crate::common::{
     rng_to_json, uniform_action,
 };
 use crate::noise::{Noise, NoiseConfig};
-use crate::preset::Preset;
-use crate::registry::LearnerConfig;
 use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam, tanh};
 use explorer_nn::init::{Activation, Init};
@@ -107,43 +105,11 @@ impl DdpgConfig {
         }
         Ok(())
     }
-}
 
-impl LearnerConfig for DdpgConfig {
-    fn preset(preset: Preset) -> Self {
-        match preset {
-            Preset::Paper => Self::paper(),
-            Preset::Fast | Preset::Standard => Self::fast(),
-        }
-    }
-
-    fn check(&self) -> Result<(), LearnError> {
-        self.validate()
-    }
-
-    fn hidden_mut(&mut self) -> &mut Vec<usize> {
-        &mut self.common.hidden
-    }
-
-    fn off_policy(&self) -> Option<&OffPolicyConfig> {
-        Some(&self.common)
-    }
-
-    fn off_policy_mut(&mut self) -> Option<&mut OffPolicyConfig> {
-        Some(&mut self.common)
-    }
-
-    fn off_policy_agent(
-        &self,
-        obs_dim: usize,
-        act_dim: usize,
-        rng: ChaCha8Rng,
-    ) -> Result<Box<dyn OffPolicyAgent>, LearnError> {
-        Ok(Box::new(Ddpg::new(self.clone(), obs_dim, act_dim, rng)?))
-    }
-
-    /// The actor's forward and backward passes twice, the critic's five times and its input gradient once, per transition of the batch.
-    fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
+    /// Matrix-multiply FLOPs of one gradient update: the actor's forward and backward
+    /// passes twice, the critic's five times and its input gradient once, per transition of
+    /// the batch.
+    pub fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
         let c = &self.common;
         let b = c.batch_size as f64;
         let (mc, gc) = c.critic_macs(obs_dim, act_dim);
@@ -151,6 +117,8 @@ impl LearnerConfig for DdpgConfig {
         2.0 * b * (4.0 * ma + 5.0 * mc + gc)
     }
 }
+
+crate::offpolicy::off_policy_learner!(DdpgConfig, Ddpg);
 
 /// A DDPG learner.
 pub struct Ddpg {

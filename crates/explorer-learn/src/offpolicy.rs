@@ -24,6 +24,52 @@ pub struct OffPolicy<'a, E> {
     cfg: &'a OffPolicyConfig,
 }
 
+/// [`LearnerConfig`] for an off-policy learner's settings `$config` (with `paper()`, `fast()`,
+/// `validate()`, `update_flops()` and the replay settings in `common`), whose agent `$agent`
+/// is built by `$agent::new(settings, obs_dim, act_dim, rng)`; the replay loop trains it.
+macro_rules! off_policy_learner {
+    ($config:ty, $agent:ident) => {
+        impl $crate::registry::LearnerConfig for $config {
+            fn preset(preset: $crate::preset::Preset) -> Self {
+                match preset {
+                    $crate::preset::Preset::Paper => Self::paper(),
+                    $crate::preset::Preset::Fast | $crate::preset::Preset::Standard => Self::fast(),
+                }
+            }
+
+            fn check(&self) -> Result<(), $crate::LearnError> {
+                self.validate()
+            }
+
+            fn hidden_mut(&mut self) -> &mut Vec<usize> {
+                &mut self.common.hidden
+            }
+
+            fn off_policy(&self) -> Option<&$crate::common::OffPolicyConfig> {
+                Some(&self.common)
+            }
+
+            fn off_policy_mut(&mut self) -> Option<&mut $crate::common::OffPolicyConfig> {
+                Some(&mut self.common)
+            }
+
+            fn off_policy_agent(
+                &self,
+                obs_dim: usize,
+                act_dim: usize,
+                rng: rand_chacha::ChaCha8Rng,
+            ) -> Result<Box<dyn $crate::common::OffPolicyAgent>, $crate::LearnError> {
+                Ok(Box::new($agent::new(self.clone(), obs_dim, act_dim, rng)?))
+            }
+
+            fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
+                <$config>::update_flops(self, obs_dim, act_dim)
+            }
+        }
+    };
+}
+pub(crate) use off_policy_learner;
+
 /// Trains an off-policy learner (DDPG, SAC, TD3) on one environment (slot 0) through the
 /// replay loop ([`LearnerConfig`]'s default `train`).
 pub fn train<L: LearnerConfig, E: Environment>(

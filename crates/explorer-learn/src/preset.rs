@@ -109,16 +109,17 @@ impl AlgoConfig {
             })?;
             let name = name.trim();
             if name == "algo" || !map.contains_key(name) {
-                let mut known: Vec<&str> = map
-                    .keys()
-                    .map(String::as_str)
-                    .filter(|k| *k != "algo")
+                let mut known: Vec<String> = map
+                    .iter()
+                    .filter(|(k, _)| *k != "algo")
+                    .map(|(k, v)| format!("{k} = {v}"))
                     .collect();
                 known.sort_unstable();
                 return Err(LearnError::config(
                     "set",
                     format!(
-                        "{} has no setting `{name}`; its settings are {}",
+                        "{} has no setting `{name}`; its settings are (with their values \
+                         here) {}",
                         self.algo().name(),
                         known.join(", ")
                     ),

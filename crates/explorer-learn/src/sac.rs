@@ -23,8 +23,6 @@ use crate::common::{
     rng_to_json, uniform_action,
 };
 use crate::ddpg::{adam_step, concat_rows, mean_q, soft_update_host, weighted_td};
-use crate::preset::Preset;
-use crate::registry::LearnerConfig;
 use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::dist::{LOG_STD_MAX, LOG_STD_MIN, tanh_gaussian_sample};
 use explorer_nn::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam};
@@ -125,43 +123,11 @@ impl SacConfig {
             _ => Ok(()),
         }
     }
-}
 
-impl LearnerConfig for SacConfig {
-    fn preset(preset: Preset) -> Self {
-        match preset {
-            Preset::Paper => Self::paper(),
-            Preset::Fast | Preset::Standard => Self::fast(),
-        }
-    }
-
-    fn check(&self) -> Result<(), LearnError> {
-        self.validate()
-    }
-
-    fn hidden_mut(&mut self) -> &mut Vec<usize> {
-        &mut self.common.hidden
-    }
-
-    fn off_policy(&self) -> Option<&OffPolicyConfig> {
-        Some(&self.common)
-    }
-
-    fn off_policy_mut(&mut self) -> Option<&mut OffPolicyConfig> {
-        Some(&mut self.common)
-    }
-
-    fn off_policy_agent(
-        &self,
-        obs_dim: usize,
-        act_dim: usize,
-        rng: ChaCha8Rng,
-    ) -> Result<Box<dyn OffPolicyAgent>, LearnError> {
-        Ok(Box::new(Sac::new(self.clone(), obs_dim, act_dim, rng)?))
-    }
-
-    /// The actor (mean and log σ heads) four times, the twin critics ten times and their input gradients twice, per transition of the batch.
-    fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
+    /// Matrix-multiply FLOPs of one gradient update: the actor (mean and log σ heads) four
+    /// times, the twin critics ten times and their input gradients twice, per transition of
+    /// the batch.
+    pub fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
         let c = &self.common;
         let b = c.batch_size as f64;
         let (mc, gc) = c.critic_macs(obs_dim, act_dim);
@@ -169,6 +135,8 @@ impl LearnerConfig for SacConfig {
         2.0 * b * (4.0 * ma + 10.0 * mc + 2.0 * gc)
     }
 }
+
+crate::offpolicy::off_policy_learner!(SacConfig, Sac);
 
 /// A SAC learner.
 pub struct Sac {

@@ -27,8 +27,6 @@ use crate::ddpg::{
     tanh_policy_action, weighted_td,
 };
 use crate::noise::{Noise, NoiseConfig};
-use crate::preset::Preset;
-use crate::registry::LearnerConfig;
 use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::host::{HostAdam, HostMlp, load_with_adam, save_with_adam, tanh};
 use explorer_nn::init::{Activation, Init};
@@ -131,43 +129,11 @@ impl Td3Config {
             )),
         }
     }
-}
 
-impl LearnerConfig for Td3Config {
-    fn preset(preset: Preset) -> Self {
-        match preset {
-            Preset::Paper => Self::paper(),
-            Preset::Fast | Preset::Standard => Self::fast(),
-        }
-    }
-
-    fn check(&self) -> Result<(), LearnError> {
-        self.validate()
-    }
-
-    fn hidden_mut(&mut self) -> &mut Vec<usize> {
-        &mut self.common.hidden
-    }
-
-    fn off_policy(&self) -> Option<&OffPolicyConfig> {
-        Some(&self.common)
-    }
-
-    fn off_policy_mut(&mut self) -> Option<&mut OffPolicyConfig> {
-        Some(&mut self.common)
-    }
-
-    fn off_policy_agent(
-        &self,
-        obs_dim: usize,
-        act_dim: usize,
-        rng: ChaCha8Rng,
-    ) -> Result<Box<dyn OffPolicyAgent>, LearnError> {
-        Ok(Box::new(Td3::new(self.clone(), obs_dim, act_dim, rng)?))
-    }
-
-    /// Target actor and twin target critics, both critics' steps, and the actor's step (through the first critic) every other update.
-    fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
+    /// Matrix-multiply FLOPs of one gradient update: target actor and twin target critics,
+    /// both critics' steps, and the actor's step (through the first critic) every other
+    /// update.
+    pub fn update_flops(&self, obs_dim: usize, act_dim: usize) -> f64 {
         let c = &self.common;
         let b = c.batch_size as f64;
         let (mc, gc) = c.critic_macs(obs_dim, act_dim);
@@ -175,6 +141,8 @@ impl LearnerConfig for Td3Config {
         2.0 * b * (2.5 * ma + 8.5 * mc + 0.5 * gc)
     }
 }
+
+crate::offpolicy::off_policy_learner!(Td3Config, Td3);
 
 /// A TD3 learner.
 pub struct Td3 {
