@@ -152,8 +152,8 @@ fn load_groups(runs: &[PathBuf], tag: &str) -> Result<Vec<(Setting, Vec<Series>)
 }
 
 /// Each group's legend entry: for our runs the `config.json` keys whose values differ
-/// between our settings (or the learner's name, when only one of ours is drawn beside
-/// event folders), for an event folder its name; with the number of runs.
+/// between our settings (or the learner's name, when all of ours share one setting), for
+/// an event folder its name; with the number of runs.
 fn legend_labels(groups: &[(Setting, Vec<Series>)]) -> Vec<String> {
     let ours: Vec<&Settings> = groups
         .iter()
@@ -169,17 +169,15 @@ fn legend_labels(groups: &[(Setting, Vec<Series>)]) -> Vec<String> {
         .into_iter()
         .filter(|k| ours.iter().any(|s| s.get(*k) != ours[0].get(*k)))
         .collect();
-    let mixed = ours.len() < groups.len();
     groups
         .iter()
         .map(|(setting, series)| {
             let what = match setting {
                 Setting::Events(name) => name.clone(),
-                Setting::Ours(s) if differing.is_empty() && mixed => {
+                Setting::Ours(s) if differing.is_empty() => {
                     let algo = s.get("learn.algo").map_or("", String::as_str);
                     format!("explorer {}", algo.trim_matches('"'))
                 }
-                Setting::Ours(_) if differing.is_empty() => "all runs".to_string(),
                 Setting::Ours(s) => differing
                     .iter()
                     .map(|k| format!("{k}={}", s.get(*k).map_or("-", String::as_str)))
