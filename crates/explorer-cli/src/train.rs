@@ -6,10 +6,11 @@
 use anyhow::{Context, Result};
 use clap::Args;
 use explorer_game::SpawnRule;
+use explorer_grid::GridModel;
 use explorer_learn::LearnError;
 use explorer_learn::preset::{Algo, AlgoConfig};
 use explorer_learn::session::{self, Validation};
-use explorer_learn::trainer::TrainOptions;
+use explorer_learn::trainer::{TrainOptions, TrainSummary};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -176,6 +177,19 @@ fn resume_conflicts(
     recipe: &Recipe,
     stored: &RunConfig,
 ) -> Result<Vec<&'static str>> {
+    let mut named = learner_conflicts(args, recipe, stored)?;
+    named.extend(game_conflicts(args, stored));
+    Ok(named)
+}
+
+/// The learner and recipe options of `args` (`--algo`, `--preset`, `--obs`, the learner
+/// side's options, the validation games and `--set`) that were given with another value than
+/// the stored run's, in the order of the command's help.
+fn learner_conflicts(
+    args: &TrainArgs,
+    recipe: &Recipe,
+    stored: &RunConfig,
+) -> Result<Vec<&'static str>> {
     let ra = &args.recipe_args.options();
     let side = ra.learner_side(recipe, stored.grid, stored.game.reward)?;
     let decision = &stored.side.decision;
@@ -242,11 +256,16 @@ fn resume_conflicts(
         ),
         ("--set", (!args.settings.is_empty()).then_some(false)),
     ];
-    let mut named: Vec<&'static str> = checks
+    Ok(checks
         .into_iter()
         .filter(|c| c.1 == Some(false))
         .map(|c| c.0)
-        .collect();
+        .collect())
+}
+
+/// The game options and the seed of `args` that were given on the command line with another
+/// value than the stored run's.
+fn game_conflicts(args: &TrainArgs, stored: &RunConfig) -> Vec<&'static str> {
     // Game options and the seed have defaults, so whether they were given is read from
     // the command line; one given with another value than the stored run's is refused.
     let given = crate::usage::given_on_command_line;
@@ -272,8 +291,11 @@ fn resume_conflicts(
         ("--spawn-min-km", spawn != stored_game.spawn),
     ];
     let game_checks = game_checks.map(|(flag, differs)| (flag, differs && given(flag)));
-    named.extend(game_checks.into_iter().filter(|c| c.1).map(|c| c.0));
-    Ok(named)
+    game_checks
+        .into_iter()
+        .filter(|c| c.1)
+        .map(|c| c.0)
+        .collect()
 }
 
 /// Run `explorer train`.
@@ -289,63 +311,92 @@ pub fn run(args: TrainArgs) -> Result<()> {
     } else {
         None
     };
-    let mut fresh_grid_model = None;
-    let mut run = if args.resume {
-        let mut stored = RunConfig::load(&args.out)?;
-        let named = resume_conflicts(&args, &recipe, &stored)?;
-        if !named.is_empty() {
-            return Err(usage(format!(
-                "{} cannot change a run on --resume (its config.json is kept); start a new \
-                 run to try other settings",
-                named.join(", ")
-            )));
-        }
-        if let Some(e) = args.episodes {
-            stored.episodes = e;
-        }
-        if args.max_steps.is_some() {
-            stored.max_steps = args.max_steps;
-        }
-        stored
+    let (mut run, fresh_grid_model) = if args.resume {
+        (resumed_run(&args, &recipe)?, None)
     } else {
-        let algo: Algo = match &args.algo {
-            Some(a) => a.parse().map_err(learn_err)?,
-            None => recipe.algo,
-        };
-        let ra = &args.recipe_args.options();
-        let preset = ra.preset(&recipe)?;
-        let (obs, grid_model) =
-            crate::grid::resolve_obs(ra.obs(&recipe), args.grid_model.as_deref())?;
-        let mut game = args.game.config(obs);
-        if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
-            game.spawn = SpawnRule::Distance { min_km, max_km };
-        }
-        let side = ra.learner_side(&recipe, grid_model.is_some(), game.reward)?;
-        RunConfig {
-            game,
-            learn: AlgoConfig::preset(algo, preset)
-                .with_settings(&args.settings)
-                .map_err(learn_err)?,
-            preset,
-            seed: args.seed,
-            episodes: args.episodes.unwrap_or(recipe.episodes),
-            max_steps: args.max_steps,
-            checkpoint_every: args.checkpoint_every,
-            version: env!("CARGO_PKG_VERSION").to_string(),
-            grid: {
-                let grid = grid_model.is_some();
-                fresh_grid_model = grid_model;
-                grid
-            },
-            side,
-            validation: ra.validation(&recipe)?,
-            recipe: Some(recipe.name),
-            // Identity, not a result: drawn from the OS, so two runs of one seed differ in
-            // it and in nothing else.
-            run_id: Some(format!("{:016x}", rand::random::<u64>())),
-        }
+        fresh_run(&args, &recipe)?
     };
-    if let Some(w) = args.workers {
+    set_workers(&mut run, args.workers)?;
+    run.learn.validate().map_err(learn_err)?;
+    let grid_model = match fresh_grid_model {
+        Some(model) => Some(model),
+        None => crate::grid::run_grid_model(&args.out, run.grid)?,
+    };
+    // Fail on a bad game before writing anything.
+    TrainEnv::new(&run.game, grid_model.as_ref(), &run.side)?;
+    let _writer = match resumed_writer {
+        Some(held) => held,
+        None => claim_fresh_folder(&args, &run)?,
+    };
+    write_run_config(&args.out, &run)?;
+    let mut progress = TrainProgress::new(&args, &run);
+    let summary = train_session(&args, &run, grid_model, &mut progress)?;
+    progress.bar.finish_and_clear();
+    finish_run(&args, &run, progress.start_time, &summary)
+}
+
+/// The stored run of `--resume`'s folder, refused (exit 2, by option name) when an option
+/// contradicts it; `--episodes` and `--max-steps` replace its stored budget.
+fn resumed_run(args: &TrainArgs, recipe: &Recipe) -> Result<RunConfig> {
+    let mut stored = RunConfig::load(&args.out)?;
+    let named = resume_conflicts(args, recipe, &stored)?;
+    if !named.is_empty() {
+        return Err(usage(format!(
+            "{} cannot change a run on --resume (its config.json is kept); start a new \
+             run to try other settings",
+            named.join(", ")
+        )));
+    }
+    if let Some(e) = args.episodes {
+        stored.episodes = e;
+    }
+    if args.max_steps.is_some() {
+        stored.max_steps = args.max_steps;
+    }
+    Ok(stored)
+}
+
+/// The resolved configuration of a fresh run: the options, with the recipe's values for
+/// those left out, and a new run identity. Returns it with the `--grid-model` it loaded
+/// (for `--obs grid`).
+fn fresh_run(args: &TrainArgs, recipe: &Recipe) -> Result<(RunConfig, Option<GridModel>)> {
+    let algo: Algo = match &args.algo {
+        Some(a) => a.parse().map_err(learn_err)?,
+        None => recipe.algo,
+    };
+    let ra = &args.recipe_args.options();
+    let preset = ra.preset(recipe)?;
+    let (obs, grid_model) = crate::grid::resolve_obs(ra.obs(recipe), args.grid_model.as_deref())?;
+    let mut game = args.game.config(obs);
+    if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
+        game.spawn = SpawnRule::Distance { min_km, max_km };
+    }
+    let side = ra.learner_side(recipe, grid_model.is_some(), game.reward)?;
+    let run = RunConfig {
+        game,
+        learn: AlgoConfig::preset(algo, preset)
+            .with_settings(&args.settings)
+            .map_err(learn_err)?,
+        preset,
+        seed: args.seed,
+        episodes: args.episodes.unwrap_or(recipe.episodes),
+        max_steps: args.max_steps,
+        checkpoint_every: args.checkpoint_every,
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        grid: grid_model.is_some(),
+        side,
+        validation: ra.validation(recipe)?,
+        recipe: Some(recipe.name),
+        // Identity, not a result: drawn from the OS, so two runs of one seed differ in
+        // it and in nothing else.
+        run_id: Some(format!("{:016x}", rand::random::<u64>())),
+    };
+    Ok((run, grid_model))
+}
+
+/// Applies `--workers` to an A3C run; any other learner refuses it (exit 2).
+fn set_workers(run: &mut RunConfig, workers: Option<usize>) -> Result<()> {
+    if let Some(w) = workers {
         match &mut run.learn {
             AlgoConfig::A3c(a) => a.workers = crate::usage::check_threads("--workers", w)?,
             other => {
@@ -356,28 +407,121 @@ pub fn run(args: TrainArgs) -> Result<()> {
             }
         }
     }
-    run.learn.validate().map_err(learn_err)?;
-    let grid_model = match fresh_grid_model {
-        Some(model) => Some(model),
-        None => crate::grid::run_grid_model(&args.out, run.grid)?,
-    };
-    // Fail on a bad game before writing anything.
-    TrainEnv::new(&run.game, grid_model.as_ref(), &run.side)?;
-    let _writer = match resumed_writer {
-        Some(held) => held,
-        None => {
-            let held = FolderLock::acquire(&args.out)?;
-            clear_run_folder(&args.out, args.overwrite)?;
-            if let Some(path) = args.grid_model.as_deref().filter(|_| run.grid) {
-                crate::grid::copy_grid_model(path, &args.out)?;
-            }
-            held
-        }
-    };
-    let config_path = args.out.join(CONFIG_FILE);
-    std::fs::write(&config_path, serde_json::to_string_pretty(&run)?)
-        .with_context(|| format!("cannot write {}", config_path.display()))?;
+    Ok(())
+}
 
+/// Takes the lock of a fresh run's folder, clears it (refused without `--overwrite` when it
+/// holds a run) and copies the `--grid-model` of a grid run into it. The folder stays locked
+/// while the returned lock lives.
+fn claim_fresh_folder(args: &TrainArgs, run: &RunConfig) -> Result<FolderLock> {
+    let held = FolderLock::acquire(&args.out)?;
+    clear_run_folder(&args.out, args.overwrite)?;
+    if let Some(path) = args.grid_model.as_deref().filter(|_| run.grid) {
+        crate::grid::copy_grid_model(path, &args.out)?;
+    }
+    Ok(held)
+}
+
+/// Writes the resolved configuration `run` to the run folder's `config.json`.
+fn write_run_config(out: &Path, run: &RunConfig) -> Result<()> {
+    let config_path = out.join(CONFIG_FILE);
+    std::fs::write(&config_path, serde_json::to_string_pretty(&run)?)
+        .with_context(|| format!("cannot write {}", config_path.display()))
+}
+
+/// The progress bar of a training session. Its message shows the win rate of the last 100
+/// episodes, the last validation's win rate and this session's steps per second; at every
+/// checkpoint it rereads the validation and redraws the TensorBoard events and curves.
+struct TrainProgress<'a> {
+    bar: ProgressBar,
+    algo: Algo,
+    /// The run folder.
+    out: &'a Path,
+    /// Episodes between checkpoints (0 counts as 1).
+    checkpoint_every: u64,
+    /// Whether the TensorBoard event file is written.
+    tensorboard: bool,
+    /// The wall time of the run's step 0 (a resumed run: now, less the time already trained).
+    start_time: f64,
+    /// Whether each of the last (at most 100) episodes was won.
+    recent: VecDeque<bool>,
+    /// The total steps and wall time when this session's first episode began.
+    last: (u64, f64),
+    /// The win rate of the run's last validation, if it has one.
+    last_validation: Option<f64>,
+}
+
+impl<'a> TrainProgress<'a> {
+    /// An empty bar of the run's episodes, with the run folder's last validation and the
+    /// wall time of its step 0.
+    fn new(args: &'a TrainArgs, run: &RunConfig) -> Self {
+        let bar = ProgressBar::new(run.episodes);
+        bar.set_style(
+            ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} episodes, ETA {eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        let last_validation = last_validation_wr(&args.out);
+        TrainProgress {
+            bar,
+            algo: run.learn.algo(),
+            out: &args.out,
+            checkpoint_every: run.checkpoint_every,
+            tensorboard: !args.no_tensorboard,
+            start_time: explorer_learn::tensorboard::run_start_time(&args.out),
+            recent: VecDeque::new(),
+            last: (0, 0.0),
+            last_validation,
+        }
+    }
+
+    /// Advances the bar by one finished episode and updates its message.
+    fn on_episode(&mut self, row: &explorer_learn::run_folder::EpisodeRow) {
+        let bar = &self.bar;
+        if bar.position() == 0 {
+            bar.set_position(row.episode);
+            self.last = (row.total_steps - row.report.steps as u64, row.wall_s);
+        }
+        let recent = &mut self.recent;
+        recent.push_back(row.report.outcome == explorer_learn::env::Outcome::Win);
+        if recent.len() > 100 {
+            recent.pop_front();
+        }
+        let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
+        let rate = (row.total_steps - self.last.0) as f64 / (row.wall_s - self.last.1).max(1e-9);
+        let validated = self
+            .last_validation
+            .map(|v| format!("  validation {:5.1}%", 100.0 * v))
+            .unwrap_or_default();
+        bar.set_message(format!(
+            "{} WR(last {}) {:5.1}%{validated}  {:6.0} steps/s",
+            self.algo,
+            recent.len(),
+            100.0 * wins,
+            rate
+        ));
+        bar.inc(1);
+        let at_checkpoint = (row.episode + 1).is_multiple_of(self.checkpoint_every.max(1));
+        if at_checkpoint {
+            self.last_validation = last_validation_wr(self.out).or(self.last_validation);
+        }
+        if self.tensorboard && at_checkpoint {
+            // The curves so far (metrics.csv is complete up to the last checkpoint); a
+            // failure here is reported at the end, when the file is written again.
+            let _ = explorer_learn::tensorboard::write_run_events(self.out, self.start_time);
+            let _ = explorer_protocol::curves::write_curves(self.out);
+        }
+    }
+}
+
+/// Trains the run for this session (validated when the run has validation games) on
+/// `--threads` threads, reporting each episode to `progress`.
+fn train_session(
+    args: &TrainArgs,
+    run: &RunConfig,
+    grid_model: Option<GridModel>,
+    progress: &mut TrainProgress<'_>,
+) -> Result<TrainSummary> {
     let game = run.game.clone();
     let side = run.side;
     let make_env = move |_slot: usize| {
@@ -394,62 +538,29 @@ pub fn run(args: TrainArgs) -> Result<()> {
         time_limit_s: args.max_minutes.map(|m| m * 60.0),
         max_steps: run.max_steps,
     };
-
-    let bar = ProgressBar::new(run.episodes);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} episodes, ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    let mut recent: VecDeque<bool> = VecDeque::new();
-    let mut last = (0u64, 0.0f64);
-    let tensorboard = !args.no_tensorboard;
-    let mut last_validation = last_validation_wr(&args.out);
-    // The wall time of the run's step 0 (a resumed run: now, less the time already trained).
-    let start_time = explorer_learn::tensorboard::run_start_time(&args.out);
-    let algo = run.learn.algo();
-    let validation = run.validation;
     let summary = explorer_learn::trainer::with_threads(args.threads, || {
         let mut on_episode = |row: &explorer_learn::run_folder::EpisodeRow| {
-            if bar.position() == 0 {
-                bar.set_position(row.episode);
-                last = (row.total_steps - row.report.steps as u64, row.wall_s);
-            }
-            recent.push_back(row.report.outcome == explorer_learn::env::Outcome::Win);
-            if recent.len() > 100 {
-                recent.pop_front();
-            }
-            let wins = recent.iter().filter(|&&w| w).count() as f64 / recent.len() as f64;
-            let rate = (row.total_steps - last.0) as f64 / (row.wall_s - last.1).max(1e-9);
-            let validated = last_validation
-                .map(|v| format!("  validation {:5.1}%", 100.0 * v))
-                .unwrap_or_default();
-            bar.set_message(format!(
-                "{algo} WR(last {}) {:5.1}%{validated}  {:6.0} steps/s",
-                recent.len(),
-                100.0 * wins,
-                rate
-            ));
-            bar.inc(1);
-            if (row.episode + 1).is_multiple_of(run.checkpoint_every.max(1)) {
-                last_validation = last_validation_wr(&args.out).or(last_validation);
-            }
-            if tensorboard && (row.episode + 1).is_multiple_of(run.checkpoint_every.max(1)) {
-                // The curves so far (metrics.csv is complete up to the last checkpoint); a
-                // failure here is reported at the end, when the file is written again.
-                let _ = explorer_learn::tensorboard::write_run_events(&args.out, start_time);
-                let _ = explorer_protocol::curves::write_curves(&args.out);
-            }
+            progress.on_episode(row);
         };
-        match &validation {
+        match &run.validation {
             Some(v) => session::train_validated(&make_env, &run.learn, &opts, v, &mut on_episode),
             None => session::train(&make_env, &run.learn, &opts, &mut on_episode),
         }
     })
     .map_err(learn_err)?
     .map_err(learn_err)?;
-    bar.finish_and_clear();
-    if tensorboard {
+    Ok(summary)
+}
+
+/// Writes the finished session's TensorBoard events and curves (a curve that cannot be
+/// drawn is only noted) and says which policy was kept and what this session trained.
+fn finish_run(
+    args: &TrainArgs,
+    run: &RunConfig,
+    start_time: f64,
+    summary: &TrainSummary,
+) -> Result<()> {
+    if !args.no_tensorboard {
         explorer_learn::tensorboard::write_run_events(&args.out, start_time).map_err(learn_err)?;
     }
     if let Err(e) = explorer_protocol::curves::write_curves(&args.out) {
@@ -458,7 +569,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
     if let Some(e) = session::selected_episode(&args.out) {
         eprintln!(
             "kept the policy of episode {e} (best on {} validation games; {})",
-            validation.map_or(0, |v| v.games),
+            run.validation.map_or(0, |v| v.games),
             session::VALIDATION_FILE
         );
     }
