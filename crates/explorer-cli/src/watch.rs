@@ -168,7 +168,9 @@ mod live {
         [axis.y.atan2(axis.x) / PI, 0.0]
     }
 
-    fn run(live: Live, mut pilot: Pilot) -> Result<()> {
+    /// Opens the window and plays `live`'s episodes in it until the window is closed, Q is
+    /// pressed or `--exit-after` has passed.
+    fn run(live: Live, pilot: Pilot) -> Result<()> {
         if !(live.fps.is_finite() && live.fps > 0.0) {
             return Err(usage("--fps must be a positive number"));
         }
@@ -177,80 +179,153 @@ mod live {
             .map_err(|e| anyhow!("cannot open a window ({e}); `explorer watch` and `explorer play` need an X11 display (DISPLAY), e.g. a desktop or Xvfb"))?;
         window.set_target_fps(60);
 
-        let mut env = Env::new(&live.game)?;
-        let mut seed = live.seed;
-        let mut renderer = Renderer::new();
-        let mut acmi = live
-            .acmi
-            .as_ref()
-            .map(|_| AcmiRecorder::new(GeoReference::default(), live.title.clone()));
-        let mut speed = live.fps;
-        let mut paused = false;
+        let mut session = Session::new(&live, pilot)?;
         let mut buffer = Vec::with_capacity(w * h);
         let started = Instant::now();
-
-        let restart =
-            |env: &mut Env, renderer: &mut Renderer, pilot: &mut Pilot, seed: u64| -> Result<()> {
-                env.reset(ResetOptions::seeded(seed))?;
-                renderer.reset();
-                match pilot {
-                    Pilot::Policy(choice, policy) => {
-                        *policy = choice.resolve(live.game.clone(), seed)?.policy
-                    }
-                    Pilot::Human(action) => *action = current_action(env),
-                }
-                Ok(())
-            };
-        restart(&mut env, &mut renderer, &mut pilot, seed)?;
-        if let Some(rec) = acmi.as_mut() {
-            rec.record(&env);
-        }
-        let mut budget = 0.0f64;
+        session.restart()?;
+        session.record();
         let mut last = Instant::now();
-        let mut finished_at: Option<Instant> = None;
-        let mut dirty = true;
 
         while window.is_open() {
             // Also records the first state of an episode after a restart (once per step).
-            if let Some(rec) = acmi.as_mut() {
-                rec.record(&env);
-            }
+            session.record();
             let dt = last.elapsed().as_secs_f64().min(0.25);
             last = Instant::now();
+            let single_step = match session.press_keys(&window)? {
+                Keys::Quit => return Ok(()),
+                Keys::Go { single_step } => single_step,
+            };
+            session.steer(&window, dt);
+            let steps = session.advance(dt, single_step)?;
+            if steps > 0 || session.dirty {
+                session.draw(&mut buffer);
+            }
+            window
+                .update_with_buffer(&buffer, w, h)
+                .map_err(|e| anyhow!("window update failed: {e}"))?;
+            if live
+                .exit_after
+                .is_some_and(|s| started.elapsed().as_secs_f64() > s)
+            {
+                return Ok(());
+            }
+        }
+        Ok(())
+    }
+
+    /// What the keys pressed since the last frame ask of the window's loop.
+    enum Keys {
+        /// Close the window (Escape or Q).
+        Quit,
+        /// Go on; with `single_step`, play one game step even when paused.
+        Go { single_step: bool },
+    }
+
+    /// The game of a live session and the state of its window: speed, pause, the step budget
+    /// and whether the frame must be drawn again.
+    struct Session<'a> {
+        live: &'a Live,
+        pilot: Pilot,
+        env: Env,
+        renderer: Renderer,
+        /// The TacView replay being recorded (with `--acmi`).
+        acmi: Option<AcmiRecorder>,
+        /// The seed of the episode being played.
+        seed: u64,
+        /// Game steps per second.
+        speed: f64,
+        paused: bool,
+        /// Game steps owed to the clock (at most one is carried over between frames).
+        budget: f64,
+        /// When the episode ended, if it has.
+        finished_at: Option<Instant>,
+        /// The frame shows an older state or older notes.
+        dirty: bool,
+    }
+
+    impl<'a> Session<'a> {
+        /// A session of `live`'s game flown by `pilot`, before its first episode starts.
+        fn new(live: &'a Live, pilot: Pilot) -> Result<Self> {
+            Ok(Session {
+                env: Env::new(&live.game)?,
+                seed: live.seed,
+                renderer: Renderer::new(),
+                acmi: live
+                    .acmi
+                    .as_ref()
+                    .map(|_| AcmiRecorder::new(GeoReference::default(), live.title.clone())),
+                speed: live.fps,
+                paused: false,
+                budget: 0.0,
+                finished_at: None,
+                dirty: true,
+                live,
+                pilot,
+            })
+        }
+
+        /// Starts the episode of the current seed again: the game, the renderer's trail and
+        /// the pilot (a policy is built afresh for the seed; a person starts level, straight
+        /// ahead).
+        fn restart(&mut self) -> Result<()> {
+            self.env.reset(ResetOptions::seeded(self.seed))?;
+            self.renderer.reset();
+            match &mut self.pilot {
+                Pilot::Policy(choice, policy) => {
+                    *policy = choice.resolve(self.live.game.clone(), self.seed)?.policy
+                }
+                Pilot::Human(action) => *action = current_action(&self.env),
+            }
+            self.finished_at = None;
+            Ok(())
+        }
+
+        /// Records the game's state in the TacView replay (with `--acmi`).
+        fn record(&mut self) {
+            if let Some(rec) = self.acmi.as_mut() {
+                rec.record(&self.env);
+            }
+        }
+
+        /// Acts on the keys pressed since the last frame, in order: pause, single step,
+        /// speed, restart, next episode, level flight; Escape or Q quits at once.
+        fn press_keys(&mut self, window: &Window) -> Result<Keys> {
             let mut single_step = false;
             for key in window.get_keys_pressed(KeyRepeat::No) {
+                let by_policy = matches!(self.pilot, Pilot::Policy(..));
                 match key {
-                    Key::Escape | Key::Q => return Ok(()),
-                    Key::Space | Key::P => paused = !paused,
+                    Key::Escape | Key::Q => return Ok(Keys::Quit),
+                    Key::Space | Key::P => self.paused = !self.paused,
                     Key::Period | Key::S => single_step = true,
-                    Key::Equal | Key::NumPadPlus | Key::PageUp => speed = (speed * 1.5).min(500.0),
-                    Key::Minus | Key::NumPadMinus | Key::PageDown => speed = (speed / 1.5).max(0.5),
-                    Key::Up if matches!(pilot, Pilot::Policy(..)) => {
-                        speed = (speed * 1.5).min(500.0)
+                    Key::Equal | Key::NumPadPlus | Key::PageUp => {
+                        self.speed = (self.speed * 1.5).min(500.0)
                     }
-                    Key::Down if matches!(pilot, Pilot::Policy(..)) => {
-                        speed = (speed / 1.5).max(0.5)
+                    Key::Minus | Key::NumPadMinus | Key::PageDown => {
+                        self.speed = (self.speed / 1.5).max(0.5)
                     }
-                    Key::R => {
-                        restart(&mut env, &mut renderer, &mut pilot, seed)?;
-                        finished_at = None;
-                    }
+                    Key::Up if by_policy => self.speed = (self.speed * 1.5).min(500.0),
+                    Key::Down if by_policy => self.speed = (self.speed / 1.5).max(0.5),
+                    Key::R => self.restart()?,
                     Key::N => {
-                        seed = seed.wrapping_add(1);
-                        restart(&mut env, &mut renderer, &mut pilot, seed)?;
-                        finished_at = None;
+                        self.seed = self.seed.wrapping_add(1);
+                        self.restart()?;
                     }
                     Key::C => {
-                        if let Pilot::Human(a) = &mut pilot {
+                        if let Pilot::Human(a) = &mut self.pilot {
                             a[1] = 0.0;
                         }
                     }
                     _ => {}
                 }
-                dirty = true;
+                self.dirty = true;
             }
-            // A person steers continuously while the arrow keys are held.
-            if let Pilot::Human(a) = &mut pilot {
+            Ok(Keys::Go { single_step })
+        }
+
+        /// A person steers continuously while the arrow keys are held (`dt` seconds since
+        /// the last frame).
+        fn steer(&mut self, window: &Window, dt: f64) {
+            if let Pilot::Human(a) = &mut self.pilot {
                 let turn = 0.5 * dt; // half a turn (π) per second of holding
                 if window.is_key_down(Key::Left) {
                     a[0] += turn;
@@ -265,71 +340,81 @@ mod live {
                     a[1] = (a[1] - turn).max(-1.0);
                 }
                 a[0] = (a[0] + 1.0).rem_euclid(2.0) - 1.0;
-                dirty |= turn > 0.0;
+                self.dirty |= turn > 0.0;
             }
+        }
+
+        /// Plays the game steps that `dt` seconds at the session's speed owe (at most 100 a
+        /// frame; one with `single_step`), writing the replay when the episode ends; an ended
+        /// episode is followed by the next seed's after 3 s when the session says so.
+        /// Returns how many steps changed the game (a new episode counts as one).
+        fn advance(&mut self, dt: f64, single_step: bool) -> Result<u32> {
             let mut steps = 0;
-            if !env.state().finished {
-                if !paused {
-                    budget += dt * speed;
+            if !self.env.state().finished {
+                if !self.paused {
+                    self.budget += dt * self.speed;
                 }
                 if single_step {
-                    budget = budget.max(1.0);
+                    self.budget = self.budget.max(1.0);
                 }
-                while budget >= 1.0 && steps < 100 && !env.state().finished {
-                    budget -= 1.0;
+                while self.budget >= 1.0 && steps < 100 && !self.env.state().finished {
+                    self.budget -= 1.0;
                     steps += 1;
-                    let action = match &mut pilot {
-                        Pilot::Policy(_, policy) => policy.act_in(&env),
-                        Pilot::Human(a) => *a,
-                    };
-                    let action = if action[0].is_finite() && action[1].is_finite() {
-                        action
-                    } else {
-                        [0.0, 0.0]
-                    };
-                    env.step(action)?;
-                    renderer.observe(&env);
-                    if let Some(rec) = acmi.as_mut() {
-                        rec.record(&env);
-                    }
+                    self.step()?;
                 }
-                budget = budget.min(1.0);
-                if env.state().finished {
-                    finished_at = Some(Instant::now());
-                    if let (Some(rec), Some(path)) = (&acmi, &live.acmi) {
+                self.budget = self.budget.min(1.0);
+                if self.env.state().finished {
+                    self.finished_at = Some(Instant::now());
+                    if let (Some(rec), Some(path)) = (&self.acmi, &self.live.acmi) {
                         rec.write(
                             std::fs::File::create(path)
                                 .with_context(|| format!("creating {}", path.display()))?,
                         )?;
                     }
                 }
-            } else if let Some(at) = finished_at
-                && live.auto_next
-                && !paused
+            } else if let Some(at) = self.finished_at
+                && self.live.auto_next
+                && !self.paused
                 && at.elapsed() > Duration::from_secs(3)
             {
-                seed = seed.wrapping_add(1);
-                restart(&mut env, &mut renderer, &mut pilot, seed)?;
-                finished_at = None;
+                self.seed = self.seed.wrapping_add(1);
+                self.restart()?;
                 steps = 1;
             }
-            if steps > 0 || dirty {
-                let notes = notes(&pilot, paused, speed, seed, env.state().finished);
-                let frame = renderer.render_with_notes(&env, &notes);
-                to_argb(&frame, &mut buffer);
-                dirty = false;
-            }
-            window
-                .update_with_buffer(&buffer, w, h)
-                .map_err(|e| anyhow!("window update failed: {e}"))?;
-            if live
-                .exit_after
-                .is_some_and(|s| started.elapsed().as_secs_f64() > s)
-            {
-                return Ok(());
-            }
+            Ok(steps)
         }
-        Ok(())
+
+        /// Plays one game step with the pilot's action (a non-finite one flies straight:
+        /// `[0, 0]`), then shows and records it.
+        fn step(&mut self) -> Result<()> {
+            let action = match &mut self.pilot {
+                Pilot::Policy(_, policy) => policy.act_in(&self.env),
+                Pilot::Human(a) => *a,
+            };
+            let action = if action[0].is_finite() && action[1].is_finite() {
+                action
+            } else {
+                [0.0, 0.0]
+            };
+            self.env.step(action)?;
+            self.renderer.observe(&self.env);
+            self.record();
+            Ok(())
+        }
+
+        /// Draws the game and its notes into the window's `buffer`.
+        fn draw(&mut self, buffer: &mut Vec<u32>) {
+            let notes = notes(
+                &self.pilot,
+                self.paused,
+                self.speed,
+                self.seed,
+                self.env.state().finished,
+            );
+            let frame = self.renderer.render_with_notes(&self.env, &notes);
+            to_argb(&frame, buffer);
+            self.dirty = false;
+        }
     }
 
     fn notes(pilot: &Pilot, paused: bool, speed: f64, seed: u64, finished: bool) -> Vec<String> {
