@@ -256,7 +256,46 @@ pub fn load_model(path: &Path) -> Result<GridModel> {
     GridModel::load(path).map_err(grid_err)
 }
 
+/// Run `explorer grid train`.
 fn run_train(args: TrainArgs) -> Result<()> {
+    check_train_args(&args)?;
+    let mut model = if args.resume {
+        load_model(&args.out)?
+    } else {
+        new_model(&args)?
+    };
+    let opts = TrainOptions {
+        steps: args.steps,
+        eval_every: args.eval_every,
+        checkpoint_every: args.checkpoint_every,
+        out: args.out.clone(),
+        time_limit_s: args.max_minutes.map(|m| m * 60.0),
+    };
+    describe_network(&model.config);
+    let mut progress = GridProgress::new(&args, &model)?;
+    let summary = explorer_learn::trainer::with_threads(args.threads, || {
+        train(&mut model, &opts, |p| progress.on_step(p))
+    })
+    .map_err(|e| anyhow::anyhow!(e.to_string()))?
+    .map_err(grid_err)?;
+    progress.finish()?;
+    draw_training_curves(&args.out);
+    eprintln!(
+        "trained to step {} ({:.2} steps/s, {:.0} s this session); loss {:.3} → {:.3}; model {}",
+        summary.steps,
+        summary.steps_per_s,
+        summary.session_s,
+        summary.loss_first_last.0,
+        summary.loss_first_last.1,
+        args.out.display()
+    );
+    Ok(())
+}
+
+/// Checks `explorer grid train`'s options before anything is read or written: at least one
+/// step, the threads, the time limit, the model file's folder, and that an existing model
+/// file is only replaced with `--resume` or `--overwrite` (errors exit 2).
+fn check_train_args(args: &TrainArgs) -> Result<()> {
     if args.steps == 0 {
         return Err(usage("--steps must be at least 1"));
     }
@@ -270,55 +309,54 @@ fn run_train(args: TrainArgs) -> Result<()> {
             args.out.display()
         )));
     }
-    let mut model = if args.resume {
-        load_model(&args.out)?
-    } else {
-        let mut config = GridConfig {
-            level: Level::from_index(args.level)?,
-            inputs: args.inputs.parse::<InputMode>().map_err(grid_err)?,
-            ..GridConfig::default()
-        };
-        if let Some(b) = args.batch {
-            config.batch = b;
-        }
-        if let Some(n) = args.place_cells {
-            config.place_cells = n;
-        }
-        if let Some(s) = args.place_scale {
-            config.place_scale = s;
-        }
-        if let Some(lr) = args.lr {
-            config.lr = lr;
-        }
-        match (args.optimizer.as_deref(), args.momentum) {
-            (Some("rmsprop"), momentum) => {
-                let GridOptimizer::Rmsprop { alpha, eps, .. } = GridOptimizer::BANINO else {
-                    unreachable!("Banino's optimiser is RMSProp")
-                };
-                config.optimizer = GridOptimizer::Rmsprop {
-                    alpha,
-                    momentum: momentum.unwrap_or(0.9),
-                    eps,
-                };
-            }
-            (_, Some(_)) => {
-                return Err(usage(
-                    "--momentum is RMSProp's: add --optimizer rmsprop (Adam has none)",
-                ));
-            }
-            _ => {}
-        }
-        config.clip_element = args.clip_element.or(config.clip_element);
-        GridModel::new(config, args.seed).map_err(grid_err)?
+    Ok(())
+}
+
+/// A fresh model of the options' settings: the defaults of [`GridConfig`] for those left
+/// out, and with `--optimizer rmsprop` Banino et al.'s RMSProp (`--momentum` needs it).
+fn new_model(args: &TrainArgs) -> Result<GridModel> {
+    let mut config = GridConfig {
+        level: Level::from_index(args.level)?,
+        inputs: args.inputs.parse::<InputMode>().map_err(grid_err)?,
+        ..GridConfig::default()
     };
-    let opts = TrainOptions {
-        steps: args.steps,
-        eval_every: args.eval_every,
-        checkpoint_every: args.checkpoint_every,
-        out: args.out.clone(),
-        time_limit_s: args.max_minutes.map(|m| m * 60.0),
-    };
-    let c = &model.config;
+    if let Some(b) = args.batch {
+        config.batch = b;
+    }
+    if let Some(n) = args.place_cells {
+        config.place_cells = n;
+    }
+    if let Some(s) = args.place_scale {
+        config.place_scale = s;
+    }
+    if let Some(lr) = args.lr {
+        config.lr = lr;
+    }
+    match (args.optimizer.as_deref(), args.momentum) {
+        (Some("rmsprop"), momentum) => {
+            let GridOptimizer::Rmsprop { alpha, eps, .. } = GridOptimizer::BANINO else {
+                unreachable!("Banino's optimiser is RMSProp")
+            };
+            config.optimizer = GridOptimizer::Rmsprop {
+                alpha,
+                momentum: momentum.unwrap_or(0.9),
+                eps,
+            };
+        }
+        (_, Some(_)) => {
+            return Err(usage(
+                "--momentum is RMSProp's: add --optimizer rmsprop (Adam has none)",
+            ));
+        }
+        _ => {}
+    }
+    config.clip_element = args.clip_element.or(config.clip_element);
+    GridModel::new(config, args.seed).map_err(grid_err)
+}
+
+/// Says on stderr which grid network is trained: inputs, level, cells, LSTM, batch and
+/// optimiser.
+fn describe_network(c: &GridConfig) {
     eprintln!(
         "grid network: inputs {}, level {}, N = {} place cells (σ = {}), M = {} head-direction cells (κ = {}), LSTM {} → {} features, batch {}, {} lr {}{}",
         c.inputs,
@@ -339,84 +377,109 @@ fn run_train(args: TrainArgs) -> Result<()> {
             .map(|e| format!(", per-element clip {e}"))
             .unwrap_or_default()
     );
-    let bar = ProgressBar::new(args.steps);
-    bar.set_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
-    );
-    bar.set_position(model.training.steps);
-    let mut smooth: Option<(f64, f64)> = None;
-    let mut log = open_training_log(&args.out, args.resume, model.training.steps)?;
-    let mut log_error: Option<std::io::Error> = None;
-    let summary = explorer_learn::trainer::with_threads(args.threads, || {
-        train(&mut model, &opts, |p| {
-            use std::io::Write as _;
-            let heldout = p
-                .eval
-                .as_ref()
-                .map_or(String::new(), |r| r.mean_km_over_block.to_string());
-            let row = format!(
-                "{},{},{},{heldout},{:.3}\n",
-                p.step, p.loss, p.train_error_km, p.session_s
-            );
-            if log_error.is_none()
-                && let Err(e) = log.write_all(row.as_bytes())
-            {
-                log_error = Some(e);
-            }
-            let (l, e) = smooth.map_or((p.loss, p.train_error_km), |(l, e)| {
-                (0.95 * l + 0.05 * p.loss, 0.95 * e + 0.05 * p.train_error_km)
-            });
-            smooth = Some((l, e));
-            bar.set_message(format!("loss {l:6.3}  decoding error {e:5.2} km"));
-            bar.set_position(p.step);
-            if let Some(r) = &p.eval {
-                let at = |s: usize| {
-                    r.steps
-                        .iter()
-                        .find(|x| x.step == s)
-                        .map_or(f64::NAN, |x| x.model.mean_km)
-                };
-                let line = format!(
-                    "step {:6} ({:6.0} s): loss {:.3}, held-out error {:.2} / {:.2} / {:.2} / {:.2} km at steps 1 / 50 / 100 / 200",
-                    p.step,
-                    p.session_s,
-                    l,
-                    at(1),
-                    at(50),
-                    at(100),
-                    at(200)
-                );
-                if bar.is_hidden() {
-                    eprintln!("{line}");
-                } else {
-                    bar.println(line);
-                }
-                draw_training_curves(&args.out);
-            }
+}
+
+/// The progress of a grid training session: its bar (smoothed loss and decoding error), a
+/// line per held-out evaluation, and the training log ([`training_log`]) with its curves.
+struct GridProgress<'a> {
+    bar: ProgressBar,
+    /// The model file.
+    model_path: &'a Path,
+    /// The training log, open for appending.
+    log: std::fs::File,
+    /// The first failure to write the training log (reported when training ends).
+    log_error: Option<std::io::Error>,
+    /// The exponential moving averages (factor 0.95) of the loss and the decoding error.
+    smooth: Option<(f64, f64)>,
+}
+
+impl<'a> GridProgress<'a> {
+    /// A bar at the model's step and the training log opened (a resumed one keeps its rows
+    /// up to that step).
+    fn new(args: &'a TrainArgs, model: &GridModel) -> Result<Self> {
+        let bar = ProgressBar::new(args.steps);
+        bar.set_style(
+            ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, ETA {eta}")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_position(model.training.steps);
+        Ok(GridProgress {
+            bar,
+            model_path: &args.out,
+            smooth: None,
+            log: open_training_log(&args.out, args.resume, model.training.steps)?,
+            log_error: None,
         })
-    })
-    .map_err(|e| anyhow::anyhow!(e.to_string()))?
-    .map_err(grid_err)?;
-    bar.finish_and_clear();
-    if let Some(e) = log_error {
-        return Err(anyhow::Error::new(e).context(format!(
-            "writing the training log {}",
-            training_log(&args.out).display()
-        )));
     }
-    draw_training_curves(&args.out);
-    eprintln!(
-        "trained to step {} ({:.2} steps/s, {:.0} s this session); loss {:.3} → {:.3}; model {}",
-        summary.steps,
-        summary.steps_per_s,
-        summary.session_s,
-        summary.loss_first_last.0,
-        summary.loss_first_last.1,
-        args.out.display()
-    );
-    Ok(())
+
+    /// Logs one optimiser step, moves the bar, and after an evaluation prints its held-out
+    /// errors and redraws the curves.
+    fn on_step(&mut self, p: &explorer_grid::train::Progress) {
+        use std::io::Write as _;
+        let heldout = p
+            .eval
+            .as_ref()
+            .map_or(String::new(), |r| r.mean_km_over_block.to_string());
+        let row = format!(
+            "{},{},{},{heldout},{:.3}\n",
+            p.step, p.loss, p.train_error_km, p.session_s
+        );
+        if self.log_error.is_none()
+            && let Err(e) = self.log.write_all(row.as_bytes())
+        {
+            self.log_error = Some(e);
+        }
+        let (l, e) = self.smooth.map_or((p.loss, p.train_error_km), |(l, e)| {
+            (0.95 * l + 0.05 * p.loss, 0.95 * e + 0.05 * p.train_error_km)
+        });
+        self.smooth = Some((l, e));
+        self.bar
+            .set_message(format!("loss {l:6.3}  decoding error {e:5.2} km"));
+        self.bar.set_position(p.step);
+        if let Some(r) = &p.eval {
+            self.print_evaluation(p, r, l);
+            draw_training_curves(self.model_path);
+        }
+    }
+
+    /// Prints the held-out decoding errors of the evaluation `r` at step `p`, with the
+    /// smoothed loss `loss` (above the bar, or on stderr when it is hidden).
+    fn print_evaluation(&self, p: &explorer_grid::train::Progress, r: &EvalReport, loss: f64) {
+        let at = |s: usize| {
+            r.steps
+                .iter()
+                .find(|x| x.step == s)
+                .map_or(f64::NAN, |x| x.model.mean_km)
+        };
+        let line = format!(
+            "step {:6} ({:6.0} s): loss {:.3}, held-out error {:.2} / {:.2} / {:.2} / {:.2} km at steps 1 / 50 / 100 / 200",
+            p.step,
+            p.session_s,
+            loss,
+            at(1),
+            at(50),
+            at(100),
+            at(200)
+        );
+        if self.bar.is_hidden() {
+            eprintln!("{line}");
+        } else {
+            self.bar.println(line);
+        }
+    }
+
+    /// Clears the bar; fails when a row of the training log could not be written.
+    fn finish(self) -> Result<()> {
+        self.bar.finish_and_clear();
+        if let Some(e) = self.log_error {
+            return Err(anyhow::Error::new(e).context(format!(
+                "writing the training log {}",
+                training_log(self.model_path).display()
+            )));
+        }
+        Ok(())
+    }
 }
 
 fn run_eval(args: EvalArgs) -> Result<()> {
