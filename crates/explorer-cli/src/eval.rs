@@ -5,10 +5,14 @@
 use anyhow::Result;
 use clap::Args;
 use explorer_game::Rates;
+use explorer_learn::LearnError;
+use explorer_learn::common::Agent;
+use explorer_learn::env::EpisodeSummary;
 use explorer_learn::eval::EvalSummary;
 use explorer_learn::session;
+use explorer_protocol::env::TrainEnv;
 use serde_json::json;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::rates_report::{print_rates, rates_json};
 use crate::train::learn_err;
@@ -60,6 +64,33 @@ pub struct EvalArgs {
 
 /// Run `explorer eval`.
 pub fn run(args: EvalArgs) -> Result<()> {
+    check_args(&args)?;
+    let cfg = RunConfig::load(&args.run)?;
+    let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
+    let mut env = TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.side)?;
+    let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
+    let mut agent = load_policy(&args, &cfg, obs_dim)?;
+    let episodes = PolicyEpisodes::of(&args)?;
+    let reports = explorer_learn::trainer::with_threads(args.threads, || {
+        play_test_games(&args, &cfg, &mut env, agent.as_mut())
+    })
+    .map_err(learn_err)?
+    .map_err(learn_err)?;
+    if let Some(path) = &args.episodes_csv {
+        write_episodes_csv(path, args.seed, &reports)?;
+    }
+    let r = as_rates(&EvalSummary::of(&reports));
+    if args.json {
+        print_json(&args, &cfg, &episodes, &r);
+    } else {
+        print_table(&args, &cfg, &episodes, &r);
+    }
+    Ok(())
+}
+
+/// Checks the options that need no run folder: at least one test episode, the threads and
+/// the `--episodes-csv` file's folder (errors exit 2).
+fn check_args(args: &EvalArgs) -> Result<()> {
     if args.episodes == 0 {
         return Err(usage("--episodes must be at least 1"));
     }
@@ -67,129 +98,169 @@ pub fn run(args: EvalArgs) -> Result<()> {
     if let Some(path) = &args.episodes_csv {
         crate::usage::check_output_file("--episodes-csv", path)?;
     }
-    let cfg = RunConfig::load(&args.run)?;
-    let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
-    let mut env = explorer_protocol::env::TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.side)?;
-    let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
+    Ok(())
+}
+
+/// The run's trained policy (its kept one, or with `--last-checkpoint` its last
+/// checkpoint's); none with `--expert`.
+fn load_policy(args: &EvalArgs, cfg: &RunConfig, obs_dim: usize) -> Result<Option<Box<dyn Agent>>> {
     let load = if args.last_checkpoint {
         session::load_last_checkpoint
     } else {
         session::load_agent
     };
-    let mut agent = if args.expert {
+    Ok(if args.expert {
         None
     } else {
         Some(load(&cfg.learn, obs_dim, 2, &args.run).map_err(learn_err)?)
-    };
-    let trained_episodes =
-        explorer_learn::run_folder::trained_episodes(&args.run).map_err(learn_err)?;
-    let policy_episode = if args.last_checkpoint {
-        eprintln!(
-            "--last-checkpoint: evaluating the last checkpoint (episode {trained_episodes}), \
-             not the run's kept policy"
-        );
-        trained_episodes
-    } else {
-        session::selected_episode(&args.run).unwrap_or(trained_episodes)
-    };
-    let reports = explorer_learn::trainer::with_threads(args.threads, || {
-        if args.random {
-            explorer_learn::eval::evaluate_random(&mut env, args.episodes, args.seed)
-        } else if let Some(agent) = agent.as_mut() {
-            explorer_learn::eval::evaluate_agent_with(
-                &mut env,
-                agent.as_mut(),
-                args.explore,
-                args.episodes,
-                args.seed,
-            )
-        } else {
-            Ok(expert_on_test_games(&cfg.game, args.episodes, args.seed))
-        }
     })
-    .map_err(learn_err)?
-    .map_err(learn_err)?;
-    if let Some(path) = &args.episodes_csv {
-        let mut csv = String::from(
-            "episode,game_seed,outcome,steps,return,mar,bha,steps_in_range,min_distance_km\n",
-        );
-        for (j, r) in reports.iter().enumerate() {
-            csv.push_str(&format!(
-                "{j},{},{},{},{},{},{},{},{}\n",
-                explorer_learn::eval::eval_game_seed(args.seed, j as u64),
-                r.outcome.name(),
-                r.steps,
-                r.episode_return,
-                r.mean_accumulated_reward,
-                r.bha,
-                r.steps_in_range,
-                r.min_distance
-            ));
-        }
-        crate::files::write_atomic(path, csv.as_bytes())?;
+}
+
+/// Which of a run's policies is evaluated.
+struct PolicyEpisodes {
+    /// The episodes the run has trained.
+    trained: u64,
+    /// The episode whose policy is evaluated: the one kept on validation games, the last
+    /// checkpoint's (`--last-checkpoint`, said so on stderr) or, in a run without
+    /// validation, the last.
+    policy: u64,
+}
+
+impl PolicyEpisodes {
+    /// The trained and evaluated episodes of `--run`'s folder.
+    fn of(args: &EvalArgs) -> Result<Self> {
+        let trained = explorer_learn::run_folder::trained_episodes(&args.run).map_err(learn_err)?;
+        let policy = if args.last_checkpoint {
+            eprintln!(
+                "--last-checkpoint: evaluating the last checkpoint (episode {trained}), \
+                 not the run's kept policy"
+            );
+            trained
+        } else {
+            session::selected_episode(&args.run).unwrap_or(trained)
+        };
+        Ok(PolicyEpisodes { trained, policy })
     }
-    let r = as_rates(&EvalSummary::of(&reports));
-    let game = &cfg.game;
-    let bodies = game.bodies.preset_name().unwrap_or("custom");
-    if args.json {
-        let mut out = rates_json(&r);
-        for (key, value) in [
-            ("seed", json!(args.seed)),
-            ("level", json!(game.level.index())),
-            ("reward", json!(game.reward.name())),
-            ("bodies", json!(bodies)),
-            ("collision", json!(game.collision.to_string())),
-            (
-                "algo",
-                if args.random {
-                    json!("random")
-                } else if args.expert {
-                    json!("expert")
-                } else {
-                    json!(cfg.learn.algo())
-                },
-            ),
-            ("preset", json!(cfg.preset)),
-            ("trained_episodes", json!(trained_episodes)),
-            ("policy_episode", json!(policy_episode)),
-            ("explore", json!(args.explore)),
-            ("last_checkpoint", json!(args.last_checkpoint)),
-        ] {
-            out.insert(key.to_string(), value);
-        }
-        let out = serde_json::Value::Object(out);
-        println!("{out}");
+}
+
+/// Plays the test episodes with the Random agent (`--random`), the trained `agent`, or
+/// else the scripted Expert.
+fn play_test_games(
+    args: &EvalArgs,
+    cfg: &RunConfig,
+    env: &mut TrainEnv,
+    agent: Option<&mut Box<dyn Agent>>,
+) -> Result<Vec<EpisodeSummary>, LearnError> {
+    if args.random {
+        explorer_learn::eval::evaluate_random(env, args.episodes, args.seed)
+    } else if let Some(agent) = agent {
+        explorer_learn::eval::evaluate_agent_with(
+            env,
+            agent.as_mut(),
+            args.explore,
+            args.episodes,
+            args.seed,
+        )
     } else {
-        let who = if args.random {
-            "Random agent".to_string()
-        } else if args.expert {
-            "Expert".to_string()
-        } else if args.explore {
-            format!("{} (exploring)", cfg.learn.algo())
-        } else {
-            cfg.learn.algo().to_string()
-        };
-        let kept = if args.last_checkpoint {
-            ", its last checkpoint (--last-checkpoint)".to_string()
-        } else if policy_episode == trained_episodes {
-            String::new()
-        } else {
-            format!(", the policy of episode {policy_episode} kept on validation games")
-        };
-        println!(
-            "{} ({:?} preset, {} training episodes{kept}): level {}, reward {}, bodies {}, {} test episodes from seed {}",
-            who,
-            cfg.preset,
-            trained_episodes,
-            game.level,
-            game.reward,
-            bodies,
-            r.episodes,
-            args.seed
-        );
-        print_rates(&r);
+        Ok(expert_on_test_games(&cfg.game, args.episodes, args.seed))
     }
-    Ok(())
+}
+
+/// Writes one CSV row per test episode (`--episodes-csv`), atomically: its index, game seed,
+/// outcome, steps, return, MAR, BHA, steps in radar range and closest distance.
+fn write_episodes_csv(path: &Path, seed: u64, reports: &[EpisodeSummary]) -> Result<()> {
+    let mut csv = String::from(
+        "episode,game_seed,outcome,steps,return,mar,bha,steps_in_range,min_distance_km\n",
+    );
+    for (j, r) in reports.iter().enumerate() {
+        csv.push_str(&format!(
+            "{j},{},{},{},{},{},{},{},{}\n",
+            explorer_learn::eval::eval_game_seed(seed, j as u64),
+            r.outcome.name(),
+            r.steps,
+            r.episode_return,
+            r.mean_accumulated_reward,
+            r.bha,
+            r.steps_in_range,
+            r.min_distance
+        ));
+    }
+    crate::files::write_atomic(path, csv.as_bytes())
+}
+
+/// The name of the `--bodies` preset of the run's game, or `custom`.
+fn bodies_name(cfg: &RunConfig) -> &'static str {
+    cfg.game.bodies.preset_name().unwrap_or("custom")
+}
+
+/// Prints the rates `r` as one JSON object with the keys of `explorer baseline --json`, the
+/// run's game and learner, and which policy played.
+fn print_json(args: &EvalArgs, cfg: &RunConfig, episodes: &PolicyEpisodes, r: &Rates) {
+    let game = &cfg.game;
+    let mut out = rates_json(r);
+    for (key, value) in [
+        ("seed", json!(args.seed)),
+        ("level", json!(game.level.index())),
+        ("reward", json!(game.reward.name())),
+        ("bodies", json!(bodies_name(cfg))),
+        ("collision", json!(game.collision.to_string())),
+        (
+            "algo",
+            if args.random {
+                json!("random")
+            } else if args.expert {
+                json!("expert")
+            } else {
+                json!(cfg.learn.algo())
+            },
+        ),
+        ("preset", json!(cfg.preset)),
+        ("trained_episodes", json!(episodes.trained)),
+        ("policy_episode", json!(episodes.policy)),
+        ("explore", json!(args.explore)),
+        ("last_checkpoint", json!(args.last_checkpoint)),
+    ] {
+        out.insert(key.to_string(), value);
+    }
+    let out = serde_json::Value::Object(out);
+    println!("{out}");
+}
+
+/// Prints a line saying who played which policy on which game, then the rates `r` as a
+/// table.
+fn print_table(args: &EvalArgs, cfg: &RunConfig, episodes: &PolicyEpisodes, r: &Rates) {
+    let game = &cfg.game;
+    let who = if args.random {
+        "Random agent".to_string()
+    } else if args.expert {
+        "Expert".to_string()
+    } else if args.explore {
+        format!("{} (exploring)", cfg.learn.algo())
+    } else {
+        cfg.learn.algo().to_string()
+    };
+    let kept = if args.last_checkpoint {
+        ", its last checkpoint (--last-checkpoint)".to_string()
+    } else if episodes.policy == episodes.trained {
+        String::new()
+    } else {
+        format!(
+            ", the policy of episode {} kept on validation games",
+            episodes.policy
+        )
+    };
+    println!(
+        "{} ({:?} preset, {} training episodes{kept}): level {}, reward {}, bodies {}, {} test episodes from seed {}",
+        who,
+        cfg.preset,
+        episodes.trained,
+        game.level,
+        game.reward,
+        bodies_name(cfg),
+        r.episodes,
+        args.seed
+    );
+    print_rates(r);
 }
 
 /// The scripted Expert on test episodes `0..episodes` of seed `seed`: the games a trained
