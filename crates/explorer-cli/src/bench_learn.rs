@@ -64,6 +64,17 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
     let algo: Algo = args.algo.parse().map_err(learn_err)?;
     let preset: Preset = args.preset.parse().map_err(learn_err)?;
     let mut cfg = AlgoConfig::preset(algo, preset);
+    apply_overrides(&args, &mut cfg)?;
+    cfg.validate().map_err(learn_err)?;
+    if !algo.is_off_policy() {
+        return on_policy(&args, &mut cfg);
+    }
+    off_policy(&args, algo, preset, &mut cfg)
+}
+
+/// Replaces the preset's hidden widths, batch size, PPO epochs and A3C workers with the
+/// options given; an option the learner has no use for is refused (exit 2).
+fn apply_overrides(args: &BenchLearnArgs, cfg: &mut AlgoConfig) -> Result<()> {
     if let Some(h) = &args.hidden {
         *cfg.hidden_mut() = h
             .split(',')
@@ -90,27 +101,32 @@ pub fn run(args: BenchLearnArgs) -> Result<()> {
             .ok_or_else(|| usage("--epochs applies to ppo-kl and ppo-clip"))?;
         (p.actor_epochs, p.critic_epochs, p.target_kl) = (e, e, None);
     }
-    match (&mut cfg, args.workers) {
+    match (cfg, args.workers) {
         (AlgoConfig::A3c(a), Some(w)) => a.workers = w,
         (_, None) => {}
         _ => return Err(usage("--workers applies to a3c only")),
     }
-    cfg.validate().map_err(learn_err)?;
-    if !algo.is_off_policy() {
-        return on_policy(&args, &mut cfg);
-    }
+    Ok(())
+}
+
+/// `bench-learn` for the off-policy learners: updates per second (and their share of the
+/// bare matrix-multiply rate) and, with `--episodes`, training steps per second.
+fn off_policy(
+    args: &BenchLearnArgs,
+    algo: Algo,
+    preset: Preset,
+    cfg: &mut AlgoConfig,
+) -> Result<()> {
     let hidden = cfg.hidden_mut().clone();
+    let cfg = &*cfg;
     let batch = cfg.off_policy().map_or(0, |c| c.batch_size);
     let first = *hidden.first().expect("validated");
     let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
     let (upd, mm, train) = explorer_learn::trainer::with_threads(args.threads, || -> Result<_> {
-        let upd = bench::bench_updates(&cfg, args.obs_dim, args.updates).map_err(learn_err)?;
+        let upd = bench::bench_updates(cfg, args.obs_dim, args.updates).map_err(learn_err)?;
         let mm = bench::bench_matmul(batch, args.obs_dim + 2, first, 50);
         let train = if args.episodes > 0 {
-            Some(
-                bench::bench_training(&cfg, args.obs_dim, args.episodes, &dir)
-                    .map_err(learn_err)?,
-            )
+            Some(bench::bench_training(cfg, args.obs_dim, args.episodes, &dir).map_err(learn_err)?)
         } else {
             None
         };
