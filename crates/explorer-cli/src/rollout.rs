@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::Args;
-use explorer_game::{Env, InitialState, MapPoint, ObsSpec, ResetOptions};
+use explorer_game::{Env, GameState, InitialState, MapPoint, ObsSpec, ResetOptions, Transition};
 use serde_json::{Map, Value, json};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -106,29 +106,10 @@ pub fn parse_actions(text: &str, path: &Path) -> Result<Vec<ActionLine>> {
 pub fn run(args: RolloutArgs) -> Result<()> {
     let config = args.game.config(args.obs.clone());
     let mut env = Env::new(&config)?;
-    let text = std::fs::read_to_string(&args.actions).map_err(|e| {
-        usage(format!(
-            "cannot read the action file {}: {e}",
-            args.actions.display()
-        ))
-    })?;
-    let actions = parse_actions(&text, &args.actions)?;
-    if actions.is_empty() {
-        return Err(usage(format!(
-            "{}: no actions (one `a0,a1` per line; `#` lines and blank lines are skipped)",
-            args.actions.display()
-        )));
-    }
-    let [x, y, h] = args.ucav;
-    let [sx, sy, sh] = args.station;
-    let initial = InitialState::new(
-        MapPoint::new(x, y, h),
-        args.heading,
-        MapPoint::new(sx, sy, sh),
-    );
+    let actions = read_actions(&args.actions)?;
     env.reset(ResetOptions {
         seed: Some(args.seed),
-        initial: Some(initial),
+        initial: Some(initial_state(&args)),
     })
     .map_err(|e| usage(format!("bad initial state: {e}")))?;
 
@@ -138,59 +119,96 @@ pub fn run(args: RolloutArgs) -> Result<()> {
         let t = env
             .step(action)
             .map_err(|e| usage(format!("{}:{line}: {e}", args.actions.display())))?;
-        let (terminated, truncated, info, reward) = (t.terminated, t.truncated, t.info, t.reward);
-        let obs: Option<Vec<f32>> = args.print_obs.then(|| t.obs.to_vec());
-        let s = env.state();
-        let u = s.ucav;
-        let mut record = Map::new();
-        let mut put = |k: &str, v: Value| {
-            record.insert(k.to_string(), v);
-        };
-        put("step", json!(info.step));
-        put("x", json!(s.ucav_map.x));
-        put("y", json!(s.ucav_map.y));
-        put("h", json!(s.ucav_map.h));
-        put("z", json!(u.position.z));
-        put("vx", json!(u.velocity.x));
-        put("vy", json!(u.velocity.y));
-        put("vz", json!(u.velocity.z));
-        put("ax", json!(u.acceleration.x));
-        put("ay", json!(u.acceleration.y));
-        put("az", json!(u.acceleration.z));
-        put("reward", json!(reward));
-        put("escape", json!(info.escape));
-        put("tracking", json!(info.tracking));
-        put("bonus", json!(info.bonus));
-        put("bha", json!(info.bha));
-        put("facing", json!(info.facing));
-        put("dist", json!(info.dist));
-        put("in_range", json!(info.in_range));
-        put("visible", json!(info.visible));
-        put("detected", json!(info.detected));
-        put("track", json!(info.track));
-        put("q", json!(info.q));
-        put("hits", json!(info.hits));
-        put("misses", json!(info.misses));
-        put("est_x", json!(info.estimate.x));
-        put("est_y", json!(info.estimate.y));
-        put("est_h", json!(info.estimate.h));
-        put("collision", json!(info.collision));
-        put("terminated", json!(terminated));
-        put("truncated", json!(truncated));
-        if let Some(episode) = info.episode {
-            put("outcome", json!(episode.outcome.name()));
-            put("mar", json!(episode.mean_accumulated_reward));
-            put("episode_bha", json!(episode.bha));
-        }
-        if let Some(obs) = obs {
-            put("obs", json!(obs));
-        }
+        let record = step_record(&t, env.state(), args.print_obs);
         serde_json::to_writer(&mut out, &Value::Object(record)).context("writing JSON")?;
         out.write_all(b"\n").context("writing output")?;
-        if terminated || truncated {
+        if t.terminated || t.truncated {
             break;
         }
     }
     out.flush().context("writing output")?;
     Ok(())
+}
+
+/// The actions of the action file `path`; an unreadable file, a bad line or a file without
+/// actions is an input error (exit 2).
+fn read_actions(path: &Path) -> Result<Vec<ActionLine>> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        usage(format!(
+            "cannot read the action file {}: {e}",
+            path.display()
+        ))
+    })?;
+    let actions = parse_actions(&text, path)?;
+    if actions.is_empty() {
+        return Err(usage(format!(
+            "{}: no actions (one `a0,a1` per line; `#` lines and blank lines are skipped)",
+            path.display()
+        )));
+    }
+    Ok(actions)
+}
+
+/// The initial state of `--ucav`, `--heading` and `--station`.
+fn initial_state(args: &RolloutArgs) -> InitialState {
+    let [x, y, h] = args.ucav;
+    let [sx, sy, sh] = args.station;
+    InitialState::new(
+        MapPoint::new(x, y, h),
+        args.heading,
+        MapPoint::new(sx, sy, sh),
+    )
+}
+
+/// The JSON Lines record of the step `t` that led to the game state `s`: the UCAV's
+/// kinematics, the reward and its terms, the radar and tracking flags, the end flags, the
+/// episode's outcome when it ended, and with `print_obs` the observation.
+fn step_record(t: &Transition, s: &GameState, print_obs: bool) -> Map<String, Value> {
+    let (terminated, truncated, info, reward) = (t.terminated, t.truncated, t.info, t.reward);
+    let obs: Option<Vec<f32>> = print_obs.then(|| t.obs.to_vec());
+    let u = s.ucav;
+    let mut record = Map::new();
+    let mut put = |k: &str, v: Value| {
+        record.insert(k.to_string(), v);
+    };
+    put("step", json!(info.step));
+    put("x", json!(s.ucav_map.x));
+    put("y", json!(s.ucav_map.y));
+    put("h", json!(s.ucav_map.h));
+    put("z", json!(u.position.z));
+    put("vx", json!(u.velocity.x));
+    put("vy", json!(u.velocity.y));
+    put("vz", json!(u.velocity.z));
+    put("ax", json!(u.acceleration.x));
+    put("ay", json!(u.acceleration.y));
+    put("az", json!(u.acceleration.z));
+    put("reward", json!(reward));
+    put("escape", json!(info.escape));
+    put("tracking", json!(info.tracking));
+    put("bonus", json!(info.bonus));
+    put("bha", json!(info.bha));
+    put("facing", json!(info.facing));
+    put("dist", json!(info.dist));
+    put("in_range", json!(info.in_range));
+    put("visible", json!(info.visible));
+    put("detected", json!(info.detected));
+    put("track", json!(info.track));
+    put("q", json!(info.q));
+    put("hits", json!(info.hits));
+    put("misses", json!(info.misses));
+    put("est_x", json!(info.estimate.x));
+    put("est_y", json!(info.estimate.y));
+    put("est_h", json!(info.estimate.h));
+    put("collision", json!(info.collision));
+    put("terminated", json!(terminated));
+    put("truncated", json!(truncated));
+    if let Some(episode) = info.episode {
+        put("outcome", json!(episode.outcome.name()));
+        put("mar", json!(episode.mean_accumulated_reward));
+        put("episode_bha", json!(episode.bha));
+    }
+    if let Some(obs) = obs {
+        put("obs", json!(obs));
+    }
+    record
 }
