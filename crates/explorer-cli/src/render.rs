@@ -51,27 +51,7 @@ enum Output {
 
 /// Run `explorer render`.
 pub fn run(args: RenderArgs) -> Result<()> {
-    let kind = match args.out.extension().and_then(|e| e.to_str()) {
-        Some(e) if e.eq_ignore_ascii_case("gif") => Output::Gif,
-        Some(e) if e.eq_ignore_ascii_case("png") => Output::Png,
-        _ => {
-            return Err(usage(format!(
-                "--out {}: the file name must end in .gif (an episode) or .png (one frame)",
-                args.out.display()
-            )));
-        }
-    };
-    if args.every == 0 {
-        return Err(usage("--every must be at least 1"));
-    }
-    if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 50.0) {
-        return Err(usage("--fps must be a number in (0, 50]"));
-    }
-    if args.step.is_some() && matches!(kind, Output::Gif) {
-        return Err(usage(
-            "--step chooses the frame of a .png; for a .gif use --every",
-        ));
-    }
+    let kind = check_args(&args)?;
     let resolved = args
         .policy
         .resolve(args.game.config(ObsSpec::paper()), args.seed)?;
@@ -110,11 +90,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     };
     let total_s = start.elapsed().as_secs_f64();
     if let (Some(rec), Some(path)) = (&acmi, &args.acmi) {
-        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let mut out = BufWriter::new(file);
-        rec.write(&mut out)
-            .with_context(|| format!("writing {}", path.display()))?;
-        std::io::Write::flush(&mut out).with_context(|| format!("writing {}", path.display()))?;
+        write_acmi(rec, path)?;
     }
     let size = std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0);
     let s = env.state();
@@ -131,6 +107,43 @@ pub fn run(args: RenderArgs) -> Result<()> {
         render_s * 1000.0 / frames.max(1) as f64,
     );
     Ok(())
+}
+
+/// Checks the options before the episode is played: the output kind from `--out`'s
+/// extension, `--every`, `--fps`, and `--step` only with a PNG (errors exit 2). Returns the
+/// output kind.
+fn check_args(args: &RenderArgs) -> Result<Output> {
+    let kind = match args.out.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("gif") => Output::Gif,
+        Some(e) if e.eq_ignore_ascii_case("png") => Output::Png,
+        _ => {
+            return Err(usage(format!(
+                "--out {}: the file name must end in .gif (an episode) or .png (one frame)",
+                args.out.display()
+            )));
+        }
+    };
+    if args.every == 0 {
+        return Err(usage("--every must be at least 1"));
+    }
+    if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= 50.0) {
+        return Err(usage("--fps must be a number in (0, 50]"));
+    }
+    if args.step.is_some() && matches!(kind, Output::Gif) {
+        return Err(usage(
+            "--step chooses the frame of a .png; for a .gif use --every",
+        ));
+    }
+    Ok(kind)
+}
+
+/// Writes the recorded TacView replay `rec` to the file `path`.
+fn write_acmi(rec: &AcmiRecorder, path: &Path) -> Result<()> {
+    let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+    let mut out = BufWriter::new(file);
+    rec.write(&mut out)
+        .with_context(|| format!("writing {}", path.display()))?;
+    std::io::Write::flush(&mut out).with_context(|| format!("writing {}", path.display()))
 }
 
 /// One step of `policy`; returns whether the episode ended.
