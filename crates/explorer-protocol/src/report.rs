@@ -144,14 +144,54 @@ pub struct Report {
 pub fn write_report(dir: &Path) -> Result<Report> {
     let spec = ExperimentSpec::load(dir)?;
     let paper = paper_table3();
+    let (finished, unfinished) = load_cells(dir, &spec)?;
+    let entries = table_entries(&spec, &finished, &paper);
+
+    let mut written = Vec::new();
+    let table = table3_markdown(&spec, &entries, &unfinished);
+    let path = dir.join("table3.md");
+    write_atomic(&path, table.as_bytes())?;
+    written.push(path);
+    let path = dir.join("summary.json");
+    write_json_atomic(
+        &path,
+        &serde_json::json!({
+            "experiment": spec,
+            "entries": entries,
+            "unfinished": unfinished.iter().map(Cell::id).collect::<Vec<_>>(),
+        }),
+    )?;
+    written.push(path);
+
+    let curves = load_curves(dir, &spec, &finished)?;
+    written.extend(write_figures(dir, &spec, &curves)?);
+    Ok(Report {
+        files: written,
+        unfinished,
+    })
+}
+
+/// The summaries of the experiment's finished cells, and the cells not finished, in the
+/// experiment's cell order.
+fn load_cells(dir: &Path, spec: &ExperimentSpec) -> Result<(Vec<CellSummary>, Vec<Cell>)> {
     let mut finished: Vec<CellSummary> = Vec::new();
     let mut unfinished: Vec<Cell> = Vec::new();
     for cell in spec.cells() {
-        match CellSummary::load(dir, &cell, &spec)? {
+        match CellSummary::load(dir, &cell, spec)? {
             Some(done) => finished.push(done),
             None => unfinished.push(cell),
         }
     }
+    Ok((finished, unfinished))
+}
+
+/// One table entry per (reward, level, algorithm) with finished cells, in the experiment's
+/// order: the mean and standard deviation over its seeds, and the paper's numbers.
+fn table_entries(
+    spec: &ExperimentSpec,
+    finished: &[CellSummary],
+    paper: &BTreeMap<(String, u8, String), PaperCell>,
+) -> Vec<TableEntry> {
     let mut entries = Vec::new();
     for &reward in &spec.rewards {
         for &level in &spec.levels {
@@ -185,24 +225,13 @@ pub fn write_report(dir: &Path) -> Result<Report> {
             }
         }
     }
+    entries
+}
 
+/// Draws Figures 7 (MAR) and 8 (BHA) from `curves` into `dir`, each as a PNG and an SVG.
+/// Returns the files written, in that order.
+fn write_figures(dir: &Path, spec: &ExperimentSpec, curves: &Curves) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    let table = table3_markdown(&spec, &entries, &unfinished);
-    let path = dir.join("table3.md");
-    write_atomic(&path, table.as_bytes())?;
-    written.push(path);
-    let path = dir.join("summary.json");
-    write_json_atomic(
-        &path,
-        &serde_json::json!({
-            "experiment": spec,
-            "entries": entries,
-            "unfinished": unfinished.iter().map(Cell::id).collect::<Vec<_>>(),
-        }),
-    )?;
-    written.push(path);
-
-    let curves = load_curves(dir, &spec, &finished)?;
     for (name, metric, title) in [
         (
             "fig7",
@@ -217,8 +246,8 @@ pub fn write_report(dir: &Path) -> Result<Report> {
     ] {
         let mut fig = Figure {
             separate_segments: true,
-            spec: &spec,
-            curves: &curves,
+            spec,
+            curves,
             metric,
             title,
         };
@@ -230,136 +259,38 @@ pub fn write_report(dir: &Path) -> Result<Report> {
         fig.write_svg(&svg)?;
         written.push(svg);
     }
-    Ok(Report {
-        files: written,
-        unfinished,
-    })
+    Ok(written)
 }
 
+/// The text of `table3.md`: the caption, Table 3 (ours), ours beside the paper's, the
+/// training episodes played (with a training budget), the mean test episode length, and the
+/// cells not finished.
 fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[Cell]) -> String {
-    let mut s = String::new();
-    let seeds = spec
-        .seeds
-        .iter()
-        .map(u64::to_string)
-        .collect::<Vec<_>>()
-        .join(", ");
-    s.push_str("# Table 3 — test WR %, TR %, CT h\n\n");
-    s.push_str(&format!(
-        "Recipe `{}`: bodies `{}`, collision `{}`, learner preset `{}`{}, learner observation \
-         `{}`{}{}; {} \
-         episodes per cell, the first {} train and the last {} test (frozen, deterministic policy); seeds {seeds} (mean ± std \
-         over seeds where there are several). CT is the training wall time on this machine; \
-         for Random and the Expert the time they took to play the training episodes. \
-         {}Written by `explorer report` (version {}).\n\n",
-        serde_json::to_value(spec.recipe)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default(),
-        spec.bodies,
-        spec.collision,
-        serde_json::to_value(spec.preset)
-            .ok()
-            .and_then(|v| v.as_str().map(String::from))
-            .unwrap_or_default(),
-        if spec.settings.is_empty() {
-            String::new()
-        } else {
-            format!(" with `{}`", spec.settings.join(" "))
-        },
-        spec.obs,
-        if spec.side.search_bonus > 0.0 {
-            format!(
-                ", search bonus {} per newly swept cell (training signal only)",
-                spec.side.search_bonus
-            )
-        } else {
-            String::new()
-        } + &win_bonus_caption(spec),
-        match spec.side.decision.interval_s {
-            Some(s) => format!(
-                ", one decision every {s} s (the action held between; rewards per {} in the \
-                 training signal)",
-                spec.side.decision.reward_scale.name()
-            ),
-            None => String::new(),
-        } + if spec.side.decision.actions == explorer_learn::decision::ActionFrame::Velocity {
-            ", actions relative to the flight direction"
-        } else {
-            ""
-        } + &match spec.validation {
-            Some(v) => format!(
-                ", the best checkpoint on {} validation games every {} episodes tested",
-                v.games, v.every
-            ),
-            None => String::new(),
-        },
-        spec.episodes,
-        spec.train,
-        spec.episodes - spec.train,
-        spec.train_minutes.map_or(String::new(), |m| format!(
-            "Each learner trained for {} episodes or {m} minutes (at most; a folder combined \
-             from several experiments may hold cells of smaller budgets), whichever ended \
-             first: the training episodes each one played are listed below. ",
-            spec.train
-        )),
-        env!("CARGO_PKG_VERSION"),
-    ));
-    let find = |reward: RewardKind, level: u8, algo: Player| {
-        entries
-            .iter()
-            .find(|e| e.reward == reward && e.level == level && e.algo == algo)
-    };
-    let rewards: Vec<RewardKind> = REWARDS
-        .iter()
-        .copied()
-        .filter(|r| spec.rewards.contains(r))
-        .collect();
-    let header = |s: &mut String| {
-        s.push_str("| Reward | Level |");
-        for a in &spec.algos {
-            s.push_str(&format!(" {} WR | TR | CT |", a.display_name()));
-        }
-        s.push_str("\n|---|---|");
-        for _ in &spec.algos {
-            s.push_str("---:|---:|---:|");
-        }
-        s.push('\n');
-    };
-    // One row per reward and level, three columns per algorithm.
-    let rows = |s: &mut String, cell: &dyn Fn(RewardKind, u8, Player) -> String| {
-        header(s);
-        for &reward in &rewards {
-            for (i, &level) in spec.levels.iter().enumerate() {
-                let label = if i == 0 { reward_symbol(reward) } else { "" };
-                s.push_str(&format!("| {label} | {level} |"));
-                for &a in &spec.algos {
-                    s.push_str(&cell(reward, level, a));
-                }
-                s.push('\n');
+    let mut s = table3_caption(spec);
+    let table = Table3::new(spec, entries);
+    table.rows(
+        &mut s,
+        &|reward, level, a| match table.entry(reward, level, a) {
+            Some(e) => {
+                let n = e.seeds.len();
+                format!(
+                    " {} | {} | {} |",
+                    e.wr.show(n, 2),
+                    e.tr.show(n, 2),
+                    e.ct.show(n, 3)
+                )
             }
-        }
-    };
-    rows(&mut s, &|reward, level, a| match find(reward, level, a) {
-        Some(e) => {
-            let n = e.seeds.len();
-            format!(
-                " {} | {} | {} |",
-                e.wr.show(n, 2),
-                e.tr.show(n, 2),
-                e.ct.show(n, 3)
-            )
-        }
-        None => " — | — | — |".into(),
-    });
+            None => " — | — | — |".into(),
+        },
+    );
     s.push_str("\n## Ours beside the paper's (ours / paper)\n\n");
     s.push_str(
         "The paper's values are its Table 3 (`data/paper_table3.csv`); it has no Expert. The \
          paper's game used the released game's body sizes (`--bodies reference`).\n\n",
     );
     let paper = paper_table3();
-    rows(&mut s, &|reward, level, a| {
-        let e = find(reward, level, a);
+    table.rows(&mut s, &|reward, level, a| {
+        let e = table.entry(reward, level, a);
         let p = paper
             .get(&(reward.to_string(), level, a.to_string()))
             .copied();
@@ -374,30 +305,8 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             pair(e.map(|e| e.ct.mean), p.map(|p| p.ct), 3),
         )
     });
-    // Tables with one value per algorithm.
-    let one_value = |s: &mut String, title: &str, value: &dyn Fn(&TableEntry) -> String| {
-        s.push_str(&format!("\n## {title}\n\n| Reward | Level |"));
-        for a in &spec.algos {
-            s.push_str(&format!(" {} |", a.display_name()));
-        }
-        s.push_str("\n|---|---|");
-        for _ in &spec.algos {
-            s.push_str("---:|");
-        }
-        s.push('\n');
-        for &reward in &rewards {
-            for &level in &spec.levels {
-                s.push_str(&format!("| {} | {level} |", reward_symbol(reward)));
-                for &a in &spec.algos {
-                    let v = find(reward, level, a).map_or("—".to_string(), value);
-                    s.push_str(&format!(" {v} |"));
-                }
-                s.push('\n');
-            }
-        }
-    };
     if let Some(m) = spec.train_minutes {
-        one_value(
+        table.one_value(
             &mut s,
             &format!(
                 "Training episodes played (training budget: at most {m} minutes per learner cell)"
@@ -405,7 +314,7 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             &|e| format!("{:.0}", e.train_episodes.mean),
         );
     }
-    one_value(
+    table.one_value(
         &mut s,
         "Mean test episode length (steps; a win ends an episode early)",
         &|e| format!("{:.1}", e.mean_steps.mean),
@@ -422,6 +331,174 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
         ));
     }
     s
+}
+
+/// The title of `table3.md` and its caption: the recipe, the game, the learners' settings
+/// and training signal, the episodes and seeds, what CT measures, and the training budget.
+fn table3_caption(spec: &ExperimentSpec) -> String {
+    let mut s = String::new();
+    let seeds = spec
+        .seeds
+        .iter()
+        .map(u64::to_string)
+        .collect::<Vec<_>>()
+        .join(", ");
+    s.push_str("# Table 3 — test WR %, TR %, CT h\n\n");
+    s.push_str(&format!(
+        "Recipe `{}`: bodies `{}`, collision `{}`, learner preset `{}`{}, learner observation \
+         `{}`{}; {} \
+         episodes per cell, the first {} train and the last {} test (frozen, deterministic policy); seeds {seeds} (mean ± std \
+         over seeds where there are several). CT is the training wall time on this machine; \
+         for Random and the Expert the time they took to play the training episodes. \
+         {}Written by `explorer report` (version {}).\n\n",
+        serde_name(spec.recipe),
+        spec.bodies,
+        spec.collision,
+        serde_name(spec.preset),
+        if spec.settings.is_empty() {
+            String::new()
+        } else {
+            format!(" with `{}`", spec.settings.join(" "))
+        },
+        spec.obs,
+        learner_side_caption(spec),
+        spec.episodes,
+        spec.train,
+        spec.episodes - spec.train,
+        spec.train_minutes.map_or(String::new(), |m| format!(
+            "Each learner trained for {} episodes or {m} minutes (at most; a folder combined \
+             from several experiments may hold cells of smaller budgets), whichever ended \
+             first: the training episodes each one played are listed below. ",
+            spec.train
+        )),
+        env!("CARGO_PKG_VERSION"),
+    ));
+    s
+}
+
+/// The name a value serialises to (a recipe's or a preset's), or nothing when it is not a
+/// string.
+fn serde_name(value: impl Serialize) -> String {
+    serde_json::to_value(value)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}
+
+/// The caption's words for the learner side: the search bonus and the win bonus (training
+/// signal only), the decision interval, relative actions, and the validation games that
+/// choose the tested checkpoint.
+fn learner_side_caption(spec: &ExperimentSpec) -> String {
+    let mut s = String::new();
+    if spec.side.search_bonus > 0.0 {
+        s.push_str(&format!(
+            ", search bonus {} per newly swept cell (training signal only)",
+            spec.side.search_bonus
+        ));
+    }
+    s.push_str(&win_bonus_caption(spec));
+    if let Some(interval) = spec.side.decision.interval_s {
+        s.push_str(&format!(
+            ", one decision every {interval} s (the action held between; rewards per {} in the \
+             training signal)",
+            spec.side.decision.reward_scale.name()
+        ));
+    }
+    if spec.side.decision.actions == explorer_learn::decision::ActionFrame::Velocity {
+        s.push_str(", actions relative to the flight direction");
+    }
+    if let Some(v) = spec.validation {
+        s.push_str(&format!(
+            ", the best checkpoint on {} validation games every {} episodes tested",
+            v.games, v.every
+        ));
+    }
+    s
+}
+
+/// The tables of `table3.md`: one row per reward (in the paper's order) and level of the
+/// experiment, columns per algorithm.
+struct Table3<'a> {
+    spec: &'a ExperimentSpec,
+    entries: &'a [TableEntry],
+    /// The experiment's rewards in the paper's row order.
+    rewards: Vec<RewardKind>,
+}
+
+impl<'a> Table3<'a> {
+    /// The tables of `entries`, laid out by the experiment `spec`.
+    fn new(spec: &'a ExperimentSpec, entries: &'a [TableEntry]) -> Self {
+        let rewards: Vec<RewardKind> = REWARDS
+            .iter()
+            .copied()
+            .filter(|r| spec.rewards.contains(r))
+            .collect();
+        Table3 {
+            spec,
+            entries,
+            rewards,
+        }
+    }
+
+    /// The entry of (reward, level, algorithm), if any of its cells is finished.
+    fn entry(&self, reward: RewardKind, level: u8, algo: Player) -> Option<&'a TableEntry> {
+        self.entries
+            .iter()
+            .find(|e| e.reward == reward && e.level == level && e.algo == algo)
+    }
+
+    /// Appends the header of a table with three columns (WR, TR, CT) per algorithm.
+    fn header(&self, s: &mut String) {
+        s.push_str("| Reward | Level |");
+        for a in &self.spec.algos {
+            s.push_str(&format!(" {} WR | TR | CT |", a.display_name()));
+        }
+        s.push_str("\n|---|---|");
+        for _ in &self.spec.algos {
+            s.push_str("---:|---:|---:|");
+        }
+        s.push('\n');
+    }
+
+    /// Appends a table with three columns per algorithm: its header, then one row per reward
+    /// and level (the reward's symbol on its first row), whose columns `cell` writes.
+    fn rows(&self, s: &mut String, cell: &dyn Fn(RewardKind, u8, Player) -> String) {
+        self.header(s);
+        for &reward in &self.rewards {
+            for (i, &level) in self.spec.levels.iter().enumerate() {
+                let label = if i == 0 { reward_symbol(reward) } else { "" };
+                s.push_str(&format!("| {label} | {level} |"));
+                for &a in &self.spec.algos {
+                    s.push_str(&cell(reward, level, a));
+                }
+                s.push('\n');
+            }
+        }
+    }
+
+    /// Appends a section `title` with a table of one value per algorithm (`value` of its
+    /// entry, `—` without one).
+    fn one_value(&self, s: &mut String, title: &str, value: &dyn Fn(&TableEntry) -> String) {
+        s.push_str(&format!("\n## {title}\n\n| Reward | Level |"));
+        for a in &self.spec.algos {
+            s.push_str(&format!(" {} |", a.display_name()));
+        }
+        s.push_str("\n|---|---|");
+        for _ in &self.spec.algos {
+            s.push_str("---:|");
+        }
+        s.push('\n');
+        for &reward in &self.rewards {
+            for &level in &self.spec.levels {
+                s.push_str(&format!("| {} | {level} |", reward_symbol(reward)));
+                for &a in &self.spec.algos {
+                    let v = self.entry(reward, level, a).map_or("—".to_string(), value);
+                    s.push_str(&format!(" {v} |"));
+                }
+                s.push('\n');
+            }
+        }
+    }
 }
 
 /// Which per-episode value a figure shows.
@@ -589,7 +666,7 @@ pub(crate) fn register_font() {
     });
 }
 
-impl Figure<'_> {
+impl<'a> Figure<'a> {
     fn write_png(&self, path: &Path) -> Result<()> {
         register_font();
         let mut rgb = vec![255u8; (FIG_W * FIG_H * 3) as usize];
@@ -667,24 +744,7 @@ impl Figure<'_> {
         level: u8,
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
         let caption = format!("{}, level {level}", reward_symbol(reward));
-        let lines: Vec<(&Player, &Vec<f64>)> = self
-            .spec
-            .algos
-            .iter()
-            .filter_map(|a| {
-                self.curves
-                    .get(&(reward.name().to_string(), level, a.name().to_string()))
-                    .map(|c| {
-                        (
-                            a,
-                            match self.metric {
-                                Metric::Mar => &c.mar,
-                                Metric::Bha => &c.bha,
-                            },
-                        )
-                    })
-            })
-            .collect();
+        let lines = self.panel_lines(reward, level);
         if lines.is_empty() {
             panel.draw_text(
                 &format!("{caption}: not run"),
@@ -695,18 +755,7 @@ impl Figure<'_> {
             )?;
             return Ok(());
         }
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        for (_, v) in &lines {
-            for &y in v.iter().filter(|y| y.is_finite()) {
-                lo = lo.min(y);
-                hi = hi.max(y);
-            }
-        }
-        if !(lo.is_finite() && hi.is_finite()) {
-            (lo, hi) = (0.0, 1.0);
-        }
-        let pad = ((hi - lo) * 0.06).max(1e-3);
-        let (lo, hi) = (lo - pad, hi + pad);
+        let (lo, hi) = y_range(&lines);
         let n = self.spec.episodes as f64;
         let mut chart = ChartBuilder::on(panel)
             .margin(10)
@@ -755,6 +804,45 @@ impl Figure<'_> {
         ))?;
         Ok(())
     }
+
+    /// The lines of the panel of (reward, level): the figure's metric per algorithm that
+    /// has a curve there, in the experiment's algorithm order.
+    fn panel_lines(&self, reward: RewardKind, level: u8) -> Vec<(&'a Player, &'a Vec<f64>)> {
+        self.spec
+            .algos
+            .iter()
+            .filter_map(|a| {
+                self.curves
+                    .get(&(reward.name().to_string(), level, a.name().to_string()))
+                    .map(|c| {
+                        (
+                            a,
+                            match self.metric {
+                                Metric::Mar => &c.mar,
+                                Metric::Bha => &c.bha,
+                            },
+                        )
+                    })
+            })
+            .collect()
+    }
+}
+
+/// The y range of a panel's `lines`: their finite values (0 to 1 without any), padded by
+/// 6 % of the span (at least 0.001) on each side.
+fn y_range(lines: &[(&Player, &Vec<f64>)]) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, v) in lines {
+        for &y in v.iter().filter(|y| y.is_finite()) {
+            lo = lo.min(y);
+            hi = hi.max(y);
+        }
+    }
+    if !(lo.is_finite() && hi.is_finite()) {
+        (lo, hi) = (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.06).max(1e-3);
+    (lo - pad, hi + pad)
 }
 
 /// The caption's words for the learners' win bonus (training signal only), per reward when
