@@ -245,9 +245,27 @@ fn every_player() -> String {
     Player::ALL.map(Player::name).join(",")
 }
 
-impl ExperimentSpec {
-    /// The settings of `options`, validated (every error names the option and the fix).
-    pub fn from_options(o: &ExperimentOptions) -> Result<Self> {
+/// The lists and counts that span an experiment's cells, validated.
+struct CellAxes {
+    /// Levels.
+    levels: Vec<u8>,
+    /// Reward functions.
+    rewards: Vec<RewardKind>,
+    /// Players.
+    algos: Vec<Player>,
+    /// Episodes per cell.
+    episodes: u64,
+    /// Training episodes per cell (fewer than `episodes`).
+    train: u64,
+    /// Seeds.
+    seeds: Vec<u64>,
+}
+
+impl CellAxes {
+    /// The cells' axes of `o`: `quick`'s own (refused beside any of them), or each option
+    /// with its default. Every list is parsed and checked, and some episodes must be left to
+    /// test.
+    fn of(o: &ExperimentOptions) -> Result<Self> {
         let players = every_player();
         let replaced = [
             ("levels", o.levels.is_some()),
@@ -300,6 +318,28 @@ impl ExperimentSpec {
                 "--train {train} leaves no test episodes of --episodes {episodes}: train on fewer"
             )));
         }
+        Ok(CellAxes {
+            levels,
+            rewards,
+            algos,
+            episodes,
+            train,
+            seeds,
+        })
+    }
+}
+
+impl ExperimentSpec {
+    /// The settings of `options`, validated (every error names the option and the fix).
+    pub fn from_options(o: &ExperimentOptions) -> Result<Self> {
+        let CellAxes {
+            levels,
+            rewards,
+            algos,
+            episodes,
+            train,
+            seeds,
+        } = CellAxes::of(o)?;
         let recipe = Recipe::of(o.recipe.as_deref().unwrap_or("paper").parse()?);
         let ra = &o.recipe_options;
         let preset = ra.preset(&recipe)?;
