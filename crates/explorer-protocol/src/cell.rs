@@ -339,6 +339,70 @@ fn play_scripted(
     Ok(lines)
 }
 
+/// The limits on a learner cell's training in this session.
+struct TrainingLimits {
+    /// The seconds this session may train: the least of the time to the experiment's
+    /// deadline and what is left of the cell's training budget (none: no limit).
+    time_limit_s: Option<f64>,
+    /// The cell's training budget ends training no later than the deadline, so a stop ends
+    /// training (test next) rather than leaving the cell unfinished.
+    budget_binds: bool,
+}
+
+impl TrainingLimits {
+    /// The limits of a cell whose run folder is `run_dir` (`resume`: it holds a checkpoint,
+    /// whose training time counts against the budget).
+    fn of(spec: &ExperimentSpec, run_dir: &Path, resume: bool, deadline: Option<Instant>) -> Self {
+        // Two limits on this session's training: the experiment's deadline (a stop leaves
+        // the cell unfinished) and the cell's training budget (a stop ends training: test
+        // next).
+        let to_deadline =
+            deadline.map(|d| d.saturating_duration_since(Instant::now()).as_secs_f64());
+        let budget_left = spec.train_minutes.map(|m| {
+            let trained_s = if resume {
+                run_folder::last_wall_s(&run_dir.join(METRICS_FILE))
+            } else {
+                0.0
+            };
+            (m * 60.0 - trained_s).max(0.0)
+        });
+        let time_limit_s = match (to_deadline, budget_left) {
+            (Some(a), Some(b)) => Some(a.min(b)),
+            (a, b) => a.or(b),
+        };
+        let budget_binds = budget_left.is_some_and(|b| to_deadline.is_none_or(|a| b <= a));
+        TrainingLimits {
+            time_limit_s,
+            budget_binds,
+        }
+    }
+}
+
+/// The training episodes of the run folder `run_dir`'s `metrics.csv`, up to `episodes`, as
+/// the cell's (not test) episode lines.
+fn training_lines(run_dir: &Path, episodes: u64) -> Result<Vec<EpisodeLine>> {
+    Ok(
+        run_folder::read_metrics(&run_dir.join(METRICS_FILE), episodes)?
+            .into_iter()
+            .map(|m| EpisodeLine {
+                episode: m.episode,
+                test: false,
+                report: EpisodeSummary {
+                    outcome: m.outcome,
+                    steps: m.steps,
+                    episode_return: m.episode_return,
+                    mean_accumulated_reward: m.mar,
+                    bha: m.bha,
+                    facing_angle: m.facing,
+                    steps_in_range: 0,
+                    min_distance: 0.0,
+                },
+                wall_s: m.wall_s,
+            })
+            .collect(),
+    )
+}
+
 /// A learner cell: its game, settings and seed.
 struct Learner<'a> {
     cell: &'a Cell,
@@ -361,24 +425,7 @@ impl Learner<'_> {
         let run_dir = dir.join("run");
         let resume =
             explorer_learn::checkpoint::find_checkpoint(&run_dir.join(CHECKPOINT_DIR)).is_some();
-        // Two limits on this session's training: the experiment's deadline (a stop leaves
-        // the cell unfinished) and the cell's training budget (a stop ends training: test
-        // next).
-        let to_deadline =
-            deadline.map(|d| d.saturating_duration_since(Instant::now()).as_secs_f64());
-        let budget_left = spec.train_minutes.map(|m| {
-            let trained_s = if resume {
-                run_folder::last_wall_s(&run_dir.join(METRICS_FILE))
-            } else {
-                0.0
-            };
-            (m * 60.0 - trained_s).max(0.0)
-        });
-        let time_limit_s = match (to_deadline, budget_left) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
-        };
-        let budget_binds = budget_left.is_some_and(|b| to_deadline.is_none_or(|a| b <= a));
+        let limits = TrainingLimits::of(spec, &run_dir, resume, deadline);
         let opts = TrainOptions {
             episodes: spec.train,
             seed: self.seed,
@@ -386,12 +433,27 @@ impl Learner<'_> {
             out: run_dir.clone(),
             resume,
             stop_after: None,
-            time_limit_s,
+            time_limit_s: limits.time_limit_s,
             max_steps: None,
         };
+        self.write_run_config(&run_dir, opts.checkpoint_every)?;
+        let summary = self.train(&opts, progress)?;
+        if summary.episodes < spec.train && !limits.budget_binds {
+            return Ok(None);
+        }
+        let mut lines = training_lines(&run_dir, summary.episodes)?;
+        let ct = lines.last().map_or(0.0, |l| l.wall_s);
+        lines.extend(self.test(&run_dir, ct, progress)?);
+        Ok(Some(lines))
+    }
+
+    /// Creates the cell's run folder `run_dir` and writes its `config.json`: the cell's
+    /// game, learner and seed, with a run identity drawn from the experiment's.
+    fn write_run_config(&self, run_dir: &Path, checkpoint_every: u64) -> Result<()> {
+        let spec = self.spec;
         // The run folder reads like one of `explorer train`: `explorer eval --run`,
         // `render|watch --policy CELL/run` open the cell's trained agent.
-        std::fs::create_dir_all(&run_dir).map_err(|e| ProtocolError::io(&run_dir, e))?;
+        std::fs::create_dir_all(run_dir).map_err(|e| ProtocolError::io(run_dir, e))?;
         RunConfig {
             game: self.game.clone(),
             learn: self.learn.clone(),
@@ -399,7 +461,7 @@ impl Learner<'_> {
             seed: self.seed,
             episodes: spec.train,
             max_steps: None,
-            checkpoint_every: opts.checkpoint_every,
+            checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: false,
             side: spec.side_for(self.game.reward),
@@ -411,33 +473,7 @@ impl Learner<'_> {
                 .as_ref()
                 .map(|id| format!("{id}-{}", self.cell.id())),
         }
-        .save(&run_dir)?;
-        let summary = self.train(&opts, progress)?;
-        if summary.episodes < spec.train && !budget_binds {
-            return Ok(None);
-        }
-        let mut lines: Vec<EpisodeLine> =
-            run_folder::read_metrics(&run_dir.join(METRICS_FILE), summary.episodes)?
-                .into_iter()
-                .map(|m| EpisodeLine {
-                    episode: m.episode,
-                    test: false,
-                    report: EpisodeSummary {
-                        outcome: m.outcome,
-                        steps: m.steps,
-                        episode_return: m.episode_return,
-                        mean_accumulated_reward: m.mar,
-                        bha: m.bha,
-                        facing_angle: m.facing,
-                        steps_in_range: 0,
-                        min_distance: 0.0,
-                    },
-                    wall_s: m.wall_s,
-                })
-                .collect();
-        let ct = lines.last().map_or(0.0, |l| l.wall_s);
-        lines.extend(self.test(&run_dir, ct, progress)?);
-        Ok(Some(lines))
+        .save(run_dir)
     }
 
     /// Trains through the learners' one entry point, with the run's checkpoint selection.
