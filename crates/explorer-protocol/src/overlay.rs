@@ -224,6 +224,26 @@ fn mean_band(series: &[Series], max_x: f64) -> Vec<(f64, f64, f64, f64)> {
 /// Draws `metric` (a name of [`METRICS`]) of `runs` into `out` (a `.png`): our run folders
 /// and folders of TensorBoard event files (another tool's runs with the same tags).
 pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
+    let (tag, caption) = metric_tag(metric)?;
+    let groups = load_groups(runs, tag)?;
+    let overlay = Overlay::new(caption, &groups);
+    let fail = |e: String| ProtocolError::Malformed {
+        path: out.display().to_string(),
+        what: format!("drawing: {e}"),
+    };
+    crate::report::register_font();
+    let mut rgb = vec![255u8; (W * H * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (W, H)).into_drawing_area();
+        overlay.draw(&root).map_err(|e| fail(e.to_string()))?;
+        root.present().map_err(|e| fail(e.to_string()))?;
+    }
+    crate::report::write_png_file(out, W, H, rgb)
+}
+
+/// The TensorBoard tag and the caption of `metric` (a name of [`METRICS`]); another name is
+/// an input error that lists them.
+fn metric_tag(metric: &str) -> Result<(&'static str, &'static str)> {
     let (_, tag, caption) = METRICS
         .iter()
         .find(|m| m.0 == metric)
@@ -235,63 +255,85 @@ pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
                 names.join(", ")
             ))
         })?;
-    let groups = load_groups(runs, tag)?;
-    let labels = legend_labels(&groups);
-    let max_x = groups
-        .iter()
-        .flat_map(|g| g.1.iter().flatten().map(|p| p.0))
-        .fold(1.0, f64::max);
-    let ys = groups
-        .iter()
-        .flat_map(|g| g.1.iter().flatten().map(|p| p.1));
-    let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), y| {
-        (l.min(y), h.max(y))
-    });
-    let (lo, hi) = if lo.is_finite() && hi > lo {
-        (lo - (hi - lo) * 0.05, hi + (hi - lo) * 0.05)
-    } else {
-        (0.0, 1.0)
-    };
-    let fail = |e: String| ProtocolError::Malformed {
-        path: out.display().to_string(),
-        what: format!("drawing: {e}"),
-    };
-    crate::report::register_font();
-    let mut rgb = vec![255u8; (W * H * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, (W, H)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| fail(e.to_string()))?;
-        let mut chart = ChartBuilder::on(&root)
+    Ok((tag, caption))
+}
+
+/// One picture of `explorer plot`: a line per setting (the mean of its runs, with a band
+/// from the lowest to the highest where it has several), in one colour each, and a legend.
+struct Overlay<'a> {
+    caption: &'a str,
+    /// The settings with their runs' series.
+    groups: &'a [(Setting, Vec<Series>)],
+    /// The legend entry of each setting ([`legend_labels`]).
+    labels: Vec<String>,
+    /// The last step of any run (at least 1): the x axis runs from 0 to it.
+    max_x: f64,
+    /// The y axis: the values of every run, padded by 5 % on each side (0 to 1 without a
+    /// span).
+    y_range: (f64, f64),
+}
+
+impl<'a> Overlay<'a> {
+    /// The picture of `groups`, with its legend and the axes' ranges.
+    fn new(caption: &'a str, groups: &'a [(Setting, Vec<Series>)]) -> Self {
+        let labels = legend_labels(groups);
+        let max_x = groups
+            .iter()
+            .flat_map(|g| g.1.iter().flatten().map(|p| p.0))
+            .fold(1.0, f64::max);
+        let ys = groups
+            .iter()
+            .flat_map(|g| g.1.iter().flatten().map(|p| p.1));
+        let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), y| {
+            (l.min(y), h.max(y))
+        });
+        let y_range = if lo.is_finite() && hi > lo {
+            (lo - (hi - lo) * 0.05, hi + (hi - lo) * 0.05)
+        } else {
+            (0.0, 1.0)
+        };
+        Overlay {
+            caption,
+            groups,
+            labels,
+            max_x,
+            y_range,
+        }
+    }
+
+    /// Draws the chart, its lines and bands and the legend onto `root`.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, plotters::coord::Shift>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let (lo, hi) = self.y_range;
+        root.fill(&WHITE)?;
+        let mut chart = ChartBuilder::on(root)
             .margin(20)
-            .caption(caption, ("sans-serif", 24))
+            .caption(self.caption, ("sans-serif", 24))
             .x_label_area_size(40)
             .y_label_area_size(70)
-            .build_cartesian_2d(0.0..max_x, lo..hi)
-            .map_err(|e| fail(e.to_string()))?;
+            .build_cartesian_2d(0.0..self.max_x, lo..hi)?;
         chart
             .configure_mesh()
             .x_desc("environment steps")
             .x_label_formatter(&|x| format!("{x:.0}"))
             .label_style(("sans-serif", 15))
             .light_line_style(RGBColor(235, 235, 235))
-            .draw()
-            .map_err(|e| fail(e.to_string()))?;
-        for (i, ((_, series), label)) in groups.iter().zip(labels).enumerate() {
+            .draw()?;
+        for (i, ((_, series), label)) in self.groups.iter().zip(&self.labels).enumerate() {
             let c = COLOURS[i % COLOURS.len()];
-            let grid = mean_band(series, max_x);
+            let grid = mean_band(series, self.max_x);
             if series.len() > 1 && !grid.is_empty() {
                 let mut band: Vec<(f64, f64)> = grid.iter().map(|g| (g.0, g.3)).collect();
                 band.extend(grid.iter().rev().map(|g| (g.0, g.2)));
-                chart
-                    .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
-                    .map_err(|e| fail(e.to_string()))?;
+                chart.draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))?;
             }
             chart
                 .draw_series(LineSeries::new(
                     grid.iter().map(|g| (g.0, g.1)),
                     c.stroke_width(3),
-                ))
-                .map_err(|e| fail(e.to_string()))?
+                ))?
                 .label(label)
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3))
@@ -304,10 +346,7 @@ pub fn write_overlay(runs: &[PathBuf], metric: &str, out: &Path) -> Result<()> {
             .border_style(RGBColor(180, 180, 180))
             .label_font(("sans-serif", 16))
             .draw()
-            .map_err(|e| fail(e.to_string()))?;
-        root.present().map_err(|e| fail(e.to_string()))?;
     }
-    crate::report::write_png_file(out, W, H, rgb)
 }
 
 #[cfg(test)]
