@@ -109,10 +109,12 @@ fn events_name(run: &Path) -> String {
         |n| n.to_string_lossy().into_owned(),
     );
     for sep in ["_", "-s"] {
-        if let Some((head, tail)) = name.rsplit_once(sep) {
-            if !head.is_empty() && !tail.is_empty() && tail.chars().all(|c| c.is_ascii_digit()) {
-                name = head.to_string();
-            }
+        if let Some((head, tail)) = name.rsplit_once(sep)
+            && !head.is_empty()
+            && !tail.is_empty()
+            && tail.chars().all(|c| c.is_ascii_digit())
+        {
+            name = head.to_string();
         }
     }
     name
