@@ -34,7 +34,11 @@ fn crates() -> BTreeSet<String> {
         .unwrap()
         .filter_map(|e| {
             let path = e.unwrap().path();
-            let name = path.file_name()?.to_str()?.strip_prefix("explorer-")?.to_string();
+            let name = path
+                .file_name()?
+                .to_str()?
+                .strip_prefix("explorer-")?
+                .to_string();
             path.join("Cargo.toml").is_file().then_some(name)
         })
         .collect()
@@ -112,8 +116,14 @@ fn architecture_md_matches_the_crates_manifests() {
             .cloned()
             .collect();
         let (doc_deps, doc_tests) = &table[name];
-        assert_eq!(&deps, doc_deps, "explorer-{name}'s dependencies in the table");
-        assert_eq!(&tests, doc_tests, "explorer-{name}'s test-only dependencies");
+        assert_eq!(
+            &deps, doc_deps,
+            "explorer-{name}'s dependencies in the table"
+        );
+        assert_eq!(
+            &tests, doc_tests,
+            "explorer-{name}'s test-only dependencies"
+        );
         for d in &deps {
             assert!(
                 rows[d] < rows[name],
