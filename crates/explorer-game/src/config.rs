@@ -424,96 +424,10 @@ impl GameConfig {
 
     /// Validate every field and derive the simulator's constants.
     pub fn resolve(&self) -> Result<Settings, ConfigError> {
-        let p = &self.params;
-        let d = Table1::default();
-        check(p.n_f.is_finite() && p.n_f > 1.0, "params.n_f", || {
-            format!(
-                "{} must be > 1 so that a lateral turn is possible (default {})",
-                p.n_f, d.n_f
-            )
-        })?;
-        check(p.n_q.is_finite() && p.n_q > 1.0, "params.n_q", || {
-            format!(
-                "{} must be > 1 so that the UCAV can accelerate while climbing (default {})",
-                p.n_q, d.n_q
-            )
-        })?;
-        positive(p.g, "params.g", d.g)?;
-        positive(p.v_max, "params.v_max", d.v_max)?;
-        check(
-            p.xi_min.is_finite() && p.xi_min > 0.0 && p.xi_min <= 1.0,
-            "params.xi_min",
-            || format!("{} must be in (0, 1] (default {})", p.xi_min, d.xi_min),
-        )?;
-        positive(p.rho_max, "params.rho_max", d.rho_max)?;
-        positive(p.zeta_max, "params.zeta_max", d.zeta_max)?;
-        positive(p.zeta_min, "params.zeta_min", d.zeta_min)?;
-        check(p.zeta_min + p.zeta_max <= 1.0, "params.zeta_max", || {
-            format!(
-                "zeta_min + zeta_max = {} must be <= 1 so that Q stays a quality factor",
-                p.zeta_min + p.zeta_max
-            )
-        })?;
-        check(
-            p.prediction_scale.is_finite() && p.prediction_scale > 0.0 && p.prediction_scale <= 1.0,
-            "params.prediction_scale",
-            || {
-                format!(
-                    "{} must be in (0, 1] (default {})",
-                    p.prediction_scale, d.prediction_scale
-                )
-            },
-        )?;
-        positive(p.tau_r, "params.tau_r", d.tau_r)?;
-        let rule = self.cover_rule;
-        for (value, field) in [
-            (rule.turn, "cover_rule.turn"),
-            (rule.edge, "cover_rule.edge"),
-        ] {
-            check(value.is_finite() && value >= 0.0, field, || {
-                format!(
-                    "{value} must be a finite number >= 0 (default {:?}; 0 and 0 is the \
-                     nearest cell)",
-                    CoverRule::default()
-                )
-            })?;
-        }
-        for (name, body) in [
-            ("bodies.ucav", self.bodies.ucav),
-            ("bodies.station", self.bodies.station),
-        ] {
-            check(
-                body.radius.is_finite() && body.radius > 0.0 && body.radius < 1.0,
-                &format!("{name}.radius"),
-                || format!("{} km must be in (0, 1) km (Table 1: 0.06)", body.radius),
-            )?;
-            check(
-                body.half_height.is_finite() && body.half_height > 0.0 && body.half_height < 1.0,
-                &format!("{name}.half_height"),
-                || {
-                    format!(
-                        "{} km must be in (0, 1) km (Table 1: 0.06)",
-                        body.half_height
-                    )
-                },
-            )?;
-        }
-        if let SpawnRule::Distance { min_km, max_km } = self.spawn {
-            check(
-                min_km.is_finite() && max_km.is_finite() && 0.0 <= min_km && min_km <= max_km,
-                "spawn",
-                || {
-                    format!(
-                        "distance range [{min_km}, {max_km}] km must satisfy 0 <= min_km <= max_km"
-                    )
-                },
-            )?;
-            check(max_km <= 10.0, "spawn.max_km", || {
-                format!(
-                    "{max_km} km is too far to fit both bodies in the spawn region; use at most 10 km"
-                )
-            })?;
-        }
+        check_table1(&self.params)?;
+        check_cover_rule(self.cover_rule)?;
+        check_bodies(&self.bodies)?;
+        check_spawn(self.spawn)?;
         if let Some(cycles) = self.track_end_cycles {
             check(cycles >= 1, "track_end_cycles", || {
                 "0 cycles would end every episode at once; use at least 1, or leave it unset"
@@ -521,10 +435,20 @@ impl GameConfig {
             })?;
         }
         self.observation.validate()?;
+        Ok(self.derive_settings())
+    }
 
+    /// The simulator's constants of this (validated) configuration: τ and `T` of the level,
+    /// the escape-penalty ramp, the MAR window, the lateral limit, the UCAV's radar range,
+    /// and which memories the observation needs.
+    fn derive_settings(&self) -> Settings {
+        let p = &self.params;
         let tau = self.level.tau();
         let max_steps = self.level.max_steps();
-        Ok(Settings {
+        let has = |wanted: &[crate::ObsBlock]| {
+            self.observation.blocks().iter().any(|b| wanted.contains(b))
+        };
+        Settings {
             config: self.clone(),
             tau,
             max_steps,
@@ -534,25 +458,126 @@ impl GameConfig {
             // σ_s = 1 (§7): ρ_max · σ_s^(1/4).
             ucav_radar_range: p.rho_max,
             obs_dim: self.observation.dim(),
-            search_memory: self
-                .observation
-                .blocks()
-                .iter()
-                .any(|b| matches!(b, crate::ObsBlock::Search | crate::ObsBlock::Goal)),
-            coverage_memory: self.observation.blocks().iter().any(|b| {
-                matches!(
-                    b,
-                    crate::ObsBlock::Cover | crate::ObsBlock::Aim | crate::ObsBlock::Ahead
-                )
-            }),
-            fix_memory: self.observation.blocks().iter().any(|b| {
-                matches!(
-                    b,
-                    crate::ObsBlock::Fix | crate::ObsBlock::Aim | crate::ObsBlock::Ahead
-                )
-            }),
-        })
+            search_memory: has(&[crate::ObsBlock::Search, crate::ObsBlock::Goal]),
+            coverage_memory: has(&[
+                crate::ObsBlock::Cover,
+                crate::ObsBlock::Aim,
+                crate::ObsBlock::Ahead,
+            ]),
+            fix_memory: has(&[
+                crate::ObsBlock::Fix,
+                crate::ObsBlock::Aim,
+                crate::ObsBlock::Ahead,
+            ]),
+        }
     }
+}
+
+/// Checks Table 1's parameters in their order: both overloads above 1 g, positive `g`,
+/// `v_max`, `ρ_max`, `ζ_max`, `ζ_min` and `τ_r`, `ξ_min` and the prediction scale in
+/// (0, 1], and `ζ_min + ζ_max ≤ 1`. The first bad field is named with its default.
+fn check_table1(p: &Table1) -> Result<(), ConfigError> {
+    let d = Table1::default();
+    check(p.n_f.is_finite() && p.n_f > 1.0, "params.n_f", || {
+        format!(
+            "{} must be > 1 so that a lateral turn is possible (default {})",
+            p.n_f, d.n_f
+        )
+    })?;
+    check(p.n_q.is_finite() && p.n_q > 1.0, "params.n_q", || {
+        format!(
+            "{} must be > 1 so that the UCAV can accelerate while climbing (default {})",
+            p.n_q, d.n_q
+        )
+    })?;
+    positive(p.g, "params.g", d.g)?;
+    positive(p.v_max, "params.v_max", d.v_max)?;
+    check(
+        p.xi_min.is_finite() && p.xi_min > 0.0 && p.xi_min <= 1.0,
+        "params.xi_min",
+        || format!("{} must be in (0, 1] (default {})", p.xi_min, d.xi_min),
+    )?;
+    positive(p.rho_max, "params.rho_max", d.rho_max)?;
+    positive(p.zeta_max, "params.zeta_max", d.zeta_max)?;
+    positive(p.zeta_min, "params.zeta_min", d.zeta_min)?;
+    check(p.zeta_min + p.zeta_max <= 1.0, "params.zeta_max", || {
+        format!(
+            "zeta_min + zeta_max = {} must be <= 1 so that Q stays a quality factor",
+            p.zeta_min + p.zeta_max
+        )
+    })?;
+    check(
+        p.prediction_scale.is_finite() && p.prediction_scale > 0.0 && p.prediction_scale <= 1.0,
+        "params.prediction_scale",
+        || {
+            format!(
+                "{} must be in (0, 1] (default {})",
+                p.prediction_scale, d.prediction_scale
+            )
+        },
+    )?;
+    positive(p.tau_r, "params.tau_r", d.tau_r)
+}
+
+/// Checks that the coverage rule's weights are finite and not negative.
+fn check_cover_rule(rule: CoverRule) -> Result<(), ConfigError> {
+    for (value, field) in [
+        (rule.turn, "cover_rule.turn"),
+        (rule.edge, "cover_rule.edge"),
+    ] {
+        check(value.is_finite() && value >= 0.0, field, || {
+            format!(
+                "{value} must be a finite number >= 0 (default {:?}; 0 and 0 is the \
+                 nearest cell)",
+                CoverRule::default()
+            )
+        })?;
+    }
+    Ok(())
+}
+
+/// Checks that both bodies of the ramming test (§9) have a radius and a half-height in
+/// (0, 1) km.
+fn check_bodies(bodies: &Bodies) -> Result<(), ConfigError> {
+    for (name, body) in [
+        ("bodies.ucav", bodies.ucav),
+        ("bodies.station", bodies.station),
+    ] {
+        check(
+            body.radius.is_finite() && body.radius > 0.0 && body.radius < 1.0,
+            &format!("{name}.radius"),
+            || format!("{} km must be in (0, 1) km (Table 1: 0.06)", body.radius),
+        )?;
+        check(
+            body.half_height.is_finite() && body.half_height > 0.0 && body.half_height < 1.0,
+            &format!("{name}.half_height"),
+            || {
+                format!(
+                    "{} km must be in (0, 1) km (Table 1: 0.06)",
+                    body.half_height
+                )
+            },
+        )?;
+    }
+    Ok(())
+}
+
+/// Checks a distance spawn's range: `0 ≤ min_km ≤ max_km ≤ 10` km, so that both bodies fit
+/// in the spawn region (§4). The uniform spawn has nothing to check.
+fn check_spawn(spawn: SpawnRule) -> Result<(), ConfigError> {
+    if let SpawnRule::Distance { min_km, max_km } = spawn {
+        check(
+            min_km.is_finite() && max_km.is_finite() && 0.0 <= min_km && min_km <= max_km,
+            "spawn",
+            || format!("distance range [{min_km}, {max_km}] km must satisfy 0 <= min_km <= max_km"),
+        )?;
+        check(max_km <= 10.0, "spawn.max_km", || {
+            format!(
+                "{max_km} km is too far to fit both bodies in the spawn region; use at most 10 km"
+            )
+        })?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -343,84 +343,28 @@ impl Env {
         if let Some(initial) = &options.initial {
             validate_initial(initial, v_max)?;
         }
-        if let Some(seed) = options.seed {
+        self.reseed(options.seed);
+        let initial = match options.initial {
+            Some(initial) => initial,
+            None => draw_spawn(self.settings.config.spawn, &mut self.rng),
+        };
+        self.state = initial_game_state(&initial, v_max);
+        self.state.sweep_memories(&self.settings, initial.ucav);
+        self.tracker.clear();
+        self.info = reset_info(&self.settings, &self.state);
+        Ok(self.info)
+    }
+
+    /// Reseed the generator with `seed` if one is given, or with [`DEFAULT_SEED`] if the
+    /// environment has never been seeded; otherwise the generator continues its stream.
+    fn reseed(&mut self, seed: Option<u64>) {
+        if let Some(seed) = seed {
             self.rng = GameRng::seed_from_u64(seed);
             self.seeded = true;
         } else if !self.seeded {
             self.rng = GameRng::seed_from_u64(DEFAULT_SEED);
             self.seeded = true;
         }
-        let initial = match options.initial {
-            Some(initial) => initial,
-            None => draw_spawn(self.settings.config.spawn, &mut self.rng),
-        };
-        let speed = initial.speed.unwrap_or(v_max);
-        let axis = direction(initial.heading[0], initial.heading[1]);
-        let position = initial.ucav.to_geocentric();
-        let station = initial.station.to_geocentric();
-        let prior = pdps::PRIOR_GEOCENTRIC;
-        self.state = GameState {
-            ucav: UcavState {
-                position,
-                velocity: axis * speed,
-                acceleration: DVec3::ZERO,
-                axis,
-            },
-            ucav_map: initial.ucav,
-            station,
-            station_map: initial.station,
-            station_axis: station.normalize(),
-            track: None,
-            estimate: prior,
-            estimate_map: pdps::PRIOR,
-            planned: DVec3::ZERO,
-            step: 0,
-            cycles_in_range: 0,
-            distance_travelled: 0.0,
-            finished: false,
-            outcome: None,
-            searched: SearchMemory::default(),
-            coverage: Coverage::default(),
-            fix: Fix::default(),
-        };
-        if self.settings.search_memory {
-            self.state
-                .searched
-                .update(initial.ucav, self.settings.config.params.rho_max);
-        }
-        if self.settings.coverage_memory {
-            self.state.coverage.update(
-                initial.ucav,
-                self.settings.config.params.rho_max,
-                self.settings.config.cover_rule,
-            );
-        }
-        self.tracker.clear();
-        let los = station - position;
-        let dist = los.length();
-        let (visible, detected, ucav_rcs) =
-            radar_contacts(&self.settings, position, axis, station, los, dist);
-        self.info = StepInfo {
-            step: 0,
-            dist,
-            in_range: dist < self.settings.config.params.rho_max,
-            visible,
-            detected,
-            ucav_rcs,
-            track: false,
-            q: 0.0,
-            hits: 0,
-            misses: 0,
-            bha: 0.0,
-            facing: facing_angle(self.state.ucav.velocity, axis, los) / PI,
-            escape: 0.0,
-            tracking: 0.0,
-            bonus: 0.0,
-            collision: false,
-            estimate: pdps::PRIOR,
-            episode: None,
-        };
-        Ok(self.info)
     }
 
     /// Play one cycle and update state, info and metrics, without writing the
@@ -444,128 +388,31 @@ impl Env {
         let planned = planned_acceleration(u, &frame, frame.limits(params, settings.lateral_limit));
 
         // §6: Eq. 2 with the speed cap, then the walls.
-        let start = s.ucav.position;
-        let k = integrate(start, s.ucav.velocity, planned, settings.tau, params.v_max);
-        let (mut position, mut velocity) = (k.position, k.velocity);
-        let (_, ucav_map) = apply_walls(&mut position, &mut velocity);
-        let speed = velocity.length();
-        if speed > 0.0 {
-            s.ucav.axis = velocity / speed;
-        }
-        s.ucav.position = position;
-        s.ucav.velocity = velocity;
-        s.ucav.acceleration = k.acceleration;
-        s.planned = planned;
-        s.ucav_map = ucav_map;
-        s.distance_travelled += position.distance(start);
-        s.step += 1;
-        if settings.search_memory {
-            s.searched.update(ucav_map, params.rho_max);
-        }
-        if settings.coverage_memory {
-            s.coverage
-                .update(ucav_map, params.rho_max, config.cover_rule);
-        }
+        let start = s.fly(settings, planned);
+        let position = s.ucav.position;
 
         // §9: the ramming test.
-        let probe = match config.collision {
-            CollisionMode::Swept => closest_point_on_segment(start, position, s.station),
-            CollisionMode::Discrete => position,
-        };
-        let collision = bodies_touch(
-            probe,
-            s.ucav.axis,
-            config.bodies.ucav,
-            s.station,
-            s.station_axis,
-            config.bodies.station,
-        );
+        let collision = s.rams_station(config, start);
 
         // §7: radar, both sides.
         let los = s.station - position;
         let dist = los.length();
-        let (visible, detected, ucav_rcs) =
-            radar_contacts(settings, position, s.ucav.axis, s.station, los, dist);
+        let contacts = radar_contacts(settings, position, s.ucav.axis, s.station, los, dist);
 
         // §8: the PDPS track and the estimate.
-        s.track = pdps::update_track(s.track, visible, params, &mut self.rng);
-        match s.track {
-            Some(t) => {
-                s.estimate = pdps::estimate(s.station, t.q, dist, &mut self.rng);
-                s.estimate_map = MapPoint::from_geocentric(s.estimate);
-                if settings.fix_memory {
-                    s.fix.add(s.ucav_map, s.estimate_map, t.q);
-                }
-            }
-            None => {
-                s.estimate_map = pdps::PRIOR;
-                s.estimate = pdps::PRIOR_GEOCENTRIC;
-            }
-        }
+        s.update_track_and_estimate(settings, contacts.0, dist, &mut self.rng);
 
         // §10: rewards, from true states after the move.
-        let in_range = dist < params.rho_max;
-        let facing = facing_angle(velocity, s.ucav.axis, los);
-        let bha = if dist > 0.0 {
-            angle_between(u, los)
-        } else {
-            0.0
-        };
-        let escape = escape_penalty(s.ucav_map, settings.wall_ramp);
-        let tracking = tracking_reward(config.reward, in_range, s.ucav_map, s.station_map, facing);
-        let bonus = if collision { WIN_BONUS } else { 0.0 };
-        let reward = escape + tracking + bonus;
+        let rewards = StepRewards::of(settings, s, u, los, dist, collision);
 
         // §11: episode end and outcome.
-        s.cycles_in_range += u32::from(in_range);
-        let track_end = config
-            .track_end_cycles
-            .is_some_and(|cycles| s.cycles_in_range >= cycles);
-        let terminated = collision || track_end;
-        let truncated = !terminated && s.step >= settings.max_steps;
-        self.tracker
-            .record(reward, bha / PI, facing / PI, in_range, dist);
-        let episode = if terminated || truncated {
-            let outcome = if collision {
-                Outcome::Win
-            } else if in_range {
-                Outcome::Track
-            } else {
-                Outcome::Miss
-            };
-            s.finished = true;
-            s.outcome = Some(outcome);
-            Some(self.tracker.summary(outcome))
-        } else {
-            None
-        };
+        let (outcome, episode) =
+            s.end_of_episode(settings, &mut self.tracker, &rewards, collision, dist);
 
         // §12: per-step information, written field by field (no temporary copy).
-        let (q, hits, misses) = s.track.map_or((0.0, 0, 0), |t| (t.q, t.hits, t.misses));
-        let info = &mut self.info;
-        info.step = s.step;
-        info.dist = dist;
-        info.in_range = in_range;
-        info.visible = visible;
-        info.detected = detected;
-        info.ucav_rcs = ucav_rcs;
-        info.track = s.track.is_some();
-        info.q = q;
-        info.hits = hits;
-        info.misses = misses;
-        info.bha = bha / PI;
-        info.facing = facing / PI;
-        info.escape = escape;
-        info.tracking = tracking;
-        info.bonus = bonus;
-        info.collision = collision;
-        info.estimate = s.estimate_map;
-        info.episode = episode;
-        Ok(StepOutcome {
-            reward,
-            terminated,
-            truncated,
-        })
+        self.info
+            .record_step(s, contacts, dist, &rewards, collision, episode);
+        Ok(outcome)
     }
 
     fn write_observation_into_self(&mut self) {
@@ -640,6 +487,307 @@ impl Env {
                 }
             }
         }
+    }
+}
+
+impl GameState {
+    /// Moves the UCAV one cycle by Eq. 2 with the speed cap toward the planned acceleration
+    /// `planned`, then applies the walls (§6); turns the body axis along the new velocity
+    /// (it keeps the last one at zero speed), counts the step and the distance flown, and
+    /// lets the search and coverage memories sweep the new position. Returns the position
+    /// the UCAV started the cycle from.
+    #[inline]
+    fn fly(&mut self, settings: &Settings, planned: DVec3) -> DVec3 {
+        let start = self.ucav.position;
+        let k = integrate(
+            start,
+            self.ucav.velocity,
+            planned,
+            settings.tau,
+            settings.config.params.v_max,
+        );
+        let (mut position, mut velocity) = (k.position, k.velocity);
+        let (_, ucav_map) = apply_walls(&mut position, &mut velocity);
+        let speed = velocity.length();
+        if speed > 0.0 {
+            self.ucav.axis = velocity / speed;
+        }
+        self.ucav.position = position;
+        self.ucav.velocity = velocity;
+        self.ucav.acceleration = k.acceleration;
+        self.planned = planned;
+        self.ucav_map = ucav_map;
+        self.distance_travelled += position.distance(start);
+        self.step += 1;
+        self.sweep_memories(settings, ucav_map);
+        start
+    }
+
+    /// Marks the cells the UCAV's radar covers from `at` in the search memory and in the
+    /// coverage memory, each only where the settings keep it.
+    #[inline]
+    fn sweep_memories(&mut self, settings: &Settings, at: MapPoint) {
+        let config = &settings.config;
+        if settings.search_memory {
+            self.searched.update(at, config.params.rho_max);
+        }
+        if settings.coverage_memory {
+            self.coverage
+                .update(at, config.params.rho_max, config.cover_rule);
+        }
+    }
+
+    /// The ramming test (§9): whether the UCAV's body touches the station's, probed at the
+    /// point of this cycle's path from `start` closest to the station (the swept test) or
+    /// at the UCAV's new position (the discrete test).
+    #[inline]
+    fn rams_station(&self, config: &GameConfig, start: DVec3) -> bool {
+        let probe = match config.collision {
+            CollisionMode::Swept => {
+                closest_point_on_segment(start, self.ucav.position, self.station)
+            }
+            CollisionMode::Discrete => self.ucav.position,
+        };
+        bodies_touch(
+            probe,
+            self.ucav.axis,
+            config.bodies.ucav,
+            self.station,
+            self.station_axis,
+            config.bodies.station,
+        )
+    }
+
+    /// Advances the PDPS track by this cycle's radar contact `visible` and draws the
+    /// estimate of the station from it, the station lying at true distance `dist` (§8);
+    /// without a track the estimate is the prior. The fix memory, where the settings keep
+    /// it, adds each drawn estimate.
+    #[inline]
+    fn update_track_and_estimate(
+        &mut self,
+        settings: &Settings,
+        visible: bool,
+        dist: f64,
+        rng: &mut GameRng,
+    ) {
+        self.track = pdps::update_track(self.track, visible, &settings.config.params, rng);
+        match self.track {
+            Some(t) => {
+                self.estimate = pdps::estimate(self.station, t.q, dist, rng);
+                self.estimate_map = MapPoint::from_geocentric(self.estimate);
+                if settings.fix_memory {
+                    self.fix.add(self.ucav_map, self.estimate_map, t.q);
+                }
+            }
+            None => {
+                self.estimate_map = pdps::PRIOR;
+                self.estimate = pdps::PRIOR_GEOCENTRIC;
+            }
+        }
+    }
+
+    /// Counts the cycle if the station was in range, records the step in the episode
+    /// `tracker`, and decides whether the episode ends (§11): it terminates on a ramming
+    /// (`collision`, a win) or by the optional track rule, and is truncated at the time
+    /// limit `T`. A finished episode is given its outcome, and the tracker's summary is
+    /// returned with the step's reward and flags.
+    #[inline]
+    fn end_of_episode(
+        &mut self,
+        settings: &Settings,
+        tracker: &mut EpisodeTracker,
+        rewards: &StepRewards,
+        collision: bool,
+        dist: f64,
+    ) -> (StepOutcome, Option<EpisodeSummary>) {
+        let r = rewards;
+        self.cycles_in_range += u32::from(r.in_range);
+        let track_end = settings
+            .config
+            .track_end_cycles
+            .is_some_and(|cycles| self.cycles_in_range >= cycles);
+        let terminated = collision || track_end;
+        let truncated = !terminated && self.step >= settings.max_steps;
+        tracker.record(r.reward, r.bha / PI, r.facing / PI, r.in_range, dist);
+        let episode = if terminated || truncated {
+            let outcome = if collision {
+                Outcome::Win
+            } else if r.in_range {
+                Outcome::Track
+            } else {
+                Outcome::Miss
+            };
+            self.finished = true;
+            self.outcome = Some(outcome);
+            Some(tracker.summary(outcome))
+        } else {
+            None
+        };
+        let outcome = StepOutcome {
+            reward: r.reward,
+            terminated,
+            truncated,
+        };
+        (outcome, episode)
+    }
+}
+
+/// The rewards of one step (§10), computed from the true states after the move, with the
+/// range test and the angles they came from.
+struct StepRewards {
+    /// Station within radar range `dist < ρ_max`.
+    in_range: bool,
+    /// The facing angle `angle(v, n_t)` ∈ [0, π].
+    facing: f64,
+    /// The behaviour angle `ϑ` ∈ [0, π] between the desired direction and the line of sight
+    /// (0 when the UCAV is at the station).
+    bha: f64,
+    /// Escape penalty, Eq. 3.
+    escape: f64,
+    /// Tracking reward, Eq. 4, 9 or 10.
+    tracking: f64,
+    /// Win bonus (on the ramming step only).
+    bonus: f64,
+    /// `escape + tracking + bonus`.
+    reward: f64,
+}
+
+impl StepRewards {
+    /// The rewards of the step that left the game in state `s` after flying toward the
+    /// desired direction `u`; `los` is the line of sight from UCAV to station, `dist` its
+    /// length, and `collision` whether the UCAV rammed the station.
+    #[inline]
+    fn of(
+        settings: &Settings,
+        s: &GameState,
+        u: DVec3,
+        los: DVec3,
+        dist: f64,
+        collision: bool,
+    ) -> Self {
+        let config = &settings.config;
+        let in_range = dist < config.params.rho_max;
+        let facing = facing_angle(s.ucav.velocity, s.ucav.axis, los);
+        let bha = if dist > 0.0 {
+            angle_between(u, los)
+        } else {
+            0.0
+        };
+        let escape = escape_penalty(s.ucav_map, settings.wall_ramp);
+        let tracking = tracking_reward(config.reward, in_range, s.ucav_map, s.station_map, facing);
+        let bonus = if collision { WIN_BONUS } else { 0.0 };
+        let reward = escape + tracking + bonus;
+        Self {
+            in_range,
+            facing,
+            bha,
+            escape,
+            tracking,
+            bonus,
+            reward,
+        }
+    }
+}
+
+impl StepInfo {
+    /// Writes the information of the step that left the game in state `s` (§12), field by
+    /// field (no temporary copy). `contacts` are [`radar_contacts`]' three values, `dist`
+    /// the true distance to the station, and `episode` the summary on the final step.
+    #[inline]
+    fn record_step(
+        &mut self,
+        s: &GameState,
+        contacts: (bool, bool, f64),
+        dist: f64,
+        rewards: &StepRewards,
+        collision: bool,
+        episode: Option<EpisodeSummary>,
+    ) {
+        let (visible, detected, ucav_rcs) = contacts;
+        let (q, hits, misses) = s.track.map_or((0.0, 0, 0), |t| (t.q, t.hits, t.misses));
+        self.step = s.step;
+        self.dist = dist;
+        self.in_range = rewards.in_range;
+        self.visible = visible;
+        self.detected = detected;
+        self.ucav_rcs = ucav_rcs;
+        self.track = s.track.is_some();
+        self.q = q;
+        self.hits = hits;
+        self.misses = misses;
+        self.bha = rewards.bha / PI;
+        self.facing = rewards.facing / PI;
+        self.escape = rewards.escape;
+        self.tracking = rewards.tracking;
+        self.bonus = rewards.bonus;
+        self.collision = collision;
+        self.estimate = s.estimate_map;
+        self.episode = episode;
+    }
+}
+
+/// The state at the start of an episode from `initial`: the UCAV at its position, flying
+/// along its heading at its speed (`v_max` if it has none), no track and the PDPS prior as
+/// the estimate, every counter at zero and empty memories.
+fn initial_game_state(initial: &InitialState, v_max: f64) -> GameState {
+    let speed = initial.speed.unwrap_or(v_max);
+    let axis = direction(initial.heading[0], initial.heading[1]);
+    let position = initial.ucav.to_geocentric();
+    let station = initial.station.to_geocentric();
+    let prior = pdps::PRIOR_GEOCENTRIC;
+    GameState {
+        ucav: UcavState {
+            position,
+            velocity: axis * speed,
+            acceleration: DVec3::ZERO,
+            axis,
+        },
+        ucav_map: initial.ucav,
+        station,
+        station_map: initial.station,
+        station_axis: station.normalize(),
+        track: None,
+        estimate: prior,
+        estimate_map: pdps::PRIOR,
+        planned: DVec3::ZERO,
+        step: 0,
+        cycles_in_range: 0,
+        distance_travelled: 0.0,
+        finished: false,
+        outcome: None,
+        searched: SearchMemory::default(),
+        coverage: Coverage::default(),
+        fix: Fix::default(),
+    }
+}
+
+/// The information of a reset into state `s` (§12): the true distance, both radars'
+/// contacts and the facing angle; no track, no manoeuvre and no rewards yet.
+fn reset_info(settings: &Settings, s: &GameState) -> StepInfo {
+    let (position, axis, station) = (s.ucav.position, s.ucav.axis, s.station);
+    let los = station - position;
+    let dist = los.length();
+    let (visible, detected, ucav_rcs) =
+        radar_contacts(settings, position, axis, station, los, dist);
+    StepInfo {
+        step: 0,
+        dist,
+        in_range: dist < settings.config.params.rho_max,
+        visible,
+        detected,
+        ucav_rcs,
+        track: false,
+        q: 0.0,
+        hits: 0,
+        misses: 0,
+        bha: 0.0,
+        facing: facing_angle(s.ucav.velocity, axis, los) / PI,
+        escape: 0.0,
+        tracking: 0.0,
+        bonus: 0.0,
+        collision: false,
+        estimate: pdps::PRIOR,
+        episode: None,
     }
 }
 

@@ -159,67 +159,24 @@ impl VecEnv {
     /// Step every environment with its action (one `[a0, a1]` per environment). Bad
     /// input is refused before any environment moves.
     pub fn step(&mut self, actions: &[[f64; 2]]) -> Result<(), BatchError> {
-        if actions.len() != self.envs.len() {
-            return Err(BatchError::WrongLength {
-                expected: self.envs.len(),
-                got: actions.len(),
-            });
-        }
-        if let Some(index) = actions
-            .iter()
-            .position(|a| !(a[0].is_finite() && a[1].is_finite()))
-        {
-            return Err(BatchError::Action {
-                index,
-                source: StepError::NonFiniteAction(actions[index][0], actions[index][1]),
-            });
-        }
+        check_actions(actions, self.envs.len())?;
         let dim = self.obs_dim;
         let n = self.envs.len();
         let chunk = n.div_ceil(self.threads);
-        let run = |envs: &mut [Env],
-                   acts: &[[f64; 2]],
-                   obs: &mut [f32],
-                   fobs: &mut [f32],
-                   rewards: &mut [f64],
-                   terms: &mut [bool],
-                   truncs: &mut [bool],
-                   infos: &mut [StepInfo],
-                   finals: &mut [Option<StepInfo>]| {
-            for (j, env) in envs.iter_mut().enumerate() {
-                let row = j * dim..(j + 1) * dim;
-                let out = env
-                    .advance(acts[j])
-                    .expect("actions were checked and finished environments are reset");
-                rewards[j] = out.reward;
-                terms[j] = out.terminated;
-                truncs[j] = out.truncated;
-                if out.terminated || out.truncated {
-                    env.write_observation(&mut fobs[row.clone()]);
-                    finals[j] = Some(*env.info());
-                    infos[j] = env
-                        .reset_state(ResetOptions::default())
-                        .expect("a spawn drawn from the spawn rule is always valid");
-                } else {
-                    if finals[j].is_some() {
-                        finals[j] = None;
-                    }
-                    infos[j] = *env.info();
-                }
-                env.write_observation(&mut obs[row]);
-            }
-        };
         match &self.pool {
-            None => run(
+            None => step_rows(
                 &mut self.envs,
                 actions,
-                &mut self.obs,
-                &mut self.final_obs,
-                &mut self.rewards,
-                &mut self.terminated,
-                &mut self.truncated,
-                &mut self.infos,
-                &mut self.final_infos,
+                dim,
+                Rows {
+                    obs: &mut self.obs,
+                    final_obs: &mut self.final_obs,
+                    rewards: &mut self.rewards,
+                    terminated: &mut self.terminated,
+                    truncated: &mut self.truncated,
+                    infos: &mut self.infos,
+                    final_infos: &mut self.final_infos,
+                },
             ),
             Some(pool) => {
                 let envs = self.envs.par_chunks_mut(chunk);
@@ -234,7 +191,18 @@ impl VecEnv {
                 pool.install(|| {
                     (envs, acts, obs, fobs, rewards, terms, truncs, infos, finals)
                         .into_par_iter()
-                        .for_each(|(e, a, o, f, r, t, u, i, fi)| run(e, a, o, f, r, t, u, i, fi));
+                        .for_each(|(e, a, o, f, r, t, u, i, fi)| {
+                            let rows = Rows {
+                                obs: o,
+                                final_obs: f,
+                                rewards: r,
+                                terminated: t,
+                                truncated: u,
+                                infos: i,
+                                final_infos: fi,
+                            };
+                            step_rows(e, a, dim, rows)
+                        });
                 });
             }
         }
@@ -295,5 +263,77 @@ impl VecEnv {
     /// The environments (read-only: their states, settings and generators).
     pub fn envs(&self) -> &[Env] {
         &self.envs
+    }
+}
+
+/// Refuses a batch of actions that does not have one action per environment (`n`) or
+/// holds a non-finite one (the first such is named).
+fn check_actions(actions: &[[f64; 2]], n: usize) -> Result<(), BatchError> {
+    if actions.len() != n {
+        return Err(BatchError::WrongLength {
+            expected: n,
+            got: actions.len(),
+        });
+    }
+    if let Some(index) = actions
+        .iter()
+        .position(|a| !(a[0].is_finite() && a[1].is_finite()))
+    {
+        return Err(BatchError::Action {
+            index,
+            source: StepError::NonFiniteAction(actions[index][0], actions[index][1]),
+        });
+    }
+    Ok(())
+}
+
+/// The rows of a batch's buffers that belong to a run of environments: one row of each per
+/// environment (`obs_dim` values in the observation buffers).
+struct Rows<'a> {
+    obs: &'a mut [f32],
+    final_obs: &'a mut [f32],
+    rewards: &'a mut [f64],
+    terminated: &'a mut [bool],
+    truncated: &'a mut [bool],
+    infos: &'a mut [StepInfo],
+    final_infos: &'a mut [Option<StepInfo>],
+}
+
+/// Steps each of `envs` with its action and writes the results into its rows of `rows`
+/// (`dim` values per observation). An environment that finishes stores its last
+/// observation and info as the final ones and is reset in the same call ("same-step"
+/// automatic reset, module docs). Allocates nothing.
+#[inline]
+fn step_rows(envs: &mut [Env], actions: &[[f64; 2]], dim: usize, rows: Rows<'_>) {
+    let Rows {
+        obs,
+        final_obs: fobs,
+        rewards,
+        terminated: terms,
+        truncated: truncs,
+        infos,
+        final_infos: finals,
+    } = rows;
+    for (j, env) in envs.iter_mut().enumerate() {
+        let row = j * dim..(j + 1) * dim;
+        let out = env
+            .advance(actions[j])
+            .expect("actions were checked and finished environments are reset");
+        rewards[j] = out.reward;
+        terms[j] = out.terminated;
+        truncs[j] = out.truncated;
+        if out.terminated || out.truncated {
+            env.write_observation(&mut fobs[row.clone()]);
+            finals[j] = Some(*env.info());
+            infos[j] = env
+                .reset_state(ResetOptions::default())
+                .expect("a spawn drawn from the spawn rule is always valid");
+        } else {
+            if finals[j].is_some() {
+                finals[j] = None;
+            }
+            infos[j] = *env.info();
+        }
+        env.write_observation(&mut obs[row]);
     }
 }
