@@ -180,9 +180,6 @@ impl HostGru {
     /// for `t = 1 … T` (time-major, as [`GruTape::outputs`]) writes `∂L/∂θ` into `grads`
     /// (overwritten) and returns `∂L/∂x` (time-major). The initial states get no gradient
     /// (they are stored values).
-    ///
-    /// Long on purpose: the gate equations' derivatives, one per line, read beside each other
-    /// and beside `forward`'s; split into helpers they would be passed a dozen buffers each.
     pub fn backward(&self, tape: &GruTape, d_out: &[f32], grads: &mut [Vec<f32>]) -> Vec<f32> {
         let (hd, g) = (self.hidden, 3 * self.hidden);
         let (steps, batch) = (tape.steps, tape.batch);
@@ -204,35 +201,22 @@ impl HostGru {
             {
                 *d += o;
             }
-            let h_prev = &tape.h[t * batch * hd..(t + 1) * batch * hd];
             let mut dh_prev = vec![0.0f32; batch * hd];
-            for b in 0..batch {
-                let k = (t * batch + b) * hd;
-                let row = (t * batch + b) * g;
-                for j in 0..hd {
-                    let (r, z, n, hn) =
-                        (tape.r[k + j], tape.z[k + j], tape.n[k + j], tape.hn[k + j]);
-                    let d = dh[b * hd + j];
-                    let dn = d * (1.0 - z);
-                    let dz = d * (h_prev[b * hd + j] - n);
-                    dh_prev[b * hd + j] = d * z;
-                    let da_n = dn * (1.0 - n * n);
-                    let da_z = dz * z * (1.0 - z);
-                    let da_r = da_n * hn * r * (1.0 - r);
-                    dgx[row + j] = da_r;
-                    dgx[row + hd + j] = da_z;
-                    dgx[row + 2 * hd + j] = da_n;
-                    dgh[row + j] = da_r;
-                    dgh[row + hd + j] = da_z;
-                    dgh[row + 2 * hd + j] = da_n * r;
-                }
-            }
+            let step_rows = t * batch * g..(t + 1) * batch * g;
+            self.gate_gradients(
+                tape,
+                t,
+                &dh,
+                &mut dh_prev,
+                &mut dgx[step_rows.clone()],
+                &mut dgh[step_rows.clone()],
+            );
             // dh_prev += dGH_t Whᵀ.
             gemm(
                 batch,
                 g,
                 hd,
-                &dgh[t * batch * g..(t + 1) * batch * g],
+                &dgh[step_rows],
                 false,
                 wh,
                 true,
@@ -241,36 +225,7 @@ impl HostGru {
             );
             dh = dh_prev;
         }
-        // Parameter gradients: dWx = Xᵀ dGX, dbx = Σ dGX, dWh = Hᵀ dGH (H = h_0 … h_{T−1}).
-        gemm(
-            self.input,
-            rows,
-            g,
-            &tape.x,
-            true,
-            &dgx,
-            false,
-            0.0,
-            &mut grads[0],
-        );
-        gemm(
-            hd,
-            rows,
-            g,
-            &tape.h[..rows * hd],
-            true,
-            &dgh,
-            false,
-            0.0,
-            &mut grads[2],
-        );
-        for (k, src) in [(1, &dgx), (3, &dgh)] {
-            let db = &mut grads[k];
-            db.iter_mut().for_each(|v| *v = 0.0);
-            for row in src.chunks_exact(g) {
-                db.iter_mut().zip(row).for_each(|(s, &d)| *s += d);
-            }
-        }
+        self.parameter_gradients(tape, &dgx, &dgh, grads);
         // ∂L/∂x = dGX Wxᵀ.
         let mut dx = vec![0.0f32; rows * self.input];
         gemm(
@@ -285,6 +240,89 @@ impl HostGru {
             &mut dx,
         );
         dx
+    }
+
+    /// The gate equations' derivatives at step `t`, one per line beside each other as
+    /// `forward`'s gates are: from `dh = ∂L/∂h_{t+1}` of the step's `batch` rows, writes the
+    /// gradients of the gate pre-activations from x and from h into `dgx` and `dgh` (the
+    /// step's rows, `batch × 3H`), and the direct part `dh ⊙ z` of `∂L/∂h_t` into `dh_prev`
+    /// (the part through `h U` is the caller's product).
+    #[inline]
+    fn gate_gradients(
+        &self,
+        tape: &GruTape,
+        t: usize,
+        dh: &[f32],
+        dh_prev: &mut [f32],
+        dgx: &mut [f32],
+        dgh: &mut [f32],
+    ) {
+        let (hd, g) = (self.hidden, 3 * self.hidden);
+        let batch = tape.batch;
+        let h_prev = &tape.h[t * batch * hd..(t + 1) * batch * hd];
+        for b in 0..batch {
+            let k = (t * batch + b) * hd;
+            let row = b * g;
+            for j in 0..hd {
+                let (r, z, n, hn) = (tape.r[k + j], tape.z[k + j], tape.n[k + j], tape.hn[k + j]);
+                let d = dh[b * hd + j];
+                let dn = d * (1.0 - z);
+                let dz = d * (h_prev[b * hd + j] - n);
+                dh_prev[b * hd + j] = d * z;
+                let da_n = dn * (1.0 - n * n);
+                let da_z = dz * z * (1.0 - z);
+                let da_r = da_n * hn * r * (1.0 - r);
+                dgx[row + j] = da_r;
+                dgx[row + hd + j] = da_z;
+                dgx[row + 2 * hd + j] = da_n;
+                dgh[row + j] = da_r;
+                dgh[row + hd + j] = da_z;
+                dgh[row + 2 * hd + j] = da_n * r;
+            }
+        }
+    }
+
+    /// The parameter gradients from the gate pre-activations' gradients `dgx` and `dgh` of
+    /// every step, into `grads` (overwritten): `dWx = Xᵀ dGX`, `dbx = Σ dGX`, `dWh = Hᵀ dGH`
+    /// (H = h_0 … h_{T−1}) and `dbh = Σ dGH`, the sums over the rows in order.
+    fn parameter_gradients(
+        &self,
+        tape: &GruTape,
+        dgx: &[f32],
+        dgh: &[f32],
+        grads: &mut [Vec<f32>],
+    ) {
+        let (hd, g) = (self.hidden, 3 * self.hidden);
+        let rows = tape.steps * tape.batch;
+        gemm(
+            self.input,
+            rows,
+            g,
+            &tape.x,
+            true,
+            dgx,
+            false,
+            0.0,
+            &mut grads[0],
+        );
+        gemm(
+            hd,
+            rows,
+            g,
+            &tape.h[..rows * hd],
+            true,
+            dgh,
+            false,
+            0.0,
+            &mut grads[2],
+        );
+        for (k, src) in [(1, dgx), (3, dgh)] {
+            let db = &mut grads[k];
+            db.iter_mut().for_each(|v| *v = 0.0);
+            for row in src.chunks_exact(g) {
+                db.iter_mut().zip(row).for_each(|(s, &d)| *s += d);
+            }
+        }
     }
 
     /// Stores the parameters as `{name}.gru.*`.

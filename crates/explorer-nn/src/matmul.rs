@@ -402,34 +402,115 @@ mod avx2 {
         a_panels: &mut Vec<f32>,
     ) {
         let (m, k, n) = (a.rows, a.cols, b.cols);
-        let b_rows: &[f32] = if b.transposed {
-            // Every element is written: grow the buffer without clearing it.
-            if dense.len() < k * n {
-                dense.resize(k * n, 0.0);
-            }
-            // SAFETY: `run` is reached only where the CPU has AVX2 and FMA.
-            unsafe { transpose(b.data, n, k, dense) };
-            &dense[..k * n]
-        } else {
-            b.data
-        };
-        // Vectors of 8 columns per tile row (16 on AVX-512 tiles): wide tiles for one or two
-        // rows, so that enough independent chains are in flight. One or two rows (a
-        // policy's action) are bound by the chains' latency, not the vectors' width, and
-        // fewer than 32 columns would waste lanes: they keep 8 lanes.
-        let v = match m {
-            1 => 8,
-            2 => 4,
-            _ => 2,
-        };
-        let lanes = if wide && m > 2 && n >= 32 { 16 } else { 8 };
-        let width = lanes * v;
+        let b_rows = row_major(b, dense);
+        let shape = TileShape::of(m, n, wide);
         // Wide `B`s are copied into panels of `width` contiguous columns when enough rows
         // reuse them (their rows lie 4 KiB and more apart, where a panel's reads would share
         // cache sets); other `B`s are read in place and only the last partial panel is
         // copied, zero-padded.
         let packed = n > PACK_ABOVE && m >= PACK_ROWS;
-        let full = if packed { 0 } else { n / width };
+        let full = if packed { 0 } else { n / shape.width };
+        copy_panels(b_rows, k, n, shape.width, full, edge);
+        // A transposed `A` with long chains (the grid network's ∂W over 2,010 states) is
+        // copied into row panels (`rows` values per step
+        // of `p`, contiguous), so that a tile reads 24 bytes per step instead of a line.
+        let pack_a = a.transposed && k >= 1024 && m >= 2 * shape.rows_per_block;
+        if pack_a {
+            copy_row_panels(a, shape.rows_per_block, a_panels);
+        }
+        let row_blocks = RowBlocks {
+            a,
+            pack_a,
+            a_panels: &a_panels[..],
+            b_rows,
+            edge: &edge[..],
+            full,
+            shape,
+            n,
+            beta,
+            out,
+        };
+        let blocks = m.div_ceil(shape.rows_per_block);
+        if m * k * n >= PARALLEL_MACS && rayon::current_num_threads() > 1 && out.cs == 1 {
+            (0..blocks)
+                .into_par_iter()
+                .for_each(|blk| row_blocks.run(blk));
+        } else {
+            (0..blocks).for_each(|blk| row_blocks.run(blk));
+        }
+        debug_assert!(out.rows == m && out.cols == n);
+    }
+
+    /// `B`'s `k × n` values row-major: `B` itself, or its transpose written into `dense`
+    /// (grown, never cleared, as every element is written).
+    fn row_major<'a>(b: View<'a>, dense: &'a mut Vec<f32>) -> &'a [f32] {
+        let (k, n) = (b.rows, b.cols);
+        if b.transposed {
+            // Every element is written: grow the buffer without clearing it.
+            if dense.len() < k * n {
+                dense.resize(k * n, 0.0);
+            }
+            // SAFETY: `run`, the only caller, is reached only where the CPU has AVX2 and FMA.
+            unsafe { transpose(b.data, n, k, dense) };
+            &dense[..k * n]
+        } else {
+            b.data
+        }
+    }
+
+    /// The register tile of a product of `m` rows and `n` columns.
+    #[derive(Clone, Copy)]
+    struct TileShape {
+        /// Vectors per tile row.
+        v: usize,
+        /// Lanes per vector: 16 on AVX-512 tiles, else 8.
+        lanes: usize,
+        /// Columns per tile, `lanes · v`: the width of a panel of `B`.
+        width: usize,
+        /// Rows per tile: the row block a tile covers.
+        rows_per_block: usize,
+    }
+
+    impl TileShape {
+        /// The tile of an `m × n` product, of AVX-512 vectors where `wide` allows them.
+        fn of(m: usize, n: usize, wide: bool) -> Self {
+            // Vectors of 8 columns per tile row (16 on AVX-512 tiles): wide tiles for one or
+            // two rows, so that enough independent chains are in flight. One or two rows (a
+            // policy's action) are bound by the chains' latency, not the vectors' width, and
+            // fewer than 32 columns would waste lanes: they keep 8 lanes.
+            let v = match m {
+                1 => 8,
+                2 => 4,
+                _ => 2,
+            };
+            let lanes = if wide && m > 2 && n >= 32 { 16 } else { 8 };
+            let rows_per_block = if m <= 2 {
+                m
+            } else if lanes == 16 {
+                MR512
+            } else {
+                MR
+            };
+            Self {
+                v,
+                lanes,
+                width: lanes * v,
+                rows_per_block,
+            }
+        }
+    }
+
+    /// Copies the panels of `width` columns of the row-major `k × n` matrix `b_rows` from
+    /// panel `full` on (the last one zero-padded) into `edge`, each panel's `k` rows
+    /// contiguous; the first `full` panels are read in place.
+    fn copy_panels(
+        b_rows: &[f32],
+        k: usize,
+        n: usize,
+        width: usize,
+        full: usize,
+        edge: &mut Vec<f32>,
+    ) {
         let panels = n.div_ceil(width);
         if full < panels {
             edge.clear();
@@ -443,46 +524,63 @@ mod avx2 {
                 }
             }
         }
-        let rows_per_block = if m <= 2 {
-            m
-        } else if lanes == 16 {
-            MR512
-        } else {
-            MR
-        };
-        // A transposed `A` with long chains (the grid network's ∂W over 2,010 states) is
-        // copied into row panels (`rows` values per step
-        // of `p`, contiguous), so that a tile reads 24 bytes per step instead of a line.
-        let pack_a = a.transposed && k >= 1024 && m >= 2 * rows_per_block;
-        if pack_a {
-            if a_panels.len() < m * k {
-                a_panels.resize(m * k, 0.0);
-            }
-            for p in 0..k {
-                let src = &a.data[p * m..(p + 1) * m];
-                for (blk, chunk) in src.chunks(rows_per_block).enumerate() {
-                    let at = blk * rows_per_block * k + p * chunk.len();
-                    a_panels[at..at + chunk.len()].copy_from_slice(chunk);
-                }
+    }
+
+    /// Copies the transposed `A` (`m × k`, stored `k × m`) into `a_panels`: one panel per
+    /// block of `rows_per_block` rows, holding the block's values for each step of `p` in
+    /// turn, contiguous.
+    fn copy_row_panels(a: View<'_>, rows_per_block: usize, a_panels: &mut Vec<f32>) {
+        let (m, k) = (a.rows, a.cols);
+        if a_panels.len() < m * k {
+            a_panels.resize(m * k, 0.0);
+        }
+        for p in 0..k {
+            let src = &a.data[p * m..(p + 1) * m];
+            for (blk, chunk) in src.chunks(rows_per_block).enumerate() {
+                let at = blk * rows_per_block * k + p * chunk.len();
+                a_panels[at..at + chunk.len()].copy_from_slice(chunk);
             }
         }
-        let (edge, a_data, a_panels) = (&edge[..], a.data, &a_panels[..]);
-        let block = |blk: usize| {
-            let i0 = blk * rows_per_block;
-            let rows = rows_per_block.min(m - i0);
-            let (a_ptr, a_rs, a_cs) = if pack_a {
-                (a_panels[i0 * k..].as_ptr(), 1, rows)
+    }
+
+    /// The operands of [`run`]'s tiles, prepared: `A` (read in place, or from its row
+    /// panels when `pack_a`), `B` row-major with its copied panels from panel `full` on in
+    /// `edge`, and where the `n` columns of the result go.
+    struct RowBlocks<'a> {
+        a: View<'a>,
+        pack_a: bool,
+        a_panels: &'a [f32],
+        b_rows: &'a [f32],
+        edge: &'a [f32],
+        full: usize,
+        shape: TileShape,
+        n: usize,
+        beta: f32,
+        out: Out,
+    }
+
+    impl RowBlocks<'_> {
+        /// Runs the tiles of row block `blk` over every panel of `B`.
+        #[inline]
+        fn run(&self, blk: usize) {
+            let (a, shape, n) = (self.a, self.shape, self.n);
+            let (m, k) = (a.rows, a.cols);
+            let (width, full) = (shape.width, self.full);
+            let i0 = blk * shape.rows_per_block;
+            let rows = shape.rows_per_block.min(m - i0);
+            let (a_ptr, a_rs, a_cs) = if self.pack_a {
+                (self.a_panels[i0 * k..].as_ptr(), 1, rows)
             } else if a.transposed {
-                (a_data[i0..].as_ptr(), 1, m)
+                (a.data[i0..].as_ptr(), 1, m)
             } else {
-                (a_data[i0 * k..].as_ptr(), k, 1)
+                (a.data[i0 * k..].as_ptr(), k, 1)
             };
             for q in 0..n.div_ceil(width) {
                 let j0 = q * width;
                 let (bp, stride) = if q < full {
-                    (b_rows[j0..].as_ptr(), n)
+                    (self.b_rows[j0..].as_ptr(), n)
                 } else {
-                    (edge[(q - full) * k * width..].as_ptr(), width)
+                    (self.edge[(q - full) * k * width..].as_ptr(), width)
                 };
                 let t = Tile {
                     k,
@@ -491,32 +589,25 @@ mod avx2 {
                     a_cs,
                     b: bp,
                     b_stride: stride,
-                    beta,
-                    out,
+                    beta: self.beta,
+                    out: self.out,
                     i0,
                     j0,
                     cols: width.min(n - j0),
                 };
-                // SAFETY: the CPU has AVX2 and FMA (as above), and AVX-512F where `lanes`
-                // is 16 (`wide`: the AVX-512 kernel); `a` holds rows i0.. of A with these
-                // strides, `b` k rows of `width` columns at `stride`, and `out` the result
-                // rows i0..i0 + rows.
+                // SAFETY: the CPU has AVX2 and FMA (`run` is reached only there), and
+                // AVX-512F where `lanes` is 16 (`wide`: the AVX-512 kernel); `a` holds rows
+                // i0.. of A with these strides, `b` k rows of `width` columns at `stride`,
+                // and `out` the result rows i0..i0 + rows.
                 unsafe {
-                    if lanes == 16 {
+                    if shape.lanes == 16 {
                         t.run512(rows)
                     } else {
-                        t.run(rows, v)
+                        t.run(rows, shape.v)
                     }
                 };
             }
-        };
-        let blocks = m.div_ceil(rows_per_block);
-        if m * k * n >= PARALLEL_MACS && rayon::current_num_threads() > 1 && out.cs == 1 {
-            (0..blocks).into_par_iter().for_each(block);
-        } else {
-            (0..blocks).for_each(block);
         }
-        debug_assert!(out.rows == m && out.cols == n);
     }
 
     /// One tile's operands: rows `i0..` of `A` (element `(r, p)` at `a[r·a_rs + p·a_cs]`),
