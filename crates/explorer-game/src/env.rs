@@ -397,22 +397,24 @@ impl Env {
         // §7: radar, both sides.
         let los = s.station - position;
         let dist = los.length();
-        let contacts = radar_contacts(settings, position, s.ucav.axis, s.station, los, dist);
+        let (visible, detected, ucav_rcs) =
+            radar_contacts(settings, position, s.ucav.axis, s.station, los, dist);
 
         // §8: the PDPS track and the estimate.
-        s.update_track_and_estimate(settings, contacts.0, dist, &mut self.rng);
+        s.update_track_and_estimate(settings, visible, dist, &mut self.rng);
 
         // §10: rewards, from true states after the move.
         let rewards = StepRewards::of(settings, s, u, los, dist, collision);
 
         // §11: episode end and outcome.
-        let (outcome, episode) =
+        let (step_outcome, episode) =
             s.end_of_episode(settings, &mut self.tracker, &rewards, collision, dist);
 
         // §12: per-step information, written field by field (no temporary copy).
+        let contacts = (visible, detected, ucav_rcs);
         self.info
             .record_step(s, contacts, dist, &rewards, collision, episode);
-        Ok(outcome)
+        Ok(step_outcome)
     }
 
     fn write_observation_into_self(&mut self) {
