@@ -180,37 +180,7 @@ impl Workspace {
         let p = |i: usize| params[i].as_slice();
 
         // Forward. The initial state (h₀, c₀): learned from the start's cells, or zero.
-        let cells = dims.place + dims.hd;
-        for v in [&mut *h0, &mut *c0] {
-            v.clear();
-            v.resize(b * h, 0.0);
-        }
-        if dims.learned_init {
-            product(
-                b,
-                cells,
-                h,
-                &batch.init,
-                false,
-                p(idx::W_H0),
-                false,
-                false,
-                h0,
-            );
-            add_bias(h0, p(idx::B_H0));
-            product(
-                b,
-                cells,
-                h,
-                &batch.init,
-                false,
-                p(idx::W_C0),
-                false,
-                false,
-                c0,
-            );
-            add_bias(c0, p(idx::B_C0));
-        }
+        initial_state(dims, params, batch, h0, c0);
         // The LSTM over the block (explorer_nn::lstm); its outputs h_t are the rows of M.
         let lstm = LstmWeights {
             w_ih: p(idx::W_IH),
@@ -219,50 +189,10 @@ impl Workspace {
         };
         let out = lstm::forward(lstm, &batch.inputs, h0, c0, (len, b), tape);
         // The bottleneck g_t and the two heads.
-        bottleneck.resize(rows * gw, 0.0);
-        product(
-            rows,
-            h,
-            gw,
-            out,
-            false,
-            p(idx::W_G),
-            false,
-            false,
-            bottleneck,
-        );
-        add_bias(bottleneck, p(idx::B_G));
-        if let Some(mask) = mask {
-            bottleneck.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
-        }
-        log_pc.resize(rows * np, 0.0);
-        product(
-            rows,
-            gw,
-            np,
-            bottleneck,
-            false,
-            p(idx::W_PC),
-            false,
-            false,
-            log_pc,
-        );
-        add_bias(log_pc, p(idx::B_PC));
-        log_softmax_rows(log_pc, np);
-        log_hd.resize(rows * nh, 0.0);
-        product(
-            rows,
-            gw,
-            nh,
-            bottleneck,
-            false,
-            p(idx::W_HD),
-            false,
-            false,
-            log_hd,
-        );
-        add_bias(log_hd, p(idx::B_HD));
-        log_softmax_rows(log_hd, nh);
+        affine(rows, h, out, p(idx::W_G), p(idx::B_G), bottleneck);
+        apply_dropout(bottleneck, mask);
+        head_log_probs(rows, gw, bottleneck, p(idx::W_PC), p(idx::B_PC), log_pc);
+        head_log_probs(rows, gw, bottleneck, p(idx::W_HD), p(idx::B_HD), log_hd);
 
         // Eq. 7, and the gradients of the heads' logits.
         let scale = rows as f64;
@@ -270,54 +200,16 @@ impl Workspace {
             + head_loss_and_logit_grad(log_hd, &batch.hd, nh, scale, d_hd);
         let (d_pc, d_hd) = (&*d_pc, &*d_hd);
 
-        grads.resize_with(params.len(), Vec::new);
-        for (g, v) in grads.iter_mut().zip(params) {
-            g.resize(v.len(), 0.0);
-        }
+        shape_like(grads, params);
         // Heads: dW = gᵀ·dZ, db = Σ dZ; dg = dZ·Wᵀ over both heads.
-        product(
-            gw,
-            rows,
-            np,
-            bottleneck,
-            true,
-            d_pc,
-            false,
-            false,
-            &mut grads[idx::W_PC],
-        );
-        column_sums(d_pc, np, &mut grads[idx::B_PC]);
-        product(
-            gw,
-            rows,
-            nh,
-            bottleneck,
-            true,
-            d_hd,
-            false,
-            false,
-            &mut grads[idx::W_HD],
-        );
-        column_sums(d_hd, nh, &mut grads[idx::B_HD]);
+        affine_grads(rows, gw, bottleneck, d_pc, grads, idx::W_PC);
+        affine_grads(rows, gw, bottleneck, d_hd, grads, idx::W_HD);
         d_g.resize(rows * gw, 0.0);
         product(rows, np, gw, d_pc, false, p(idx::W_PC), true, false, d_g);
         product(rows, nh, gw, d_hd, false, p(idx::W_HD), true, true, d_g);
-        if let Some(mask) = mask {
-            d_g.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
-        }
+        apply_dropout(d_g, mask);
         // Bottleneck: dW_G = Mᵀ·dg, db_G = Σ dg, dM = dg·W_Gᵀ.
-        product(
-            h,
-            rows,
-            gw,
-            out,
-            true,
-            d_g,
-            false,
-            false,
-            &mut grads[idx::W_G],
-        );
-        column_sums(d_g, gw, &mut grads[idx::B_G]);
+        affine_grads(rows, h, out, d_g, grads, idx::W_G);
         d_out.resize(rows * h, 0.0);
         product(rows, gw, h, d_g, false, p(idx::W_G), true, false, d_out);
 
@@ -329,33 +221,87 @@ impl Workspace {
         let (dh_next, dc_next) = (&lg.h0, &lg.c0);
         // The learned initial state: dh₀ and dc₀ are what reached the first step.
         if dims.learned_init {
-            product(
-                cells,
-                b,
-                h,
-                &batch.init,
-                true,
-                dh_next,
-                false,
-                false,
-                &mut grads[idx::W_H0],
-            );
-            column_sums(dh_next, h, &mut grads[idx::B_H0]);
-            product(
-                cells,
-                b,
-                h,
-                &batch.init,
-                true,
-                dc_next,
-                false,
-                false,
-                &mut grads[idx::W_C0],
-            );
-            column_sums(dc_next, h, &mut grads[idx::B_C0]);
+            let cells = dims.place + dims.hd;
+            affine_grads(b, cells, &batch.init, dh_next, grads, idx::W_H0);
+            affine_grads(b, cells, &batch.init, dc_next, grads, idx::W_C0);
         }
         ce / scale
     }
+}
+
+/// Multiplies `v` element by element by the bottleneck's dropout `mask` (entries 0 or
+/// `1/(1 − p)`), if there is one.
+fn apply_dropout(v: &mut [f32], mask: Option<&[f32]>) {
+    if let Some(mask) = mask {
+        v.iter_mut().zip(mask).for_each(|(v, m)| *v *= m);
+    }
+}
+
+/// Gives `grads` one vector per parameter, each as long as its parameter (the values left
+/// as they are: every one is overwritten).
+fn shape_like(grads: &mut Vec<Vec<f32>>, params: &[Vec<f32>]) {
+    grads.resize_with(params.len(), Vec::new);
+    for (g, v) in grads.iter_mut().zip(params) {
+        g.resize(v.len(), 0.0);
+    }
+}
+
+/// The initial state `(h₀, c₀)` of the block's trajectories, `[B, H]` each: with a learned
+/// initial state, `h₀ = init·W_H0 + b_H0` and `c₀ = init·W_C0 + b_C0` from the start's cells
+/// `init`; otherwise zero.
+fn initial_state(
+    dims: Dims,
+    params: &[Vec<f32>],
+    batch: &TrainBatch,
+    h0: &mut Vec<f32>,
+    c0: &mut Vec<f32>,
+) {
+    let (b, h) = (batch.batch, dims.hidden);
+    let cells = dims.place + dims.hd;
+    for v in [&mut *h0, &mut *c0] {
+        v.clear();
+        v.resize(b * h, 0.0);
+    }
+    if dims.learned_init {
+        let init = &batch.init;
+        affine(b, cells, init, &params[idx::W_H0], &params[idx::B_H0], h0);
+        affine(b, cells, init, &params[idx::W_C0], &params[idx::B_C0], c0);
+    }
+}
+
+/// `y [rows, n] = x [rows, k]·W [k, n] + bias`, `n` being the bias's length; `y` is resized
+/// to `rows × n` and overwritten.
+fn affine(rows: usize, k: usize, x: &[f32], w: &[f32], bias: &[f32], y: &mut Vec<f32>) {
+    let n = bias.len();
+    y.resize(rows * n, 0.0);
+    product(rows, k, n, x, false, w, false, false, y);
+    add_bias(y, bias);
+}
+
+/// One head's log-probabilities (Eqs. 5–6): `log_softmax(g·W + b)` of each of the `rows`
+/// rows of the bottleneck `g [rows, G]`, into `log_p`.
+fn head_log_probs(
+    rows: usize,
+    gw: usize,
+    g: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    log_p: &mut Vec<f32>,
+) {
+    affine(rows, gw, g, w, bias, log_p);
+    log_softmax_rows(log_p, bias.len());
+}
+
+/// The gradients of the affine layer whose weight is parameter `w` (`[k, n]`) and whose
+/// bias is parameter `w + 1` (`[1, n]`, as in [`Dims::layout`]), from its input
+/// `x [rows, k]` and `dy = ∂L/∂y [rows, n]`: `dW = xᵀ·dy` and `db = Σ dy`, written into
+/// `grads[w]` and `grads[w + 1]`.
+fn affine_grads(rows: usize, k: usize, x: &[f32], dy: &[f32], grads: &mut [Vec<f32>], w: usize) {
+    let (dw, db) = grads[w..].split_at_mut(1);
+    let (dw, db) = (&mut dw[0], &mut db[0]);
+    let n = db.len();
+    product(k, rows, n, x, true, dy, false, false, dw);
+    column_sums(dy, n, db);
 }
 
 #[cfg(test)]

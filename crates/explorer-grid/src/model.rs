@@ -6,7 +6,7 @@
 use explorer_nn::tensors::TensorMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use safetensors::tensor::Dtype;
+use safetensors::tensor::{Dtype, Metadata};
 use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -161,94 +161,24 @@ impl GridModel {
     /// Reads a model written by [`GridModel::save`].
     pub fn load(path: &Path) -> Result<Self, GridError> {
         let buf = std::fs::read(path).map_err(|e| GridError::io(path, e))?;
-        let bad = |m: String| GridError::Model(format!("{}: {m}", path.display()));
-        let st = safetensors::SafeTensors::deserialize(&buf)
-            .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
-        let (_, meta) = safetensors::SafeTensors::read_metadata(&buf)
-            .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
-        // A file with a checksum in its header is checked against it (files written before
-        // checksums are not), naming it when it is damaged.
-        let checksummed = meta
-            .metadata()
-            .as_ref()
-            .is_some_and(|m| m.contains_key(explorer_learn::checkpoint::CHECKSUM_KEY));
-        if checksummed {
-            TensorMap::load(path).map_err(|e| GridError::Model(e.to_string()))?;
-        }
-        let json = meta
-            .metadata()
-            .as_ref()
-            .and_then(|m| m.get(METADATA_KEY))
-            .ok_or_else(|| bad("not a grid-cell model (no explorer_grid header)".into()))?;
-        let value: serde_json::Value =
-            serde_json::from_str(json).map_err(|e| bad(format!("malformed header: {e}")))?;
-        let header: Header = serde_json::from_value(value.clone())
-            .map_err(|e| bad(format!("malformed header: {e}")))?;
-        if header.format_version != FORMAT_VERSION {
-            return Err(bad(format!(
-                "format version {} (this build reads {FORMAT_VERSION})",
-                header.format_version
-            )));
-        }
-        header.config.validate()?;
-        let read = |name: &str, len: usize| -> Result<Vec<f32>, GridError> {
-            let view = st
-                .tensor(name)
-                .map_err(|_| bad(format!("tensor `{name}` missing")))?;
-            if view.dtype() != Dtype::F32 || view.data().len() != 4 * len {
-                return Err(bad(format!("tensor `{name}` has the wrong type or size")));
-            }
-            Ok(view
-                .data()
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-                .collect())
-        };
+        let file = ModelFile::open(path, &buf)?;
+        let (header, value) = file.header()?;
         let config = header.config;
         let dims = Dims::of(&config);
         let layout = dims.layout();
         let values = layout
             .iter()
-            .map(|(n, [r, c])| read(n, r * c))
+            .map(|(n, [r, c])| file.read(n, r * c))
             .collect::<Result<Vec<_>, _>>()?;
-        let centres = read("cells.place", 3 * config.place_cells)?;
-        let place = PlaceCells {
-            centres: centres
-                .chunks_exact(3)
-                .map(|c| [c[0] as f64, c[1] as f64, c[2] as f64])
-                .collect(),
-            scale: config.place_scale,
-        };
-        let hd = HeadDirectionCells {
-            centres: read("cells.hd", config.hd_cells)?
-                .into_iter()
-                .map(f64::from)
-                .collect(),
-            concentration: config.hd_concentration,
-        };
+        let (place, hd) = file.cells(&config)?;
         let adam = match value["adam_t"].as_u64() {
-            Some(t) => {
-                let mut m = Vec::new();
-                let mut v = Vec::new();
-                for (n, [r, c]) in &layout {
-                    m.push(read(&format!("adam.m.{n}"), r * c)?);
-                    v.push(read(&format!("adam.v.{n}"), r * c)?);
-                }
-                Some((t, m, v))
-            }
+            Some(t) => Some(file.adam_moments(t, &layout)?),
             None => None,
         };
         let rmsprop = match value["rmsprop_t"].as_u64() {
             Some(t) => {
-                let (mut v, mut b) = (Vec::new(), Vec::new());
                 let momentum = value["rmsprop_momentum"].as_bool().unwrap_or(false);
-                for (n, [r, c]) in &layout {
-                    v.push(read(&format!("rmsprop.v.{n}"), r * c)?);
-                    if momentum {
-                        b.push(read(&format!("rmsprop.b.{n}"), r * c)?);
-                    }
-                }
-                Some((t, v, b))
+                Some(file.rmsprop_state(t, momentum, &layout)?)
             }
             None => None,
         };
@@ -263,6 +193,144 @@ impl GridModel {
             rmsprop,
         })
     }
+}
+
+/// A model file being read: its path (for the messages), its tensors and its header's
+/// metadata.
+struct ModelFile<'a> {
+    path: &'a Path,
+    tensors: safetensors::SafeTensors<'a>,
+    meta: Metadata,
+}
+
+impl<'a> ModelFile<'a> {
+    /// The tensors and metadata of the file at `path`, whose bytes are `buf`; a file with a
+    /// checksum in its header is checked against it.
+    fn open(path: &'a Path, buf: &'a [u8]) -> Result<Self, GridError> {
+        let bad = |m: String| bad_file(path, m);
+        let tensors = safetensors::SafeTensors::deserialize(buf)
+            .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+        let (_, meta) = safetensors::SafeTensors::read_metadata(buf)
+            .map_err(|e| bad(format!("not a safetensors file ({e})")))?;
+        // A file with a checksum in its header is checked against it (files written before
+        // checksums are not), naming it when it is damaged.
+        let checksummed = meta
+            .metadata()
+            .as_ref()
+            .is_some_and(|m| m.contains_key(explorer_learn::checkpoint::CHECKSUM_KEY));
+        if checksummed {
+            TensorMap::load(path).map_err(|e| GridError::Model(e.to_string()))?;
+        }
+        Ok(Self {
+            path,
+            tensors,
+            meta,
+        })
+    }
+
+    /// The error naming this file with `message`.
+    fn bad(&self, message: String) -> GridError {
+        bad_file(self.path, message)
+    }
+
+    /// The JSON header under [`METADATA_KEY`], parsed and as a JSON value (for the
+    /// optimisers' fields), checked for the format version and a valid configuration.
+    fn header(&self) -> Result<(Header, serde_json::Value), GridError> {
+        let json = self
+            .meta
+            .metadata()
+            .as_ref()
+            .and_then(|m| m.get(METADATA_KEY))
+            .ok_or_else(|| self.bad("not a grid-cell model (no explorer_grid header)".into()))?;
+        let value: serde_json::Value =
+            serde_json::from_str(json).map_err(|e| self.bad(format!("malformed header: {e}")))?;
+        let header: Header = serde_json::from_value(value.clone())
+            .map_err(|e| self.bad(format!("malformed header: {e}")))?;
+        if header.format_version != FORMAT_VERSION {
+            return Err(self.bad(format!(
+                "format version {} (this build reads {FORMAT_VERSION})",
+                header.format_version
+            )));
+        }
+        header.config.validate()?;
+        Ok((header, value))
+    }
+
+    /// The `f32` tensor `name` of `len` values.
+    fn read(&self, name: &str, len: usize) -> Result<Vec<f32>, GridError> {
+        let view = self
+            .tensors
+            .tensor(name)
+            .map_err(|_| self.bad(format!("tensor `{name}` missing")))?;
+        if view.dtype() != Dtype::F32 || view.data().len() != 4 * len {
+            return Err(self.bad(format!("tensor `{name}` has the wrong type or size")));
+        }
+        Ok(view
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect())
+    }
+
+    /// The place cells' centres (Eq. 5) and the head-direction cells' (Eq. 6), with the
+    /// scale and concentration of `config`.
+    fn cells(&self, config: &GridConfig) -> Result<(PlaceCells, HeadDirectionCells), GridError> {
+        let centres = self.read("cells.place", 3 * config.place_cells)?;
+        let place = PlaceCells {
+            centres: centres
+                .chunks_exact(3)
+                .map(|c| [c[0] as f64, c[1] as f64, c[2] as f64])
+                .collect(),
+            scale: config.place_scale,
+        };
+        let hd = HeadDirectionCells {
+            centres: self
+                .read("cells.hd", config.hd_cells)?
+                .into_iter()
+                .map(f64::from)
+                .collect(),
+            concentration: config.hd_concentration,
+        };
+        Ok((place, hd))
+    }
+
+    /// Adam's moments after `t` steps, `m` and `v` of every parameter of `layout`.
+    fn adam_moments(
+        &self,
+        t: u64,
+        layout: &[(&str, [usize; 2])],
+    ) -> Result<AdamMoments, GridError> {
+        let mut m = Vec::new();
+        let mut v = Vec::new();
+        for (n, [r, c]) in layout {
+            m.push(self.read(&format!("adam.m.{n}"), r * c)?);
+            v.push(self.read(&format!("adam.v.{n}"), r * c)?);
+        }
+        Ok((t, m, v))
+    }
+
+    /// RMSProp's state after `t` steps: the running means of squared gradients of every
+    /// parameter of `layout` and, with `momentum`, the momentum buffers (none without).
+    fn rmsprop_state(
+        &self,
+        t: u64,
+        momentum: bool,
+        layout: &[(&str, [usize; 2])],
+    ) -> Result<AdamMoments, GridError> {
+        let (mut v, mut b) = (Vec::new(), Vec::new());
+        for (n, [r, c]) in layout {
+            v.push(self.read(&format!("rmsprop.v.{n}"), r * c)?);
+            if momentum {
+                b.push(self.read(&format!("rmsprop.b.{n}"), r * c)?);
+            }
+        }
+        Ok((t, v, b))
+    }
+}
+
+/// The error of a bad model file: `message`, after the file's path.
+fn bad_file(path: &Path, message: String) -> GridError {
+    GridError::Model(format!("{}: {message}", path.display()))
 }
 
 #[cfg(test)]

@@ -227,17 +227,75 @@ fn rate_map_picture(
     save(&c, path)
 }
 
+/// A rectangle of a picture, pixels: its top-left corner `(x, y)` and its size.
+#[derive(Clone, Copy)]
+struct Area {
+    x: f32,
+    y: f32,
+    w: f32,
+    h: f32,
+}
+
 fn histogram_picture(model: &GridModel, scores: &UnitScores, path: &Path) -> Result<(), GridError> {
     let (w, h) = (640u32, 400u32);
     let mut c = canvas(w, h);
-    let (x0, y0, pw, ph) = (60.0f32, 60.0f32, 550.0f32, 270.0f32);
+    let plot = Area {
+        x: 60.0,
+        y: 60.0,
+        w: 550.0,
+        h: 270.0,
+    };
     let (lo, hi, bins) = (-1.0f64, 1.6f64, 26usize);
+    let counts = score_counts(&scores.best, lo, hi, bins);
+    let top = *counts.iter().max().unwrap_or(&1).max(&1) as f32;
+    draw_score_bars(&mut c, plot, &counts, top, (lo, hi));
+    draw_score_axes(&mut c, plot, top, (lo, hi));
+    c.text(
+        w as f32 / 2.0,
+        26.0,
+        &format!(
+            "Grid scores of the {} bottleneck units ({} inputs)",
+            scores.best.len(),
+            model.config.inputs
+        ),
+        Face::Bold,
+        15.0,
+        INK,
+        Align::Center,
+    );
+    c.text(
+        w as f32 / 2.0,
+        46.0,
+        &format!(
+            "{:.1} % of units above 0.3 (dashed line); units per bin",
+            100.0 * scores.share_above(0.3)
+        ),
+        Face::Sans,
+        12.0,
+        DIM,
+        Align::Center,
+    );
+    save(&c, path)
+}
+
+/// The number of grid scores in each of `bins` equal bins over `[lo, hi)`; scores outside
+/// it count in the first or the last bin.
+fn score_counts(scores: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<usize> {
     let mut counts = vec![0usize; bins];
-    for &s in &scores.best {
+    for &s in scores {
         let b = (((s - lo) / (hi - lo)) * bins as f64).floor();
         counts[(b.max(0.0) as usize).min(bins - 1)] += 1;
     }
-    let top = *counts.iter().max().unwrap_or(&1).max(&1) as f32;
+    counts
+}
+
+/// The histogram's bars in `plot`, one per bin of `range`, `top` units filling its height;
+/// the bins whose centre lies above the 0.3 threshold are drawn in the decoded path's
+/// colour.
+fn draw_score_bars(c: &mut Canvas, plot: Area, counts: &[usize], top: f32, range: (f64, f64)) {
+    let (x0, y0, pw, ph) = (plot.x, plot.y, plot.w, plot.h);
+    let (lo, hi) = range;
+    let bins = counts.len();
     let bw = pw / bins as f32;
     for (i, &n) in counts.iter().enumerate() {
         let bar = ph * n as f32 / top;
@@ -251,6 +309,13 @@ fn histogram_picture(model: &GridModel, scores: &UnitScores, path: &Path) -> Res
             colour,
         );
     }
+}
+
+/// The histogram's frame and axes in `plot`: the dashed 0.3 threshold, the score ticks of
+/// `range` with the axis caption, and the count axis from 0 to `top`.
+fn draw_score_axes(c: &mut Canvas, plot: Area, top: f32, range: (f64, f64)) {
+    let (x0, y0, pw, ph) = (plot.x, plot.y, plot.w, plot.h);
+    let (lo, hi) = range;
     c.stroke_rect(x0, y0, pw, ph, Line::solid(INK, 1.0));
     let xs = |v: f64| x0 + ((v - lo) / (hi - lo)) as f32 * pw;
     c.line(
@@ -288,32 +353,6 @@ fn histogram_picture(model: &GridModel, scores: &UnitScores, path: &Path) -> Res
         INK,
         Align::Center,
     );
-    c.text(
-        w as f32 / 2.0,
-        26.0,
-        &format!(
-            "Grid scores of the {} bottleneck units ({} inputs)",
-            scores.best.len(),
-            model.config.inputs
-        ),
-        Face::Bold,
-        15.0,
-        INK,
-        Align::Center,
-    );
-    c.text(
-        w as f32 / 2.0,
-        46.0,
-        &format!(
-            "{:.1} % of units above 0.3 (dashed line); units per bin",
-            100.0 * scores.share_above(0.3)
-        ),
-        Face::Sans,
-        12.0,
-        DIM,
-        Align::Center,
-    );
-    save(&c, path)
 }
 
 fn trajectory_picture(model: &GridModel, seed: u64, path: &Path) -> Result<f64, GridError> {
@@ -324,7 +363,59 @@ fn trajectory_picture(model: &GridModel, seed: u64, path: &Path) -> Result<f64, 
     let reckoned = dead_reckoning(&block, model.config.tau(), 0.3);
     let (w, h) = (980u32, 520u32);
     let mut c = canvas(w, h);
-    let (mx, my, ms) = (40.0f32, 70.0f32, 400.0f32);
+    let (mx, ms) = (40.0f32, 400.0f32);
+    draw_top_down_view(&mut c, (mx, 70.0), ms, &block.map, &decoded);
+    // Error over time.
+    let plot = Area {
+        x: 520.0,
+        y: 70.0,
+        w: 420.0,
+        h: 400.0,
+    };
+    let errors: Vec<f64> = (0..block.len())
+        .map(|t| distance_km(decoded[t], block.map[t]))
+        .collect();
+    let dr: Vec<f64> = (0..block.len())
+        .map(|t| distance_km(reckoned[t], block.map[t]))
+        .collect();
+    draw_errors_over_time(&mut c, plot, &errors, &dr);
+    let mean = errors[1..].iter().sum::<f64>() / (errors.len() - 1) as f64;
+    c.text(
+        w as f32 / 2.0,
+        26.0,
+        &format!(
+            "Decoded vs true path, one held-out trajectory ({} inputs, level {})",
+            model.config.inputs,
+            model.config.level.index()
+        ),
+        Face::Bold,
+        15.0,
+        INK,
+        Align::Center,
+    );
+    draw_path_legend(&mut c, plot.x, h as f32);
+    c.text(
+        mx,
+        h as f32 - 16.0,
+        &format!("mean decoding error {mean:.2} km"),
+        Face::Sans,
+        12.0,
+        INK,
+        Align::Left,
+    );
+    save(&c, path)?;
+    Ok(mean)
+}
+
+/// The top-down view of the box, north up, in the square of side `ms` at `(mx, my)`: the
+/// true path, the decoded one over it, and the start.
+fn draw_top_down_view(
+    c: &mut Canvas,
+    (mx, my): (f32, f32),
+    ms: f32,
+    truth: &[MapPoint],
+    decoded: &[MapPoint],
+) {
     let to_px = |p: MapPoint| {
         (
             mx + ((p.x + BOX_HALF_WIDTH) / (2.0 * BOX_HALF_WIDTH)) as f32 * ms,
@@ -334,9 +425,9 @@ fn trajectory_picture(model: &GridModel, seed: u64, path: &Path) -> Result<f64, 
     c.fill_rect(mx, my, ms, ms, Rgba::rgb(246, 246, 250));
     c.stroke_rect(mx, my, ms, ms, Line::solid(INK, 1.0));
     let path_of = |ps: &[MapPoint]| ps.iter().map(|&p| to_px(p)).collect::<Vec<_>>();
-    c.polyline(&path_of(&block.map), Line::solid(TRUE_PATH, 2.5));
-    c.polyline(&path_of(&decoded), Line::solid(DECODED, 1.5));
-    let (sx, sy) = to_px(block.map[0]);
+    c.polyline(&path_of(truth), Line::solid(TRUE_PATH, 2.5));
+    c.polyline(&path_of(decoded), Line::solid(DECODED, 1.5));
+    let (sx, sy) = to_px(truth[0]);
     c.fill_circle(sx, sy, 5.0, INK);
     c.text(
         mx + ms / 2.0,
@@ -356,19 +447,19 @@ fn trajectory_picture(model: &GridModel, seed: u64, path: &Path) -> Result<f64, 
         DIM,
         Align::Left,
     );
-    // Error over time.
-    let (ex, ey, ew, eh) = (520.0f32, 70.0f32, 420.0f32, 400.0f32);
-    let errors: Vec<f64> = (0..block.len())
-        .map(|t| distance_km(decoded[t], block.map[t]))
-        .collect();
-    let dr: Vec<f64> = (0..block.len())
-        .map(|t| distance_km(reckoned[t], block.map[t]))
-        .collect();
-    let emax = errors.iter().chain(&dr).copied().fold(1.0, f64::max).ceil();
+}
+
+/// The position error over time in `plot`: the decoded path's `errors` and dead
+/// reckoning's `dr`, km per step, on an axis from 0 to the largest error rounded up (at
+/// least 1 km).
+fn draw_errors_over_time(c: &mut Canvas, plot: Area, errors: &[f64], dr: &[f64]) {
+    let (ex, ey, ew, eh) = (plot.x, plot.y, plot.w, plot.h);
+    let steps = errors.len();
+    let emax = errors.iter().chain(dr).copied().fold(1.0, f64::max).ceil();
     c.stroke_rect(ex, ey, ew, eh, Line::solid(INK, 1.0));
     let pt = |t: usize, e: f64| {
         (
-            ex + ew * t as f32 / (block.len() - 1) as f32,
+            ex + ew * t as f32 / (steps - 1) as f32,
             ey + eh - eh * (e / emax) as f32,
         )
     };
@@ -400,7 +491,7 @@ fn trajectory_picture(model: &GridModel, seed: u64, path: &Path) -> Result<f64, 
     c.text(
         ex + ew / 2.0,
         ey + eh + 18.0,
-        &format!("step (0 … {})", block.len() - 1),
+        &format!("step (0 … {})", steps - 1),
         Face::Sans,
         12.0,
         DIM,
@@ -415,31 +506,22 @@ fn trajectory_picture(model: &GridModel, seed: u64, path: &Path) -> Result<f64, 
         DIM,
         Align::Left,
     );
-    let mean = errors[1..].iter().sum::<f64>() / (errors.len() - 1) as f64;
-    c.text(
-        w as f32 / 2.0,
-        26.0,
-        &format!(
-            "Decoded vs true path, one held-out trajectory ({} inputs, level {})",
-            model.config.inputs,
-            model.config.level.index()
-        ),
-        Face::Bold,
-        15.0,
-        INK,
-        Align::Center,
-    );
-    let mut legend = ex;
+}
+
+/// The legend of the paths' colours, from `x` along the bottom of a picture of height
+/// `h`.
+fn draw_path_legend(c: &mut Canvas, x: f32, h: f32) {
+    let mut legend = x;
     for (label, colour) in [
         ("true path", TRUE_PATH),
         ("decoded (top-3 place cells)", DECODED),
         ("dead reckoning", RECKONED),
     ] {
-        c.fill_rect(legend, h as f32 - 22.0, 14.0, 4.0, colour);
+        c.fill_rect(legend, h - 22.0, 14.0, 4.0, colour);
         legend +=
             20.0 + c.text(
                 legend + 20.0,
-                h as f32 - 16.0,
+                h - 16.0,
                 label,
                 Face::Sans,
                 12.0,
@@ -447,17 +529,6 @@ fn trajectory_picture(model: &GridModel, seed: u64, path: &Path) -> Result<f64, 
                 Align::Left,
             ) + 16.0;
     }
-    c.text(
-        mx,
-        h as f32 - 16.0,
-        &format!("mean decoding error {mean:.2} km"),
-        Face::Sans,
-        12.0,
-        INK,
-        Align::Left,
-    );
-    save(&c, path)?;
-    Ok(mean)
 }
 
 /// Writes `rates_slice{0,1,2}.png`, `grid_scores.png` and `trajectory.png` into `dir` and

@@ -214,13 +214,6 @@ pub fn train(
     let wall_offset = model.training.wall_s;
     let first_step = model.training.steps;
     let mut losses = Vec::new();
-    let store = |model: &mut GridModel, optimizer: &Optimizer, wall: f64| {
-        optimizer.store(model);
-        model.training.wall_s = wall;
-        let result = model.save(&opts.out);
-        (model.adam, model.rmsprop) = (None, None);
-        result
-    };
     let mut workspace = Workspace::default();
     let (mut bits, mut mask) = (Vec::new(), Vec::new());
     let mut batch = TrainBatch::default();
@@ -233,32 +226,20 @@ pub fn train(
         }
         let k = model.training.steps;
         fill_batch(model, &generator, k, &mut batch);
-        let rows = batch.batch * batch.len;
         let dropout = model.config.dropout > 0.0;
         if dropout {
-            let mut rng = stream_rng(
-                derive_seed(model.seed ^ TRAIN_SALT, k),
-                streams::GRID_DROPOUT,
+            dropout_mask_of_step(
+                model,
+                dims,
+                k,
+                batch.batch * batch.len,
+                &mut bits,
+                &mut mask,
             );
-            let p = model.config.dropout;
-            dropout_mask_into(rows, dims.bottleneck, p, &mut rng, &mut bits, &mut mask);
         }
         let mask = dropout.then_some(&mask[..]);
         let loss_value = workspace.run(dims, &model.params.values, &batch, mask);
-        let grads = workspace.grads_mut();
-        if !loss_value.is_finite() || grads.iter().flatten().any(|g| !g.is_finite()) {
-            return Err(GridError::Model(format!(
-                "step {k}: the loss or its gradient is not finite (loss {loss_value}); the \
-                 model file holds the last good step; try a smaller --lr"
-            )));
-        }
-        if let Some(limit) = model.config.clip_element {
-            clip_elementwise(grads, limit as f32);
-        }
-        clip_host_grad_norm(grads, model.config.max_grad_norm);
-        optimizer.step(&mut model.params.values, grads);
-        model.training.steps += 1;
-        model.training.last_loss = Some(loss_value);
+        optimiser_step(model, &mut optimizer, workspace.grads_mut(), k, loss_value)?;
         losses.push(loss_value);
 
         let train_error_km = batch_error_km(model, &batch, workspace.place_log_probs());
@@ -276,7 +257,7 @@ pub fn train(
             && step.is_multiple_of(opts.checkpoint_every)
             && step < opts.steps
         {
-            store(model, &optimizer, wall_offset + session_s)?;
+            store(model, &optimizer, opts, wall_offset + session_s)?;
         }
         on_progress(&Progress {
             step,
@@ -287,7 +268,79 @@ pub fn train(
         });
     }
     let session_s = start.elapsed().as_secs_f64();
-    store(model, &optimizer, wall_offset + session_s)?;
+    store(model, &optimizer, opts, wall_offset + session_s)?;
+    Ok(TrainSummary {
+        steps: model.training.steps,
+        session_s,
+        steps_per_s: (model.training.steps - first_step) as f64 / session_s.max(1e-9),
+        loss_first_last: first_and_last_tenth(&losses),
+    })
+}
+
+/// Writes `model` with the optimiser's state and `wall` seconds of training into
+/// `opts.out`; the optimiser's state is not kept in the model afterwards (the optimiser
+/// holds it).
+fn store(
+    model: &mut GridModel,
+    optimizer: &Optimizer,
+    opts: &TrainOptions,
+    wall: f64,
+) -> Result<(), GridError> {
+    optimizer.store(model);
+    model.training.wall_s = wall;
+    let result = model.save(&opts.out);
+    (model.adam, model.rmsprop) = (None, None);
+    result
+}
+
+/// The bottleneck's dropout mask of step `k` (`rows × G`, into `mask`), drawn from the
+/// step's own stream so that a resumed run draws the same masks.
+fn dropout_mask_of_step(
+    model: &GridModel,
+    dims: Dims,
+    k: u64,
+    rows: usize,
+    bits: &mut Vec<u32>,
+    mask: &mut Vec<f32>,
+) {
+    let mut rng = stream_rng(
+        derive_seed(model.seed ^ TRAIN_SALT, k),
+        streams::GRID_DROPOUT,
+    );
+    let p = model.config.dropout;
+    dropout_mask_into(rows, dims.bottleneck, p, &mut rng, bits, mask);
+}
+
+/// One optimiser step on the gradient `grads` of step `k`'s loss `loss_value`: refuses a
+/// non-finite loss or gradient (the model is left at the last good step), clips the
+/// gradient elementwise if configured and by its global norm, updates the weights and
+/// counts the step.
+fn optimiser_step(
+    model: &mut GridModel,
+    optimizer: &mut Optimizer,
+    grads: &mut [Vec<f32>],
+    k: u64,
+    loss_value: f64,
+) -> Result<(), GridError> {
+    if !loss_value.is_finite() || grads.iter().flatten().any(|g| !g.is_finite()) {
+        return Err(GridError::Model(format!(
+            "step {k}: the loss or its gradient is not finite (loss {loss_value}); the \
+             model file holds the last good step; try a smaller --lr"
+        )));
+    }
+    if let Some(limit) = model.config.clip_element {
+        clip_elementwise(grads, limit as f32);
+    }
+    clip_host_grad_norm(grads, model.config.max_grad_norm);
+    optimizer.step(&mut model.params.values, grads);
+    model.training.steps += 1;
+    model.training.last_loss = Some(loss_value);
+    Ok(())
+}
+
+/// The mean loss over the first and over the last tenth (at least one step) of `losses`;
+/// NaN for none.
+fn first_and_last_tenth(losses: &[f64]) -> (f64, f64) {
     let n = losses.len();
     let tenth = (n / 10).max(1).min(n.max(1));
     let mean = |s: &[f64]| {
@@ -297,15 +350,10 @@ pub fn train(
             s.iter().sum::<f64>() / s.len() as f64
         }
     };
-    Ok(TrainSummary {
-        steps: model.training.steps,
-        session_s,
-        steps_per_s: (model.training.steps - first_step) as f64 / session_s.max(1e-9),
-        loss_first_last: (
-            mean(&losses[..tenth.min(n)]),
-            mean(&losses[n - tenth.min(n)..]),
-        ),
-    })
+    (
+        mean(&losses[..tenth.min(n)]),
+        mean(&losses[n - tenth.min(n)..]),
+    )
 }
 
 /// Mean decoding error (km) of a minibatch's predicted place cells.
