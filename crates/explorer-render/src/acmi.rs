@@ -263,46 +263,25 @@ impl AcmiReplay {
     /// Parse ACMI 2.x text (the subset this crate writes plus what TacView's own
     /// exporters commonly use: partial `T` updates, escaped commas, continued lines).
     pub fn parse(text: &str) -> Result<AcmiReplay, RenderError> {
-        let err = |line: usize, message: String| RenderError::Acmi { line, message };
         let mut replay = AcmiReplay::default();
         let mut time = 0.0;
         let mut last_t: BTreeMap<u64, [f64; 3]> = BTreeMap::new();
-        // Join continued lines (a backslash before the newline).
-        let mut logical: Vec<(usize, String)> = Vec::new();
-        let mut pending: Option<(usize, String)> = None;
-        for (i, raw) in text.lines().enumerate() {
-            let raw = raw.trim_start_matches('\u{feff}');
-            let (n, mut acc) = pending.take().unwrap_or((i + 1, String::new()));
-            if let Some(stripped) = raw.strip_suffix('\\')
-                && !stripped.ends_with('\\')
-            {
-                acc.push_str(stripped);
-                acc.push('\n');
-                pending = Some((n, acc));
-                continue;
-            }
-            acc.push_str(raw);
-            logical.push((n, acc));
-        }
-        if let Some(p) = pending {
-            logical.push(p);
-        }
         let mut saw_type = false;
-        for (n, line) in logical {
+        for (n, line) in logical_lines(text) {
             let line = line.trim_end_matches('\r');
             if line.is_empty() || line.starts_with("//") {
                 continue;
             }
             if let Some(v) = line.strip_prefix("FileType=") {
                 if !v.starts_with("text/acmi/tacview") {
-                    return Err(err(n, format!("unknown FileType {v:?}")));
+                    return Err(acmi_error(n, format!("unknown FileType {v:?}")));
                 }
                 saw_type = true;
                 continue;
             }
             if let Some(v) = line.strip_prefix("FileVersion=") {
                 if !v.starts_with('2') {
-                    return Err(err(
+                    return Err(acmi_error(
                         n,
                         format!("unsupported FileVersion {v:?} (2.x expected)"),
                     ));
@@ -310,7 +289,7 @@ impl AcmiReplay {
                 continue;
             }
             if !saw_type {
-                return Err(err(
+                return Err(acmi_error(
                     n,
                     "the file must start with FileType=text/acmi/tacview".into(),
                 ));
@@ -319,73 +298,139 @@ impl AcmiReplay {
                 time = t
                     .trim()
                     .parse()
-                    .map_err(|_| err(n, format!("bad time frame {t:?}")))?;
+                    .map_err(|_| acmi_error(n, format!("bad time frame {t:?}")))?;
                 continue;
             }
             if let Some(id) = line.strip_prefix('-') {
                 let id = u64::from_str_radix(id.trim(), 16)
-                    .map_err(|_| err(n, format!("bad object id {id:?}")))?;
+                    .map_err(|_| acmi_error(n, format!("bad object id {id:?}")))?;
                 replay.objects.entry(id).or_default().removed = Some(time);
                 continue;
             }
-            let fields = split_fields(line);
-            let id = u64::from_str_radix(fields[0].trim(), 16)
-                .map_err(|_| err(n, format!("bad object id {:?}", fields[0])))?;
-            for field in &fields[1..] {
-                let Some((key, value)) = field.split_once('=') else {
-                    return Err(err(n, format!("property without '=': {field:?}")));
-                };
-                if id == 0 {
-                    match key {
-                        "ReferenceLongitude" | "ReferenceLatitude" => {
-                            let v: f64 = value
-                                .parse()
-                                .map_err(|_| err(n, format!("bad {key} {value:?}")))?;
-                            if key == "ReferenceLongitude" {
-                                replay.reference.longitude = v;
-                            } else {
-                                replay.reference.latitude = v;
-                            }
-                        }
-                        "Event" => replay.events.push((time, value.to_owned())),
-                        _ => {}
-                    }
-                    replay.global.insert(key.to_owned(), value.to_owned());
-                    continue;
-                }
-                if key == "T" {
-                    let prev = last_t.get(&id).copied().unwrap_or([0.0; 3]);
-                    let parts: Vec<&str> = value.split('|').collect();
-                    if !matches!(parts.len(), 3 | 5 | 6 | 9) {
-                        return Err(err(
-                            n,
-                            format!("T has {} fields (3, 5, 6 or 9 expected)", parts.len()),
-                        ));
-                    }
-                    let mut t = prev;
-                    for k in 0..3 {
-                        if !parts[k].is_empty() {
-                            t[k] = parts[k]
-                                .parse()
-                                .map_err(|_| err(n, format!("bad coordinate {:?}", parts[k])))?;
-                        }
-                    }
-                    last_t.insert(id, t);
-                    let p = replay.reference.to_map(t[0], t[1], t[2]);
-                    replay.objects.entry(id).or_default().track.push((time, p));
-                } else {
-                    replay
-                        .objects
-                        .entry(id)
-                        .or_default()
-                        .properties
-                        .insert(key.to_owned(), value.to_owned());
-                }
-            }
+            replay.object_line(line, n, time, &mut last_t)?;
         }
         if !saw_type {
-            return Err(err(1, "empty file (no FileType header)".into()));
+            return Err(acmi_error(1, "empty file (no FileType header)".into()));
         }
         Ok(replay)
     }
+
+    /// Applies the object line `line` (number `n`) at `time` s: an id and its properties,
+    /// the global object `0`'s into [`AcmiReplay::global`], a `T` update onto the object's
+    /// track (from its last position `last_t`, which it updates), any other into the
+    /// object's properties.
+    fn object_line(
+        &mut self,
+        line: &str,
+        n: usize,
+        time: f64,
+        last_t: &mut BTreeMap<u64, [f64; 3]>,
+    ) -> Result<(), RenderError> {
+        let fields = split_fields(line);
+        let id = u64::from_str_radix(fields[0].trim(), 16)
+            .map_err(|_| acmi_error(n, format!("bad object id {:?}", fields[0])))?;
+        for field in &fields[1..] {
+            let Some((key, value)) = field.split_once('=') else {
+                return Err(acmi_error(n, format!("property without '=': {field:?}")));
+            };
+            if id == 0 {
+                self.global_property(key, value, n, time)?;
+            } else if key == "T" {
+                let prev = last_t.get(&id).copied().unwrap_or([0.0; 3]);
+                let t = position_update(prev, value, n)?;
+                last_t.insert(id, t);
+                let p = self.reference.to_map(t[0], t[1], t[2]);
+                self.objects.entry(id).or_default().track.push((time, p));
+            } else {
+                self.objects
+                    .entry(id)
+                    .or_default()
+                    .properties
+                    .insert(key.to_owned(), value.to_owned());
+            }
+        }
+        Ok(())
+    }
+
+    /// Sets the global property `key` to `value` (line `n`, at `time` s): the reference
+    /// point's longitude and latitude are also read as numbers, and an `Event` is also
+    /// added to [`AcmiReplay::events`].
+    fn global_property(
+        &mut self,
+        key: &str,
+        value: &str,
+        n: usize,
+        time: f64,
+    ) -> Result<(), RenderError> {
+        match key {
+            "ReferenceLongitude" | "ReferenceLatitude" => {
+                let v: f64 = value
+                    .parse()
+                    .map_err(|_| acmi_error(n, format!("bad {key} {value:?}")))?;
+                if key == "ReferenceLongitude" {
+                    self.reference.longitude = v;
+                } else {
+                    self.reference.latitude = v;
+                }
+            }
+            "Event" => self.events.push((time, value.to_owned())),
+            _ => {}
+        }
+        self.global.insert(key.to_owned(), value.to_owned());
+        Ok(())
+    }
+}
+
+/// The error of line `line` of an ACMI file.
+fn acmi_error(line: usize, message: String) -> RenderError {
+    RenderError::Acmi { line, message }
+}
+
+/// The logical lines of `text` with their first physical line's number: continued lines
+/// (a backslash before the newline) are joined, keeping the newline; a byte-order mark is
+/// dropped.
+fn logical_lines(text: &str) -> Vec<(usize, String)> {
+    // Join continued lines (a backslash before the newline).
+    let mut logical: Vec<(usize, String)> = Vec::new();
+    let mut pending: Option<(usize, String)> = None;
+    for (i, raw) in text.lines().enumerate() {
+        let raw = raw.trim_start_matches('\u{feff}');
+        let (n, mut acc) = pending.take().unwrap_or((i + 1, String::new()));
+        if let Some(stripped) = raw.strip_suffix('\\')
+            && !stripped.ends_with('\\')
+        {
+            acc.push_str(stripped);
+            acc.push('\n');
+            pending = Some((n, acc));
+            continue;
+        }
+        acc.push_str(raw);
+        logical.push((n, acc));
+    }
+    if let Some(p) = pending {
+        logical.push(p);
+    }
+    logical
+}
+
+/// The position `(longitude, latitude, altitude)` after the `T` update `value` of line `n`:
+/// 3, 5, 6 or 9 `|`-separated fields, the first three the position, where an empty one
+/// keeps the coordinate of `prev`.
+fn position_update(prev: [f64; 3], value: &str, n: usize) -> Result<[f64; 3], RenderError> {
+    let parts: Vec<&str> = value.split('|').collect();
+    if !matches!(parts.len(), 3 | 5 | 6 | 9) {
+        return Err(acmi_error(
+            n,
+            format!("T has {} fields (3, 5, 6 or 9 expected)", parts.len()),
+        ));
+    }
+    let mut t = prev;
+    for k in 0..3 {
+        if !parts[k].is_empty() {
+            t[k] = parts[k]
+                .parse()
+                .map_err(|_| acmi_error(n, format!("bad coordinate {:?}", parts[k])))?;
+        }
+    }
+    Ok(t)
 }

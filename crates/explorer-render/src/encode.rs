@@ -156,52 +156,7 @@ impl<W: Write> GifWriter<W> {
                     ..gif::Frame::default()
                 }
             } else {
-                // The bounding box of the changed pixels.
-                let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
-                for y in 0..h {
-                    let row = &indices[y * w..(y + 1) * w];
-                    let prev = &self.previous[y * w..(y + 1) * w];
-                    if row == prev {
-                        continue;
-                    }
-                    let first = row.iter().zip(prev).position(|(a, b)| a != b).unwrap_or(0);
-                    let last = w
-                        - 1
-                        - row
-                            .iter()
-                            .rev()
-                            .zip(prev.iter().rev())
-                            .position(|(a, b)| a != b)
-                            .unwrap_or(0);
-                    x0 = x0.min(first);
-                    x1 = x1.max(last);
-                    y0 = y0.min(y);
-                    y1 = y1.max(y);
-                }
-                if x0 > x1 {
-                    (x0, y0, x1, y1) = (0, 0, 0, 0);
-                }
-                let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
-                let mut buffer = Vec::with_capacity(bw * bh);
-                for y in y0..=y1 {
-                    for x in x0..=x1 {
-                        let i = y * w + x;
-                        buffer.push(if indices[i] == self.previous[i] {
-                            TRANSPARENT
-                        } else {
-                            indices[i]
-                        });
-                    }
-                }
-                gif::Frame {
-                    left: x0 as u16,
-                    top: y0 as u16,
-                    width: bw as u16,
-                    height: bh as u16,
-                    transparent: Some(TRANSPARENT),
-                    buffer: std::borrow::Cow::Owned(buffer),
-                    ..gif::Frame::default()
-                }
+                changed_pixels(&indices, &self.previous, w, h)
             };
             gif_frame.delay = delay_cs;
             gif_frame.dispose = DisposalMethod::Keep;
@@ -222,4 +177,66 @@ impl<W: Write> GifWriter<W> {
             ))),
         }
     }
+}
+
+/// The frame that turns the `w × h` image `previous` (palette indices) into `indices`: the
+/// bounding box of the changed pixels, with the unchanged ones inside it transparent.
+fn changed_pixels(indices: &[u8], previous: &[u8], w: usize, h: usize) -> gif::Frame<'static> {
+    let (x0, y0, x1, y1) = changed_box(indices, previous, w, h);
+    let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
+    let mut buffer = Vec::with_capacity(bw * bh);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let i = y * w + x;
+            buffer.push(if indices[i] == previous[i] {
+                TRANSPARENT
+            } else {
+                indices[i]
+            });
+        }
+    }
+    gif::Frame {
+        left: x0 as u16,
+        top: y0 as u16,
+        width: bw as u16,
+        height: bh as u16,
+        transparent: Some(TRANSPARENT),
+        buffer: std::borrow::Cow::Owned(buffer),
+        ..gif::Frame::default()
+    }
+}
+
+/// The bounding box `(x0, y0, x1, y1)` (inclusive) of the pixels in which the `w × h`
+/// images `indices` and `previous` differ; the top-left pixel alone where none does.
+fn changed_box(
+    indices: &[u8],
+    previous: &[u8],
+    w: usize,
+    h: usize,
+) -> (usize, usize, usize, usize) {
+    let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
+    for y in 0..h {
+        let row = &indices[y * w..(y + 1) * w];
+        let prev = &previous[y * w..(y + 1) * w];
+        if row == prev {
+            continue;
+        }
+        let first = row.iter().zip(prev).position(|(a, b)| a != b).unwrap_or(0);
+        let last = w
+            - 1
+            - row
+                .iter()
+                .rev()
+                .zip(prev.iter().rev())
+                .position(|(a, b)| a != b)
+                .unwrap_or(0);
+        x0 = x0.min(first);
+        x1 = x1.max(last);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    if x0 > x1 {
+        (x0, y0, x1, y1) = (0, 0, 0, 0);
+    }
+    (x0, y0, x1, y1)
 }

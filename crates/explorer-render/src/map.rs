@@ -136,60 +136,12 @@ pub fn draw(env: &Env, scene: &MapScene<'_>) -> Canvas {
     let mut c = Canvas::new(pixmap);
     let s = env.state();
     let info = env.info();
-    let settings = env.settings();
     let ucav = px(s.ucav_map);
     let station = px(s.station_map);
 
-    // The station's radar against the UCAV (its range shrinks with the UCAV's RCS, §7).
-    let station_range = settings.config.params.rho_max * info.ucav_rcs.max(0.0).powf(0.25);
-    c.stroke_circle(
-        station.0,
-        station.1,
-        (station_range * PX_PER_KM) as f32,
-        Line::dashed(style::DEFENDER.alpha(190), 1.3, 4.0, 4.0),
-    );
-
-    // The UCAV's radar range (3 km = 120 px). A ring only: a tinted disc would change
-    // every pixel it sweeps over and double the size of GIFs.
-    let radar_px = (settings.ucav_radar_range * PX_PER_KM) as f32;
-    c.stroke_circle(
-        ucav.0,
-        ucav.1,
-        radar_px,
-        Line::dashed(style::RADAR.alpha(230), 1.8, 8.0, 5.0),
-    );
-
+    draw_radar_ranges(&mut c, env, ucav, station);
     draw_trail(&mut c, scene.trail);
-
-    // The PDPS estimate: a circle of radius Q · dist, the scale of its error (§8).
-    let est = px(s.estimate_map);
-    match s.track {
-        Some(track) => {
-            let r = ((track.q * info.dist) * PX_PER_KM) as f32;
-            c.fill_circle(est.0, est.1, r, style::ESTIMATE.alpha(30));
-            c.stroke_circle(
-                est.0,
-                est.1,
-                r,
-                Line::solid(style::ESTIMATE.alpha(170), 1.2),
-            );
-            cross(&mut c, est, 6.0, Line::solid(style::ESTIMATE, 2.0));
-        }
-        None => {
-            // The prior (no track): a faint open marker.
-            cross(&mut c, est, 5.0, Line::solid(Rgba(255, 255, 255, 110), 1.5));
-            c.text_halo(
-                est.0 + 8.0,
-                est.1 - 6.0,
-                "prior",
-                Face::Sans,
-                10.0,
-                Rgba(255, 255, 255, 150),
-                style::OUTLINE.alpha(120),
-                Align::Left,
-            );
-        }
-    }
+    draw_estimate(&mut c, env);
 
     // Line of sight while the station is tracked (bright on a hit, dashed while coasting).
     if s.track.is_some() {
@@ -211,14 +163,7 @@ pub fn draw(env: &Env, scene: &MapScene<'_>) -> Canvas {
     );
 
     if let Some(outcome) = s.outcome {
-        let (text, colour) = match outcome {
-            Outcome::Win => ("WIN — station rammed", style::WIN),
-            Outcome::Track => ("TIME UP — station tracked", style::ESTIMATE),
-            Outcome::Miss => ("TIME UP — station missed", style::DEFENDER),
-        };
-        c.fill_rect(150.0, 14.0, 300.0, 30.0, style::OUTLINE.alpha(190));
-        c.stroke_rect(150.5, 14.5, 299.0, 29.0, Line::solid(colour, 1.0));
-        c.text(300.0, 35.0, text, Face::Bold, 15.0, colour, Align::Center);
+        draw_banner(&mut c, outcome);
     }
     c.stroke_rect(
         0.5,
@@ -228,6 +173,76 @@ pub fn draw(env: &Env, scene: &MapScene<'_>) -> Canvas {
         Line::solid(Rgba(0, 0, 0, 255), 1.0),
     );
     c
+}
+
+/// The two radars' ranges as dashed rings: the station's around `station` and the UCAV's
+/// around `ucav` (pixels).
+fn draw_radar_ranges(c: &mut Canvas, env: &Env, ucav: (f32, f32), station: (f32, f32)) {
+    let settings = env.settings();
+    // The station's radar against the UCAV (its range shrinks with the UCAV's RCS, §7).
+    let station_range = settings.config.params.rho_max * env.info().ucav_rcs.max(0.0).powf(0.25);
+    c.stroke_circle(
+        station.0,
+        station.1,
+        (station_range * PX_PER_KM) as f32,
+        Line::dashed(style::DEFENDER.alpha(190), 1.3, 4.0, 4.0),
+    );
+
+    // The UCAV's radar range (3 km = 120 px). A ring only: a tinted disc would change
+    // every pixel it sweeps over and double the size of GIFs.
+    let radar_px = (settings.ucav_radar_range * PX_PER_KM) as f32;
+    c.stroke_circle(
+        ucav.0,
+        ucav.1,
+        radar_px,
+        Line::dashed(style::RADAR.alpha(230), 1.8, 8.0, 5.0),
+    );
+}
+
+/// The PDPS estimate: with a track, a cross in a circle of radius `Q · dist`, the scale of
+/// its error (§8); without one, the prior as a faint labelled cross.
+fn draw_estimate(c: &mut Canvas, env: &Env) {
+    let s = env.state();
+    let est = px(s.estimate_map);
+    match s.track {
+        Some(track) => {
+            let r = ((track.q * env.info().dist) * PX_PER_KM) as f32;
+            c.fill_circle(est.0, est.1, r, style::ESTIMATE.alpha(30));
+            c.stroke_circle(
+                est.0,
+                est.1,
+                r,
+                Line::solid(style::ESTIMATE.alpha(170), 1.2),
+            );
+            cross(c, est, 6.0, Line::solid(style::ESTIMATE, 2.0));
+        }
+        None => {
+            // The prior (no track): a faint open marker.
+            cross(c, est, 5.0, Line::solid(Rgba(255, 255, 255, 110), 1.5));
+            c.text_halo(
+                est.0 + 8.0,
+                est.1 - 6.0,
+                "prior",
+                Face::Sans,
+                10.0,
+                Rgba(255, 255, 255, 150),
+                style::OUTLINE.alpha(120),
+                Align::Left,
+            );
+        }
+    }
+}
+
+/// The end-of-episode banner at the top of the map, naming the `outcome`.
+fn draw_banner(c: &mut Canvas, outcome: Outcome) {
+    let (text, colour) = match outcome {
+        Outcome::Win => ("WIN — station rammed", style::WIN),
+        Outcome::Track => ("TIME UP — station tracked", style::ESTIMATE),
+        Outcome::Miss => ("TIME UP — station missed", style::DEFENDER),
+    };
+    c.fill_rect(150.0, 14.0, 300.0, 30.0, style::OUTLINE.alpha(190));
+    c.stroke_rect(150.5, 14.5, 299.0, 29.0, Line::solid(colour, 1.0));
+    c.text(300.0, 35.0, text, Face::Bold, 15.0, colour, Align::Center);
 }
 
 fn cross(c: &mut Canvas, at: (f32, f32), r: f32, line: Line) {
