@@ -242,11 +242,11 @@ impl HostGru {
         dx
     }
 
-    /// The gate equations' derivatives at step `t`, one per line beside each other as
-    /// `forward`'s gates are: from `dh = ∂L/∂h_{t+1}` of the step's `batch` rows, writes the
+    /// The derivatives of the gate equations at step `t`, one per line, in the order of
+    /// `forward`'s gates: from `dh = ∂L/∂h_{t+1}` of the step's `batch` rows, writes the
     /// gradients of the gate pre-activations from x and from h into `dgx` and `dgh` (the
     /// step's rows, `batch × 3H`), and the direct part `dh ⊙ z` of `∂L/∂h_t` into `dh_prev`
-    /// (the part through `h U` is the caller's product).
+    /// (the part through `h U`, `dGH_t Whᵀ`, is the caller's product).
     #[inline]
     fn gate_gradients(
         &self,
