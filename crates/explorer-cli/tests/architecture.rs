@@ -132,3 +132,104 @@ fn architecture_md_matches_the_crates_manifests() {
         }
     }
 }
+
+/// The longest a function outside tests may be (issue 26: "no function over 80 lines").
+const MOST_LINES: usize = 80;
+
+/// `(file:line, name, lines)` of every non-test function of `text` longer than
+/// [`MOST_LINES`], counted from its `fn` line to the closing brace at the same indent. The
+/// file's `#[cfg(test)]` module (at its end, as in every file here) is not read.
+fn long_functions(file: &str, text: &str) -> Vec<(String, String, usize)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let end = lines
+        .iter()
+        .position(|l| l.starts_with("#[cfg(test)]"))
+        .unwrap_or(lines.len());
+    let mut out = Vec::new();
+    for i in 0..end {
+        let line = lines[i];
+        let body = line.trim_start();
+        let indent = line.len() - body.len();
+        let words: Vec<&str> = body.split_whitespace().collect();
+        let Some(at) = words.iter().position(|w| *w == "fn") else {
+            continue;
+        };
+        let qualifiers = [
+            "pub",
+            "pub(crate)",
+            "pub(super)",
+            "const",
+            "unsafe",
+            "async",
+        ];
+        if !words[..at].iter().all(|w| qualifiers.contains(w)) {
+            continue;
+        }
+        let name: String = words
+            .get(at + 1)
+            .map(|w| {
+                w.chars()
+                    .take_while(|c| c.is_alphanumeric() || *c == '_')
+                    .collect()
+            })
+            .unwrap_or_default();
+        let Some(open) = (i..end).find(|&j| {
+            let t = lines[j].trim_end();
+            t.ends_with('{') || t.ends_with(';')
+        }) else {
+            continue;
+        };
+        if lines[open].trim_end().ends_with(';') {
+            continue;
+        }
+        let close = (open + 1..end).find(|&k| {
+            let l = lines[k];
+            l.len() - l.trim_start().len() == indent && l.trim_start().starts_with('}')
+        });
+        let n = close.unwrap_or(end) - i + 1;
+        if n > MOST_LINES {
+            out.push((format!("{file}:{}", i + 1), name, n));
+        }
+    }
+    out
+}
+
+/// Every `.rs` file under `dir`, recursively, but test and bench folders.
+fn sources(dir: &std::path::Path, out: &mut Vec<PathBuf>) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let path = e.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().to_string();
+        if path.is_dir() {
+            if !["tests", "benches", "target"].contains(&name.as_str()) {
+                sources(&path, out);
+            }
+        } else if name.ends_with(".rs") {
+            out.push(path);
+        }
+    }
+}
+
+#[test]
+fn no_function_outside_tests_is_longer_than_80_lines() {
+    let mut files = Vec::new();
+    sources(&root().join("crates"), &mut files);
+    files.sort();
+    let long: Vec<String> = files
+        .iter()
+        .flat_map(|f| {
+            let text = std::fs::read_to_string(f).unwrap();
+            let shown = f.strip_prefix(root()).unwrap_or(f).display().to_string();
+            long_functions(&shown, &text)
+        })
+        .map(|(at, name, n)| format!("{at} {name} ({n} lines)"))
+        .collect();
+    assert!(
+        long.is_empty(),
+        "split these into named steps:\n{}",
+        long.join("\n")
+    );
+    // The checker finds a long function where there is one.
+    let body = "    x += 1;\n".repeat(MOST_LINES);
+    let found = long_functions("t.rs", &format!("fn long() {{\n{body}}}\n"));
+    assert_eq!(found.len(), 1, "{found:?}");
+}
