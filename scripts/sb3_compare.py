@@ -69,7 +69,7 @@ def derive_seed(seed, index):
 
 def test_seeds(args):
     """The game seeds of ``explorer eval --seed TEST_SEED``'s first ``--test`` games
-    (``explorer_learn::eval::eval_game_seed``; ``explorer eval --episodes-csv`` lists them)."""
+    (``explorer_learn::training::eval::eval_game_seed``; ``explorer eval --episodes-csv`` lists them)."""
     salt = 0x5EED_E7A1_0000_0001
     return [derive_seed(args.test_seed ^ salt, j) for j in range(args.test)]
 

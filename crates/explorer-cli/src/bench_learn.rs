@@ -3,8 +3,8 @@
 
 use anyhow::Result;
 use clap::Args;
-use explorer_learn::bench;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
+use explorer_learn::training::bench;
 use serde_json::json;
 
 use crate::train::learn_err;
@@ -122,17 +122,21 @@ fn off_policy(
     let batch = cfg.off_policy().map_or(0, |c| c.batch_size);
     let first = *hidden.first().expect("validated");
     let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
-    let (upd, mm, train) = explorer_learn::trainer::with_threads(args.threads, || -> Result<_> {
-        let upd = bench::bench_updates(cfg, args.obs_dim, args.updates).map_err(learn_err)?;
-        let mm = bench::bench_matmul(batch, args.obs_dim + 2, first, 50);
-        let train = if args.episodes > 0 {
-            Some(bench::bench_training(cfg, args.obs_dim, args.episodes, &dir).map_err(learn_err)?)
-        } else {
-            None
-        };
-        Ok((upd, mm, train))
-    })
-    .map_err(learn_err)??;
+    let (upd, mm, train) =
+        explorer_learn::training::trainer::with_threads(args.threads, || -> Result<_> {
+            let upd = bench::bench_updates(cfg, args.obs_dim, args.updates).map_err(learn_err)?;
+            let mm = bench::bench_matmul(batch, args.obs_dim + 2, first, 50);
+            let train = if args.episodes > 0 {
+                Some(
+                    bench::bench_training(cfg, args.obs_dim, args.episodes, &dir)
+                        .map_err(learn_err)?,
+                )
+            } else {
+                None
+            };
+            Ok((upd, mm, train))
+        })
+        .map_err(learn_err)??;
     let _ = std::fs::remove_dir_all(&dir);
     let share = upd.gflops / mm;
     if args.json {
@@ -179,7 +183,7 @@ fn off_policy(
 fn on_policy(args: &BenchLearnArgs, cfg: &mut AlgoConfig) -> Result<()> {
     let dir = std::env::temp_dir().join(format!("explorer-bench-learn-{}", std::process::id()));
     let rounds = args.episodes.max(1);
-    let r = explorer_learn::trainer::with_threads(args.threads, || {
+    let r = explorer_learn::training::trainer::with_threads(args.threads, || {
         bench::bench_on_policy(cfg, args.obs_dim, rounds, &dir)
     })
     .map_err(learn_err)?

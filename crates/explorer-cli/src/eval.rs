@@ -6,10 +6,10 @@ use anyhow::Result;
 use clap::Args;
 use explorer_game::Rates;
 use explorer_learn::LearnError;
+use explorer_learn::adapters::env::EpisodeSummary;
 use explorer_learn::common::Agent;
-use explorer_learn::env::EpisodeSummary;
-use explorer_learn::eval::EvalSummary;
-use explorer_learn::session;
+use explorer_learn::training::eval::EvalSummary;
+use explorer_learn::training::session;
 use explorer_protocol::env::TrainEnv;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -68,10 +68,10 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let cfg = RunConfig::load(&args.run)?;
     let grid_model = crate::grid::run_grid_model(&args.run, cfg.grid)?;
     let mut env = TrainEnv::new(&cfg.game, grid_model.as_ref(), &cfg.side)?;
-    let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
+    let obs_dim = explorer_learn::adapters::env::Environment::obs_dim(&env);
     let mut agent = load_policy(&args, &cfg, obs_dim)?;
     let episodes = PolicyEpisodes::of(&args)?;
-    let reports = explorer_learn::trainer::with_threads(args.threads, || {
+    let reports = explorer_learn::training::trainer::with_threads(args.threads, || {
         play_test_games(&args, &cfg, &mut env, agent.as_mut())
     })
     .map_err(learn_err)?
@@ -129,7 +129,8 @@ struct PolicyEpisodes {
 impl PolicyEpisodes {
     /// The trained and evaluated episodes of `--run`'s folder.
     fn of(args: &EvalArgs) -> Result<Self> {
-        let trained = explorer_learn::run_folder::trained_episodes(&args.run).map_err(learn_err)?;
+        let trained =
+            explorer_learn::training::run_folder::trained_episodes(&args.run).map_err(learn_err)?;
         let policy = if args.last_checkpoint {
             eprintln!(
                 "--last-checkpoint: evaluating the last checkpoint (episode {trained}), \
@@ -152,9 +153,9 @@ fn play_test_games(
     agent: Option<&mut Box<dyn Agent>>,
 ) -> Result<Vec<EpisodeSummary>, LearnError> {
     if args.random {
-        explorer_learn::eval::evaluate_random(env, args.episodes, args.seed)
+        explorer_learn::training::eval::evaluate_random(env, args.episodes, args.seed)
     } else if let Some(agent) = agent {
-        explorer_learn::eval::evaluate_agent_with(
+        explorer_learn::training::eval::evaluate_agent_with(
             env,
             agent.as_mut(),
             args.explore,
@@ -175,7 +176,7 @@ fn write_episodes_csv(path: &Path, seed: u64, reports: &[EpisodeSummary]) -> Res
     for (j, r) in reports.iter().enumerate() {
         csv.push_str(&format!(
             "{j},{},{},{},{},{},{},{},{}\n",
-            explorer_learn::eval::eval_game_seed(seed, j as u64),
+            explorer_learn::training::eval::eval_game_seed(seed, j as u64),
             r.outcome.name(),
             r.steps,
             r.episode_return,
@@ -276,7 +277,7 @@ fn expert_on_test_games(
     let mut expert = explorer_game::Expert::new(&settings);
     (0..episodes)
         .map(|j| {
-            let game_seed = explorer_learn::eval::eval_game_seed(seed, j);
+            let game_seed = explorer_learn::training::eval::eval_game_seed(seed, j);
             env.reset(explorer_game::ResetOptions::seeded(game_seed))
                 .expect("a spawn drawn from the spawn rule is always valid");
             explorer_game::play_episode(&mut env, &mut expert)

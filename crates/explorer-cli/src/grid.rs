@@ -11,8 +11,8 @@ use explorer_game::{GameConfig, Level};
 use explorer_grid::eval::{EvalReport, REPORT_STEPS, evaluate};
 use explorer_grid::train::{TrainOptions, train};
 use explorer_grid::{GridConfig, GridError, GridModel, GridOptimizer, InputMode};
-use explorer_learn::env::Environment;
-use explorer_learn::game::LearnerSide;
+use explorer_learn::adapters::env::Environment;
+use explorer_learn::adapters::game::LearnerSide;
 use explorer_protocol::env::TrainEnv;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -273,7 +273,7 @@ fn run_train(args: TrainArgs) -> Result<()> {
     };
     describe_network(&model.config);
     let mut progress = GridProgress::new(&args, &model)?;
-    let summary = explorer_learn::trainer::with_threads(args.threads, || {
+    let summary = explorer_learn::training::trainer::with_threads(args.threads, || {
         train(&mut model, &opts, |p| progress.on_step(p))
     })
     .map_err(|e| anyhow::anyhow!(e.to_string()))?

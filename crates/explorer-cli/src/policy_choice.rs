@@ -77,10 +77,11 @@ impl PolicyChoice {
                         dir.display()
                     )));
                 }
-                let env = explorer_learn::game::GameEnv::new(&cfg.game)?;
-                let obs_dim = explorer_learn::env::Environment::obs_dim(&env);
-                let agent = explorer_learn::session::load_agent(&cfg.learn, obs_dim, 2, dir)
-                    .map_err(crate::train::learn_err)?;
+                let env = explorer_learn::adapters::game::GameEnv::new(&cfg.game)?;
+                let obs_dim = explorer_learn::adapters::env::Environment::obs_dim(&env);
+                let agent =
+                    explorer_learn::training::session::load_agent(&cfg.learn, obs_dim, 2, dir)
+                        .map_err(crate::train::learn_err)?;
                 if (cfg.game.level, cfg.game.reward) != (game.level, game.reward) {
                     eprintln!(
                         "note: {} was trained on level {} with reward {}; playing that game",
@@ -101,7 +102,7 @@ impl PolicyChoice {
                         hold,
                         action: [0.0; 2],
                         relative: cfg.side.decision.actions
-                            == explorer_learn::decision::ActionFrame::Velocity,
+                            == explorer_learn::adapters::decision::ActionFrame::Velocity,
                     }),
                 })
             }

@@ -9,8 +9,8 @@ use explorer_game::SpawnRule;
 use explorer_grid::GridModel;
 use explorer_learn::LearnError;
 use explorer_learn::preset::{Algo, AlgoConfig};
-use explorer_learn::session::{self, Validation};
-use explorer_learn::trainer::{TrainOptions, TrainSummary};
+use explorer_learn::training::session::{self, Validation};
+use explorer_learn::training::trainer::{TrainOptions, TrainSummary};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use crate::game_args::GameArgs;
 use crate::recipe::RecipeArgs;
 use crate::usage::usage;
-use explorer_learn::run_folder::{CONFIG_FILE, FolderLock};
+use explorer_learn::training::run_folder::{CONFIG_FILE, FolderLock};
 use explorer_protocol::env::TrainEnv;
 use explorer_protocol::recipe::Recipe;
 use explorer_protocol::run_config::RunConfig;
@@ -110,10 +110,10 @@ const RUN_FILES: [&str; 11] = [
     CONFIG_FILE,
     explorer_protocol::curves::CURVES_FILE,
     explorer_protocol::curves::CURVES_SVG_FILE,
-    explorer_learn::tensorboard::TB_DIR,
-    explorer_learn::run_folder::METRICS_FILE,
+    explorer_learn::training::tensorboard::TB_DIR,
+    explorer_learn::training::run_folder::METRICS_FILE,
     session::VALIDATION_FILE,
-    explorer_learn::run_folder::CHECKPOINT_DIR,
+    explorer_learn::training::run_folder::CHECKPOINT_DIR,
     "checkpoint.old",
     "checkpoint.tmp",
     session::POLICY_DIR,
@@ -468,7 +468,7 @@ impl<'a> TrainProgress<'a> {
             out: &args.out,
             checkpoint_every: run.checkpoint_every,
             tensorboard: !args.no_tensorboard,
-            start_time: explorer_learn::tensorboard::run_start_time(&args.out),
+            start_time: explorer_learn::training::tensorboard::run_start_time(&args.out),
             recent: VecDeque::new(),
             last: (0, 0.0),
             last_validation,
@@ -476,14 +476,14 @@ impl<'a> TrainProgress<'a> {
     }
 
     /// Advances the bar by one finished episode and updates its message.
-    fn on_episode(&mut self, row: &explorer_learn::run_folder::EpisodeRow) {
+    fn on_episode(&mut self, row: &explorer_learn::training::run_folder::EpisodeRow) {
         let bar = &self.bar;
         if bar.position() == 0 {
             bar.set_position(row.episode);
             self.last = (row.total_steps - row.report.steps as u64, row.wall_s);
         }
         let recent = &mut self.recent;
-        recent.push_back(row.report.outcome == explorer_learn::env::Outcome::Win);
+        recent.push_back(row.report.outcome == explorer_learn::adapters::env::Outcome::Win);
         if recent.len() > 100 {
             recent.pop_front();
         }
@@ -508,7 +508,8 @@ impl<'a> TrainProgress<'a> {
         if self.tensorboard && at_checkpoint {
             // The curves so far (metrics.csv is complete up to the last checkpoint); a
             // failure here is reported at the end, when the file is written again.
-            let _ = explorer_learn::tensorboard::write_run_events(self.out, self.start_time);
+            let _ =
+                explorer_learn::training::tensorboard::write_run_events(self.out, self.start_time);
             let _ = explorer_protocol::curves::write_curves(self.out);
         }
     }
@@ -538,8 +539,8 @@ fn train_session(
         time_limit_s: args.max_minutes.map(|m| m * 60.0),
         max_steps: run.max_steps,
     };
-    let summary = explorer_learn::trainer::with_threads(args.threads, || {
-        let mut on_episode = |row: &explorer_learn::run_folder::EpisodeRow| {
+    let summary = explorer_learn::training::trainer::with_threads(args.threads, || {
+        let mut on_episode = |row: &explorer_learn::training::run_folder::EpisodeRow| {
             progress.on_episode(row);
         };
         match &run.validation {
@@ -561,7 +562,8 @@ fn finish_run(
     summary: &TrainSummary,
 ) -> Result<()> {
     if !args.no_tensorboard {
-        explorer_learn::tensorboard::write_run_events(&args.out, start_time).map_err(learn_err)?;
+        explorer_learn::training::tensorboard::write_run_events(&args.out, start_time)
+            .map_err(learn_err)?;
     }
     if let Err(e) = explorer_protocol::curves::write_curves(&args.out) {
         eprintln!("note: the run is complete, but its curves.png was not drawn: {e}");

@@ -133,10 +133,10 @@ pub fn report(err: anyhow::Error) -> ExitCode {
 /// The files a run folder, an experiment cell or an experiment keeps: never an output
 /// target of another command.
 const KEPT_FILES: [&str; 9] = [
-    explorer_learn::run_folder::CONFIG_FILE,
-    explorer_learn::run_folder::METRICS_FILE,
-    explorer_learn::run_folder::LOCK_FILE,
-    explorer_learn::session::VALIDATION_FILE,
+    explorer_learn::training::run_folder::CONFIG_FILE,
+    explorer_learn::training::run_folder::METRICS_FILE,
+    explorer_learn::training::run_folder::LOCK_FILE,
+    explorer_learn::training::session::VALIDATION_FILE,
     crate::grid::RUN_GRID_MODEL,
     explorer_protocol::cell::CELL_FILE,
     explorer_protocol::cell::EPISODES_FILE,
@@ -158,9 +158,10 @@ pub fn check_output_file(flag: &str, path: &std::path::Path) -> anyhow::Result<(
         .file_name()
         .map(|n| n.to_string_lossy())
         .is_some_and(|n| n.starts_with("checkpoint") || n == "policy")
-        && parent
-            .parent()
-            .is_some_and(|run| run.join(explorer_learn::run_folder::CONFIG_FILE).exists());
+        && parent.parent().is_some_and(|run| {
+            run.join(explorer_learn::training::run_folder::CONFIG_FILE)
+                .exists()
+        });
     let kept_name = name.as_deref().is_some_and(|n| KEPT_FILES.contains(&n));
     if in_checkpoint || (kept_folder && kept_name) {
         return Err(usage(format!(

@@ -453,7 +453,7 @@ fn plan_then_single_cells_then_a_report_that_names_the_missing_cells() {
     // A cell that another process is writing is refused at once (exit 1), naming the
     // holder, and left as it was.
     let busy = dir.join("cells/facing-l0-random-s2");
-    let held = explorer_learn::run_folder::FolderLock::acquire(&busy).unwrap();
+    let held = explorer_learn::training::run_folder::FolderLock::acquire(&busy).unwrap();
     let o = explorer(&["experiment", "--out", d, "--cell", "facing-l0-random-s2"]);
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert_eq!(o.status.code(), Some(1), "{err}");

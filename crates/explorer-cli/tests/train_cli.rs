@@ -447,7 +447,7 @@ fn a_run_folder_has_one_writer() {
     // While another process holds the folder, train (fresh, --overwrite or --resume) is
     // refused at once with exit 1, naming the holder, and writes nothing.
     let out = run_dir("one-writer");
-    let held = explorer_learn::run_folder::FolderLock::acquire(&out).unwrap();
+    let held = explorer_learn::training::run_folder::FolderLock::acquire(&out).unwrap();
     for extra in [&[][..], &["--overwrite"], &["--resume"]] {
         let o = train("ppo-clip", &out, "3", extra);
         let err = String::from_utf8_lossy(&o.stderr).to_string();

@@ -13,8 +13,8 @@
 //! its own observation anyway.
 
 use explorer_game::{GameConfig, ObsSpec};
-use explorer_learn::env::{EnvError, Environment, StepResult};
-use explorer_learn::game::GameEnv;
+use explorer_learn::adapters::env::{EnvError, Environment, StepResult};
+use explorer_learn::adapters::game::GameEnv;
 
 use crate::cells::heading_of;
 use crate::config::InputMode;

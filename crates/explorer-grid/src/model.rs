@@ -217,7 +217,7 @@ impl<'a> ModelFile<'a> {
         let checksummed = meta
             .metadata()
             .as_ref()
-            .is_some_and(|m| m.contains_key(explorer_learn::checkpoint::CHECKSUM_KEY));
+            .is_some_and(|m| m.contains_key(explorer_learn::training::checkpoint::CHECKSUM_KEY));
         if checksummed {
             TensorMap::load(path).map_err(|e| GridError::Model(e.to_string()))?;
         }

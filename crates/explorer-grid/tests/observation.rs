@@ -5,8 +5,8 @@
 use explorer_game::{GameConfig, ObsSpec};
 use explorer_grid::features::KINEMATICS_DIM;
 use explorer_grid::{GridConfig, GridEnv, GridFeatures, GridModel, InputMode};
-use explorer_learn::env::Environment;
-use explorer_learn::game::GameEnv;
+use explorer_learn::adapters::env::Environment;
+use explorer_learn::adapters::game::GameEnv;
 
 fn model(inputs: InputMode) -> GridModel {
     GridModel::new(

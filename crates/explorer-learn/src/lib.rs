@@ -2,52 +2,34 @@
 //! learners of the paper's framework — DDPG (§4.2.1, Eqs. 16–17), PPO with the KL penalty or
 //! the clipped objective (§4.2.2, Eqs. 18–19), A3C (§4.2.3, Eqs. 20–21) and SAC (§4.2.4,
 //! Eq. 22) — the pieces they share, the training loops with metrics, checkpoints and resume,
-//! and the evaluation of a frozen policy. [`session::train`] and [`session::load_agent`] are
+//! and the evaluation of a frozen policy. [`training::session::train`] and [`training::session::load_agent`] are
 //! the one entry point for every algorithm.
 //!
 //! All five learners run on the networks of [`explorer_nn`] (host MLPs and a GRU with their
 //! backward passes written out, products by our own matrix kernel with one summation order
 //! on every CPU); each learner's losses are checked in a test against central differences
-//! written out in `f64` ([`explorer_nn::gradcheck`]). The learners see the
-//! game only through [`env::Environment`]; the adapter lives in [`game`], the decision
-//! interval in [`decision`].
+//! written out in `f64` ([`explorer_nn::gradcheck`]). The learners see the game only through
+//! [`adapters::env::Environment`]; the adapter lives in [`adapters::game`], the decision
+//! interval in [`adapters::decision`].
 //!
-//! Code map: [`session`] (train / load any algorithm), [`replay`] (memory,
-//! bootstrapping rule), [`noise`] (DDPG exploration), [`common`] (shared settings, the
-//! [`common::Agent`] and [`common::OffPolicyAgent`] traits), [`onpolicy`] (on-policy
-//! settings, GAE, trajectories, reward scaling), [`rollout`] (the on-policy rollout buffer: segments, cuts,
-//! bootstrapping), [`ddpg`], [`ppo`], [`a3c`], [`sac`], [`trainer`] (the one training
-//! loop and its `FamilyRun` trait), [`offpolicy`] (the replay learners' family), [`run_folder`]
-//! (metrics, counters, settings, atomic writes), [`eval`] (frozen-policy evaluation),
-//! [`checkpoint`] (files), [`preset`] (named settings), [`registry`] (every learner's name,
-//! title, source, family, presets and colour, once), [`game`]
-//! (the game as an environment, the learner side), [`decision`] (held actions, reward scale,
-//! action frame).
+//! Code map, one folder per layer: [`algos`] (one file or folder per algorithm, reading beside
+//! its paper section: [`algos::ddpg`], [`algos::ppo`], [`algos::a3c`], [`algos::sac`], and
+//! [`algos::td3`] beyond the paper), [`common`] (what several learners share: the
+//! [`common::Agent`] and [`common::OffPolicyAgent`] traits, settings, the replay memory, the
+//! on-policy rollout buffer, GAE, exploration noise), [`training`] (the one training loop
+//! [`training::trainer`], the entry point [`training::session`], the replay learners' family,
+//! run folders, checkpoints, TensorBoard files, evaluation of a frozen policy, benches),
+//! [`adapters`] (the [`adapters::env::Environment`] trait, the game as an environment with
+//! its learner side, the decision interval), and at the top [`registry`] (every learner once:
+//! its name, title, source, family, settings and colour) and [`preset`] (named settings).
 #![deny(missing_docs)]
 
-pub mod a3c;
-pub mod bench;
-pub mod checkpoint;
+pub mod adapters;
+pub mod algos;
 pub mod common;
-pub mod ddpg;
-pub mod decision;
-pub mod env;
-pub mod eval;
-pub mod game;
-pub mod noise;
-pub mod offpolicy;
-pub mod onpolicy;
-pub mod ppo;
 pub mod preset;
 pub mod registry;
-pub mod replay;
-pub mod rollout;
-pub mod run_folder;
-pub mod sac;
-pub mod session;
-pub mod td3;
-pub mod tensorboard;
-pub mod trainer;
+pub mod training;
 
 use std::path::Path;
 
@@ -64,7 +46,7 @@ pub enum LearnError {
     },
     /// The environment failed.
     #[error(transparent)]
-    Env(#[from] env::EnvError),
+    Env(#[from] adapters::env::EnvError),
     /// A file could not be read or written.
     #[error("{path}: {cause}")]
     Io {
@@ -81,7 +63,7 @@ pub enum LearnError {
     #[error("worker: {0}")]
     Worker(String),
     /// Another process is writing the folder (it holds the folder's
-    /// [`run_folder::FolderLock`]).
+    /// [`training::run_folder::FolderLock`]).
     #[error(
         "{dir} is being written by another process ({holder}); wait for it to finish, or \
          stop it first (its lock is released when it ends, however it ends)"

@@ -51,8 +51,8 @@ pub enum Preset {
     /// ([`A3cConfig::standard`]: 20-step updates, whose frozen policy wins as often as its
     /// training). DDPG and SAC take their `fast` preset.
     ///
-    /// [`PpoConfig::standard`]: crate::ppo::PpoConfig::standard
-    /// [`A3cConfig::standard`]: crate::a3c::A3cConfig::standard
+    /// [`PpoConfig::standard`]: crate::algos::ppo::PpoConfig::standard
+    /// [`A3cConfig::standard`]: crate::algos::a3c::A3cConfig::standard
     Standard,
 }
 
@@ -283,7 +283,7 @@ mod tests {
         check(
             |c| {
                 if let AlgoConfig::Sac(s) = c {
-                    s.temperature = crate::sac::Temperature::Fixed { alpha: -1.0 }
+                    s.temperature = crate::algos::sac::Temperature::Fixed { alpha: -1.0 }
                 }
             },
             Algo::Sac,

@@ -9,20 +9,20 @@
 //! names it. Nothing else in the workspace names the learner.
 
 use crate::LearnError;
-use crate::a3c::A3cConfig;
+use crate::adapters::env::Environment;
+use crate::algos::a3c::A3cConfig;
+use crate::algos::ddpg::DdpgConfig;
+use crate::algos::ppo::{Objective, PpoClipConfig, PpoConfig, PpoKlConfig};
+use crate::algos::sac::SacConfig;
+use crate::algos::td3::Td3Config;
+use crate::common::onpolicy::OnPolicyConfig;
 use crate::common::{Agent, OffPolicyAgent, OffPolicyConfig};
-use crate::ddpg::DdpgConfig;
-use crate::env::Environment;
-use crate::onpolicy::OnPolicyConfig;
-use crate::ppo::{Objective, PpoClipConfig, PpoConfig, PpoKlConfig};
 use crate::preset::Preset;
-use crate::run_folder::EpisodeRow;
-use crate::sac::SacConfig;
-use crate::td3::Td3Config;
-use crate::trainer::{TrainOptions, TrainSummary};
+use crate::training::run_folder::EpisodeRow;
+use crate::training::trainer::{TrainOptions, TrainSummary};
 use rand_chacha::ChaCha8Rng;
 
-/// How a learner trains (the family of [`crate::session::train`] that drives it).
+/// How a learner trains (the family of [`crate::training::session::train`] that drives it).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Family {
     /// From a replay memory, updating as it acts (DDPG, SAC, TD3).
@@ -40,7 +40,7 @@ pub type MakeEnv<'a, E> = &'a (dyn Fn(usize) -> Result<E, LearnError> + Sync);
 /// What a learner's settings give the framework; each learner's file implements it for its
 /// settings. The off-policy learners implement [`LearnerConfig::off_policy`] and
 /// [`LearnerConfig::off_policy_agent`] and take the rest as given: the replay loop of
-/// [`crate::offpolicy`] trains them. The others build their own agents and training loops.
+/// [`crate::training::offpolicy`] trains them. The others build their own agents and training loops.
 pub trait LearnerConfig: Sized {
     /// The settings of `preset` (`paper`: Table 2; `fast`: ours; `standard`: SB3's
     /// structure where built, else `fast`).
@@ -92,7 +92,7 @@ pub trait LearnerConfig: Sized {
     ) -> Result<Box<dyn Agent>, LearnError> {
         Ok(self.off_policy_agent(obs_dim, act_dim, rng)?)
     }
-    /// Trains on the environments of `make_env` ([`crate::session::train`]'s contract); an
+    /// Trains on the environments of `make_env` ([`crate::training::session::train`]'s contract); an
     /// off-policy learner through the replay loop by default.
     fn train<E: Environment + Send>(
         &self,
@@ -100,7 +100,7 @@ pub trait LearnerConfig: Sized {
         opts: &TrainOptions,
         on_episode: &mut dyn FnMut(&EpisodeRow),
     ) -> Result<TrainSummary, LearnError> {
-        crate::offpolicy::train(self, make_env, opts, on_episode)
+        crate::training::offpolicy::train(self, make_env, opts, on_episode)
     }
     /// Matrix-multiply FLOPs of one gradient update of an off-policy learner (the bench's
     /// rate; 0 for the others).
@@ -220,7 +220,7 @@ macro_rules! learners {
                 match self { $(AlgoConfig::$variant(c) => c.agent(obs_dim, act_dim, rng),)* }
             }
 
-            /// Trains these settings' learner ([`crate::session::train`]).
+            /// Trains these settings' learner ([`crate::training::session::train`]).
             pub fn train<E: Environment + Send>(
                 &self,
                 make_env: MakeEnv<'_, E>,

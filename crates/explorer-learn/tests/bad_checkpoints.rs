@@ -5,12 +5,12 @@
 //! policy for evaluation.
 
 use explorer_learn::LearnError;
-use explorer_learn::checkpoint::{self, TensorMap};
-use explorer_learn::env::ToyHoming;
+use explorer_learn::adapters::env::ToyHoming;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::run_folder::CHECKPOINT_DIR;
-use explorer_learn::session;
-use explorer_learn::trainer::{self, TrainOptions};
+use explorer_learn::training::checkpoint::{self, TensorMap};
+use explorer_learn::training::run_folder::CHECKPOINT_DIR;
+use explorer_learn::training::session;
+use explorer_learn::training::trainer::{self, TrainOptions};
 use std::path::{Path, PathBuf};
 
 const ALGOS: [Algo; 5] = [Algo::Ddpg, Algo::Sac, Algo::A3c, Algo::PpoKl, Algo::PpoClip];

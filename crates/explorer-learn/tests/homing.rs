@@ -7,11 +7,11 @@
 
 use explorer_game::{GameConfig, Level, RewardKind, SpawnRule};
 use explorer_learn::LearnError;
-use explorer_learn::eval::{self, EvalSummary};
-use explorer_learn::game::{GameEnv, LearnerSide};
+use explorer_learn::adapters::game::{GameEnv, LearnerSide};
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::session;
-use explorer_learn::trainer::{self, TrainOptions};
+use explorer_learn::training::eval::{self, EvalSummary};
+use explorer_learn::training::session;
+use explorer_learn::training::trainer::{self, TrainOptions};
 use std::time::Instant;
 
 fn homing() -> GameConfig {

@@ -3,14 +3,14 @@
 //! the same CSV as an uninterrupted one; any observation width works.
 
 use explorer_learn::LearnError;
-use explorer_learn::bench::DummyEnv;
-use explorer_learn::checkpoint;
-use explorer_learn::env::ToyHoming;
-use explorer_learn::eval::{self, EvalSummary};
+use explorer_learn::adapters::env::ToyHoming;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::run_folder;
-use explorer_learn::session;
-use explorer_learn::trainer::{self, TrainOptions};
+use explorer_learn::training::bench::DummyEnv;
+use explorer_learn::training::checkpoint;
+use explorer_learn::training::eval::{self, EvalSummary};
+use explorer_learn::training::run_folder;
+use explorer_learn::training::session;
+use explorer_learn::training::trainer::{self, TrainOptions};
 use std::path::{Path, PathBuf};
 
 const ON_POLICY: [Algo; 3] = [Algo::PpoKl, Algo::PpoClip, Algo::A3c];
@@ -299,7 +299,7 @@ fn ppo_is_the_same_on_one_thread_and_on_two() {
 /// uninterrupted one; the kept policy is the best validated checkpoint.
 #[test]
 fn validated_runs_resume_exactly_and_keep_the_best_checkpoint() {
-    use explorer_learn::session::{self, Validation};
+    use explorer_learn::training::session::{self, Validation};
     let cfg = config(Algo::PpoClip, 1);
     let v = Validation {
         every: 8,

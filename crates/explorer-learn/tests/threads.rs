@@ -3,10 +3,10 @@
 //! `host::PARALLEL_MACS`) give the same weights, moments and state bit for bit in a pool of
 //! one thread and of two.
 
-use explorer_learn::checkpoint::TensorMap;
 use explorer_learn::common::stream_rng;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::trainer::with_threads;
+use explorer_learn::training::checkpoint::TensorMap;
+use explorer_learn::training::trainer::with_threads;
 use rand::Rng;
 
 /// Every tensor and the learner state after `updates` updates on a fixed random memory.

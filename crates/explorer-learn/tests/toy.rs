@@ -1,12 +1,12 @@
 //! Learning, determinism and resume on the toy homing task (fast; no game needed).
 
+use explorer_learn::adapters::env::ToyHoming;
 use explorer_learn::common::stream_rng;
-use explorer_learn::env::ToyHoming;
-use explorer_learn::eval::{self, EvalSummary};
-use explorer_learn::offpolicy::OffPolicy;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::run_folder;
-use explorer_learn::trainer::{self, TrainOptions};
+use explorer_learn::training::eval::{self, EvalSummary};
+use explorer_learn::training::offpolicy::OffPolicy;
+use explorer_learn::training::run_folder;
+use explorer_learn::training::trainer::{self, TrainOptions};
 use std::path::PathBuf;
 
 fn toy_config(algo: Algo) -> AlgoConfig {
@@ -22,10 +22,10 @@ fn toy_config(algo: Algo) -> AlgoConfig {
 fn optional_config(algo: Algo) -> AlgoConfig {
     let mut c = toy_config(algo);
     let k = c.off_policy_mut().unwrap();
-    k.prioritized = Some(explorer_learn::replay::PriorityConfig::default());
+    k.prioritized = Some(explorer_learn::common::replay::PriorityConfig::default());
     k.normalize_obs = true;
     if let AlgoConfig::Ddpg(d) = &mut c {
-        d.noise = explorer_learn::noise::NoiseConfig::OrnsteinUhlenbeck {
+        d.noise = explorer_learn::common::noise::NoiseConfig::OrnsteinUhlenbeck {
             theta: 0.15,
             sigma: 0.2,
             dt: 1.0,

@@ -13,14 +13,14 @@ use crate::spec::{Cell, ExperimentSpec, Player};
 use crate::{ProtocolError, Result, write_atomic, write_json_atomic};
 use explorer_game::{Expert, GameConfig, Outcome, Policy, RandomAgent};
 use explorer_learn::LearnError;
+use explorer_learn::adapters::env::{Environment, EpisodeSummary};
+use explorer_learn::adapters::game::GameEnv;
 use explorer_learn::common::derive_seed;
-use explorer_learn::env::{Environment, EpisodeSummary};
-use explorer_learn::eval::EvalSummary;
-use explorer_learn::game::GameEnv;
 use explorer_learn::preset::AlgoConfig;
-use explorer_learn::run_folder::{self, CHECKPOINT_DIR, EpisodeRow, METRICS_FILE};
-use explorer_learn::session;
-use explorer_learn::trainer::{TrainOptions, TrainSummary, with_threads};
+use explorer_learn::training::eval::EvalSummary;
+use explorer_learn::training::run_folder::{self, CHECKPOINT_DIR, EpisodeRow, METRICS_FILE};
+use explorer_learn::training::session;
+use explorer_learn::training::trainer::{TrainOptions, TrainSummary, with_threads};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -424,7 +424,8 @@ impl Learner<'_> {
         let spec = self.spec;
         let run_dir = dir.join("run");
         let resume =
-            explorer_learn::checkpoint::find_checkpoint(&run_dir.join(CHECKPOINT_DIR)).is_some();
+            explorer_learn::training::checkpoint::find_checkpoint(&run_dir.join(CHECKPOINT_DIR))
+                .is_some();
         let limits = TrainingLimits::of(spec, &run_dir, resume, deadline);
         let opts = TrainOptions {
             episodes: spec.train,
@@ -484,7 +485,7 @@ impl Learner<'_> {
                 .map_err(|e| LearnError::config("game", e.to_string()))
         };
         let mut wins = VecDeque::new();
-        let start_time = explorer_learn::tensorboard::run_start_time(&opts.out);
+        let start_time = explorer_learn::training::tensorboard::run_start_time(&opts.out);
         let mut on_episode = |row: &EpisodeRow| {
             wins.push_back(row.report.outcome == Outcome::Win);
             if wins.len() > 100 {
@@ -499,7 +500,8 @@ impl Learner<'_> {
             });
             if (row.episode + 1).is_multiple_of(opts.checkpoint_every.max(1)) {
                 // The curves so far, as `explorer train` draws them (drawn again at the end).
-                let _ = explorer_learn::tensorboard::write_run_events(&opts.out, start_time);
+                let _ =
+                    explorer_learn::training::tensorboard::write_run_events(&opts.out, start_time);
                 let _ = crate::curves::write_curves(&opts.out);
             }
         };
@@ -509,7 +511,7 @@ impl Learner<'_> {
         })??;
         // The cell's run folder shows how it learned, like any run folder: `curves.png` and
         // the TensorBoard file.
-        explorer_learn::tensorboard::write_run_events(&opts.out, start_time)?;
+        explorer_learn::training::tensorboard::write_run_events(&opts.out, start_time)?;
         crate::curves::write_curves(&opts.out)?;
         Ok(summary)
     }

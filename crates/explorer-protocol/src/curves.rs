@@ -1,5 +1,5 @@
 //! `curves.png` (and `curves.svg`) of a run folder: how it learned, from the same series as its TensorBoard
-//! file ([`explorer_learn::tensorboard::run_scalars`]): the training win rate (a trailing
+//! file ([`explorer_learn::training::tensorboard::run_scalars`]): the training win rate (a trailing
 //! mean of 100 episodes) with every validation's win rate, the mean return, the episode
 //! length, and the learner's own diagnostics (critic and policy loss, the policy's entropy,
 //! PPO's approximate KL and clip fraction, SAC's temperature or PPO (KL)'s β), against
@@ -7,7 +7,7 @@
 //! loss of Eq. 7 and the decoding error against optimiser steps).
 
 use crate::{ProtocolError, Result};
-use explorer_learn::tensorboard::{Scalar, run_scalars};
+use explorer_learn::training::tensorboard::{Scalar, run_scalars};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;

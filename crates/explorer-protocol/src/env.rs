@@ -4,14 +4,14 @@
 use crate::{ProtocolError, Result};
 use explorer_game::GameConfig;
 use explorer_grid::{GridEnv, GridModel};
-use explorer_learn::decision::Held;
-use explorer_learn::env::{EnvError, Environment, StepResult};
-use explorer_learn::game::{GameEnv, LearnerSide};
+use explorer_learn::adapters::decision::Held;
+use explorer_learn::adapters::env::{EnvError, Environment, StepResult};
+use explorer_learn::adapters::game::{GameEnv, LearnerSide};
 
 /// The environment a learner trains and is tested on: the game's observation blocks or the
 /// `grid` block (`--obs grid --grid-model FILE`: the game's `pos,vel` plus 512 grid
 /// features), the learner's search bonus, and its decision interval and reward scale
-/// ([`explorer_learn::decision`]). The one factory behind `train`, `eval`, `experiment`
+/// ([`explorer_learn::adapters::decision`]). The one factory behind `train`, `eval`, `experiment`
 /// and the trained policies of `render` and `watch`.
 #[derive(Clone, Debug)]
 pub struct TrainEnv(Held<GameOrGrid>);
@@ -28,7 +28,7 @@ pub enum GameOrGrid {
 
 impl TrainEnv {
     /// The game of `game`, with the grid block of `grid_model` if given, and everything
-    /// `side` adds for the learner ([`explorer_learn::game::LearnerSide`]).
+    /// `side` adds for the learner ([`explorer_learn::adapters::game::LearnerSide`]).
     pub fn new(
         game: &GameConfig,
         grid_model: Option<&GridModel>,

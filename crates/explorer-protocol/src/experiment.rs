@@ -13,8 +13,8 @@
 use crate::cell::{CELL_FILE, CellOutcome, CellProgress, cell_dir, run_cell};
 use crate::spec::{Cell, EXPERIMENT_FILE, ExperimentOptions, ExperimentSpec};
 use crate::{ProtocolError, Result, write_atomic, write_json_atomic};
-use explorer_learn::checkpoint::find_checkpoint;
-use explorer_learn::run_folder::CHECKPOINT_DIR;
+use explorer_learn::training::checkpoint::find_checkpoint;
+use explorer_learn::training::run_folder::CHECKPOINT_DIR;
 use std::path::Path;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};

@@ -109,8 +109,8 @@ impl ProtocolError {
     }
 }
 
-impl From<explorer_learn::env::EnvError> for ProtocolError {
-    fn from(e: explorer_learn::env::EnvError) -> Self {
+impl From<explorer_learn::adapters::env::EnvError> for ProtocolError {
+    fn from(e: explorer_learn::adapters::env::EnvError) -> Self {
         ProtocolError::Learn(LearnError::Env(e))
     }
 }
@@ -131,7 +131,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| ProtocolError::io(dir, e))?;
     }
-    Ok(explorer_learn::run_folder::write_atomic(path, bytes)?)
+    Ok(explorer_learn::training::run_folder::write_atomic(
+        path, bytes,
+    )?)
 }
 
 /// Reads a JSON file written by the protocol.

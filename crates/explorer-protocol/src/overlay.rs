@@ -4,8 +4,8 @@
 //! differs between them in their `config.json`.
 
 use crate::{ProtocolError, Result};
-use explorer_learn::run_folder::CONFIG_FILE;
-use explorer_learn::tensorboard::{read_event_dir, run_scalars};
+use explorer_learn::training::run_folder::CONFIG_FILE;
+use explorer_learn::training::tensorboard::{read_event_dir, run_scalars};
 use plotters::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -13,11 +13,11 @@
 
 use crate::{ProtocolError, Result};
 use explorer_game::RewardKind;
-use explorer_learn::decision::DecisionConfig;
-use explorer_learn::decision::{ActionFrame, RewardScale};
-use explorer_learn::game::LearnerSide;
+use explorer_learn::adapters::decision::DecisionConfig;
+use explorer_learn::adapters::decision::{ActionFrame, RewardScale};
+use explorer_learn::adapters::game::LearnerSide;
 use explorer_learn::preset::{Algo, Preset};
-use explorer_learn::session::Validation;
+use explorer_learn::training::session::Validation;
 
 fn usage(message: impl Into<String>) -> ProtocolError {
     ProtocolError::usage(message)

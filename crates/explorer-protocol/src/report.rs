@@ -404,7 +404,7 @@ fn learner_side_caption(spec: &ExperimentSpec) -> String {
             spec.side.decision.reward_scale.name()
         ));
     }
-    if spec.side.decision.actions == explorer_learn::decision::ActionFrame::Velocity {
+    if spec.side.decision.actions == explorer_learn::adapters::decision::ActionFrame::Velocity {
         s.push_str(", actions relative to the flight direction");
     }
     if let Some(v) = spec.validation {

@@ -5,10 +5,10 @@
 use crate::recipe::RecipeName;
 use crate::{ProtocolError, Result};
 use explorer_game::GameConfig;
-use explorer_learn::game::LearnerSide;
+use explorer_learn::adapters::game::LearnerSide;
 use explorer_learn::preset::{AlgoConfig, Preset};
-use explorer_learn::run_folder::CONFIG_FILE;
-use explorer_learn::session::Validation;
+use explorer_learn::training::run_folder::CONFIG_FILE;
+use explorer_learn::training::session::Validation;
 use std::path::Path;
 
 /// Everything that defines a run, saved as `config.json`.

@@ -9,9 +9,9 @@
 use crate::recipe::{Recipe, RecipeName, RecipeOptions, RewardBonus};
 use crate::{ProtocolError, Result};
 use explorer_game::{Bodies, CollisionMode, GameConfig, Level, ObsSpec, RewardKind};
-use explorer_learn::game::LearnerSide;
+use explorer_learn::adapters::game::LearnerSide;
 use explorer_learn::preset::{Algo, AlgoConfig, Preset};
-use explorer_learn::session::Validation;
+use explorer_learn::training::session::Validation;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

@@ -10,7 +10,7 @@
 
 #![allow(dead_code)]
 
-use explorer_learn::checkpoint::{self, TensorMap};
+use explorer_learn::training::checkpoint::{self, TensorMap};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

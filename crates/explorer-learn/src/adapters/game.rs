@@ -1,6 +1,6 @@
 //! The adapter from the Explorer game to [`Environment`]: one [`explorer_game::Env`], its
 //! `paper` (or any) observation, the action `[rotation, pitch]`, and the game's episode
-//! summary turned into an [`crate::env::EpisodeSummary`].
+//! summary turned into an [`crate::adapters::env::EpisodeSummary`].
 //!
 //! Optionally the learner's reward gets a *search bonus* (ours, not the paper's): a fixed
 //! reward for every 3 km search cell ([`explorer_game::search`]) the radar sweeps for the
@@ -11,8 +11,8 @@
 //! the episode's return, MAR and outcome stay the game's (SPEC §10), so results remain
 //! comparable with and without it.
 
-use crate::decision::{ActionFrame, DecisionConfig, RewardScale};
-use crate::env::{EnvError, Environment, StepResult};
+use crate::adapters::decision::{ActionFrame, DecisionConfig, RewardScale};
+use crate::adapters::env::{EnvError, Environment, StepResult};
 use explorer_game::{Env, GameConfig, ResetOptions, SearchMemory};
 
 /// Everything the learner's environment adds to the game (ours; each changes only what the
@@ -118,14 +118,14 @@ impl GameEnv {
     }
 
     /// The same game with its per-cycle rewards scaled for the learner as `scale` says
-    /// ([`crate::decision`]); the episode's metrics stay the game's.
+    /// ([`crate::adapters::decision`]); the episode's metrics stay the game's.
     pub fn with_reward_scale(mut self, scale: RewardScale) -> Self {
         self.rate_weight = scale.weight(self.env.settings().tau);
         self
     }
 
     /// The same game with everything `side` adds for the learner except the decision
-    /// interval (which [`crate::decision::Held`] applies around it).
+    /// interval (which [`crate::adapters::decision::Held`] applies around it).
     pub fn with_learner_side(self, side: &LearnerSide) -> Self {
         let mut env = self
             .with_search_bonus(side.search_bonus)

@@ -4,9 +4,9 @@
 
 use super::{A3c, A3cConfig, Local};
 use crate::LearnError;
+use crate::adapters::env::Environment;
 use crate::common::Agent;
-use crate::env::Environment;
-use crate::trainer::{FamilyRun, Finished, Run, with_threads};
+use crate::training::trainer::{FamilyRun, Finished, Run, with_threads};
 use explorer_nn::tensors::TensorMap;
 use std::ops::Range;
 use std::sync::mpsc;
@@ -93,7 +93,7 @@ fn worker<E: Environment>(
     Ok(())
 }
 
-/// A3C as the [`trainer`](crate::trainer) drives it: the calling thread coordinates — it
+/// A3C as the [`trainer`](crate::training::trainer) drives it: the calling thread coordinates — it
 /// hands out the episodes of a range and passes each finished one to the trainer — while
 /// `W` workers, each in a one-thread tensor pool with the environment of its slot, learn.
 ///

@@ -1,5 +1,5 @@
 //! The one training loop. It owns everything a run does around learning: the run folder
-//! ([`crate::run_folder`]), the episode order of `metrics.csv`, when a session stops (the
+//! ([`crate::training::run_folder`]), the episode order of `metrics.csv`, when a session stops (the
 //! run's episode count, `stop_after`, the time limit), checkpoints and resume. A learner
 //! family plugs in through [`FamilyRun`]: it is asked to play a range of training episodes and
 //! hands each finished one back through [`Run::finished`], in whatever order its episodes
@@ -12,13 +12,13 @@
 //!   once every episode of the range is written and handed back;
 //! - everything a family needs to continue is in what [`FamilyRun::save`] stores.
 //!
-//! The families: the replay learners (DDPG, SAC: [`crate::offpolicy`]), PPO's batches of
-//! whole episodes ([`crate::ppo`]) and A3C's workers ([`crate::a3c`]).
+//! The families: the replay learners (DDPG, SAC: [`crate::training::offpolicy`]), PPO's batches of
+//! whole episodes ([`crate::algos::ppo`]) and A3C's workers ([`crate::algos::a3c`]).
 
 use crate::LearnError;
+use crate::adapters::env::{EpisodeSummary, StepResult};
 use crate::common::UpdateStats;
-use crate::env::{EpisodeSummary, StepResult};
-use crate::run_folder::{EpisodeRow, RunLog, in_checkpoint};
+use crate::training::run_folder::{EpisodeRow, RunLog, in_checkpoint};
 use explorer_nn::tensors::TensorMap;
 use std::collections::BTreeMap;
 use std::ops::Range;
@@ -270,7 +270,7 @@ fn next_checkpoint(from: u64, every: u64) -> u64 {
 /// The report of a step that ended an episode (an error when the environment gave none).
 pub(crate) fn episode_report(step: &StepResult) -> Result<EpisodeSummary, LearnError> {
     step.episode.ok_or_else(|| {
-        LearnError::Env(crate::env::EnvError(
+        LearnError::Env(crate::adapters::env::EnvError(
             "episode ended without a report".into(),
         ))
     })

@@ -17,13 +17,13 @@
 //! A test checks both losses' gradients against central differences ([`explorer_nn::gradcheck`]).
 
 use crate::LearnError;
+use crate::algos::ddpg::{adam_step, concat_rows, mean_q, soft_update_host, weighted_td};
 use crate::common::network_macs;
+use crate::common::replay::{Batch, ReplayMemory, td_target};
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
 };
-use crate::ddpg::{adam_step, concat_rows, mean_q, soft_update_host, weighted_td};
-use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::dist::{LOG_STD_MAX, LOG_STD_MIN, tanh_gaussian_sample};
 use explorer_nn::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam};
 use explorer_nn::init::{Activation, Init};
@@ -136,7 +136,7 @@ impl SacConfig {
     }
 }
 
-crate::offpolicy::off_policy_learner!(SacConfig, Sac);
+crate::training::offpolicy::off_policy_learner!(SacConfig, Sac);
 
 /// A SAC learner.
 pub struct Sac {

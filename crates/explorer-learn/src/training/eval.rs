@@ -2,9 +2,9 @@
 //! ones, and their aggregate metrics (WR, TR, MAR, BHA).
 
 use crate::LearnError;
+use crate::adapters::env::{Environment, EpisodeSummary, Outcome};
 use crate::common::{Agent, derive_seed, stream_rng, streams};
-use crate::env::{Environment, EpisodeSummary, Outcome};
-use crate::trainer::episode_report;
+use crate::training::trainer::episode_report;
 use rand::Rng;
 
 /// Salt of the evaluation episode seeds (so evaluation never replays training episodes).

@@ -4,11 +4,11 @@
 
 use super::{Objective, Ppo, PpoConfig};
 use crate::LearnError;
+use crate::adapters::env::Environment;
+use crate::common::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
+use crate::common::rollout::{load_segments, save_segments};
 use crate::common::{Agent, derive_seed};
-use crate::env::Environment;
-use crate::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
-use crate::rollout::{load_segments, save_segments};
-use crate::trainer::{FamilyRun, Finished, Run, episode_report};
+use crate::training::trainer::{FamilyRun, Finished, Run, episode_report};
 use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use std::ops::Range;
@@ -19,7 +19,7 @@ struct Playing {
     traj: Trajectory,
 }
 
-/// PPO's family as the [`trainer`](crate::trainer) drives it: batches of whole episodes
+/// PPO's family as the [`trainer`](crate::training::trainer) drives it: batches of whole episodes
 /// played side by side, one batched policy evaluation per step, and the update once a
 /// batch's episodes are all written.
 ///

@@ -18,11 +18,11 @@
 
 use super::{Objective, Ppo, PpoConfig};
 use crate::LearnError;
+use crate::adapters::env::{Environment, EpisodeSummary};
+use crate::common::onpolicy::{ReturnNorm, clip_action, episode_rng, sample_action};
+use crate::common::rollout::RolloutBuffer;
 use crate::common::{Agent, UpdateStats, derive_seed, rng_from_json, rng_to_json};
-use crate::env::{Environment, EpisodeSummary};
-use crate::onpolicy::{ReturnNorm, clip_action, episode_rng, sample_action};
-use crate::rollout::RolloutBuffer;
-use crate::trainer::{FamilyRun, Finished, Run, episode_report};
+use crate::training::trainer::{FamilyRun, Finished, Run, episode_report};
 use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
@@ -45,7 +45,7 @@ struct HeldRow {
     stats: UpdateStats,
 }
 
-/// PPO with fixed-length rollouts as the [`trainer`](crate::trainer) drives it (module docs).
+/// PPO with fixed-length rollouts as the [`trainer`](crate::training::trainer) drives it (module docs).
 pub struct PpoRolloutRun<E> {
     envs: Vec<E>,
     ppo: Ppo,

@@ -26,14 +26,14 @@
 //! checkpoints are consistent (they are taken when no episode is in flight).
 
 use crate::LearnError;
+use crate::adapters::env::Environment;
+use crate::common::onpolicy::{OnPolicyConfig, clip_action, episode_rng, gae, sample_action};
 use crate::common::{Agent, UpdateStats, derive_seed};
-use crate::env::Environment;
-use crate::onpolicy::{OnPolicyConfig, clip_action, episode_rng, gae, sample_action};
 use crate::preset::Preset;
 use crate::registry::{LearnerConfig, MakeEnv};
-use crate::run_folder::EpisodeRow;
-use crate::trainer::{Finished, episode_report};
-use crate::trainer::{TrainOptions, TrainSummary};
+use crate::training::run_folder::EpisodeRow;
+use crate::training::trainer::{Finished, episode_report};
+use crate::training::trainer::{TrainOptions, TrainSummary};
 use explorer_nn::host::{HostMlp, Tape};
 use explorer_nn::init::Activation;
 use explorer_nn::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm};
@@ -204,7 +204,7 @@ impl LearnerConfig for A3cConfig {
         on_episode: &mut dyn FnMut(&EpisodeRow),
     ) -> Result<TrainSummary, LearnError> {
         let mut family = A3cRun::new(make_env, self, opts.seed)?;
-        crate::trainer::train(&mut family, opts, on_episode)
+        crate::training::trainer::train(&mut family, opts, on_episode)
     }
 }
 

@@ -2,7 +2,7 @@
 //!
 //! The learners know nothing of the Explorer game: they talk to [`Environment`] (observation,
 //! action, reward, terminated, truncated, final observation). The game is plugged in by the
-//! adapter in [`crate::game`]. After a step that ends the episode, [`Environment::observation`]
+//! adapter in [`crate::adapters::game`]. After a step that ends the episode, [`Environment::observation`]
 //! is still the episode's **final** observation (no auto-reset), which is what a truncated
 //! transition bootstraps from.
 

@@ -3,8 +3,13 @@
 //! [`OffPolicyAgent`] interface the replay loop drives, observation normalisation, seeded
 //! random-number helpers and the conversion of a replay batch into tensors.
 
+pub mod noise;
+pub mod onpolicy;
+pub mod replay;
+pub mod rollout;
+
 use crate::LearnError;
-use crate::replay::{PriorityConfig, ReplayMemory};
+use crate::common::replay::{PriorityConfig, ReplayMemory};
 use explorer_nn::tensors::TensorMap;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -271,7 +276,7 @@ impl UpdateStats {
 }
 
 /// A trained or training policy as everything outside the learner sees it: acting,
-/// checkpointing and counters. Every algorithm implements it; [`crate::session::load_agent`]
+/// checkpointing and counters. Every algorithm implements it; [`crate::training::session::load_agent`]
 /// returns one for evaluation (`act(obs, false)`).
 pub trait Agent: Send {
     /// Observation width.
@@ -297,7 +302,7 @@ pub trait Agent: Send {
     ) -> Result<(), LearnError>;
 }
 
-/// A replay-based learner (DDPG, SAC) as [`crate::offpolicy::OffPolicy`] drives it.
+/// A replay-based learner (DDPG, SAC) as [`crate::training::offpolicy::OffPolicy`] drives it.
 pub trait OffPolicyAgent: Agent {
     /// A uniformly random action in `[−1, 1]^act` from the agent's generator (warm-up).
     fn random_action(&mut self) -> Vec<f32>;

@@ -4,7 +4,7 @@
 //! episodes that gives `V_old`, `π_old` and the recurrent states the minibatches start from.
 
 use super::PpoConfig;
-use crate::onpolicy::Trajectory;
+use crate::common::onpolicy::Trajectory;
 use explorer_nn::gru::{RecurrentMlp, RecurrentTape};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;

@@ -13,11 +13,11 @@
 //! whole episode; fixed-length rollouts (PPO's `rollout_steps`, Stable-Baselines3's and
 //! CleanRL's structure) cut every environment's episode after the same number of steps.
 //!
-//! [`gae`]: crate::onpolicy::gae
+//! [`gae`]: crate::common::onpolicy::gae
 
 use crate::LearnError;
-use crate::env::EpisodeSummary;
-use crate::onpolicy::Trajectory;
+use crate::adapters::env::EpisodeSummary;
+use crate::common::onpolicy::Trajectory;
 use explorer_nn::tensors::TensorMap;
 
 /// The segments of N environments since the last update: each environment's open segment
@@ -257,14 +257,14 @@ pub(crate) fn load_segments(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::Outcome;
+    use crate::adapters::env::Outcome;
 
     fn report() -> EpisodeSummary {
         EpisodeSummary {
             outcome: Outcome::Win,
             steps: 3,
             episode_return: 1.5,
-            ..crate::env::unfinished()
+            ..crate::adapters::env::unfinished()
         }
     }
 

@@ -14,20 +14,20 @@
 //! 3. **delayed policy updates** — every `policy_delay` updates the actor ascends
 //!    `Q₁(S, μ(S))` (Eq. 17 with the first critic), then all three targets move by Eq. 14.
 //!
-//! The networks, their backward passes and the helpers are DDPG's ([`crate::ddpg`]).
+//! The networks, their backward passes and the helpers are DDPG's ([`crate::algos::ddpg`]).
 
 use crate::LearnError;
+use crate::algos::ddpg::{
+    Scratch, actor_gradient_through, adam_step, concat_rows, mean_q, soft_update_host,
+    tanh_policy_action, weighted_td,
+};
 use crate::common::network_macs;
+use crate::common::noise::{Noise, NoiseConfig};
+use crate::common::replay::{Batch, ReplayMemory, td_target};
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
 };
-use crate::ddpg::{
-    Scratch, actor_gradient_through, adam_step, concat_rows, mean_q, soft_update_host,
-    tanh_policy_action, weighted_td,
-};
-use crate::noise::{Noise, NoiseConfig};
-use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::host::{HostAdam, HostMlp, load_with_adam, save_with_adam, tanh};
 use explorer_nn::init::{Activation, Init};
 use explorer_nn::optim::AdamConfig;
@@ -142,7 +142,7 @@ impl Td3Config {
     }
 }
 
-crate::offpolicy::off_policy_learner!(Td3Config, Td3);
+crate::training::offpolicy::off_policy_learner!(Td3Config, Td3);
 
 /// A TD3 learner.
 pub struct Td3 {

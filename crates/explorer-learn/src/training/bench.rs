@@ -17,11 +17,11 @@
 //!   `2B(4·M_a + 5·M_c + G_c)`.
 
 use crate::LearnError;
+use crate::adapters::env::{EnvError, Environment, EpisodeSummary, StepResult};
 use crate::common::{OffPolicyAgent, OffPolicyConfig, stream_rng, streams};
-use crate::env::{EnvError, Environment, EpisodeSummary, StepResult};
-use crate::offpolicy::OffPolicy;
 use crate::preset::AlgoConfig;
-use crate::trainer::{self, TrainOptions};
+use crate::training::offpolicy::OffPolicy;
+use crate::training::trainer::{self, TrainOptions};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
@@ -80,7 +80,7 @@ impl Environment for DummyEnv {
             truncated,
             episode: truncated.then_some(EpisodeSummary {
                 steps: self.steps,
-                ..crate::env::unfinished()
+                ..crate::adapters::env::unfinished()
             }),
         })
     }
@@ -247,12 +247,12 @@ pub fn bench_on_policy(
     rounds: u64,
     out: &std::path::Path,
 ) -> Result<OnPolicyBench, LearnError> {
-    let ppo = |c: &crate::ppo::PpoConfig, objective| -> Result<OnPolicyBench, LearnError> {
+    let ppo = |c: &crate::algos::ppo::PpoConfig, objective| -> Result<OnPolicyBench, LearnError> {
         let mut envs: Vec<DummyEnv> = (0..c.episodes_per_batch)
             .map(|_| DummyEnv::new(obs_dim))
             .collect();
         let (collect, update, samples) =
-            crate::ppo::bench(&mut envs, c, objective, rounds.max(1) as usize)?;
+            crate::algos::ppo::bench(&mut envs, c, objective, rounds.max(1) as usize)?;
         Ok(OnPolicyBench {
             collect_steps_per_s: Some(collect),
             update_samples_per_s: Some(update),
@@ -268,7 +268,7 @@ pub fn bench_on_policy(
     }
     let opts = bench_options(rounds.max(1), out);
     let make = |_slot: usize| Ok(DummyEnv::new(obs_dim));
-    let s = crate::session::train(&make, cfg, &opts, &mut |_| {})?;
+    let s = crate::training::session::train(&make, cfg, &opts, &mut |_| {})?;
     Ok(OnPolicyBench {
         collect_steps_per_s: None,
         update_samples_per_s: None,

@@ -13,10 +13,10 @@
 //! ramming. [`RewardScale::Second`] weighs each cycle's rate-like rewards by `τ / 1 s` (a
 //! reward per second of game time: at level 0 the game's own scale), which keeps the balance
 //! of level 0 at every level; events (the win bonus, the search bonus) are paid in full. It
-//! changes only the training signal, like the search bonus ([`crate::game`]).
+//! changes only the training signal, like the search bonus ([`crate::adapters::game`]).
 
 use crate::LearnError;
-use crate::env::{EnvError, Environment, StepResult};
+use crate::adapters::env::{EnvError, Environment, StepResult};
 
 /// How the game's per-cycle rewards enter the learner's signal.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -223,7 +223,7 @@ impl<E: Environment> Environment for Held<E> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::env::ToyHoming;
+    use crate::adapters::env::ToyHoming;
 
     #[test]
     fn intervals_must_be_whole_multiples_of_the_cycle() {

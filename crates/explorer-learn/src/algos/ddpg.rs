@@ -15,12 +15,12 @@
 
 use crate::LearnError;
 use crate::common::network_macs;
+use crate::common::noise::{Noise, NoiseConfig};
+use crate::common::replay::{Batch, ReplayMemory, td_target};
 use crate::common::{
     Agent, ObsNorm, OffPolicyAgent, OffPolicyConfig, UpdateStats, check_obs_norm, rng_from_json,
     rng_to_json, uniform_action,
 };
-use crate::noise::{Noise, NoiseConfig};
-use crate::replay::{Batch, ReplayMemory, td_target};
 use explorer_nn::host::{HostAdam, HostMlp, Tape, load_with_adam, save_with_adam, tanh};
 use explorer_nn::init::{Activation, Init};
 use explorer_nn::optim::{AdamConfig, clip_host_grad_norm};
@@ -118,7 +118,7 @@ impl DdpgConfig {
     }
 }
 
-crate::offpolicy::off_policy_learner!(DdpgConfig, Ddpg);
+crate::training::offpolicy::off_policy_learner!(DdpgConfig, Ddpg);
 
 /// A DDPG learner.
 pub struct Ddpg {

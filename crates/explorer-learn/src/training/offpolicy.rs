@@ -1,18 +1,18 @@
-//! The replay learners' family (DDPG, SAC) as the [`trainer`](crate::trainer) drives it: one
+//! The replay learners' family (DDPG, SAC) as the [`trainer`](crate::training::trainer) drives it: one
 //! environment, one episode at a time; every step's transition goes into the replay memory,
 //! and once `learning_starts` steps are in, every `train_every` steps the agent takes
 //! `gradient_steps` updates on minibatches drawn from it (§4.2, "Memory replay").
 
 use crate::LearnError;
+use crate::adapters::env::Environment;
+use crate::common::replay::{MemoryState, ReplayMemory};
 use crate::common::{
     OffPolicyAgent, OffPolicyConfig, UpdateStats, derive_seed, stream_rng, streams,
 };
-use crate::env::Environment;
 use crate::registry::{LearnerConfig, MakeEnv};
-use crate::replay::{MemoryState, ReplayMemory};
-use crate::run_folder::EpisodeRow;
-use crate::trainer::{FamilyRun, Finished, Run, episode_report};
-use crate::trainer::{TrainOptions, TrainSummary};
+use crate::training::run_folder::EpisodeRow;
+use crate::training::trainer::{FamilyRun, Finished, Run, episode_report};
+use crate::training::trainer::{TrainOptions, TrainSummary};
 use explorer_nn::tensors::TensorMap;
 use std::ops::Range;
 
@@ -86,7 +86,7 @@ pub fn train<L: LearnerConfig, E: Environment>(
     let rng = stream_rng(opts.seed, streams::LEARNER);
     let mut agent = learn.off_policy_agent(obs_dim, act_dim, rng)?;
     let mut family = OffPolicy::new(env, agent.as_mut(), common);
-    crate::trainer::train(&mut family, opts, on_episode)
+    crate::training::trainer::train(&mut family, opts, on_episode)
 }
 
 impl<'a, E: Environment> OffPolicy<'a, E> {

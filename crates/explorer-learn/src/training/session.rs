@@ -5,22 +5,22 @@
 //! The contract every algorithm keeps:
 //! - training episode `e` resets its environment with `derive_seed(opts.seed, e)`, whichever
 //!   environment slot plays it;
-//! - `metrics.csv` has the columns of [`crate::run_folder::CSV_HEADER`] and its rows in episode order;
+//! - `metrics.csv` has the columns of [`crate::training::run_folder::CSV_HEADER`] and its rows in episode order;
 //! - `opts.episodes`, `resume`, `checkpoint_every`, `time_limit_s` and `stop_after` mean the
 //!   same for all, and checkpoints are written atomically between episodes;
 //! - nothing assumes the game's observation width: the learners size their networks from
 //!   the environments `make_env` builds (e.g. 9 for `paper`, 518 with grid-cell features).
 
 use crate::LearnError;
-use crate::checkpoint;
+use crate::adapters::env::Environment;
 use crate::common::{Agent, stream_rng, streams};
-use crate::env::Environment;
-use crate::eval::{EvalSummary, evaluate_agent};
 use crate::preset::AlgoConfig;
-use crate::run_folder::{
+use crate::training::checkpoint;
+use crate::training::eval::{EvalSummary, evaluate_agent};
+use crate::training::run_folder::{
     CHECKPOINT_DIR, EpisodeRow, load_agent_from, trained_episodes, write_atomic,
 };
-use crate::trainer::{TrainOptions, TrainSummary};
+use crate::training::trainer::{TrainOptions, TrainSummary};
 use std::path::Path;
 use std::time::Instant;
 
@@ -31,7 +31,7 @@ use std::time::Instant;
 ///
 /// DDPG and SAC use one environment (slot 0); PPO one per episode of a batch (slots
 /// `0..episodes_per_batch`); A3C one per worker (slots `0..W`). The tensor kernels run on the
-/// current rayon pool (wrap the call in [`crate::trainer::with_threads`] to choose its size), except
+/// current rayon pool (wrap the call in [`crate::training::trainer::with_threads`] to choose its size), except
 /// A3C's workers, which each run in a pool of one thread.
 pub fn train<E: Environment + Send>(
     make_env: &(dyn Fn(usize) -> Result<E, LearnError> + Sync),

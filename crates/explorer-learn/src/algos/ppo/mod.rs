@@ -11,7 +11,7 @@
 //!    `rollout_steps` steps, episodes cut at its end;
 //! 2. **advantages** — `Â_t` by GAE over the batch (λ = 1: Eq. 15), truncations and cuts
 //!    bootstrapped from the value of the next observation, wins not
-//!    ([`crate::rollout`]); optionally normalised over the batch or each minibatch;
+//!    ([`crate::common::rollout`]); optionally normalised over the batch or each minibatch;
 //! 3. **policy loss** — `actor_epochs` passes (Table 2: 10) maximising Eq. 18
 //!    `E[r_t(θ) Â_t − β KL[π_old ‖ π_θ]]` or Eq. 19
 //!    `E[min(r_t(θ) Â_t, clip(r_t(θ), 1 − ε, 1 + ε) Â_t)]`, `r_t = π_θ(A_t|S_t) / π_old(A_t|S_t)`,
@@ -43,13 +43,13 @@ pub use rollouts::PpoRolloutRun;
 pub use train::{PpoRun, bench};
 
 use crate::LearnError;
+use crate::adapters::env::Environment;
+use crate::common::onpolicy::{OnPolicyConfig, Trajectory, clip_action, gae, sample_action};
 use crate::common::{Agent, ObsNorm, UpdateStats, rng_from_json, rng_to_json};
-use crate::env::Environment;
-use crate::onpolicy::{OnPolicyConfig, Trajectory, clip_action, gae, sample_action};
 use crate::preset::Preset;
 use crate::registry::{LearnerConfig, MakeEnv};
-use crate::run_folder::EpisodeRow;
-use crate::trainer::{TrainOptions, TrainSummary};
+use crate::training::run_folder::EpisodeRow;
+use crate::training::trainer::{TrainOptions, TrainSummary};
 use batch::{
     Chunk, ChunkBatch, EpisodePass, chunk_states, chunks, episode_pass, episode_rows, minibatches,
 };
@@ -167,7 +167,7 @@ pub struct PpoConfig {
     /// `NormalizeReward`; [`ReturnNorm`]). The value function then learns returns of order
     /// one. Fixed-length rollouts only (`rollout_steps`). Default off.
     ///
-    /// [`ReturnNorm`]: crate::onpolicy::ReturnNorm
+    /// [`ReturnNorm`]: crate::common::onpolicy::ReturnNorm
     #[serde(default)]
     pub normalize_reward: bool,
 }
@@ -503,10 +503,10 @@ fn train_ppo<E: Environment + Send>(
 ) -> Result<TrainSummary, LearnError> {
     if cfg.rollout_steps.is_some() {
         let mut family = PpoRolloutRun::new(make_env, cfg, objective, opts.seed)?;
-        crate::trainer::train(&mut family, opts, on_episode)
+        crate::training::trainer::train(&mut family, opts, on_episode)
     } else {
         let mut family = PpoRun::new(make_env, cfg, objective, opts.seed)?;
-        crate::trainer::train(&mut family, opts, on_episode)
+        crate::training::trainer::train(&mut family, opts, on_episode)
     }
 }
 

@@ -2,17 +2,17 @@
 //! and the experiment protocol read back.
 //!
 //! A run folder holds `metrics.csv` (one row per training episode, in episode order, written
-//! by `RunLog`), `checkpoint/` (the last checkpoint, [`crate::checkpoint`]; `state.json`'s
+//! by `RunLog`), `checkpoint/` (the last checkpoint, [`crate::training::checkpoint`]; `state.json`'s
 //! counters are a [`RunState`]), optionally `validation.csv` and `policy/` (checkpoint
-//! selection, [`crate::session::train_validated`]), and the caller's `config.json`
+//! selection, [`crate::training::session::train_validated`]), and the caller's `config.json`
 //! ([`write_config`]). Every file but the append-only `metrics.csv` is written atomically
 //! (a temporary file, then a rename); `metrics.csv` is repaired on resume (`resume_csv`).
 //! One process at a time writes a folder: it holds the folder's [`FolderLock`].
 
 use crate::LearnError;
-use crate::checkpoint::{self, TensorMap};
+use crate::adapters::env::{EpisodeSummary, Outcome};
 use crate::common::{Agent, UpdateStats};
-use crate::env::{EpisodeSummary, Outcome};
+use crate::training::checkpoint::{self, TensorMap};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;

@@ -8,8 +8,8 @@
 //! episodes side by side in several environments and still resume a killed run exactly.
 
 use crate::LearnError;
+use crate::adapters::env::EpisodeSummary;
 use crate::common::{derive_seed, stream_rng, streams, validate_actor_critic};
-use crate::env::EpisodeSummary;
 use explorer_nn::init::{Activation, Init};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -196,7 +196,7 @@ impl Trajectory {
             rewards: Vec::new(),
             terminated: false,
             final_obs: Vec::new(),
-            report: crate::env::unfinished(),
+            report: crate::adapters::env::unfinished(),
         }
     }
 

@@ -14,7 +14,7 @@
 //! (SB3's `num_timesteps`); SB3's tag names where the quantity is the same.
 
 use crate::LearnError;
-use crate::run_folder::{METRICS_FILE, write_atomic};
+use crate::training::run_folder::{METRICS_FILE, write_atomic};
 use std::path::Path;
 
 /// The folder of a run's event file.
@@ -400,7 +400,9 @@ pub fn run_scalars(run_dir: &Path, start_time: f64) -> Result<Vec<Scalar>, Learn
         }
     }
     // Validation rows: `episode,games,wr,tr,mean_steps,…`, at the step of their episode.
-    if let Ok(text) = std::fs::read_to_string(run_dir.join(crate::session::VALIDATION_FILE)) {
+    if let Ok(text) =
+        std::fs::read_to_string(run_dir.join(crate::training::session::VALIDATION_FILE))
+    {
         for line in text.lines().skip(1) {
             let f: Vec<&str> = line.split(',').collect();
             let num = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok());
@@ -430,7 +432,7 @@ pub fn run_start_time(run_dir: &Path) -> f64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64())
-        - crate::run_folder::last_wall_s(&run_dir.join(METRICS_FILE))
+        - crate::training::run_folder::last_wall_s(&run_dir.join(METRICS_FILE))
 }
 
 /// Rebuilds the run folder's event file ([`TB_DIR`]/[`EVENTS_FILE`]) from its files,
