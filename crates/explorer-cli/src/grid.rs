@@ -22,24 +22,52 @@ use crate::usage::usage;
 /// The file name of the grid model copied into a training run's folder.
 pub const RUN_GRID_MODEL: &str = "grid-model.safetensors";
 
-/// Resolves `--obs` for `explorer train`: `grid` needs `--grid-model`, which is copied into
-/// the run folder; the game then provides `pos,vel`. Returns the game's observation blocks
-/// and the model (if any).
+/// The game's blocks of an `--obs` value and whether it asks for the grid block: `grid`
+/// alone is the paper's Eq. 8 (`pos,vel,grid`); `grid` as the last of several blocks is
+/// appended to the game's others (`pos,vel,target,grid`), which must start with `pos,vel`
+/// (the grid network reads them).
+pub fn split_grid(obs: &str) -> Result<(explorer_game::ObsSpec, bool)> {
+    let names: Vec<&str> = obs.split(',').map(str::trim).collect();
+    match names.iter().position(|n| *n == "grid") {
+        None => Ok((explorer_game::ObsSpec::parse(obs)?, false)),
+        Some(_) if names.len() == 1 => Ok((explorer_game::ObsSpec::kinematics(), true)),
+        Some(i) if i + 1 != names.len() => Err(usage(format!(
+            "--obs {obs}: the grid block comes last (e.g. pos,vel,target,grid)"
+        ))),
+        Some(i) => {
+            let rest = explorer_game::ObsSpec::parse(&names[..i].join(","))?;
+            let kinematics = explorer_game::ObsSpec::kinematics();
+            if !rest.blocks().starts_with(kinematics.blocks()) {
+                return Err(usage(format!(
+                    "--obs {obs}: the grid block needs pos,vel as the first blocks (the grid \
+                     network reads them), e.g. pos,vel,target,grid"
+                )));
+            }
+            Ok((rest, true))
+        }
+    }
+}
+
+/// The game's observation blocks for `--obs` (see [`split_grid`]) and, when it asks for the
+/// grid block, the model of `--grid-model`.
 pub fn resolve_obs(
     obs: &str,
     grid_model: Option<&Path>,
 ) -> Result<(explorer_game::ObsSpec, Option<GridModel>)> {
-    if obs.trim() != "grid" {
+    let (spec, grid) = split_grid(obs)?;
+    if !grid {
         if grid_model.is_some() {
-            return Err(usage("--grid-model is only used with --obs grid"));
+            return Err(usage(
+                "--grid-model is only used with --obs grid (or a list of blocks ending in grid)",
+            ));
         }
-        return Ok((explorer_game::ObsSpec::parse(obs)?, None));
+        return Ok((spec, None));
     }
     let path = grid_model.ok_or_else(|| {
         usage("--obs grid needs --grid-model FILE (a model of `explorer grid train`)")
     })?;
     let model = load_model(path)?;
-    Ok((explorer_game::ObsSpec::kinematics(), Some(model)))
+    Ok((spec, Some(model)))
 }
 
 /// Copies the grid model file `path` into the run folder `run_dir` (as [`RUN_GRID_MODEL`]),

@@ -15,7 +15,8 @@ pub struct RecipeArgs {
     pub preset: Option<String>,
     /// Observation blocks, e.g. `paper` (pos,vel,target) or a comma-separated list of pos,
     /// vel, target, track, time, search, goal, cover, fix, aim, ahead (`explorer train`
-    /// also takes `grid`: pos,vel + 512 grid-cell features, Eq. 8, with --grid-model).
+    /// also takes `grid`: pos,vel + 512 grid-cell features, Eq. 8, with --grid-model; or
+    /// `grid` last after blocks that start with pos,vel, e.g. pos,vel,target,grid).
     /// Default: the recipe's (ours: pos,vel,ahead,track,time; paper: paper).
     #[arg(long)]
     pub obs: Option<String>,

@@ -41,8 +41,8 @@ pub struct TrainArgs {
     algo: Option<String>,
     #[command(flatten)]
     game: GameArgs,
-    /// Grid-cell model for `--obs grid` (a file of `explorer grid train`; copied into the
-    /// run folder).
+    /// Grid-cell model for `--obs grid` or a list of blocks ending in `grid` (a file of
+    /// `explorer grid train`; copied into the run folder).
     #[arg(long)]
     grid_model: Option<PathBuf>,
     /// Replace one of the preset's settings, NAME=VALUE (repeatable; the names of
@@ -199,11 +199,8 @@ fn learner_conflicts(
         seed: 0,
     });
     let same_obs = |o: &str| -> Result<bool> {
-        Ok(if o.trim() == "grid" {
-            stored.grid
-        } else {
-            !stored.grid && explorer_game::ObsSpec::parse(o)? == stored.game.observation
-        })
+        let (spec, grid) = crate::grid::split_grid(o)?;
+        Ok(grid == stored.grid && spec == stored.game.observation)
     };
     let same_algo = |a: &str| -> Result<bool> {
         Ok(a.parse::<Algo>().map_err(learn_err)? == stored.learn.algo())

@@ -253,4 +253,68 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
     assert!(run.join("grid-model.safetensors").is_file());
     let o = explorer(&["eval", "--run", r, "--episodes", "2", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // The grid block beside other blocks (issue 27 item 5): pos,vel,target,track + 512 features,
+    // recorded in config.json, resumed and evaluated; misplaced, it is refused by name.
+    let run = tmp("grid-beside-run");
+    let r = run.to_str().unwrap();
+    let beside = |extra: &[&str]| {
+        let mut a = vec![
+            "train",
+            "--algo",
+            "ppo-clip",
+            "--obs",
+            "pos,vel,target,track,grid",
+        ];
+        a.extend_from_slice(&["--grid-model", m, "--out", r]);
+        a.extend_from_slice(extra);
+        explorer(&a)
+    };
+    let o = beside(&["--episodes", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let config = std::fs::read_to_string(run.join("config.json")).unwrap();
+    assert!(config.contains("\"pos,vel,target,track\""), "{config}");
+    assert!(config.contains("\"grid\": true"), "{config}");
+    let o = explorer(&[
+        "train",
+        "--resume",
+        "--obs",
+        "pos,vel,target,track,grid",
+        "--episodes",
+        "3",
+        "--out",
+        r,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = explorer(&[
+        "train",
+        "--resume",
+        "--obs",
+        "grid",
+        "--episodes",
+        "4",
+        "--out",
+        r,
+    ]);
+    assert_usage(&o, "--obs");
+    let o = explorer(&["eval", "--run", r, "--episodes", "2", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bad = tmp("grid-misplaced");
+    let b = bad.to_str().unwrap();
+    for (obs, why) in [
+        ("pos,grid,vel", "comes last"),
+        ("target,pos,vel,grid", "pos,vel as the first blocks"),
+    ] {
+        let o = explorer(&[
+            "train",
+            "--obs",
+            obs,
+            "--grid-model",
+            m,
+            "--episodes",
+            "1",
+            "--out",
+            b,
+        ]);
+        assert_usage(&o, why);
+    }
 }

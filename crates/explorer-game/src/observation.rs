@@ -197,7 +197,8 @@ impl ObsSpec {
                 return Err(ConfigError::new(
                     "observation",
                     "the grid block needs a trained grid-cell model; it is added by the \
-                     grid-cell crate (`--obs grid --grid-model FILE`), not by the game",
+                     grid-cell crate (`--obs grid` or `--obs pos,vel,…,grid` with \
+                     `--grid-model FILE`), not by the game",
                 ));
             }
             _ => {}

@@ -22,7 +22,8 @@ pub struct TrainEnv(Held<GameOrGrid>);
 pub enum GameOrGrid {
     /// The game's observation blocks.
     Game(GameEnv),
-    /// `pos,vel,grid` (518 values).
+    /// The game's blocks (starting with `pos,vel`) and the 512 grid features after them
+    /// (`pos,vel,grid`: 518 values).
     Grid(GridEnv<GameEnv>),
 }
 
@@ -46,16 +47,10 @@ impl TrainEnv {
                      observation without it",
                 ));
             }
-            Some(model) => {
-                let kinematics = GameConfig {
-                    observation: explorer_game::ObsSpec::kinematics(),
-                    ..game.clone()
-                };
-                GameOrGrid::Grid(GridEnv::wrap(
-                    GameEnv::new(&kinematics)?.with_learner_side(side),
-                    model,
-                ))
-            }
+            Some(model) => GameOrGrid::Grid(GridEnv::wrap(
+                GameEnv::new(game)?.with_learner_side(side),
+                model,
+            )),
             None => GameOrGrid::Game(GameEnv::new(game)?.with_learner_side(side)),
         };
         Ok(Self(Held::new(inner, cycles)))
