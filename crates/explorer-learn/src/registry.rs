@@ -10,11 +10,7 @@
 
 use crate::LearnError;
 use crate::adapters::env::Environment;
-use crate::algos::a3c::A3cConfig;
-use crate::algos::ddpg::DdpgConfig;
-use crate::algos::ppo::{Objective, PpoClipConfig, PpoConfig, PpoKlConfig};
-use crate::algos::sac::SacConfig;
-use crate::algos::td3::Td3Config;
+use crate::algos::ppo::{Objective, PpoConfig};
 use crate::common::onpolicy::OnPolicyConfig;
 use crate::common::{Agent, OffPolicyAgent, OffPolicyConfig};
 use crate::preset::Preset;
@@ -254,18 +250,24 @@ macro_rules! learners {
 
 learners! {
     /// DDPG, §4.2.1.
-    Ddpg(DdpgConfig) "ddpg" "DDPG" "§4.2.1, Eqs. 16-17 (Lillicrap et al. 2016)" OffPolicy [31, 119, 180];
+    Ddpg(crate::algos::ddpg::DdpgConfig) "ddpg" "DDPG"
+        "§4.2.1, Eqs. 16-17 (Lillicrap et al. 2016)" OffPolicy [31, 119, 180];
     /// PPO with the KL penalty, §4.2.2, Eq. 18.
-    PpoKl(PpoKlConfig) "ppo-kl" "PPO(KL)" "§4.2.2, Eq. 18 (Schulman et al. 2017)" OnPolicy [214, 39, 40];
+    PpoKl(crate::algos::ppo::PpoKlConfig) "ppo-kl" "PPO(KL)"
+        "§4.2.2, Eq. 18 (Schulman et al. 2017)" OnPolicy [214, 39, 40];
     /// PPO with the clipped objective, §4.2.2, Eq. 19.
-    PpoClip(PpoClipConfig) "ppo-clip" "PPO(CLIP)" "§4.2.2, Eq. 19 (Schulman et al. 2017)" OnPolicy [148, 103, 189];
+    PpoClip(crate::algos::ppo::PpoClipConfig) "ppo-clip" "PPO(CLIP)"
+        "§4.2.2, Eq. 19 (Schulman et al. 2017)" OnPolicy [148, 103, 189];
     /// A3C, §4.2.3.
-    A3c(A3cConfig) "a3c" "A3C" "§4.2.3, Eqs. 20-21 (Mnih et al. 2016)" Asynchronous [44, 160, 44];
+    A3c(crate::algos::a3c::A3cConfig) "a3c" "A3C"
+        "§4.2.3, Eqs. 20-21 (Mnih et al. 2016)" Asynchronous [44, 160, 44];
     /// SAC, §4.2.4.
-    Sac(SacConfig) "sac" "SAC" "§4.2.4, Eq. 22 (Haarnoja et al. 2018)" OffPolicy [255, 127, 14];
+    Sac(crate::algos::sac::SacConfig) "sac" "SAC"
+        "§4.2.4, Eq. 22 (Haarnoja et al. 2018)" OffPolicy [255, 127, 14];
     /// TD3 (Fujimoto et al. 2018; not in the paper): DDPG with twin critics, delayed policy
     /// updates and target policy smoothing.
-    Td3(Td3Config) "td3" "TD3" "beyond the paper: Fujimoto et al. 2018, Algorithm 1" OffPolicy [140, 86, 75];
+    Td3(crate::algos::td3::Td3Config) "td3" "TD3"
+        "beyond the paper: Fujimoto et al. 2018, Algorithm 1" OffPolicy [140, 86, 75];
 }
 
 /// The entry of `algo`.
