@@ -587,13 +587,14 @@ impl<'a> Local<'a> {
         let mut d_log_std = vec![0.0f64; ad];
         let mut sum = 0.0;
         for (i, &a) in adv.iter().enumerate() {
+            let row = i * ad..(i + 1) * ad;
+            let logp = gaussian_log_density(&mean[row.clone()], &self.log_std, &actions[row]);
+            // ∂/∂μ and ∂/∂log σ of g · log π for this row (L = −mean(log π Â)).
             let g = -a / n as f64;
-            let mut logp = 0.0;
             for j in 0..ad {
                 let k = i * ad + j;
                 let diff = f64::from(actions[k]) - f64::from(mean[k]);
                 let z2 = diff * diff * inv_var[j];
-                logp += -0.5 * z2 - log_std[j] - HALF_LN_2PI;
                 d_mean[k] = (g * diff * inv_var[j]) as f32;
                 d_log_std[j] += g * (z2 - 1.0);
             }
@@ -629,7 +630,7 @@ impl<'a> Local<'a> {
     }
 }
 
-use explorer_nn::dist::HALF_LN_2PI;
+use explorer_nn::dist::gaussian_log_density;
 
 mod train;
 pub use train::A3cRun;
@@ -637,6 +638,7 @@ pub use train::A3cRun;
 #[cfg(test)]
 mod tests {
     use super::*;
+    use explorer_nn::dist::HALF_LN_2PI;
     use explorer_nn::gradcheck::{
         assert_gradients_close, central_differences, gaussian_log_density, mlp_forward, widen,
         widen1,
