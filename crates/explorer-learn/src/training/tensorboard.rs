@@ -15,7 +15,7 @@
 
 use crate::LearnError;
 use crate::training::run_folder::{METRICS_FILE, write_atomic};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The folder of a run's event file.
 pub const TB_DIR: &str = "tb";
@@ -308,24 +308,23 @@ pub fn decode(bytes: &[u8]) -> Result<Vec<Scalar>, String> {
 /// subfolders (SB3 writes `DIR/PPO_1/events…`), in the order of their paths. `None` when
 /// there is no event file.
 pub fn read_event_dir(dir: &Path) -> Result<Option<Vec<Scalar>>, LearnError> {
-    let mut files = Vec::new();
-    let list = |d: &Path, files: &mut Vec<std::path::PathBuf>| -> Result<(), LearnError> {
+    /// The event files directly in `d`, and (with `below`) those one folder down.
+    fn event_files(d: &Path, below: bool, files: &mut Vec<PathBuf>) -> Result<(), LearnError> {
         for e in std::fs::read_dir(d).map_err(|e| LearnError::io(d, e))? {
             let path = e.map_err(|e| LearnError::io(d, e))?.path();
             let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
-            if name.starts_with("events.out.tfevents.") && path.is_file() {
+            if path.is_dir() {
+                if below {
+                    event_files(&path, false, files)?;
+                }
+            } else if name.starts_with("events.out.tfevents.") {
                 files.push(path);
             }
         }
         Ok(())
-    };
-    list(dir, &mut files)?;
-    for e in std::fs::read_dir(dir).map_err(|e| LearnError::io(dir, e))? {
-        let path = e.map_err(|e| LearnError::io(dir, e))?.path();
-        if path.is_dir() {
-            list(&path, &mut files)?;
-        }
     }
+    let mut files = Vec::new();
+    event_files(dir, true, &mut files)?;
     if files.is_empty() {
         return Ok(None);
     }
