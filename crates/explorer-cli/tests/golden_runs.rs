@@ -113,6 +113,31 @@ fn every_matrix_kernel_trains_the_recorded_bits() {
     }
 }
 
+/// PPO (CLIP) `standard` under the paper's protocol: fixed-length rollouts over several
+/// environments that cut episodes (a checkpoint inside a rollout, the episodes replayed on
+/// resume), with the reward scaling of `normalize_reward`. Recorded in session 14, before the
+/// on-policy learners' act/step loops became one.
+#[test]
+fn ppo_with_fixed_length_rollouts_matches_its_record() {
+    train(
+        "ppo-rollout",
+        &[
+            "--recipe",
+            "paper",
+            "--episodes",
+            "10",
+            "--set",
+            "rollout_steps=96",
+            "--set",
+            "envs=3",
+            "--set",
+            "minibatch_size=72",
+            "--set",
+            "normalize_reward=true",
+        ],
+    );
+}
+
 #[test]
 fn a3c_matches_its_record() {
     train(
