@@ -3,6 +3,7 @@
 //! [`OffPolicyAgent`] interface the replay loop drives, observation normalisation, seeded
 //! random-number helpers and the conversion of a replay batch into tensors.
 
+pub mod actors;
 pub mod noise;
 pub mod onpolicy;
 pub mod replay;

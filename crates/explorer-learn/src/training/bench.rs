@@ -248,11 +248,11 @@ pub fn bench_on_policy(
     out: &std::path::Path,
 ) -> Result<OnPolicyBench, LearnError> {
     let ppo = |c: &crate::algos::ppo::PpoConfig, objective| -> Result<OnPolicyBench, LearnError> {
-        let mut envs: Vec<DummyEnv> = (0..c.episodes_per_batch)
+        let envs: Vec<DummyEnv> = (0..c.episodes_per_batch)
             .map(|_| DummyEnv::new(obs_dim))
             .collect();
         let (collect, update, samples) =
-            crate::algos::ppo::bench(&mut envs, c, objective, rounds.max(1) as usize)?;
+            crate::algos::ppo::bench(envs, c, objective, rounds.max(1) as usize)?;
         Ok(OnPolicyBench {
             collect_steps_per_s: Some(collect),
             update_samples_per_s: Some(update),

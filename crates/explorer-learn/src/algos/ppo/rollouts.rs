@@ -19,22 +19,14 @@
 use super::{Objective, Ppo, PpoConfig};
 use crate::LearnError;
 use crate::adapters::env::{Environment, EpisodeSummary};
-use crate::common::onpolicy::{ReturnNorm, clip_action, episode_rng, sample_action};
+use crate::common::actors::{Actors, Playing};
+use crate::common::onpolicy::ReturnNorm;
 use crate::common::rollout::RolloutBuffer;
-use crate::common::{Agent, UpdateStats, derive_seed, rng_from_json, rng_to_json};
-use crate::training::trainer::{FamilyRun, Finished, Run, episode_report};
+use crate::common::{Agent, UpdateStats, rng_from_json, rng_to_json};
+use crate::training::trainer::{FamilyRun, Finished, Run};
 use explorer_nn::tensors::TensorMap;
-use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 use std::ops::Range;
-
-/// An environment's current episode.
-struct Playing {
-    episode: u64,
-    rng: ChaCha8Rng,
-    /// The (clipped) actions sent to the game since the episode's reset, `[steps, act]`.
-    sent: Vec<f32>,
-}
 
 /// A finished episode whose row is not written yet.
 #[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
@@ -47,14 +39,12 @@ struct HeldRow {
 
 /// PPO with fixed-length rollouts as the [`trainer`](crate::training::trainer) drives it (module docs).
 pub struct PpoRolloutRun<E> {
-    envs: Vec<E>,
+    actors: Actors<E>,
     ppo: Ppo,
     rollout_steps: usize,
     buffer: RolloutBuffer,
     /// Steps of every environment in the current rollout.
     steps_in_rollout: usize,
-    /// Each environment's episode (empty before the first step of a fresh run).
-    playing: Vec<Playing>,
     /// The next training episode no environment has started.
     next_episode: u64,
     held: BTreeMap<u64, HeldRow>,
@@ -79,11 +69,10 @@ impl<E: Environment> PpoRolloutRun<E> {
         let ppo = super::train::learner_for(&envs, cfg, objective, seed)?;
         Ok(Self {
             buffer: RolloutBuffer::new(envs.len()),
-            envs,
+            actors: Actors::new(envs),
             ppo,
             rollout_steps,
             steps_in_rollout: 0,
-            playing: Vec::new(),
             next_episode: 0,
             held: BTreeMap::new(),
             replay: None,
@@ -98,87 +87,35 @@ impl<E: Environment> PpoRolloutRun<E> {
         self.ppo
     }
 
-    /// Resets environment `s` for the next unplayed episode.
-    fn start_next(&mut self, s: usize, seed: u64) -> Result<Playing, LearnError> {
+    /// Slot `s` starts the next unplayed episode.
+    fn start_next(&mut self, s: usize, seed: u64) -> Result<(), LearnError> {
         let episode = self.next_episode;
         self.next_episode += 1;
-        self.envs[s].reset(derive_seed(seed, episode))?;
-        self.buffer.start(s, episode);
-        Ok(Playing {
-            episode,
-            rng: episode_rng(seed, episode),
-            sent: Vec::new(),
-        })
-    }
-
-    /// Replays each environment's episode from its reset after a restore, checking that it
-    /// arrives at the observation the checkpoint stored.
-    fn replay(&mut self, seed: u64, observations: &[Vec<f32>]) -> Result<(), LearnError> {
-        let ad = self.ppo.act_dim;
-        for (s, p) in self.playing.iter().enumerate() {
-            let env = &mut self.envs[s];
-            env.reset(derive_seed(seed, p.episode))?;
-            for a in p.sent.chunks(ad) {
-                if env.step(a)?.done() {
-                    return Err(replay_error(s, p.episode, "ended before its stored steps"));
-                }
-            }
-            if env.observation() != observations[s].as_slice() {
-                return Err(replay_error(s, p.episode, "arrives elsewhere"));
-            }
-        }
-        Ok(())
+        self.actors.start(s, seed, episode, &mut self.buffer)
     }
 
     /// One step of every environment with one batched policy evaluation; an update when the
     /// rollout is full.
     fn step(&mut self, run: &Run<'_, ()>) -> Result<(), LearnError> {
-        let (k, od, ad) = (self.envs.len(), self.ppo.obs_dim, self.ppo.act_dim);
-        let mut x = Vec::with_capacity(k * od);
-        for env in &self.envs {
-            x.extend_from_slice(env.observation());
-        }
-        let (means, log_std) = self.ppo.policy(x.clone(), k, &mut []);
-        let mut steps = Vec::with_capacity(k);
-        for s in 0..k {
-            let p = &mut self.playing[s];
-            let raw = sample_action(&means[s * ad..(s + 1) * ad], &log_std, &mut p.rng);
-            let sent = clip_action(&raw);
-            steps.push((raw, self.envs[s].step(&sent)?));
-            p.sent.extend_from_slice(&sent);
-        }
-        let rewards: Vec<f64> = steps.iter().map(|(_, step)| step.reward).collect();
-        let rewards = match &mut self.reward_norm {
-            Some(norm) => {
-                let done: Vec<bool> = steps.iter().map(|(_, step)| step.done()).collect();
-                norm.step(&rewards, &done)
-            }
-            None => rewards,
-        };
-        for (s, (raw, step)) in steps.into_iter().enumerate() {
-            let p = &mut self.playing[s];
-            self.buffer
-                .push(s, &x[s * od..(s + 1) * od], &raw, rewards[s]);
-            if step.done() {
-                let report = episode_report(&step)?;
-                let final_obs = self.envs[s].observation().to_vec();
-                self.buffer
-                    .end_episode(s, step.terminated, &final_obs, report);
-                let row = HeldRow {
-                    report,
-                    steps: (p.sent.len() / ad) as u64,
-                    updates: self.ppo.updates,
-                    stats: self.ppo.last,
-                };
-                self.held.insert(p.episode, row);
-                self.playing[s] = self.start_next(s, run.seed())?;
-            }
+        let ppo = &self.ppo;
+        let ended = self.actors.step(
+            |x, k| ppo.policy(x.to_vec(), k, &mut []),
+            &mut self.buffer,
+            self.reward_norm.as_mut(),
+        )?;
+        for e in ended {
+            let row = HeldRow {
+                report: e.report,
+                steps: e.steps,
+                updates: self.ppo.updates,
+                stats: self.ppo.last,
+            };
+            self.held.insert(e.episode, row);
+            self.start_next(e.slot, run.seed())?;
         }
         self.steps_in_rollout += 1;
         if self.steps_in_rollout == self.rollout_steps {
-            for s in 0..k {
-                self.buffer.cut(s, self.envs[s].observation());
-            }
+            self.actors.cut(&mut self.buffer);
             let batch = self.buffer.take();
             self.ppo.update(&batch, run.progress());
             self.steps_in_rollout = 0;
@@ -205,26 +142,18 @@ impl<E: Environment> PpoRolloutRun<E> {
     }
 }
 
-fn replay_error(slot: usize, episode: u64, what: &str) -> LearnError {
-    LearnError::Checkpoint(format!(
-        "environment {slot}'s episode {episode} replayed from its reset {what} than the \
-         checkpoint stored: the checkpoint belongs to another game or another version of it"
-    ))
-}
-
 impl<E: Environment> FamilyRun for PpoRolloutRun<E> {
     type Episode = ();
     const REPLAYS_UNWRITTEN: bool = true;
 
     fn play(&mut self, episodes: Range<u64>, run: &mut Run<'_, ()>) -> Result<(), LearnError> {
-        if self.playing.is_empty() {
-            for s in 0..self.envs.len() {
-                let p = self.start_next(s, run.seed())?;
-                self.playing.push(p);
+        if !self.actors.any_playing() {
+            for s in 0..self.actors.len() {
+                self.start_next(s, run.seed())?;
             }
         }
         if let Some(observations) = self.replay.take() {
-            self.replay(run.seed(), &observations)?;
+            self.actors.replay(run.seed(), &observations)?;
         }
         loop {
             self.hand_back(run, episodes.end)?;
@@ -240,7 +169,7 @@ impl<E: Environment> FamilyRun for PpoRolloutRun<E> {
         let agent = self.ppo.save(t);
         let buffer = self.buffer.save(t, "rollout", od, ad);
         let mut envs = Vec::new();
-        for (s, p) in self.playing.iter().enumerate() {
+        for (s, p) in self.actors.slots.iter().flatten().enumerate() {
             t.insert(
                 format!("env{s}.sent"),
                 vec![p.sent.len() / ad, ad],
@@ -249,7 +178,7 @@ impl<E: Environment> FamilyRun for PpoRolloutRun<E> {
             t.insert(
                 format!("env{s}.observation"),
                 vec![1, od],
-                self.envs[s].observation().to_vec(),
+                self.actors.envs[s].observation().to_vec(),
             );
             envs.push(serde_json::json!({
                 "episode": p.episode,
@@ -270,7 +199,7 @@ impl<E: Environment> FamilyRun for PpoRolloutRun<E> {
     }
 
     fn restore(&mut self, t: &mut TensorMap, state: &serde_json::Value) -> Result<(), LearnError> {
-        let (od, ad, k) = (self.ppo.obs_dim, self.ppo.act_dim, self.envs.len());
+        let (od, ad, k) = (self.ppo.obs_dim, self.ppo.act_dim, self.actors.len());
         self.ppo.load(t, &state["agent"])?;
         self.buffer = RolloutBuffer::load(t, &state["rollout"], "rollout", k, od, ad)?;
         let bad = |what: &str| LearnError::Checkpoint(format!("state.json `{what}`"));
@@ -308,7 +237,9 @@ impl<E: Environment> FamilyRun for PpoRolloutRun<E> {
             *norm = ReturnNorm::from_json(&state["return_norm"], k, norm.gamma())?;
         }
         self.replay = (!playing.is_empty()).then_some(observations);
-        self.playing = playing;
+        if !playing.is_empty() {
+            self.actors.slots = playing.into_iter().map(Some).collect();
+        }
         Ok(())
     }
 

@@ -5,19 +5,13 @@
 use super::{Objective, Ppo, PpoConfig};
 use crate::LearnError;
 use crate::adapters::env::Environment;
-use crate::common::onpolicy::{Trajectory, clip_action, episode_rng, sample_action};
-use crate::common::rollout::{load_segments, save_segments};
-use crate::common::{Agent, derive_seed};
-use crate::training::trainer::{FamilyRun, Finished, Run, episode_report};
+use crate::common::Agent;
+use crate::common::actors::Actors;
+use crate::common::onpolicy::Trajectory;
+use crate::common::rollout::{RolloutBuffer, load_segments, save_segments};
+use crate::training::trainer::{FamilyRun, Finished, Run};
 use explorer_nn::tensors::TensorMap;
-use rand_chacha::ChaCha8Rng;
 use std::ops::Range;
-
-/// An episode being played in one environment slot.
-struct Playing {
-    rng: ChaCha8Rng,
-    traj: Trajectory,
-}
 
 /// PPO's family as the [`trainer`](crate::training::trainer) drives it: batches of whole episodes
 /// played side by side, one batched policy evaluation per step, and the update once a
@@ -31,7 +25,7 @@ struct Playing {
 /// (`pending`) are part of the checkpoint; episodes still running when a session stops are
 /// dropped and replayed identically by `--resume`.
 pub struct PpoRun<E> {
-    envs: Vec<E>,
+    actors: Actors<E>,
     ppo: Ppo,
     pending: Vec<Trajectory>,
 }
@@ -49,7 +43,7 @@ impl<E: Environment> PpoRun<E> {
             .collect::<Result<Vec<E>, _>>()?;
         let ppo = learner_for(&envs, cfg, objective, seed)?;
         Ok(Self {
-            envs,
+            actors: Actors::new(envs),
             ppo,
             pending: Vec::new(),
         })
@@ -68,25 +62,30 @@ impl<E: Environment> PpoRun<E> {
         to: u64,
         run: &mut Run<'_, Trajectory>,
     ) -> Result<(), LearnError> {
-        let k = self.envs.len();
+        let k = self.actors.len();
         let batch_start = from / k as u64 * k as u64;
-        let mut slots: Vec<Option<Playing>> = (0..k).map(|_| None).collect();
+        let mut buffer = RolloutBuffer::new(k);
         for e in from..to {
             let s = (e - batch_start) as usize;
-            slots[s] = Some(start_episode(&mut self.envs[s], run.seed(), e)?);
+            self.actors.start(s, run.seed(), e, &mut buffer)?;
         }
-        let mut x = vec![0.0f32; k * self.ppo.obs_dim];
         // Every episode of the part starts here, with a fresh recurrent state.
         let mut h = vec![0.0f32; k * self.ppo.state_dim()];
-        while slots.iter().any(Option::is_some) {
+        while self.actors.any_playing() {
             if run.time_up() {
+                // The episodes still running are dropped (replayed by `--resume`).
+                self.actors.slots.iter_mut().for_each(|s| *s = None);
                 return Ok(());
             }
-            for t in step_slots(&mut self.envs, &mut slots, &self.ppo, &mut x, &mut h)? {
+            let ppo = &self.ppo;
+            let ended =
+                self.actors
+                    .step(|x, k| ppo.policy(x.to_vec(), k, &mut h), &mut buffer, None)?;
+            for (e, t) in ended.iter().zip(buffer.take()) {
                 let written = run.finished(Finished {
-                    episode: t.episode,
-                    report: t.report,
-                    steps: t.len() as u64,
+                    episode: e.episode,
+                    report: e.report,
+                    steps: e.steps,
                     updates: self.ppo.updates,
                     stats: self.ppo.last,
                     payload: t,
@@ -116,7 +115,7 @@ impl<E: Environment> FamilyRun for PpoRun<E> {
         episodes: Range<u64>,
         run: &mut Run<'_, Trajectory>,
     ) -> Result<(), LearnError> {
-        let k = self.envs.len() as u64;
+        let k = self.actors.len() as u64;
         while run.next_row() < episodes.end && !run.time_up() {
             let from = run.next_row();
             let to = ((from / k + 1) * k).min(episodes.end);
@@ -161,80 +160,29 @@ pub(super) fn learner_for<E: Environment>(
     )
 }
 
-/// One step of every playing slot with one batched policy evaluation (`x` is the `[K, obs]`
-/// scratch matrix, idle slots zero rows); returns the episodes that ended.
-fn step_slots<E: Environment>(
-    envs: &mut [E],
-    slots: &mut [Option<Playing>],
-    ppo: &Ppo,
-    x: &mut [f32],
-    h: &mut [f32],
-) -> Result<Vec<Trajectory>, LearnError> {
-    let (k, od, ad) = (slots.len(), ppo.obs_dim, ppo.act_dim);
-    for (s, slot) in slots.iter().enumerate() {
-        let row = &mut x[s * od..(s + 1) * od];
-        match slot {
-            Some(_) => row.copy_from_slice(envs[s].observation()),
-            None => row.fill(0.0),
-        }
-    }
-    let (means, log_std) = ppo.policy(x.to_vec(), k, h);
-    let mut finished = Vec::new();
-    for (s, slot) in slots.iter_mut().enumerate() {
-        let Some(p) = slot else { continue };
-        let raw = sample_action(&means[s * ad..(s + 1) * ad], &log_std, &mut p.rng);
-        p.traj.obs.extend_from_slice(envs[s].observation());
-        let step = envs[s].step(&clip_action(&raw))?;
-        p.traj.actions.extend_from_slice(&raw);
-        p.traj.rewards.push(step.reward as f32);
-        if step.done() {
-            let mut p = slot.take().expect("playing");
-            p.traj.terminated = step.terminated;
-            p.traj.final_obs = envs[s].observation().to_vec();
-            p.traj.report = episode_report(&step)?;
-            finished.push(p.traj);
-        }
-    }
-    Ok(finished)
-}
-
-/// A new episode `episode` of the run seeded `seed` in `env`: reset, with its own
-/// exploration generator.
-fn start_episode<E: Environment>(
-    env: &mut E,
-    seed: u64,
-    episode: u64,
-) -> Result<Playing, LearnError> {
-    env.reset(derive_seed(seed, episode))?;
-    Ok(Playing {
-        rng: episode_rng(seed, episode),
-        traj: Trajectory::empty(episode),
-    })
-}
-
 /// Throughput of PPO on `envs` (one per slot): samples per second of collecting one batch of
 /// whole episodes, and of the update on it, over `batches` batches (after one warm-up).
 pub fn bench<E: Environment>(
-    envs: &mut [E],
+    envs: Vec<E>,
     cfg: &PpoConfig,
     objective: Objective,
     batches: usize,
 ) -> Result<(f64, f64, u64), LearnError> {
-    let mut ppo = learner_for(envs, cfg, objective, 0)?;
-    let (k, obs_dim) = (envs.len(), ppo.obs_dim);
-    let mut x = vec![0.0f32; k * obs_dim];
+    let mut ppo = learner_for(&envs, cfg, objective, 0)?;
+    let mut actors = Actors::new(envs);
+    let k = actors.len();
     let (mut collect_s, mut update_s, mut samples) = (0.0, 0.0, 0u64);
     for b in 0..=batches {
         let t = std::time::Instant::now();
-        let mut slots = Vec::with_capacity(k);
-        for (s, env) in envs.iter_mut().enumerate() {
-            slots.push(Some(start_episode(env, 0, (b * k + s) as u64)?));
+        let mut buffer = RolloutBuffer::new(k);
+        for s in 0..k {
+            actors.start(s, 0, (b * k + s) as u64, &mut buffer)?;
         }
-        let mut batch = Vec::new();
         let mut h = vec![0.0f32; k * ppo.state_dim()];
-        while slots.iter().any(Option::is_some) {
-            batch.extend(step_slots(envs, &mut slots, &ppo, &mut x, &mut h)?);
+        while actors.any_playing() {
+            actors.step(|x, k| ppo.policy(x.to_vec(), k, &mut h), &mut buffer, None)?;
         }
+        let batch = buffer.take();
         let collected = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
         ppo.update(&batch, 0.0);
