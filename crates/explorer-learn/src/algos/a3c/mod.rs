@@ -27,12 +27,14 @@
 
 use crate::LearnError;
 use crate::adapters::env::Environment;
-use crate::common::onpolicy::{OnPolicyConfig, clip_action, episode_rng, gae, sample_action};
-use crate::common::{Agent, UpdateStats, derive_seed};
+use crate::common::actors::Actors;
+use crate::common::onpolicy::{OnPolicyConfig, Trajectory, clip_action, gae, sample_action};
+use crate::common::rollout::RolloutBuffer;
+use crate::common::{Agent, UpdateStats};
 use crate::preset::Preset;
 use crate::registry::{LearnerConfig, MakeEnv};
 use crate::training::run_folder::EpisodeRow;
-use crate::training::trainer::{Finished, episode_report};
+use crate::training::trainer::Finished;
 use crate::training::trainer::{TrainOptions, TrainSummary};
 use explorer_nn::host::{HostMlp, Tape};
 use explorer_nn::init::Activation;
@@ -406,13 +408,6 @@ pub(crate) struct Local<'a> {
     critic_tape: Tape,
 }
 
-/// One rollout segment of up to `n_steps` steps (step 2).
-struct Segment {
-    obs: Vec<f32>,
-    actions: Vec<f32>,
-    rewards: Vec<f64>,
-}
-
 impl<'a> Local<'a> {
     /// A worker's networks for the learner `a3c` of the run seeded `seed` (their values
     /// come from the global networks at every sync).
@@ -458,45 +453,44 @@ impl<'a> Local<'a> {
         self.critic.set_params(critic);
     }
 
-    /// Plays training episode `e`, learning from every segment of it (steps 1–6).
+    /// Plays training episode `e` in the worker's one slot, learning from every segment of
+    /// it (steps 1–6): a segment closes after `n_steps` steps or at the episode's end.
     pub(crate) fn episode<E: Environment>(
         &mut self,
-        env: &mut E,
+        actors: &mut Actors<E>,
         e: u64,
     ) -> Result<Finished<()>, LearnError> {
         self.sync();
-        env.reset(derive_seed(self.seed, e))?;
-        let mut rng = episode_rng(self.seed, e);
-        let mut seg = Segment {
-            obs: Vec::new(),
-            actions: Vec::new(),
-            rewards: Vec::new(),
-        };
+        let mut buffer = RolloutBuffer::new(1);
+        actors.start(0, self.seed, e, &mut buffer)?;
         let (mut sum, mut rounds) = (UpdateStats::default(), 0u64);
         loop {
             // 2. rollout
-            let o = env.observation().to_vec();
-            let mean = self.mean.forward(&o, 1, &mut self.actor_tape).to_vec();
-            let raw = sample_action(&mean, &self.log_std, &mut rng);
-            let step = env.step(&clip_action(&raw))?;
-            seg.obs.extend_from_slice(&o);
-            seg.actions.extend_from_slice(&raw);
-            seg.rewards.push(step.reward);
-            if seg.rewards.len() < self.cfg.n_steps && !step.done() {
+            let (mean, log_std, tape) = (&mut self.mean, &self.log_std, &mut self.actor_tape);
+            let ended = actors
+                .step(
+                    |x, n| (mean.forward(x, n, tape).to_vec(), log_std.clone()),
+                    &mut buffer,
+                    None,
+                )?
+                .pop();
+            if ended.is_none() && buffer.open_len(0) < self.cfg.n_steps {
                 continue;
             }
-            let (actor_loss, critic_loss) =
-                self.learn(&mut seg, step.terminated, env.observation());
+            if ended.is_none() {
+                actors.cut(&mut buffer);
+            }
+            let segment = buffer.take().pop().expect("a segment closed");
+            let (actor_loss, critic_loss) = self.learn(&segment);
             sum.actor_loss += actor_loss;
             sum.critic_loss += critic_loss;
             rounds += 1;
-            if step.done() {
+            if let Some(end) = ended {
                 let k = rounds as f64;
-                let report = episode_report(&step)?;
                 return Ok(Finished {
                     episode: e,
-                    report,
-                    steps: u64::from(report.steps),
+                    report: end.report,
+                    steps: end.steps,
                     updates: self.global().updates,
                     stats: UpdateStats {
                         critic_loss: sum.critic_loss / k,
@@ -510,17 +504,17 @@ impl<'a> Local<'a> {
         }
     }
 
-    /// Steps 3–6 on the segment just played (emptied): returns, both gradients, the global
-    /// update and the sync back. `terminated`: the segment ends in a win; `last_obs`: the
-    /// observation after it. Returns the actor's and the critic's loss.
-    fn learn(&mut self, seg: &mut Segment, terminated: bool, last_obs: &[f32]) -> (f64, f64) {
+    /// Steps 3–6 on the segment just played: returns, both gradients, the global update and
+    /// the sync back. The segment bootstraps from its final observation unless it ends in a
+    /// win. Returns the actor's and the critic's loss.
+    fn learn(&mut self, seg: &Trajectory) -> (f64, f64) {
         let c = &self.cfg.common;
-        let n = seg.rewards.len();
+        let n = seg.len();
         // 3. returns: bootstrap from V(S_{t+n}) unless the episode was won.
-        let boot = if terminated {
+        let boot = if seg.terminated {
             0.0
         } else {
-            f64::from(self.critic.predict(last_obs, 1)[0])
+            f64::from(self.critic.predict(&seg.final_obs, 1)[0])
         };
         let v = self
             .critic
@@ -530,11 +524,12 @@ impl<'a> Local<'a> {
         let mut next_values: Vec<f64> = values[1..].to_vec();
         next_values.push(boot);
         let mut ends_won = vec![false; n];
-        ends_won[n - 1] = terminated;
+        ends_won[n - 1] = seg.terminated;
         let mut end = vec![false; n];
         end[n - 1] = true;
+        let rewards: Vec<f64> = seg.rewards.iter().map(|&r| f64::from(r)).collect();
         let (adv, ret) = gae(
-            &seg.rewards,
+            &rewards,
             &values,
             &next_values,
             &ends_won,
@@ -563,9 +558,6 @@ impl<'a> Local<'a> {
             clip_host_grad_norm(&mut ga, max);
             clip_host_grad_norm(&mut gc, max);
         }
-        seg.obs.clear();
-        seg.actions.clear();
-        seg.rewards.clear();
         self.global_update(&ga, &gc);
         (actor_loss, f64::from(critic_loss))
     }

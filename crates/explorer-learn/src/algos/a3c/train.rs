@@ -6,6 +6,7 @@ use super::{A3c, A3cConfig, Local};
 use crate::LearnError;
 use crate::adapters::env::Environment;
 use crate::common::Agent;
+use crate::common::actors::Actors;
 use crate::training::trainer::{FamilyRun, Finished, Run, with_threads};
 use explorer_nn::tensors::TensorMap;
 use std::ops::Range;
@@ -78,13 +79,13 @@ struct Shared<'a> {
 
 /// One worker thread: steps 1–6 of the module docs on the episodes the scheduler hands out.
 fn worker<E: Environment>(
-    env: &mut E,
+    actors: &mut Actors<E>,
     sh: &Shared<'_>,
     tx: &mpsc::Sender<Msg>,
 ) -> Result<(), LearnError> {
     let mut local = Local::new(sh.a3c, sh.seed);
     while let Some(e) = sh.sched.take() {
-        let finished = local.episode(env, e)?;
+        let finished = local.episode(actors, e)?;
         sh.sched.add_steps(finished.steps);
         if tx.send(Msg::Finished(finished)).is_err() {
             return Ok(());
@@ -101,7 +102,8 @@ fn worker<E: Environment>(
 /// taking episodes there, and the range is over once those in flight are written. When
 /// time is up the coordinator stops handing out episodes and waits for those in flight.
 pub struct A3cRun<E> {
-    envs: Vec<E>,
+    /// One slot per worker.
+    workers: Vec<Actors<E>>,
     a3c: A3c,
 }
 
@@ -122,7 +124,10 @@ impl<E: Environment + Send> A3cRun<E> {
             act_dim,
             crate::common::stream_rng(seed, crate::common::streams::LEARNER),
         )?;
-        Ok(Self { envs, a3c })
+        Ok(Self {
+            workers: envs.into_iter().map(|env| Actors::new(vec![env])).collect(),
+            a3c,
+        })
     }
 }
 
@@ -147,10 +152,10 @@ impl<E: Environment + Send> FamilyRun for A3cRun<E> {
         };
         let (tx, rx) = mpsc::channel::<Msg>();
         std::thread::scope(|scope| {
-            for env in self.envs.iter_mut() {
+            for actors in self.workers.iter_mut() {
                 let (tx, sh) = (tx.clone(), &shared);
                 scope.spawn(move || {
-                    let r = with_threads(1, || worker(env, sh, &tx)).and_then(|r| r);
+                    let r = with_threads(1, || worker(actors, sh, &tx)).and_then(|r| r);
                     if let Err(e) = r {
                         let _ = tx.send(Msg::Failed(e));
                     }
