@@ -29,6 +29,16 @@ pub fn gaussian_log_density(mean: &[f32], log_std: &[f32], action: &[f32]) -> f6
         .sum()
 }
 
+/// `g` times the gradient of [`gaussian_log_density`] for one action dimension: with
+/// `inv_var = σ⁻²`, `∂ log N/∂μ = (a − μ) σ⁻²` and `∂ log N/∂ log σ = ((a − μ)/σ)² − 1`.
+/// Returns `(g ∂/∂μ, g ∂/∂ log σ)`; `g` is the loss's derivative by `log π` of the row
+/// (PPO's surrogate, A3C's Eq. 20).
+pub fn gaussian_log_density_grad(g: f64, mean: f64, action: f64, inv_var: f64) -> (f64, f64) {
+    let diff = action - mean;
+    let z2 = diff * diff * inv_var;
+    (g * diff * inv_var, g * (z2 - 1.0))
+}
+
 /// Bounds of SAC's log standard deviation (CleanRL / Haarnoja et al. use −5 and 2).
 pub const LOG_STD_MIN: f64 = -5.0;
 /// Upper bound of the log standard deviation.

@@ -36,6 +36,7 @@ use crate::registry::{LearnerConfig, MakeEnv};
 use crate::training::run_folder::EpisodeRow;
 use crate::training::trainer::Finished;
 use crate::training::trainer::{TrainOptions, TrainSummary};
+use explorer_nn::dist::{gaussian_log_density, gaussian_log_density_grad};
 use explorer_nn::host::{HostMlp, Tape};
 use explorer_nn::init::Activation;
 use explorer_nn::optim::{RmsProp, RmsPropConfig, clip_host_grad_norm};
@@ -585,10 +586,10 @@ impl<'a> Local<'a> {
             let g = -a / n as f64;
             for j in 0..ad {
                 let k = i * ad + j;
-                let diff = f64::from(actions[k]) - f64::from(mean[k]);
-                let z2 = diff * diff * inv_var[j];
-                d_mean[k] = (g * diff * inv_var[j]) as f32;
-                d_log_std[j] += g * (z2 - 1.0);
+                let (m, a) = (f64::from(mean[k]), f64::from(actions[k]));
+                let (dm, ds) = gaussian_log_density_grad(g, m, a, inv_var[j]);
+                d_mean[k] = dm as f32;
+                d_log_std[j] += ds;
             }
             sum += logp * a;
         }
@@ -621,8 +622,6 @@ impl<'a> Local<'a> {
         self.set(actor, critic);
     }
 }
-
-use explorer_nn::dist::gaussian_log_density;
 
 mod train;
 pub use train::A3cRun;

@@ -53,7 +53,7 @@ use crate::training::trainer::{TrainOptions, TrainSummary};
 use batch::{
     Chunk, ChunkBatch, EpisodePass, chunk_states, chunks, episode_pass, episode_rows, minibatches,
 };
-use explorer_nn::dist::gaussian_log_density;
+use explorer_nn::dist::{gaussian_log_density, gaussian_log_density_grad};
 use explorer_nn::gru::{RecurrentMlp, RecurrentTape};
 use explorer_nn::host::{HostAdam, take_shaped};
 use explorer_nn::init::Activation;
@@ -1095,11 +1095,9 @@ impl Actor {
             // ∂L/∂log π for this row (L = −mean(surrogate)).
             let g = -d_logp * inv_m;
             for d in 0..ad {
-                let (mu, a) = (f64::from(mu[d]), f64::from(a[d]));
-                let diff = a - mu;
-                let z2 = diff * diff * inv_var[d];
-                let mut dm = g * diff * inv_var[d];
-                let mut ds = g * (z2 - 1.0);
+                let mu = f64::from(mu[d]);
+                let (mut dm, mut ds) =
+                    gaussian_log_density_grad(g, mu, f64::from(a[d]), inv_var[d]);
                 if kl_row {
                     let (mo, so) = (f64::from(old_mean[i * ad + d]), f64::from(old_log_std[d]));
                     let var_old = (2.0 * so).exp();
