@@ -19,6 +19,7 @@ mod recipe;
 mod render;
 mod report;
 mod rollout;
+mod settings;
 mod train;
 mod usage;
 mod watch;
@@ -45,10 +46,12 @@ enum Command {
     Bench(bench::BenchCommand),
     /// Measure the learners' throughput (updates/s, GFLOP/s, training steps/s).
     BenchLearn(bench_learn::BenchLearnArgs),
-    /// Train DDPG, PPO (KL), PPO (CLIP), A3C or SAC (metrics, checkpoints, --resume).
+    /// Train a learner: DDPG, PPO (KL), PPO (CLIP), A3C, SAC or TD3 (metrics, checkpoints, --resume).
     Train(train::TrainArgs),
     /// Evaluate a training run's frozen policy on fresh episodes.
     Eval(eval::EvalArgs),
+    /// List a learner's settings for `--set`: type and range, value in a preset, what each does.
+    Settings(settings::SettingsArgs),
     /// Run the paper's protocol (§5.3) over levels × rewards × algorithms × seeds.
     Experiment(experiment::ExperimentArgs),
     /// Write Table 3 and Figures 7–8 of an experiment folder.
@@ -75,6 +78,7 @@ fn main() -> ExitCode {
         Command::BenchLearn(args) => bench_learn::run(args),
         Command::Train(args) => train::run(args),
         Command::Eval(args) => eval::run(args),
+        Command::Settings(args) => settings::run(args),
         Command::Experiment(args) => experiment::run(args),
         Command::Report(args) => report::run(args),
         Command::Plot(args) => plot::run(args),

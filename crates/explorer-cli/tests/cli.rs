@@ -493,3 +493,48 @@ fn quick_refuses_the_options_it_replaces() {
     }
     assert!(!std::path::Path::new("/tmp/never-quick").exists());
 }
+
+/// `explorer settings` lists every setting of a learner with its type, range, preset value
+/// and doc; a `--set` of one outside its range is refused by `train` (exit 2).
+#[test]
+fn settings_lists_types_ranges_values_and_docs() {
+    let o = explorer(&["settings", "--algo", "td3", "--preset", "paper", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let delay = rows
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["name"] == "policy_delay")
+        .expect("TD3 has a policy_delay");
+    assert_eq!(delay["type"], "integer ≥ 1");
+    assert_eq!(delay["value"], 2);
+    assert!(delay["doc"].as_str().unwrap().len() > 10, "{delay}");
+    let table = explorer(&["settings", "--algo", "sac"]);
+    assert!(
+        stdout(&table).contains("gamma            number in (0, 1]"),
+        "{}",
+        stdout(&table)
+    );
+    for bad in [
+        ["settings", "--algo", "nope"],
+        ["settings", "--preset", "nope"],
+    ] {
+        let o = explorer(&bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}: {}", stderr(&o));
+    }
+    let out = std::env::temp_dir().join(format!("explorer-settings-{}", std::process::id()));
+    let o = explorer(&[
+        "train",
+        "--algo",
+        "td3",
+        "--set",
+        "policy_delay=0",
+        "--episodes",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("policy_delay"), "{}", stderr(&o));
+}

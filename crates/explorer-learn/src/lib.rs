@@ -29,6 +29,7 @@ pub mod algos;
 pub mod common;
 pub mod preset;
 pub mod registry;
+pub mod settings;
 pub mod training;
 
 use std::path::Path;

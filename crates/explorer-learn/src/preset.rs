@@ -119,9 +119,11 @@ impl AlgoConfig {
                     "set",
                     format!(
                         "{} has no setting `{name}`; its settings are (with their values \
-                         here) {}",
+                         here) {} (`explorer settings --algo {}` gives each one's type, range \
+                         and what it does)",
                         self.algo().name(),
-                        known.join(", ")
+                        known.join(", "),
+                        self.algo().name()
                     ),
                 ));
             }

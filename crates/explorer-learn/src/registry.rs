@@ -37,7 +37,7 @@ pub type MakeEnv<'a, E> = &'a (dyn Fn(usize) -> Result<E, LearnError> + Sync);
 /// settings. The off-policy learners implement [`LearnerConfig::off_policy`] and
 /// [`LearnerConfig::off_policy_agent`] and take the rest as given: the replay loop of
 /// [`crate::training::offpolicy`] trains them. The others build their own agents and training loops.
-pub trait LearnerConfig: Sized {
+pub trait LearnerConfig: Sized + schemars::JsonSchema {
     /// The settings of `preset` (`paper`: Table 2; `fast`: ours; `standard`: SB3's
     /// structure where built, else `fast`).
     fn preset(preset: Preset) -> Self;
@@ -121,6 +121,9 @@ pub struct LearnerEntry {
     pub family: Family,
     /// Its settings for a preset ([`LearnerConfig::preset`]).
     pub preset: fn(Preset) -> AlgoConfig,
+    /// Its settings' JSON Schema: names, types, declared ranges and the doc comments of
+    /// its settings struct ([`crate::settings`]).
+    pub schema: fn() -> schemars::Schema,
     /// Its line's colour in the figures (the Tableau 10 palette), RGB.
     pub colour: [u8; 3],
 }
@@ -240,6 +243,7 @@ macro_rules! learners {
             source: $source,
             family: Family::$family,
             preset: |p| AlgoConfig::$variant(<$config as LearnerConfig>::preset(p)),
+            schema: || schemars::schema_for!($config),
             colour: $colour,
         },)*];
 

@@ -11,7 +11,17 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 /// The nonlinearity between hidden layers.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+    schemars::JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Activation {
     /// `max(0, x)` (the paper's networks; our default).

@@ -28,7 +28,7 @@ use explorer_nn::tensors::TensorMap;
 use rand_chacha::ChaCha8Rng;
 
 /// DDPG settings.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct DdpgConfig {
     /// The shared off-policy settings.
     #[serde(flatten)]
@@ -36,6 +36,7 @@ pub struct DdpgConfig {
     /// Exploration noise 𝒩 (default: Gaussian σ = 0.1).
     pub noise: NoiseConfig,
     /// Update the actor and the targets every this many critic updates (1 = original DDPG).
+    #[schemars(range(min = 1))]
     pub policy_delay: usize,
 }
 

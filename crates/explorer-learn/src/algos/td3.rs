@@ -36,7 +36,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 /// TD3 settings.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct Td3Config {
     /// The shared off-policy settings (`sigma` is Eq. 14's soft-update rate τ).
     #[serde(flatten)]
@@ -44,10 +44,13 @@ pub struct Td3Config {
     /// Exploration noise 𝒩 (Fujimoto et al.: Gaussian σ = 0.1).
     pub noise: NoiseConfig,
     /// Update the actor and the targets every this many critic updates (d = 2).
+    #[schemars(range(min = 1))]
     pub policy_delay: usize,
     /// Standard deviation σ̃ of the target policy's smoothing noise (0.2).
+    #[schemars(range(min = 0.0))]
     pub target_noise: f64,
     /// The smoothing noise is clipped to `[−c, c]` (c = 0.5).
+    #[schemars(range(min = 0.0))]
     pub target_noise_clip: f64,
 }
 

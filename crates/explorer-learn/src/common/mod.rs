@@ -17,29 +17,37 @@ use rand_chacha::ChaCha8Rng;
 
 /// Settings every replay-based learner has. Field docs give the `paper` preset's value
 /// (Table 2) where the paper states one.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct OffPolicyConfig {
     /// Hidden layer widths of actor and critic (Table 2's "2FC-(·, 1024, ·)": `[1024]`).
     pub hidden: Vec<usize>,
     /// Actor learning rate (Adam).
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub actor_lr: f64,
     /// Critic learning rate (Adam).
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub critic_lr: f64,
     /// Discount factor γ.
+    #[schemars(range(max = 1.0), extend("exclusiveMinimum" = 0.0))]
     pub gamma: f64,
     /// Soft replacement factor σ of Eq. 14 (Table 2: 5×10⁻³).
+    #[schemars(range(max = 1.0), extend("exclusiveMinimum" = 0.0))]
     pub sigma: f64,
     /// Replay memory capacity in transitions.
+    #[schemars(range(max = 100_000_000))]
     pub memory_capacity: usize,
     /// Minibatch size B (Table 2: 128).
+    #[schemars(range(min = 1, max = 100_000_000))]
     pub batch_size: usize,
     /// Environment steps with uniformly random actions before learning starts.
     pub learning_starts: usize,
     /// Run the updates every this many environment steps.
+    #[schemars(range(min = 1))]
     pub train_every: usize,
     /// Gradient updates each time updates run.
     pub gradient_steps: usize,
     /// Clip each network's gradient to this global L2 norm (`None`: no clipping).
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub max_grad_norm: Option<f64>,
     /// Prioritized replay (`None`: uniform replay).
     pub prioritized: Option<PriorityConfig>,

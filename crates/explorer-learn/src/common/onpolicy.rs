@@ -16,28 +16,36 @@ use rand_distr::{Distribution, StandardNormal};
 
 /// Settings every on-policy learner has. Field docs give the `paper` preset's value
 /// (Table 2) where the paper states one.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct OnPolicyConfig {
     /// Hidden layer widths of actor and critic (Table 2's "2FC-(518, 1024, ·)": `[1024]`).
     pub hidden: Vec<usize>,
     /// Actor learning rate (Table 2: 2×10⁻⁵).
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub actor_lr: f64,
     /// Critic learning rate (Table 2: 10⁻⁴).
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub critic_lr: f64,
     /// Discount factor γ (Table 2: 0.9).
+    #[schemars(range(max = 1.0), extend("exclusiveMinimum" = 0.0))]
     pub gamma: f64,
     /// GAE λ ∈ [0, 1]; λ = 1 gives the plain advantage of Eq. 15 (discounted return minus
     /// `V(S_t)`), i.e. A3C's n-step returns. `paper`: 1.
+    #[schemars(range(min = 0.0, max = 1.0))]
     pub gae_lambda: f64,
     /// Initial log standard deviation of the Gaussian policy (the same for every action
     /// dimension; learned afterwards). `paper`: 0 (σ = 1).
+    #[schemars(range(min = -5.0, max = 5.0))]
     pub log_std_init: f64,
     /// Entropy bonus coefficient (added to the policy objective). `paper`: PPO 0, A3C 0.01.
+    #[schemars(range(min = 0.0))]
     pub entropy_coef: f64,
     /// Scale of the value loss `(R − V)²` (the critic has its own network and optimiser, so
     /// this only matters together with gradient clipping). Default 1 (Eq. 21 as written).
+    #[schemars(range(min = 0.0))]
     pub value_coef: f64,
     /// Clip each network's gradient to this global L2 norm (`None`: no clipping).
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub max_grad_norm: Option<f64>,
     /// Normalise observations by running mean and standard deviation (clipped to ±10).
     /// PPO only: the statistics are frozen while a batch is played and updated from its

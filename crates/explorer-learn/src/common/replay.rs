@@ -44,7 +44,9 @@ pub fn td_target(rewards: &[f32], terminated: &[f32], next_value: &[f32], gamma:
 }
 
 /// Prioritized-replay settings.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 pub struct PriorityConfig {
     /// Priority exponent α (Schaul et al.: 0.6).
     pub alpha: f64,

@@ -46,7 +46,7 @@ use rand_chacha::ChaCha8Rng;
 use std::sync::Mutex;
 
 /// A3C settings. Field docs give the `paper` preset's value (Table 2) where it states one.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct A3cConfig {
     /// The shared on-policy settings.
     #[serde(flatten)]
@@ -54,10 +54,13 @@ pub struct A3cConfig {
     /// Worker threads W; 0 means the number of cores available.
     pub workers: usize,
     /// Steps between global updates, n (Table 2's "global update steps": 10).
+    #[schemars(range(min = 1))]
     pub n_steps: usize,
     /// RMSProp decay α (Table 2 says RMSProp; α = 0.99 as Mnih et al. and PyTorch).
+    #[schemars(extend("exclusiveMinimum" = 0.0, "exclusiveMaximum" = 1.0))]
     pub rmsprop_alpha: f64,
     /// RMSProp ε (10⁻⁵, as Stable-Baselines3's A2C).
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub rmsprop_eps: f64,
 }
 

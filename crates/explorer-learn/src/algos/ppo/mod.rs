@@ -63,7 +63,9 @@ use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// How the penalty coefficient β of Eq. 18 is set.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema,
+)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum KlPenalty {
     /// A constant β.
@@ -102,20 +104,24 @@ pub enum Objective {
 }
 
 /// The settings both PPO variants share.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct PpoConfig {
     /// The shared on-policy settings.
     #[serde(flatten)]
     pub common: OnPolicyConfig,
     /// Whole training episodes per batch, played side by side in as many environments
     /// (our choice; the paper does not state a batch). `paper`: 8.
+    #[schemars(range(min = 1))]
     pub episodes_per_batch: usize,
     /// Passes of the policy loss over each batch (Table 2's "update steps of actor": 10).
+    #[schemars(range(min = 1))]
     pub actor_epochs: usize,
     /// Passes of the value loss over each batch (Table 2's "update steps of critic": 10).
+    #[schemars(range(min = 1))]
     pub critic_epochs: usize,
     /// Minibatch size in steps (`None`: each pass is one full-batch gradient step, the
     /// reading of Table 2 the `paper` preset takes).
+    #[schemars(range(min = 1))]
     pub minibatch_size: Option<usize>,
     /// Normalise the advantages over each batch to mean 0 and standard deviation 1.
     pub normalize_advantage: bool,
@@ -123,6 +129,7 @@ pub struct PpoConfig {
     /// batch, checked after each pass) exceeds this (`None`: always run `actor_epochs`;
     /// CleanRL's `target_kl`).
     #[serde(default)]
+    #[schemars(extend("exclusiveMinimum" = 0.0))]
     pub target_kl: Option<f64>,
     /// Anneal both learning rates linearly from their value to 0 over the run's training
     /// episodes (CleanRL's `anneal_lr`; default off: constant rates).
@@ -133,9 +140,11 @@ pub struct PpoConfig {
     /// backpropagation through time over `sequence_length` steps (`None`: feed-forward, the
     /// default).
     #[serde(default)]
+    #[schemars(range(min = 1, max = 4096))]
     pub recurrent: Option<usize>,
     /// Steps per training sequence of a recurrent learner (default 16).
     #[serde(default = "default_sequence_length")]
+    #[schemars(range(min = 1))]
     pub sequence_length: usize,
     /// With `normalize_advantage`: normalise over each minibatch instead of each batch
     /// (Stable-Baselines3's and CleanRL's way). Default off.
@@ -147,6 +156,7 @@ pub struct PpoConfig {
     /// observation, as a time-limit truncation is from its final one (module `rollout`).
     /// `None` (the default): batches of `episodes_per_batch` whole episodes.
     #[serde(default)]
+    #[schemars(range(min = 1, max = 1_048_576))]
     pub rollout_steps: Option<usize>,
     /// Environments playing side by side with `rollout_steps` (SB3: 8).
     #[serde(default = "default_envs")]
@@ -161,6 +171,7 @@ pub struct PpoConfig {
     pub joint_update: bool,
     /// Adam's ε (PyTorch's default 10⁻⁸; SB3's PPO and CleanRL use 10⁻⁵).
     #[serde(default = "default_adam_eps")]
+    #[schemars(extend("exclusiveMinimum" = 0.0, "exclusiveMaximum" = 1.0))]
     pub adam_eps: f64,
     /// Scale each reward by the running standard deviation of the discounted return, clipped
     /// to ±10 (Stable-Baselines3's `VecNormalize(norm_reward=True)`, CleanRL's
@@ -371,7 +382,7 @@ impl PpoConfig {
 }
 
 /// PPO (KL) settings.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct PpoKlConfig {
     /// The shared PPO settings.
     #[serde(flatten)]
@@ -437,12 +448,13 @@ impl PpoKlConfig {
 }
 
 /// PPO (CLIP) settings.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
 pub struct PpoClipConfig {
     /// The shared PPO settings.
     #[serde(flatten)]
     pub ppo: PpoConfig,
     /// The clipping coefficient ε of Eq. 19 (Table 2: 0.2).
+    #[schemars(extend("exclusiveMinimum" = 0.0, "exclusiveMaximum" = 1.0))]
     pub clip_epsilon: f64,
 }
 
