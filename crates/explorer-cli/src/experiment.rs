@@ -98,6 +98,12 @@ pub struct ExperimentArgs {
     /// same test episodes (`cell.json` records how many episodes it trained).
     #[arg(long)]
     train_minutes: Option<f64>,
+    /// A training budget per learner cell, environment steps (decisions): a learner trains
+    /// for `--train` episodes or this many steps, whichever ends first, then is tested on
+    /// the same test episodes. The same on every machine (unlike --train-minutes): the
+    /// stated budget of a level whose 7,500 episodes do not fit.
+    #[arg(long, value_parser = crate::usage::step_budget)]
+    train_steps: Option<u64>,
 }
 
 impl ExperimentArgs {
@@ -116,6 +122,7 @@ impl ExperimentArgs {
             collision: self.collision.clone(),
             seeds: self.seeds.clone(),
             train_minutes: self.train_minutes,
+            train_steps: self.train_steps,
             quick: self.quick,
         }
     }

@@ -281,6 +281,51 @@ fn observation_bonus_and_settings_reach_the_cells_and_the_caption() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--train-steps` is a step budget per learner cell (the stated budget of a level whose
+/// 7,500 episodes do not fit): training ends at the first episode boundary at or after it,
+/// the test episodes are the same, the caption names it, and a resume cannot change it.
+#[test]
+fn a_step_budget_ends_each_learners_training_and_is_named_in_the_caption() {
+    let dir = out_dir("steps");
+    let d = dir.to_str().unwrap();
+    let args = [
+        "experiment",
+        "--levels",
+        "0",
+        "--rewards",
+        "facing",
+        "--algos",
+        "random,ppo-clip",
+        "--recipe",
+        "paper",
+        "--episodes",
+        "12",
+        "--train",
+        "8",
+        "--out",
+        d,
+    ];
+    ok(&explorer(&[&args[..], &["--train-steps", "500"]].concat()));
+    let cell: serde_json::Value =
+        serde_json::from_str(&read(&dir.join("cells/facing-l0-ppo-clip-s1/cell.json"))).unwrap();
+    // Level 0 games last at most 400 steps: 500 steps end training within three episodes.
+    let trained = cell["train"]["episodes"].as_u64().unwrap();
+    assert!((2..=3).contains(&trained), "{cell}");
+    assert_eq!(cell["test"]["episodes"], 4, "{cell}");
+    let spec: serde_json::Value =
+        serde_json::from_str(&read(&dir.join("experiment.json"))).unwrap();
+    assert_eq!(spec["train_steps"], 500);
+    let table = read(&dir.join("table3.md"));
+    assert!(
+        table.contains("8 episodes or 500 environment steps"),
+        "{table}"
+    );
+    let o = explorer(&[&args[..], &["--resume", "--train-steps", "600"]].concat());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--train-steps"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `--recipe ours` gives each reward's cells the recipe's win bonus (R′ none, R″ 100), said
 /// in the caption; `--win-bonus` would give every cell the same.
 #[test]

@@ -435,11 +435,14 @@ impl Learner<'_> {
             resume,
             stop_after: None,
             time_limit_s: limits.time_limit_s,
-            max_steps: None,
+            max_steps: spec.train_steps,
         };
         self.write_run_config(&run_dir, opts.checkpoint_every)?;
         let summary = self.train(&opts, progress)?;
-        if summary.episodes < spec.train && !limits.budget_binds {
+        let steps_spent = spec
+            .train_steps
+            .is_some_and(|max| summary.total_steps >= max);
+        if summary.episodes < spec.train && !limits.budget_binds && !steps_spent {
             return Ok(None);
         }
         let mut lines = training_lines(&run_dir, summary.episodes)?;
@@ -461,7 +464,7 @@ impl Learner<'_> {
             preset: spec.preset,
             seed: self.seed,
             episodes: spec.train,
-            max_steps: None,
+            max_steps: spec.train_steps,
             checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: false,

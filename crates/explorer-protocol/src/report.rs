@@ -305,12 +305,18 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
             pair(e.map(|e| e.ct.mean), p.map(|p| p.ct), 3),
         )
     });
-    if let Some(m) = spec.train_minutes {
+    let budget = match (spec.train_minutes, spec.train_steps) {
+        (Some(m), None) => Some(format!("at most {m} minutes per learner cell")),
+        (None, Some(n)) => Some(format!("at most {n} environment steps per learner cell")),
+        (Some(m), Some(n)) => Some(format!(
+            "at most {m} minutes and {n} environment steps per learner cell"
+        )),
+        (None, None) => None,
+    };
+    if let Some(budget) = budget {
         table.one_value(
             &mut s,
-            &format!(
-                "Training episodes played (training budget: at most {m} minutes per learner cell)"
-            ),
+            &format!("Training episodes played (training budget: {budget})"),
             &|e| format!("{:.0}", e.train_episodes.mean),
         );
     }
@@ -365,15 +371,26 @@ fn table3_caption(spec: &ExperimentSpec) -> String {
         spec.episodes,
         spec.train,
         spec.episodes - spec.train,
-        spec.train_minutes.map_or(String::new(), |m| format!(
-            "Each learner trained for {} episodes or {m} minutes (at most; a folder combined \
-             from several experiments may hold cells of smaller budgets), whichever ended \
-             first: the training episodes each one played are listed below. ",
-            spec.train
-        )),
+        budget_caption(spec),
         env!("CARGO_PKG_VERSION"),
     ));
     s
+}
+
+/// The caption's sentence on a training budget (none without one).
+fn budget_caption(spec: &ExperimentSpec) -> String {
+    let limit = match (spec.train_minutes, spec.train_steps) {
+        (None, None) => return String::new(),
+        (Some(m), None) => format!("{m} minutes"),
+        (None, Some(n)) => format!("{n} environment steps"),
+        (Some(m), Some(n)) => format!("{m} minutes or {n} environment steps"),
+    };
+    format!(
+        "Each learner trained for {} episodes or {limit} (at most; a folder combined from \
+         several experiments may hold cells of smaller budgets), whichever ended first: the \
+         training episodes each one played are listed below. ",
+        spec.train
+    )
 }
 
 /// The name a value serialises to (a recipe's or a preset's), or nothing when it is not a

@@ -115,6 +115,11 @@ pub struct ExperimentSpec {
     /// Training budget per learner cell, minutes (none: train all `train` episodes).
     #[serde(default)]
     pub train_minutes: Option<f64>,
+    /// Training budget per learner cell, environment steps (decisions): a learner trains
+    /// `train` episodes or until this many steps, whichever ends first (none: no step
+    /// budget). Unlike minutes, the same on every machine.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub train_steps: Option<u64>,
     /// The learners' observation (experiments before this field used `paper`).
     #[serde(default)]
     pub obs: ObsSpec,
@@ -207,6 +212,8 @@ pub struct ExperimentOptions {
     pub seeds: Option<String>,
     /// A training budget per learner cell, minutes of training wall time.
     pub train_minutes: Option<f64>,
+    /// A training budget per learner cell, environment steps.
+    pub train_steps: Option<u64>,
     /// The tiny pipeline: levels 0,1, reward facing, every player, 40 episodes of which 30
     /// train, seed 1 (the options above that it sets are ignored).
     pub quick: bool,
@@ -372,6 +379,7 @@ impl ExperimentSpec {
             collision,
             seeds,
             train_minutes: o.train_minutes,
+            train_steps: o.train_steps,
             obs,
             settings: o.settings.clone(),
             side,
@@ -500,7 +508,7 @@ impl ExperimentSpec {
         let (a, b) = (self, &fresh);
         let ra = &o.recipe_options;
         let listed = !o.quick;
-        let checks: [(&'static str, bool, bool); 17] = [
+        let checks: [(&'static str, bool, bool); 18] = [
             (
                 "--levels",
                 listed && o.levels.is_some(),
@@ -530,6 +538,11 @@ impl ExperimentSpec {
                 "--train-minutes",
                 o.train_minutes.is_some(),
                 a.train_minutes != b.train_minutes,
+            ),
+            (
+                "--train-steps",
+                o.train_steps.is_some(),
+                a.train_steps != b.train_steps,
             ),
             ("--obs", ra.obs.is_some(), a.obs != b.obs),
             ("--set", !o.settings.is_empty(), a.settings != b.settings),

@@ -64,6 +64,7 @@ _SPEC_OPTIONS = [
     ("--collision", "collision", str),
     ("--seeds", "seeds", str),
     ("--train-minutes", "train_minutes", float),
+    ("--train-steps", "train_steps", int),
 ]
 
 
