@@ -46,7 +46,8 @@ pub struct TrainArgs {
     #[arg(long)]
     grid_model: Option<PathBuf>,
     /// Replace one of the preset's settings, NAME=VALUE (repeatable; the names of
-    /// config.json's `learn` object), e.g. `--set gamma=0.99 --set hidden=[128,128]`.
+    /// config.json's `learn` object), e.g. `--set gamma=0.99 --set hidden=[128,128]`;
+    /// `explorer settings --algo ALGO` lists them with types, ranges and docs.
     #[arg(long = "set", value_name = "NAME=VALUE")]
     settings: Vec<String>,
     #[command(flatten)]
