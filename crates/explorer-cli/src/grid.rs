@@ -99,6 +99,9 @@ pub enum GridCommand {
     Maps(MapsArgs),
     /// Cost of the `grid` observation per environment step (game alone vs game + grid).
     Bench(BenchArgs),
+    /// The 2-D validation setting (issue 27): train Sorscher et al.'s ReLU network in a
+    /// 2.2 m arena and score its units' grid scores beside two controls.
+    Arena(crate::grid_arena::ArenaArgs),
 }
 
 /// Options of `explorer grid bench`.
@@ -215,6 +218,7 @@ pub fn run(cmd: GridCommand) -> Result<()> {
         GridCommand::Eval(args) => run_eval(args),
         GridCommand::Maps(args) => run_maps(args),
         GridCommand::Bench(args) => run_bench(args),
+        GridCommand::Arena(args) => crate::grid_arena::run(args),
     }
 }
 

@@ -12,6 +12,7 @@ mod experiment;
 mod files;
 mod game_args;
 mod grid;
+mod grid_arena;
 mod plot;
 mod policy_choice;
 mod rates_report;

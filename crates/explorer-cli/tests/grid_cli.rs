@@ -318,3 +318,125 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
         assert_usage(&o, why);
     }
 }
+
+/// `explorer grid arena` (issue 27): a tiny run writes its model, curve, results with both
+/// controls and pictures; resuming it to more steps gives the bits of an uninterrupted run;
+/// bad options exit 2 naming the fix.
+#[test]
+fn grid_arena_trains_scores_resumes_and_refuses_bad_options() {
+    let dir = tmp("arena");
+    let (whole, part) = (dir.join("whole"), dir.join("part"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let size = [
+        "--units",
+        "16",
+        "--place-cells",
+        "24",
+        "--batch",
+        "4",
+        "--seq-len",
+        "8",
+        "--score-every",
+        "2",
+        "--score-paths",
+        "12",
+    ];
+    let run = |out: &PathBuf, steps: &str, resume: bool| {
+        let mut args = vec![
+            "grid",
+            "arena",
+            "--steps",
+            steps,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if resume {
+            args.push("--resume");
+        } else {
+            args.extend(size);
+        }
+        explorer(&args)
+    };
+    let o = run(&whole, "6", false);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "model.safetensors",
+        "curve.csv",
+        "results.json",
+        "results.md",
+        "top_units.png",
+        "grid_scores.png",
+    ] {
+        assert!(whole.join(f).is_file(), "{f} missing");
+    }
+    let md = std::fs::read_to_string(whole.join("results.md")).unwrap();
+    assert!(
+        md.contains("untrained (same seed)") && md.contains("spatially shuffled"),
+        "{md}"
+    );
+    let curve = std::fs::read_to_string(whole.join("curve.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 4, "{curve}");
+
+    assert!(run(&part, "3", false).status.success());
+    let o = run(&part, "6", true);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let model = |d: &PathBuf| {
+        explorer_grid::arena_train::ArenaModel::load(&d.join("model.safetensors")).unwrap()
+    };
+    let (a, b) = (model(&whole), model(&part));
+    assert_eq!(
+        (a.steps, &a.params, &a.adam),
+        (b.steps, &b.params, &b.adam),
+        "resumed run differs"
+    );
+    let shares = |m: &explorer_grid::arena_train::ArenaModel| {
+        m.curve
+            .iter()
+            .map(|p| (p.step, p.loss.to_bits(), p.share_03.to_bits()))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(shares(&a), shares(&b));
+
+    let w = whole.to_str().unwrap();
+    assert_usage(&run(&whole, "6", false), "--resume");
+    assert_usage(
+        &explorer(&[
+            "grid", "arena", "--steps", "6", "--out", w, "--resume", "--units", "8",
+        ]),
+        "stored settings",
+    );
+    let fresh = dir.join("fresh");
+    let f = fresh.to_str().unwrap();
+    assert_usage(
+        &explorer(&[
+            "grid", "arena", "--model", "banino", "--steps", "1", "--out", f,
+        ]),
+        "--model sorscher",
+    );
+    assert_usage(
+        &explorer(&["grid", "arena", "--steps", "0", "--out", f]),
+        "--steps",
+    );
+    assert_usage(
+        &explorer(&["grid", "arena", "--steps", "1", "--out", f, "--units", "0"]),
+        "units",
+    );
+    assert_usage(
+        &explorer(&[
+            "grid",
+            "arena",
+            "--steps",
+            "1",
+            "--out",
+            f,
+            "--surround",
+            "0.5",
+        ]),
+        "surround",
+    );
+    assert_usage(
+        &explorer(&["grid", "arena", "--steps", "1", "--out", f, "--resume"]),
+        "holds no run",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -63,7 +63,7 @@ fn column_sums(dy: &[f32], n: usize, out: &mut [f32]) {
 
 /// Log-softmax of each row of `z [rows, n]` in place (the exponentials by
 /// [`explorer_nn::host::exp_in_place`], summed in order).
-fn log_softmax_rows(z: &mut [f32], n: usize) {
+pub(crate) fn log_softmax_rows(z: &mut [f32], n: usize) {
     let mut e = vec![0.0f32; n];
     for row in z.chunks_exact_mut(n) {
         let max = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
@@ -78,7 +78,7 @@ fn log_softmax_rows(z: &mut [f32], n: usize) {
 /// One softmax head's part of Eq. 7: `−Σ y·log p` over all rows (in f64), and the
 /// gradient of `loss = that / scale` with respect to the head's logits, written into `grad`
 /// (`(p·Σy − y) / scale` per row; `log_p` is left as it is).
-fn head_loss_and_logit_grad(
+pub(crate) fn head_loss_and_logit_grad(
     log_p: &[f32],
     target: &[f32],
     n: usize,

@@ -9,12 +9,20 @@
 //! dead-reckoning baselines ([`eval`]), rate maps and Banino's grid score ([`score`]), their
 //! pictures ([`pictures`]) and the observation wrapper ([`features`]).
 //!
+//! The 2-D validation setting of issue 27 (after Banino et al. 2018 and Sorscher et al.
+//! 2019) sits beside it: the square arena and its rat-like paths ([`arena`]), the place
+//! codes ([`place_code`]), Sorscher et al.'s ReLU network ([`sorscher`]), its training and
+//! scoring ([`arena_train`]) and pictures ([`arena_pictures`]).
+//!
 //! The game crate knows nothing of this one: the grid block is the game's `pos,vel`
 //! observation with 512 features appended here. Training computes Eq. 7's gradient on the host
 //! ([`backprop`], products through the learning crate's `gemm`); inference runs in plain
 //! `f32` loops, so the features of an environment do not depend on the batch it is stepped in.
 #![deny(missing_docs)]
 
+pub mod arena;
+pub mod arena_pictures;
+pub mod arena_train;
 pub mod backprop;
 pub mod cells;
 pub mod config;
@@ -23,7 +31,9 @@ pub mod features;
 pub mod model;
 pub mod network;
 pub mod pictures;
+pub mod place_code;
 pub mod score;
+pub mod sorscher;
 pub mod train;
 pub mod trajectory;
 

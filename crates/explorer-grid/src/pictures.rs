@@ -19,11 +19,11 @@ use crate::model::GridModel;
 use crate::score::{BINS, RateMaps, SLICES, UnitScores, rate_maps, slice_range_km};
 use crate::trajectory::Generator;
 
-const BG: Rgba = Rgba::rgb(255, 255, 255);
-const INK: Rgba = Rgba::rgb(20, 20, 28);
-const DIM: Rgba = Rgba::rgb(110, 110, 120);
-const TRUE_PATH: Rgba = Rgba::rgb(40, 90, 200);
-const DECODED: Rgba = Rgba::rgb(230, 110, 20);
+pub(crate) const BG: Rgba = Rgba::rgb(255, 255, 255);
+pub(crate) const INK: Rgba = Rgba::rgb(20, 20, 28);
+pub(crate) const DIM: Rgba = Rgba::rgb(110, 110, 120);
+pub(crate) const TRUE_PATH: Rgba = Rgba::rgb(40, 90, 200);
+pub(crate) const DECODED: Rgba = Rgba::rgb(230, 110, 20);
 const RECKONED: Rgba = Rgba::rgb(60, 170, 90);
 /// Units shown in the rate-map pictures.
 pub const TOP_UNITS: usize = 16;
@@ -49,26 +49,29 @@ pub fn colour_ramp(t: f64) -> Rgba {
     Rgba::rgb(c(0), c(1), c(2))
 }
 
-fn canvas(w: u32, h: u32) -> Canvas {
+pub(crate) fn canvas(w: u32, h: u32) -> Canvas {
     let mut c = Canvas::new(Pixmap::new(w, h).expect("positive picture size"));
     c.fill_rect(0.0, 0.0, w as f32, h as f32, BG);
     c
 }
 
-fn save(c: &Canvas, path: &Path) -> Result<(), GridError> {
+pub(crate) fn save(c: &Canvas, path: &Path) -> Result<(), GridError> {
     let frame = Frame {
         width: c.pixmap.width(),
         height: c.pixmap.height(),
         rgb: c.to_rgb(),
     };
-    let file = std::fs::File::create(path).map_err(|e| GridError::io(path, e))?;
+    // Atomic: a temporary file renamed over the picture.
+    let tmp = path.with_extension("png.tmp");
+    let file = std::fs::File::create(&tmp).map_err(|e| GridError::io(&tmp, e))?;
     explorer_render::write_png(std::io::BufWriter::new(file), &frame)
-        .map_err(|e| GridError::Picture(format!("{}: {e}", path.display())))
+        .map_err(|e| GridError::Picture(format!("{}: {e}", path.display())))?;
+    std::fs::rename(&tmp, path).map_err(|e| GridError::io(path, e))
 }
 
 #[allow(clippy::too_many_arguments)]
 /// A horizontal colour bar at `(x, y)` of size `w × h` labelled `low` and `high`.
-fn colour_bar(
+pub(crate) fn colour_bar(
     c: &mut Canvas,
     x: f32,
     y: f32,
@@ -119,7 +122,19 @@ fn colour_bar(
 }
 
 /// Draws one rate map with its own min–max scaling; empty bins are grey.
-fn draw_map(c: &mut Canvas, map: &[f64], x: f32, y: f32, px: f32) -> (f64, f64) {
+pub(crate) fn draw_map(c: &mut Canvas, map: &[f64], x: f32, y: f32, px: f32) -> (f64, f64) {
+    draw_square(c, map, BINS, (x, y), px)
+}
+
+/// Draws a square `n × n` array (row = y, north up) with its own min–max scaling; `NaN`
+/// entries are grey. Returns the range.
+pub(crate) fn draw_square(
+    c: &mut Canvas,
+    map: &[f64],
+    n: usize,
+    (x, y): (f32, f32),
+    px: f32,
+) -> (f64, f64) {
     let (lo, hi) = map
         .iter()
         .filter(|v| v.is_finite())
@@ -127,26 +142,20 @@ fn draw_map(c: &mut Canvas, map: &[f64], x: f32, y: f32, px: f32) -> (f64, f64) 
             (a.min(v), b.max(v))
         });
     let span = (hi - lo).max(1e-12);
-    for by in 0..BINS {
-        for bx in 0..BINS {
-            let v = map[by * BINS + bx];
+    for by in 0..n {
+        for bx in 0..n {
+            let v = map[by * n + bx];
             let colour = if v.is_finite() {
                 colour_ramp((v - lo) / span)
             } else {
                 Rgba::rgb(200, 200, 200)
             };
             // North (high y) up.
-            let row = (BINS - 1 - by) as f32;
+            let row = (n - 1 - by) as f32;
             c.fill_rect(x + bx as f32 * px, y + row * px, px, px, colour);
         }
     }
-    c.stroke_rect(
-        x,
-        y,
-        BINS as f32 * px,
-        BINS as f32 * px,
-        Line::solid(DIM, 1.0),
-    );
+    c.stroke_rect(x, y, n as f32 * px, n as f32 * px, Line::solid(DIM, 1.0));
     (lo, hi)
 }
 
@@ -229,11 +238,11 @@ fn rate_map_picture(
 
 /// A rectangle of a picture, pixels: its top-left corner `(x, y)` and its size.
 #[derive(Clone, Copy)]
-struct Area {
-    x: f32,
-    y: f32,
-    w: f32,
-    h: f32,
+pub(crate) struct Area {
+    pub(crate) x: f32,
+    pub(crate) y: f32,
+    pub(crate) w: f32,
+    pub(crate) h: f32,
 }
 
 fn histogram_picture(model: &GridModel, scores: &UnitScores, path: &Path) -> Result<(), GridError> {
@@ -249,7 +258,13 @@ fn histogram_picture(model: &GridModel, scores: &UnitScores, path: &Path) -> Res
     let counts = score_counts(&scores.best, lo, hi, bins);
     let top = *counts.iter().max().unwrap_or(&1).max(&1) as f32;
     draw_score_bars(&mut c, plot, &counts, top, (lo, hi));
-    draw_score_axes(&mut c, plot, top, (lo, hi));
+    draw_score_axes(
+        &mut c,
+        plot,
+        top,
+        (lo, hi),
+        "grid score (60°, best of the altitude slices)",
+    );
     c.text(
         w as f32 / 2.0,
         26.0,
@@ -280,7 +295,7 @@ fn histogram_picture(model: &GridModel, scores: &UnitScores, path: &Path) -> Res
 
 /// The number of grid scores in each of `bins` equal bins over `[lo, hi)`; scores outside
 /// it count in the first or the last bin.
-fn score_counts(scores: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<usize> {
+pub(crate) fn score_counts(scores: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<usize> {
     let mut counts = vec![0usize; bins];
     for &s in scores {
         let b = (((s - lo) / (hi - lo)) * bins as f64).floor();
@@ -292,7 +307,13 @@ fn score_counts(scores: &[f64], lo: f64, hi: f64, bins: usize) -> Vec<usize> {
 /// The histogram's bars in `plot`, one per bin of `range`, `top` units filling its height;
 /// the bins whose centre lies above the 0.3 threshold are drawn in the decoded path's
 /// colour.
-fn draw_score_bars(c: &mut Canvas, plot: Area, counts: &[usize], top: f32, range: (f64, f64)) {
+pub(crate) fn draw_score_bars(
+    c: &mut Canvas,
+    plot: Area,
+    counts: &[usize],
+    top: f32,
+    range: (f64, f64),
+) {
     let (x0, y0, pw, ph) = (plot.x, plot.y, plot.w, plot.h);
     let (lo, hi) = range;
     let bins = counts.len();
@@ -313,7 +334,13 @@ fn draw_score_bars(c: &mut Canvas, plot: Area, counts: &[usize], top: f32, range
 
 /// The histogram's frame and axes in `plot`: the dashed 0.3 threshold, the score ticks of
 /// `range` with the axis caption, and the count axis from 0 to `top`.
-fn draw_score_axes(c: &mut Canvas, plot: Area, top: f32, range: (f64, f64)) {
+pub(crate) fn draw_score_axes(
+    c: &mut Canvas,
+    plot: Area,
+    top: f32,
+    range: (f64, f64),
+    caption: &str,
+) {
     let (x0, y0, pw, ph) = (plot.x, plot.y, plot.w, plot.h);
     let (lo, hi) = range;
     c.stroke_rect(x0, y0, pw, ph, Line::solid(INK, 1.0));
@@ -347,7 +374,7 @@ fn draw_score_axes(c: &mut Canvas, plot: Area, top: f32, range: (f64, f64)) {
     c.text(
         x0 + pw / 2.0,
         y0 + ph + 36.0,
-        "grid score (60°, best of the altitude slices)",
+        caption,
         Face::Sans,
         13.0,
         INK,

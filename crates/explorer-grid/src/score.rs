@@ -239,6 +239,22 @@ pub fn grid_scores(map: &[f64]) -> GridScores {
     best
 }
 
+/// `maps` with every map's bins permuted at random by one generator seeded with `seed`
+/// (the spatially shuffled control: each map keeps its distribution of rates and loses its
+/// spatial structure).
+pub fn shuffled_maps(maps: &[RateMap], seed: u64) -> Vec<RateMap> {
+    use rand::SeedableRng;
+    use rand::seq::SliceRandom;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    maps.iter()
+        .map(|m| {
+            let mut m = m.clone();
+            m.shuffle(&mut rng);
+            m
+        })
+        .collect()
+}
+
 /// Every unit's 60° score per slice and overall (the best slice), and its best 90° score.
 #[derive(Clone, Debug)]
 pub struct UnitScores {
@@ -288,24 +304,12 @@ impl UnitScores {
     /// destroys its spatial structure; the share of shuffled units above a threshold is the
     /// share that the score gives by chance.
     pub fn shuffled(maps: &RateMaps, seed: u64) -> Self {
-        use rand::SeedableRng;
-        use rand::seq::SliceRandom;
         let maps = RateMaps {
             maps: maps
                 .maps
                 .iter()
                 .enumerate()
-                .map(|(u, unit)| {
-                    let mut rng =
-                        rand_chacha::ChaCha8Rng::seed_from_u64(derive_seed(seed, u as u64));
-                    unit.iter()
-                        .map(|m| {
-                            let mut m = m.clone();
-                            m.shuffle(&mut rng);
-                            m
-                        })
-                        .collect()
-                })
+                .map(|(u, unit)| shuffled_maps(unit, derive_seed(seed, u as u64)))
                 .collect(),
             samples: maps.samples,
         };
