@@ -70,10 +70,10 @@ pub struct ArenaArgs {
     /// Weight decay on the recurrent weights [default: 1e-4].
     #[arg(long)]
     weight_decay: Option<f64>,
-    /// Score every this many steps [default: 500].
+    /// Score every this many steps [default: 1000].
     #[arg(long)]
     score_every: Option<u64>,
-    /// Held-out paths of the rate maps [default: 500].
+    /// Held-out paths of the rate maps [default: 10000, 500 samples per bin].
     #[arg(long)]
     score_paths: Option<usize>,
 }
@@ -107,8 +107,8 @@ impl ArenaArgs {
             seq_len: self.seq_len.unwrap_or(d.seq_len),
             lr: self.lr.unwrap_or(1e-3),
             weight_decay: self.weight_decay.unwrap_or(d.weight_decay),
-            score_every: self.score_every.unwrap_or(500),
-            score_paths: self.score_paths.unwrap_or(500),
+            score_every: self.score_every.unwrap_or(1000),
+            score_paths: self.score_paths.unwrap_or(10_000),
             ..d
         }
     }

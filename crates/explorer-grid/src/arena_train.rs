@@ -33,6 +33,8 @@ pub const TRAIN_SALT: u64 = 0x2D_A7E4_A000_0001;
 pub const SCORE_SALT: u64 = 0x2D_A7E4_A000_0002;
 /// Salt of the shuffled-map control.
 pub const SHUFFLE_SALT: u64 = 0x2D_A7E4_A000_0003;
+/// Held-out paths run through the network at once for the rate maps.
+const RATE_MAP_CHUNK: usize = 500;
 /// The header key of the model file.
 pub const METADATA_KEY: &str = "explorer_grid_arena";
 /// Version of the file layout.
@@ -63,7 +65,8 @@ pub struct ArenaConfig {
     pub weight_decay: f64,
     /// Score the units every this many steps (0: only at the end).
     pub score_every: u64,
-    /// Held-out paths of `seq_len` steps whose states make the rate maps (1000).
+    /// Held-out paths of `seq_len` steps whose states make the rate maps (20,000: Sorscher
+    /// et al.'s `compute_ratemaps`, 100 batches of 200; ~1000 samples per bin).
     pub score_paths: usize,
 }
 
@@ -80,7 +83,7 @@ impl Default for ArenaConfig {
             lr: 1e-4,
             weight_decay: 1e-4,
             score_every: 1000,
-            score_paths: 1000,
+            score_paths: 20_000,
         }
     }
 }
@@ -316,9 +319,14 @@ impl ArenaModel {
     }
 }
 
-/// The block of paths of `seeds` (one path per seed) as the network's inputs and targets,
-/// into `batch` (whose buffers are reused).
-pub fn fill_batch(model: &ArenaModel, seeds: impl Iterator<Item = u64>, batch: &mut ArenaBatch) {
+/// The block of paths of `seeds` (one path per seed) as the network's inputs and, with
+/// `targets`, its targets, into `batch` (whose buffers are reused).
+pub fn fill_batch(
+    model: &ArenaModel,
+    seeds: impl Iterator<Item = u64>,
+    targets: bool,
+    batch: &mut ArenaBatch,
+) {
     let c = &model.config;
     let np = c.place_cells;
     let paths: Vec<_> = seeds.map(|s| c.arena.path(c.seq_len, s)).collect();
@@ -326,7 +334,9 @@ pub fn fill_batch(model: &ArenaModel, seeds: impl Iterator<Item = u64>, batch: &
     (batch.batch, batch.len) = (b, len);
     batch.velocity.resize(len * b * INPUT, 0.0);
     batch.init.resize(b * np, 0.0);
-    batch.targets.resize(len * b * np, 0.0);
+    batch
+        .targets
+        .resize(if targets { len * b * np } else { 0 }, 0.0);
     batch.positions.clear();
     for (i, path) in paths.iter().enumerate() {
         model
@@ -339,9 +349,10 @@ pub fn fill_batch(model: &ArenaModel, seeds: impl Iterator<Item = u64>, batch: &
             let v = path.velocity(t);
             batch.velocity[row * INPUT] = v[0] as f32;
             batch.velocity[row * INPUT + 1] = v[1] as f32;
-            model
-                .place
-                .activations(path.pos[t], &mut batch.targets[row * np..(row + 1) * np]);
+            if targets {
+                let y = &mut batch.targets[row * np..(row + 1) * np];
+                model.place.activations(path.pos[t], y);
+            }
             batch.positions.push(path.pos[t]);
         }
     }
@@ -351,7 +362,7 @@ pub fn fill_batch(model: &ArenaModel, seeds: impl Iterator<Item = u64>, batch: &
 pub fn training_batch(model: &ArenaModel, k: u64, batch: &mut ArenaBatch) {
     let b = model.config.batch as u64;
     let seeds = (0..b).map(|i| derive_seed(model.seed ^ TRAIN_SALT, k * b + i));
-    fill_batch(model, seeds, batch);
+    fill_batch(model, seeds, true, batch);
 }
 
 /// The rate maps of every unit (`BINS × BINS` over the box, row = y) from the states
@@ -363,11 +374,11 @@ pub fn rate_maps(model: &ArenaModel) -> Vec<RateMap> {
     let mut sum = vec![0.0f64; ng * BINS * BINS];
     let mut count = vec![0usize; BINS * BINS];
     let (mut batch, mut h) = (ArenaBatch::default(), Vec::new());
-    let chunk = c.batch.max(1);
+    let chunk = RATE_MAP_CHUNK;
     for start in (0..c.score_paths).step_by(chunk) {
         let end = (start + chunk).min(c.score_paths);
         let seeds = (start..end).map(|i| derive_seed(model.seed ^ SCORE_SALT, i as u64));
-        fill_batch(model, seeds, &mut batch);
+        fill_batch(model, seeds, false, &mut batch);
         let b = batch.batch;
         hidden_states(
             dims,
