@@ -444,6 +444,58 @@ impl Scored {
     }
 }
 
+/// Held-out paths of the decoding error.
+pub const DECODING_PATHS: usize = 1000;
+
+/// The mean decoding error (m) over the states `x_1 … x_T` of [`DECODING_PATHS`] held-out
+/// paths (the scoring paths): the position decoded from the readout's softmax (the mean
+/// centre of the three most likely cells, Sorscher et al.'s `get_nearest_cell_pos`), and
+/// the box centre's error as the baseline a network without path integration beats.
+pub fn decoding_error(model: &ArenaModel) -> (f64, f64) {
+    let c = &model.config;
+    let dims = c.dims();
+    let (np, ng) = (dims.place, dims.units);
+    let (mut batch, mut h, mut probs) = (ArenaBatch::default(), Vec::new(), Vec::new());
+    let (mut err, mut centre, mut n) = (0.0, 0.0, 0usize);
+    let paths = DECODING_PATHS.min(c.score_paths);
+    for start in (0..paths).step_by(RATE_MAP_CHUNK) {
+        let end = (start + RATE_MAP_CHUNK).min(paths);
+        let seeds = (start..end).map(|i| derive_seed(model.seed ^ SCORE_SALT, i as u64));
+        fill_batch(model, seeds, false, &mut batch);
+        let b = batch.batch;
+        hidden_states(
+            dims,
+            &model.params,
+            &batch.velocity,
+            &batch.init,
+            (b, batch.len),
+            &mut h,
+        );
+        let rows = batch.positions.len();
+        probs.resize(rows * np, 0.0);
+        explorer_nn::host::gemm(
+            rows,
+            ng,
+            np,
+            &h[b * ng..],
+            false,
+            &model.params[3],
+            false,
+            0.0,
+            &mut probs,
+        );
+        for (row, p) in batch.positions.iter().enumerate() {
+            let z = &mut probs[row * np..(row + 1) * np];
+            crate::network::softmax(z);
+            let d = model.place.decode(z);
+            err += ((d[0] - p[0]).powi(2) + (d[1] - p[1]).powi(2)).sqrt();
+            centre += (p[0] * p[0] + p[1] * p[1]).sqrt();
+            n += 1;
+        }
+    }
+    (err / n as f64, centre / n as f64)
+}
+
 /// The scores of a model's maps and of its shuffled maps.
 pub fn score(model: &ArenaModel) -> (Vec<RateMap>, Scored, Scored) {
     let maps = rate_maps(model);
@@ -606,6 +658,9 @@ pub struct ArenaResults {
     pub wall_s: f64,
     /// Trained, untrained, trained with shuffled maps, untrained with shuffled maps.
     pub rows: Vec<ResultRow>,
+    /// Mean decoding error (m) of the trained network, the untrained one and the box
+    /// centre, on held-out paths ([`decoding_error`]).
+    pub decoding_error_m: [f64; 3],
 }
 
 /// What the end of a run scores: the results, the trained network's maps and scores (for
@@ -633,12 +688,16 @@ pub fn final_scores(model: &ArenaModel) -> Result<FinalScores, GridError> {
         ResultRow::of("trained, spatially shuffled maps", &shuffled),
         ResultRow::of("untrained, spatially shuffled maps", &untrained_shuffled),
     ];
+    let untrained_model = model.untrained()?;
+    let (trained_err, centre_err) = decoding_error(model);
+    let (untrained_err, _) = decoding_error(&untrained_model);
     let results = ArenaResults {
         config: model.config.clone(),
         seed: model.seed,
         steps: model.steps,
         wall_s: model.wall_s,
         rows,
+        decoding_error_m: [trained_err, untrained_err, centre_err],
     };
     Ok(FinalScores {
         results,
@@ -688,6 +747,12 @@ impl ArenaResults {
                 r.best
             ));
         }
+        let [t, u, c] = self.decoding_error_m;
+        out.push_str(&format!(
+            "\nMean decoding error on {} held-out paths (top-3 place-cell centres): trained \
+             {t:.3} m, untrained {u:.3} m, box centre {c:.3} m.\n",
+            DECODING_PATHS.min(self.config.score_paths)
+        ));
         out
     }
 }
@@ -776,6 +841,10 @@ mod tests {
         let (_, a, s) = score(&model);
         let (_, b, t) = score(&model.untrained().unwrap());
         assert_eq!((a, s), (b, t));
+        // The box centre's error is the mean distance to the centre of a 2.2 m square,
+        // 2.2 · (√2 + ln(1 + √2)) / 6 = 0.842 m, for paths that cover the box evenly.
+        let (net, centre) = decoding_error(&model);
+        assert!(net.is_finite() && (centre - 0.842).abs() < 0.05, "{net} {centre}");
         let bad = ArenaConfig { units: 0, ..tiny() };
         let e = ArenaModel::new(bad, 1).unwrap_err();
         assert!(e.to_string().contains("units"), "{e}");
