@@ -67,7 +67,9 @@ pub struct ArenaArgs {
     /// Adam's learning rate [default: 1e-3, the 10× rate of Sorscher et al.'s reply].
     #[arg(long)]
     lr: Option<f64>,
-    /// Weight decay on the recurrent weights [default: 1e-4].
+    /// Weight decay λ on the recurrent weights [default: 0; Sorscher et al.: 1e-4, which
+    /// with Adam at the 10× rate and a one-core budget collapses W_rec before the network
+    /// path-integrates (docs/RESULTS.md, "The 2-D arena")].
     #[arg(long)]
     weight_decay: Option<f64>,
     /// Score every this many steps [default: 1000].
@@ -106,7 +108,7 @@ impl ArenaArgs {
             batch: self.batch.unwrap_or(50),
             seq_len: self.seq_len.unwrap_or(d.seq_len),
             lr: self.lr.unwrap_or(1e-3),
-            weight_decay: self.weight_decay.unwrap_or(d.weight_decay),
+            weight_decay: self.weight_decay.unwrap_or(0.0),
             score_every: self.score_every.unwrap_or(1000),
             score_paths: self.score_paths.unwrap_or(10_000),
             ..d

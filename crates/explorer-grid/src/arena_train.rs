@@ -844,7 +844,10 @@ mod tests {
         // The box centre's error is the mean distance to the centre of a 2.2 m square,
         // 2.2 · (√2 + ln(1 + √2)) / 6 = 0.842 m, for paths that cover the box evenly.
         let (net, centre) = decoding_error(&model);
-        assert!(net.is_finite() && (centre - 0.842).abs() < 0.05, "{net} {centre}");
+        assert!(
+            net.is_finite() && (centre - 0.842).abs() < 0.05,
+            "{net} {centre}"
+        );
         let bad = ArenaConfig { units: 0, ..tiny() };
         let e = ArenaModel::new(bad, 1).unwrap_err();
         assert!(e.to_string().contains("units"), "{e}");
