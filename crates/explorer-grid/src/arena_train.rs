@@ -832,6 +832,35 @@ mod tests {
         std::fs::remove_dir_all(&d).unwrap();
     }
 
+    /// The bits do not depend on the thread count: products big enough to be split over
+    /// threads (128 units, 320 rows) give the same weights on one thread and on two.
+    #[test]
+    fn the_same_seed_gives_the_same_bits_on_one_and_two_threads() {
+        use explorer_learn::training::trainer::with_threads;
+        let d = dir("threads");
+        let config = ArenaConfig {
+            units: 128,
+            place_cells: 64,
+            batch: 40,
+            seq_len: 8,
+            score_every: 0,
+            ..tiny()
+        };
+        let run = |threads: usize, name: &str| {
+            let out = d.join(name);
+            let mut model = ArenaModel::new(config.clone(), 5).unwrap();
+            let opts = ArenaTrainOptions {
+                steps: 3,
+                out,
+                time_limit_s: None,
+            };
+            with_threads(threads, || train(&mut model, &opts, |_, _| {}).unwrap()).unwrap();
+            model.params
+        };
+        assert_eq!(run(1, "one.safetensors"), run(2, "two.safetensors"));
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
     #[test]
     fn rate_maps_cover_the_box_and_controls_are_reproducible() {
         let model = ArenaModel::new(tiny(), 4).unwrap();
