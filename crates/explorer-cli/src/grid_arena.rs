@@ -148,15 +148,9 @@ fn check(args: &ArenaArgs) -> Result<()> {
 }
 
 /// The model to train: the run's own with `--resume`, else a new one (refusing a folder
-/// that holds a run).
+/// that holds a run). The folder's lock is held.
 fn open_model(args: &ArenaArgs, file: &Path) -> Result<ArenaModel> {
     if args.resume {
-        if !file.is_file() {
-            return Err(usage(format!(
-                "--resume: {} holds no run (start one without --resume)",
-                args.out.display()
-            )));
-        }
         return ArenaModel::load(file).map_err(|e| usage(e.to_string()));
     }
     if file.exists() {
@@ -172,9 +166,16 @@ fn open_model(args: &ArenaArgs, file: &Path) -> Result<ArenaModel> {
 pub fn run(args: ArenaArgs) -> Result<()> {
     check(&args)?;
     let file = args.out.join(MODEL_FILE);
+    if args.resume && !file.is_file() {
+        return Err(usage(format!(
+            "--resume: {} holds no run (start one without --resume)",
+            args.out.display()
+        )));
+    }
+    // One writer per run folder, held to the end (a second process is refused at once).
+    let _writer = explorer_learn::training::run_folder::FolderLock::acquire(&args.out)
+        .map_err(|e| usage(e.to_string()))?;
     let mut model = open_model(&args, &file)?;
-    std::fs::create_dir_all(&args.out)
-        .map_err(|e| usage(format!("cannot create {}: {e}", args.out.display())))?;
     let opts = ArenaTrainOptions {
         steps: args.steps,
         out: file,

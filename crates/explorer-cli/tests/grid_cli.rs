@@ -438,5 +438,36 @@ fn grid_arena_trains_scores_resumes_and_refuses_bad_options() {
         &explorer(&["grid", "arena", "--steps", "1", "--out", f, "--resume"]),
         "holds no run",
     );
+    // One writer per folder: a second process is refused while the first trains.
+    let busy = dir.join("busy");
+    let b = busy.to_str().unwrap().to_string();
+    let mut first = Command::new(env!("CARGO_BIN_EXE_explorer"))
+        .args([
+            "grid",
+            "arena",
+            "--steps",
+            "100000",
+            "--max-minutes",
+            "0.5",
+            "--out",
+            &b,
+        ])
+        .args(["--units", "64", "--score-every", "0", "--score-paths", "10"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let lock = busy.join("writer.lock");
+    for _ in 0..100 {
+        if std::fs::read_to_string(&lock).is_ok_and(|t| t.starts_with("pid")) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    assert_usage(
+        &explorer(&["grid", "arena", "--steps", "3", "--out", &b]),
+        "another process",
+    );
+    first.kill().unwrap();
+    first.wait().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }
