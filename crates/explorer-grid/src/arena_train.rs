@@ -365,6 +365,28 @@ pub fn training_batch(model: &ArenaModel, k: u64, batch: &mut ArenaBatch) {
     fill_batch(model, seeds, true, batch);
 }
 
+/// The held-out scoring paths `paths` (the same at every scoring) into `batch`, and the
+/// network's hidden states over them into `h`.
+fn held_out_states(
+    model: &ArenaModel,
+    paths: std::ops::Range<usize>,
+    batch: &mut ArenaBatch,
+    h: &mut Vec<f32>,
+) {
+    let seeds = paths.map(|i| derive_seed(model.seed ^ SCORE_SALT, i as u64));
+    fill_batch(model, seeds, false, batch);
+    let dims = model.config.dims();
+    let (b, len) = (batch.batch, batch.len);
+    hidden_states(
+        dims,
+        &model.params,
+        &batch.velocity,
+        &batch.init,
+        (b, len),
+        h,
+    );
+}
+
 /// The rate maps of every unit (`BINS × BINS` over the box, row = y) from the states
 /// `h_1 … h_T` of the `score_paths` held-out paths (the same paths at every scoring).
 pub fn rate_maps(model: &ArenaModel) -> Vec<RateMap> {
@@ -374,20 +396,10 @@ pub fn rate_maps(model: &ArenaModel) -> Vec<RateMap> {
     let mut sum = vec![0.0f64; ng * BINS * BINS];
     let mut count = vec![0usize; BINS * BINS];
     let (mut batch, mut h) = (ArenaBatch::default(), Vec::new());
-    let chunk = RATE_MAP_CHUNK;
-    for start in (0..c.score_paths).step_by(chunk) {
-        let end = (start + chunk).min(c.score_paths);
-        let seeds = (start..end).map(|i| derive_seed(model.seed ^ SCORE_SALT, i as u64));
-        fill_batch(model, seeds, false, &mut batch);
+    for start in (0..c.score_paths).step_by(RATE_MAP_CHUNK) {
+        let end = (start + RATE_MAP_CHUNK).min(c.score_paths);
+        held_out_states(model, start..end, &mut batch, &mut h);
         let b = batch.batch;
-        hidden_states(
-            dims,
-            &model.params,
-            &batch.velocity,
-            &batch.init,
-            (b, batch.len),
-            &mut h,
-        );
         for (row, p) in batch.positions.iter().enumerate() {
             let bin =
                 |x: f64| (((x + half) / c.arena.box_width * BINS as f64) as usize).min(BINS - 1);
@@ -460,17 +472,8 @@ pub fn decoding_error(model: &ArenaModel) -> (f64, f64) {
     let paths = DECODING_PATHS.min(c.score_paths);
     for start in (0..paths).step_by(RATE_MAP_CHUNK) {
         let end = (start + RATE_MAP_CHUNK).min(paths);
-        let seeds = (start..end).map(|i| derive_seed(model.seed ^ SCORE_SALT, i as u64));
-        fill_batch(model, seeds, false, &mut batch);
+        held_out_states(model, start..end, &mut batch, &mut h);
         let b = batch.batch;
-        hidden_states(
-            dims,
-            &model.params,
-            &batch.velocity,
-            &batch.init,
-            (b, batch.len),
-            &mut h,
-        );
         let rows = batch.positions.len();
         probs.resize(rows * np, 0.0);
         explorer_nn::host::gemm(
