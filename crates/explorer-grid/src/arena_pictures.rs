@@ -9,10 +9,7 @@ use std::path::Path;
 
 use crate::GridError;
 use crate::arena_train::Scored;
-use crate::pictures::{
-    Area, DIM, INK, canvas, colour_bar, draw_score_axes, draw_score_bars, draw_square, save,
-    score_counts,
-};
+use crate::pictures::{Area, DIM, INK, canvas, colour_bar, draw_square, save, score_histogram};
 use crate::score::{BINS, RateMap, SAC_SIZE, autocorrelogram};
 
 /// Units shown in the top-units picture.
@@ -80,11 +77,7 @@ pub fn histogram_picture(
         w: 550.0,
         h: 270.0,
     };
-    let (lo, hi, bins) = (-1.0f64, 1.6f64, 26usize);
-    let counts = score_counts(&trained.s60, lo, hi, bins);
-    let top = *counts.iter().max().unwrap_or(&1).max(&1) as f32;
-    draw_score_bars(&mut c, plot, &counts, top, (lo, hi));
-    draw_score_axes(&mut c, plot, top, (lo, hi), "grid score (60°)");
+    score_histogram(&mut c, plot, &trained.s60, "grid score (60°)");
     let (untrained, shuffled) = controls;
     let share = |s: &Scored, t| 100.0 * s.share_above(t);
     let sub = format!(

@@ -245,6 +245,16 @@ pub(crate) struct Area {
     pub(crate) h: f32,
 }
 
+/// The histogram of `scores` in `plot`: 26 bins over [−1, 1.6], bars and axes labelled
+/// `label` (the 3-D network's and the 2-D arena's score pictures).
+pub(crate) fn score_histogram(c: &mut Canvas, plot: Area, scores: &[f64], label: &str) {
+    let (lo, hi, bins) = (-1.0f64, 1.6f64, 26usize);
+    let counts = score_counts(scores, lo, hi, bins);
+    let top = *counts.iter().max().unwrap_or(&1).max(&1) as f32;
+    draw_score_bars(c, plot, &counts, top, (lo, hi));
+    draw_score_axes(c, plot, top, (lo, hi), label);
+}
+
 fn histogram_picture(model: &GridModel, scores: &UnitScores, path: &Path) -> Result<(), GridError> {
     let (w, h) = (640u32, 400u32);
     let mut c = canvas(w, h);
@@ -254,15 +264,10 @@ fn histogram_picture(model: &GridModel, scores: &UnitScores, path: &Path) -> Res
         w: 550.0,
         h: 270.0,
     };
-    let (lo, hi, bins) = (-1.0f64, 1.6f64, 26usize);
-    let counts = score_counts(&scores.best, lo, hi, bins);
-    let top = *counts.iter().max().unwrap_or(&1).max(&1) as f32;
-    draw_score_bars(&mut c, plot, &counts, top, (lo, hi));
-    draw_score_axes(
+    score_histogram(
         &mut c,
         plot,
-        top,
-        (lo, hi),
+        &scores.best,
         "grid score (60°, best of the altitude slices)",
     );
     c.text(
