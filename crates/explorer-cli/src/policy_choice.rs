@@ -7,8 +7,9 @@
 
 use anyhow::Result;
 use explorer_game::{GameConfig, ObsSpec, Policy, RandomAgent, StepInfo};
+use explorer_grid::GridFeatures;
 use explorer_learn::common::Agent;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::str::FromStr;
 
 use crate::usage::usage;
@@ -68,44 +69,7 @@ impl PolicyChoice {
                     policy: Box::new(explorer_game::Expert::new(&settings)),
                 })
             }
-            PolicyChoice::RunDir(dir) if dir.is_dir() => {
-                let cfg = explorer_protocol::run_config::RunConfig::load(dir)?;
-                if cfg.grid {
-                    return Err(usage(format!(
-                        "--policy {}: runs with the grid observation cannot be replayed here yet \
-                         (use `explorer eval --run`)",
-                        dir.display()
-                    )));
-                }
-                let env = explorer_learn::adapters::game::GameEnv::new(&cfg.game)?;
-                let obs_dim = explorer_learn::adapters::env::Environment::obs_dim(&env);
-                let agent =
-                    explorer_learn::training::session::load_agent(&cfg.learn, obs_dim, 2, dir)
-                        .map_err(crate::train::learn_err)?;
-                if (cfg.game.level, cfg.game.reward) != (game.level, game.reward) {
-                    eprintln!(
-                        "note: {} was trained on level {} with reward {}; playing that game",
-                        dir.display(),
-                        cfg.game.level,
-                        cfg.game.reward
-                    );
-                }
-                let hold = cfg
-                    .side
-                    .decision
-                    .cycles(cfg.game.resolve()?.tau)
-                    .map_err(crate::train::learn_err)?;
-                Ok(Resolved {
-                    game: cfg.game,
-                    policy: Box::new(Trained {
-                        agent,
-                        hold,
-                        action: [0.0; 2],
-                        relative: cfg.side.decision.actions
-                            == explorer_learn::adapters::decision::ActionFrame::Velocity,
-                    }),
-                })
-            }
+            PolicyChoice::RunDir(dir) if dir.is_dir() => trained(dir, &game),
             PolicyChoice::RunDir(dir) => Err(usage(format!(
                 "--policy {}: expected random, expert or a run directory of `explorer train`, \
                  and no such directory exists",
@@ -123,14 +87,80 @@ pub struct Resolved {
     pub policy: Box<dyn Policy>,
 }
 
+/// The policy of the training run in `dir`, in the game it was trained on (`game`, the
+/// command line's, only names a different level or reward in a note).
+fn trained(dir: &Path, game: &GameConfig) -> Result<Resolved> {
+    let cfg = explorer_protocol::run_config::RunConfig::load(dir)?;
+    let env = explorer_learn::adapters::game::GameEnv::new(&cfg.game)?;
+    let grid = crate::grid::run_grid_model(dir, cfg.grid)?.map(|model| GridBlock {
+        features: GridFeatures::new(&model, 1),
+        obs: Vec::new(),
+    });
+    let obs_dim = explorer_learn::adapters::env::Environment::obs_dim(&env)
+        + grid.as_ref().map_or(0, |g| g.features.dim());
+    let agent = explorer_learn::training::session::load_agent(&cfg.learn, obs_dim, 2, dir)
+        .map_err(crate::train::learn_err)?;
+    if (cfg.game.level, cfg.game.reward) != (game.level, game.reward) {
+        eprintln!(
+            "note: {} was trained on level {} with reward {}; playing that game",
+            dir.display(),
+            cfg.game.level,
+            cfg.game.reward
+        );
+    }
+    let hold = cfg
+        .side
+        .decision
+        .cycles(cfg.game.resolve()?.tau)
+        .map_err(crate::train::learn_err)?;
+    Ok(Resolved {
+        game: cfg.game,
+        policy: Box::new(Trained {
+            agent,
+            hold,
+            action: [0.0; 2],
+            relative: cfg.side.decision.actions
+                == explorer_learn::adapters::decision::ActionFrame::Velocity,
+            grid,
+        }),
+    })
+}
+
+/// The `grid` block of a run's observation: the grid-cell network stepped once per cycle
+/// on the game's observation (as `explorer_grid::GridEnv` does in training and `eval`), its
+/// 512 features appended to it.
+struct GridBlock {
+    features: GridFeatures,
+    obs: Vec<f32>,
+}
+
+impl GridBlock {
+    /// The game's `obs` with this cycle's grid features after it (the network restarts at
+    /// step 0).
+    fn observe(&mut self, obs: &[f32], step: u32) -> &[f32] {
+        let n = obs.len();
+        self.obs.resize(n + self.features.dim(), 0.0);
+        let (head, tail) = self.obs.split_at_mut(n);
+        head.copy_from_slice(obs);
+        if step == 0 {
+            self.features.reset(0, head, tail);
+        } else {
+            self.features.step(0, head, tail);
+        }
+        &self.obs
+    }
+}
+
 /// A trained agent's deterministic action (as `explorer eval` plays it), decided once every
 /// `hold` cycles (the run's decision interval) and held in between; with `relative` actions
-/// (the run's action frame) it is turned into the game's every cycle, as in training.
+/// (the run's action frame) it is turned into the game's every cycle, as in training. A run
+/// with the grid block steps its grid network every cycle.
 struct Trained {
     agent: Box<dyn Agent>,
     hold: u32,
     action: [f64; 2],
     relative: bool,
+    grid: Option<GridBlock>,
 }
 
 impl Policy for Trained {
@@ -138,6 +168,10 @@ impl Policy for Trained {
         if info.step == 0 {
             self.agent.start_episode();
         }
+        let obs = match self.grid.as_mut() {
+            Some(g) => g.observe(obs, info.step),
+            None => obs,
+        };
         if info.step.is_multiple_of(self.hold) {
             let a = self.agent.act(obs, false);
             self.action = [f64::from(a[0]), f64::from(a[1])];

@@ -192,7 +192,7 @@ fn learner_conflicts(
     stored: &RunConfig,
 ) -> Result<Vec<&'static str>> {
     let ra = &args.recipe_args.options();
-    let side = ra.learner_side(recipe, stored.grid, stored.game.reward)?;
+    let side = ra.learner_side(recipe, stored.game.reward)?;
     let decision = &stored.side.decision;
     let validation = stored.validation.unwrap_or(Validation {
         every: 0,
@@ -369,7 +369,7 @@ fn fresh_run(args: &TrainArgs, recipe: &Recipe) -> Result<(RunConfig, Option<Gri
     if let (Some(min_km), Some(max_km)) = (args.spawn_min_km, args.spawn_max_km) {
         game.spawn = SpawnRule::Distance { min_km, max_km };
     }
-    let side = ra.learner_side(recipe, grid_model.is_some(), game.reward)?;
+    let side = ra.learner_side(recipe, game.reward)?;
     let run = RunConfig {
         game,
         learn: AlgoConfig::preset(algo, preset)
@@ -382,6 +382,9 @@ fn fresh_run(args: &TrainArgs, recipe: &Recipe) -> Result<(RunConfig, Option<Gri
         checkpoint_every: args.checkpoint_every,
         version: env!("CARGO_PKG_VERSION").to_string(),
         grid: grid_model.is_some(),
+        grid_model: grid_model
+            .as_ref()
+            .map(explorer_protocol::run_config::GridModelRecord::of),
         side,
         validation: ra.validation(recipe)?,
         recipe: Some(recipe.name),

@@ -298,6 +298,63 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
     assert_usage(&o, "--obs");
     let o = explorer(&["eval", "--run", r, "--episodes", "2", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
+    // config.json names the grid network (its settings, seed and steps).
+    let v: serde_json::Value = serde_json::from_str(&config).unwrap();
+    assert_eq!(v["grid_model"]["steps"], 3, "{config}");
+    assert_eq!(v["grid_model"]["seed"], 3, "{config}");
+    assert_eq!(v["grid_model"]["config"]["inputs"], "velocity", "{config}");
+    assert_eq!(v["grid_model"]["config"]["place_cells"], 32, "{config}");
+    // `render --policy` replays a grid run (its network stepped every cycle): the game
+    // of eval's first test episode, to the same step.
+    let csv = tmp("grid-eval-episodes.csv");
+    let o = explorer(&[
+        "eval",
+        "--run",
+        r,
+        "--episodes",
+        "1",
+        "--episodes-csv",
+        csv.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(&csv).unwrap();
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    let gif = run.join("replay.gif");
+    let o = explorer(&[
+        "render",
+        "--policy",
+        r,
+        "--seed",
+        row[1],
+        "--every",
+        "100",
+        "--out",
+        gif.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(gif.is_file());
+    assert!(
+        stderr(&o).contains(&format!("step {} / ", row[3])),
+        "eval's episode: {csv}\nrender: {}",
+        stderr(&o)
+    );
+    // The recipe's search bonus comes with the grid block (it needs only the game's memory).
+    let recipe = tmp("grid-recipe-run");
+    let o = explorer(&[
+        "train",
+        "--obs",
+        "pos,vel,ahead,track,time,grid",
+        "--grid-model",
+        m,
+        "--episodes",
+        "2",
+        "--out",
+        recipe.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let config = std::fs::read_to_string(recipe.join("config.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&config).unwrap();
+    assert_eq!(v["search_bonus"], 10.0, "{config}");
     let bad = tmp("grid-misplaced");
     let b = bad.to_str().unwrap();
     for (obs, why) in [

@@ -468,6 +468,7 @@ impl Learner<'_> {
             checkpoint_every,
             version: env!("CARGO_PKG_VERSION").to_string(),
             grid: false,
+            grid_model: None,
             side: spec.side_for(self.game.reward),
             validation: spec.validation,
             recipe: None,

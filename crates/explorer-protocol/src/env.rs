@@ -41,12 +41,6 @@ impl TrainEnv {
             .cycles(settings.tau)
             .map_err(|e| ProtocolError::usage(e.to_string()))?;
         let inner = match grid_model {
-            Some(_) if side.search_bonus != 0.0 => {
-                return Err(ProtocolError::usage(
-                    "--search-bonus does not combine with --obs grid yet; train the grid \
-                     observation without it",
-                ));
-            }
             Some(model) => GameOrGrid::Grid(GridEnv::wrap(
                 GameEnv::new(game)?.with_learner_side(side),
                 model,

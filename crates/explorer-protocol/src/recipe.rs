@@ -228,15 +228,10 @@ impl RecipeOptions {
     }
 
     /// What the learner side adds to a game of tracking reward `reward`: the options', else
-    /// `recipe`'s, validated. With the grid observation (`grid`) the recipe's search bonus is
-    /// left out: the bonus needs the game's search memory, which the grid block replaces.
-    pub fn learner_side(
-        &self,
-        recipe: &Recipe,
-        grid: bool,
-        reward: RewardKind,
-    ) -> Result<LearnerSide> {
-        let recipe_bonus = if grid { 0.0 } else { recipe.search_bonus };
+    /// `recipe`'s, validated. The search bonus comes from the game's own search memory, so it
+    /// is the same with or without the `grid` block in the observation.
+    pub fn learner_side(&self, recipe: &Recipe, reward: RewardKind) -> Result<LearnerSide> {
+        let recipe_bonus = recipe.search_bonus;
         let win_bonus = self.win_bonus.unwrap_or(recipe.win_bonus.of(reward));
         Ok(LearnerSide {
             search_bonus: check_bonus("--search-bonus", self.search_bonus.unwrap_or(recipe_bonus))?,
@@ -297,9 +292,8 @@ mod tests {
     fn the_win_bonus_follows_the_reward_unless_given() {
         let ours = Recipe::of(RecipeName::Ours);
         let none = RecipeOptions::default();
-        let bonus = |o: &RecipeOptions, r: &Recipe, reward| {
-            o.learner_side(r, false, reward).unwrap().win_bonus
-        };
+        let bonus =
+            |o: &RecipeOptions, r: &Recipe, reward| o.learner_side(r, reward).unwrap().win_bonus;
         assert_eq!(bonus(&none, &ours, RewardKind::Distance), 100.0);
         assert_eq!(bonus(&none, &ours, RewardKind::Facing), 0.0);
         assert_eq!(bonus(&none, &ours, RewardKind::Pure), 100.0);

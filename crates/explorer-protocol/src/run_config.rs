@@ -11,6 +11,28 @@ use explorer_learn::training::run_folder::CONFIG_FILE;
 use explorer_learn::training::session::Validation;
 use std::path::Path;
 
+/// The grid-cell network of a run with the `grid` block, as `config.json` records it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GridModelRecord {
+    /// The network's settings (those of `explorer grid train`).
+    pub config: explorer_grid::GridConfig,
+    /// The model seed.
+    pub seed: u64,
+    /// Optimiser steps it was trained for.
+    pub steps: u64,
+}
+
+impl GridModelRecord {
+    /// The record of `model`.
+    pub fn of(model: &explorer_grid::GridModel) -> Self {
+        Self {
+            config: model.config.clone(),
+            seed: model.seed,
+            steps: model.training.steps,
+        }
+    }
+}
+
 /// Everything that defines a run, saved as `config.json`.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct RunConfig {
@@ -36,6 +58,11 @@ pub struct RunConfig {
     /// `grid-model.safetensors`).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub grid: bool,
+    /// Which grid-cell network computes the `grid` block: its settings, seed and optimiser
+    /// steps, which determine its weights bit for bit (grid training is deterministic and
+    /// resumes exactly). Absent without the grid block and in runs of earlier versions.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid_model: Option<GridModelRecord>,
     /// What the learner side adds to the game: search and win bonuses, the decision
     /// interval, reward scale and action frame (`search_bonus`, `win_bonus` and `decision`
     /// in the file; defaults: none, every cycle, the game's rewards and actions). Eval,

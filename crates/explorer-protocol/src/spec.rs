@@ -358,7 +358,7 @@ impl ExperimentSpec {
                 e.message
             ))
         })?;
-        let side = ra.learner_side(&recipe, false, RewardKind::Facing)?;
+        let side = ra.learner_side(&recipe, RewardKind::Facing)?;
         let win_bonus_by_reward =
             (ra.win_bonus.is_none() && !recipe.win_bonus.is_uniform()).then_some(recipe.win_bonus);
         let bodies = o.bodies.clone().unwrap_or_else(|| "table1".into());
