@@ -95,7 +95,8 @@ pub enum GridCommand {
     /// Decoding error of a model on held-out trajectories, next to two baselines.
     Eval(EvalArgs),
     /// Rate maps of the 16 units with the highest grid score, the score histogram and a
-    /// decoded path, as PNG files.
+    /// decoded path, as PNG files; what the altitude slices show (grid scores per slice,
+    /// columns, layers, 3-D lattices) beside both controls, as altitude.md and units.csv.
     Maps(MapsArgs),
     /// Cost of the `grid` observation per environment step (game alone vs game + grid).
     Bench(BenchArgs),

@@ -224,9 +224,20 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
         "rates_slice2.png",
         "grid_scores.png",
         "trajectory.png",
+        "altitude.md",
+        "units.csv",
     ] {
         assert!(maps.join(f).is_file(), "{f}");
     }
+    // The altitude table (issue 27 item 4) has the trained network beside both controls,
+    // and units.csv a row per bottleneck unit.
+    let table = std::fs::read_to_string(maps.join("altitude.md")).unwrap();
+    assert!(
+        table.contains("untrained network") && table.contains("columns"),
+        "{table}"
+    );
+    let units = std::fs::read_to_string(maps.join("units.csv")).unwrap();
+    assert_eq!(units.lines().count(), 1 + 512, "{units}");
     // The scores come with both controls: shuffled maps and the untrained network.
     let out = String::from_utf8_lossy(&o.stdout).to_string();
     assert!(

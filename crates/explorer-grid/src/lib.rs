@@ -6,8 +6,9 @@
 //! head-direction cell targets (Eq. 5, Eq. 6; [`cells`]), the LSTM → bottleneck → softmax
 //! network and its loss (Eq. 7; [`network`]), training with BPTT over 200-step blocks
 //! ([`train`]), the model file ([`model`]), evaluation against the box-centre and
-//! dead-reckoning baselines ([`eval`]), rate maps and Banino's grid score ([`score`]), their
-//! pictures ([`pictures`]) and the observation wrapper ([`features`]).
+//! dead-reckoning baselines ([`eval`]), rate maps and Banino's grid score ([`score`]), what
+//! the altitude slices show (columns, layers, lattices; [`altitude`]), their pictures
+//! ([`pictures`]) and the observation wrapper ([`features`]).
 //!
 //! The 2-D validation setting of issue 27 (after Banino et al. 2018 and Sorscher et al.
 //! 2019) sits beside it: the square arena and its rat-like paths ([`arena`]), the place
@@ -20,6 +21,7 @@
 //! `f32` loops, so the features of an environment do not depend on the batch it is stepped in.
 #![deny(missing_docs)]
 
+pub mod altitude;
 pub mod arena;
 pub mod arena_pictures;
 pub mod arena_train;

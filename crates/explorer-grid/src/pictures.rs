@@ -14,6 +14,7 @@ use std::path::Path;
 use tiny_skia::Pixmap;
 
 use crate::GridError;
+use crate::altitude::{self, Column, SliceStructure};
 use crate::eval::{EVAL_SALT, dead_reckoning, decode_block, distance_km};
 use crate::model::GridModel;
 use crate::score::{BINS, RateMaps, SLICES, UnitScores, rate_maps, slice_range_km};
@@ -66,6 +67,13 @@ pub(crate) fn save(c: &Canvas, path: &Path) -> Result<(), GridError> {
     let file = std::fs::File::create(&tmp).map_err(|e| GridError::io(&tmp, e))?;
     explorer_render::write_png(std::io::BufWriter::new(file), &frame)
         .map_err(|e| GridError::Picture(format!("{}: {e}", path.display())))?;
+    std::fs::rename(&tmp, path).map_err(|e| GridError::io(path, e))
+}
+
+/// Writes `text` to `path` atomically (a temporary file renamed over it).
+fn write_text(path: &Path, text: &str) -> Result<(), GridError> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).map_err(|e| GridError::io(&tmp, e))?;
     std::fs::rename(&tmp, path).map_err(|e| GridError::io(path, e))
 }
 
@@ -563,7 +571,8 @@ fn draw_path_legend(c: &mut Canvas, x: f32, h: f32) {
     }
 }
 
-/// Writes `rates_slice{0,1,2}.png`, `grid_scores.png` and `trajectory.png` into `dir` and
+/// Writes `rates_slice{0,1,2}.png`, `grid_scores.png`, `trajectory.png`, the altitude table
+/// `altitude.md` and the per-unit scores `units.csv` into `dir` and
 /// returns a text summary (scores, shares, file names).
 pub fn write_all(
     model: &GridModel,
@@ -590,13 +599,38 @@ pub fn write_all(
         traj.display()
     );
     let top = scores.ranking();
-    let shuffled = UnitScores::shuffled(&maps, seed);
+    let shuffled_maps = maps.shuffled(seed);
+    let shuffled = UnitScores::of(&shuffled_maps);
     // The untrained control: the same settings and seed, so the same initial weights.
-    let untrained = UnitScores::of(&rate_maps(
+    let untrained_maps = rate_maps(
         &GridModel::new(model.config.clone(), model.seed)?,
         trajectories,
         seed,
-    ));
+    );
+    let untrained = UnitScores::of(&untrained_maps);
+    let structure = SliceStructure::of(&maps);
+    let table = altitude::table(
+        &Column {
+            scores: &scores,
+            structure: &structure,
+        },
+        &Column {
+            scores: &shuffled,
+            structure: &SliceStructure::of(&shuffled_maps),
+        },
+        &Column {
+            scores: &untrained,
+            structure: &SliceStructure::of(&untrained_maps),
+        },
+    );
+    for (name, text) in [
+        ("altitude.md", &table),
+        ("units.csv", &altitude::units_csv(&scores, &structure)),
+    ] {
+        let path = dir.join(name);
+        write_text(&path, text)?;
+        let _ = writeln!(summary, "wrote {}", path.display());
+    }
     let _ = writeln!(
         summary,
         "grid scores over {} units: {:.1} % above 0.3 (best slice; spatially shuffled maps: {:.1} %; the untrained network: {:.1} %), {:.1} % above 0.8; {:.1} % above 0.3 in the middle slice; 90° score: {:.1} % above 0.3 (shuffled {:.1} %, untrained {:.1} %); top unit {} scores {:.2}",
@@ -613,5 +647,6 @@ pub fn write_all(
         top[0],
         scores.best[top[0]]
     );
+    let _ = writeln!(summary, "\nwhat the altitude slices show:\n{table}");
     Ok(summary.trim_end().to_string())
 }

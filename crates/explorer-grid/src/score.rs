@@ -36,6 +36,22 @@ pub struct RateMaps {
     pub samples: [usize; SLICES],
 }
 
+impl RateMaps {
+    /// The same maps with every map's bins permuted at random (a generator per unit from
+    /// `seed`): the spatially shuffled control.
+    pub fn shuffled(&self, seed: u64) -> Self {
+        RateMaps {
+            maps: self
+                .maps
+                .iter()
+                .enumerate()
+                .map(|(u, unit)| shuffled_maps(unit, derive_seed(seed, u as u64)))
+                .collect(),
+            samples: self.samples,
+        }
+    }
+}
+
 /// The altitude range (km) of slice `s`.
 pub fn slice_range_km(s: usize) -> (f64, f64) {
     let lo = explorer_game::geometry::H_MIN;
@@ -304,16 +320,7 @@ impl UnitScores {
     /// destroys its spatial structure; the share of shuffled units above a threshold is the
     /// share that the score gives by chance.
     pub fn shuffled(maps: &RateMaps, seed: u64) -> Self {
-        let maps = RateMaps {
-            maps: maps
-                .maps
-                .iter()
-                .enumerate()
-                .map(|(u, unit)| shuffled_maps(unit, derive_seed(seed, u as u64)))
-                .collect(),
-            samples: maps.samples,
-        };
-        Self::of(&maps)
+        Self::of(&maps.shuffled(seed))
     }
 
     /// Share of units whose best 90° score exceeds `threshold`.
