@@ -127,8 +127,8 @@ fn trained(dir: &Path, game: &GameConfig) -> Result<Resolved> {
 }
 
 /// The `grid` block of a run's observation: the grid-cell network stepped once per cycle
-/// on the game's observation (as `explorer_grid::GridEnv` does in training and `eval`), its
-/// 512 features appended to it.
+/// on the game's observation ([`GridFeatures::observe`], as `explorer_grid::GridEnv` does in
+/// training and `eval`), its 512 features appended to it.
 struct GridBlock {
     features: GridFeatures,
     obs: Vec<f32>,
@@ -138,15 +138,8 @@ impl GridBlock {
     /// The game's `obs` with this cycle's grid features after it (the network restarts at
     /// step 0).
     fn observe(&mut self, obs: &[f32], step: u32) -> &[f32] {
-        let n = obs.len();
-        self.obs.resize(n + self.features.dim(), 0.0);
-        let (head, tail) = self.obs.split_at_mut(n);
-        head.copy_from_slice(obs);
-        if step == 0 {
-            self.features.reset(0, head, tail);
-        } else {
-            self.features.step(0, head, tail);
-        }
+        self.obs.resize(obs.len() + self.features.dim(), 0.0);
+        self.features.observe(0, obs, step == 0, &mut self.obs);
         &self.obs
     }
 }

@@ -95,6 +95,19 @@ impl GridFeatures {
             .step(&mut self.states[i], &self.input, out, &mut self.gates);
     }
 
+    /// Environment `i`'s observation with the grid block, into `out` (`obs.len()` +
+    /// [`GridFeatures::dim`] values): `obs`, whose first six values are `pos,vel`, then this
+    /// cycle's features `g_t`. `start` begins a new episode at `obs`.
+    pub fn observe(&mut self, i: usize, obs: &[f32], start: bool, out: &mut [f32]) {
+        let (head, tail) = out.split_at_mut(obs.len());
+        head.copy_from_slice(obs);
+        if start {
+            self.reset(i, head, tail);
+        } else {
+            self.step(i, head, tail);
+        }
+    }
+
     /// One cycle of every environment: `kinematics` holds `n` rows of `stride` values whose
     /// first six are `pos,vel`; `out` receives `n` rows of [`GridFeatures::dim`] values.
     /// Environments flagged in `reset` start a new episode with this observation.
@@ -164,14 +177,8 @@ impl<E: Environment> GridEnv<E> {
     }
 
     fn refresh(&mut self, reset: bool) {
-        let n = self.inner.obs_dim();
-        let (head, tail) = self.obs.split_at_mut(n);
-        head.copy_from_slice(self.inner.observation());
-        if reset {
-            self.features.reset(0, head, tail);
-        } else {
-            self.features.step(0, head, tail);
-        }
+        self.features
+            .observe(0, self.inner.observation(), reset, &mut self.obs);
     }
 }
 
