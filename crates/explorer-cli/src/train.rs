@@ -516,6 +516,30 @@ impl<'a> TrainProgress<'a> {
     }
 }
 
+/// Whether the run folder `dir` holds a run killed before its first checkpoint: none in its
+/// checkpoint folder and fewer episodes in `metrics.csv` than one checkpoint interval. Such a
+/// run has nothing to resume, so `--resume` trains it from episode 0 with its stored settings
+/// (the same seed writes the same rows again) and says so. A folder without a checkpoint but
+/// with more episodes than that is left to the trainer, which refuses it and keeps its rows.
+fn killed_before_first_checkpoint(dir: &Path, checkpoint_every: u64) -> bool {
+    use explorer_learn::training::run_folder::{CHECKPOINT_DIR, METRICS_FILE};
+    if explorer_learn::training::checkpoint::find_checkpoint(&dir.join(CHECKPOINT_DIR)).is_some() {
+        return false;
+    }
+    let episodes = std::fs::read_to_string(dir.join(METRICS_FILE))
+        .map(|t| t.lines().count().saturating_sub(1))
+        .unwrap_or(0);
+    let fresh = (episodes as u64) < checkpoint_every;
+    if fresh {
+        eprintln!(
+            "note: {} has no checkpoint yet (the run stopped before its first one, after {episodes} \
+             episodes); training it from episode 0 with its stored settings",
+            dir.display()
+        );
+    }
+    fresh
+}
+
 /// Trains the run for this session (validated when the run has validation games) on
 /// `--threads` threads, reporting each episode to `progress`.
 fn train_session(
@@ -535,7 +559,7 @@ fn train_session(
         seed: run.seed,
         checkpoint_every: run.checkpoint_every,
         out: args.out.clone(),
-        resume: args.resume,
+        resume: args.resume && !killed_before_first_checkpoint(&args.out, run.checkpoint_every),
         stop_after: None,
         time_limit_s: args.max_minutes.map(|m| m * 60.0),
         max_steps: run.max_steps,

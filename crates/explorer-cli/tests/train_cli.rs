@@ -694,6 +694,65 @@ fn a_missing_metrics_file_is_named_once() {
     let _ = std::fs::remove_dir_all(out);
 }
 
+/// A run killed before its first checkpoint (config.json written, a row or none in
+/// metrics.csv) is trained from episode 0 by `--resume`, to the rows of an uninterrupted
+/// run; a folder without a checkpoint but with more rows than one interval is refused and
+/// keeps them.
+#[test]
+fn a_run_killed_before_its_first_checkpoint_resumes_from_the_start() {
+    let reference = run_dir("first-ckpt-ref");
+    assert!(train("ppo-clip", &reference, "6", &[]).status.success());
+    let drop_checkpoints = |dir: &Path| {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().to_string();
+            if name.starts_with("checkpoint") {
+                std::fs::remove_dir_all(&path).unwrap();
+            }
+        }
+    };
+    let resume = |dir: &Path| {
+        explorer(&[
+            "train",
+            "--resume",
+            "--episodes",
+            "6",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+    };
+    let killed = run_dir("first-ckpt-killed");
+    assert!(train("ppo-clip", &killed, "6", &[]).status.success());
+    drop_checkpoints(&killed);
+    let csv = killed.join("metrics.csv");
+    let first_row: Vec<String> = std::fs::read_to_string(&csv)
+        .unwrap()
+        .lines()
+        .take(2)
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&csv, first_row.concat()).unwrap();
+    let o = resume(&killed);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("no checkpoint yet"), "{err}");
+    assert_eq!(without_wall(&killed), without_wall(&reference));
+
+    let stripped = run_dir("first-ckpt-stripped");
+    assert!(train("ppo-clip", &stripped, "6", &[]).status.success());
+    drop_checkpoints(&stripped);
+    let before = std::fs::read_to_string(stripped.join("metrics.csv")).unwrap();
+    let o = resume(&stripped);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("no checkpoint"), "{err}");
+    let after = std::fs::read_to_string(stripped.join("metrics.csv")).unwrap();
+    assert_eq!(before, after);
+    for dir in [reference, killed, stripped] {
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
 /// `eval --expert` plays the scripted Expert on exactly the games the run's policy meets
 /// (the same game seeds, episode by episode) and wins nearly all of them; it refuses the
 /// options that only make sense for the trained policy.
