@@ -185,7 +185,7 @@ pub fn run(args: ExperimentArgs) -> Result<()> {
     let summary = experiment::run_cells(&args.out, &spec, &todo, jobs, deadline, &bars);
     bars.overall.finish_and_clear();
     if args.cell.is_none() {
-        explorer_protocol::report::write_report(&args.out)?;
+        explorer_protocol::report::write_report(&args.out, &[])?;
     }
     if !summary.failures.is_empty() {
         let lines: Vec<String> = summary

@@ -286,7 +286,15 @@ pub fn load_model(path: &Path) -> Result<GridModel> {
             path.display()
         )));
     }
-    GridModel::load(path).map_err(grid_err)
+    let model = GridModel::load(path).map_err(grid_err)?;
+    if model.config.arena.is_some() {
+        return Err(usage(format!(
+            "grid model {} is a 2-D arena model (`explorer grid arena --model banino`); this \
+             command needs a model of the game's box (`explorer grid train --out FILE`)",
+            path.display()
+        )));
+    }
+    Ok(model)
 }
 
 /// Run `explorer grid train`.

@@ -13,13 +13,30 @@ use std::path::PathBuf;
 pub struct ReportArgs {
     /// The experiment folder (`explorer experiment --out DIR`).
     dir: PathBuf,
+    /// Also take finished cells from these JSON-lines files of cell summaries (a report's
+    /// `cells.jsonl`, e.g. committed from another folder planned with the same settings):
+    /// rows of this experiment's unfinished cells join the table; a row of an experiment
+    /// with other settings is refused.
+    #[arg(long, value_name = "FILE", num_args = 1..)]
+    cells: Vec<PathBuf>,
 }
 
 /// Run `explorer report`: print the files written, then say which cells are missing.
 pub fn run(args: ReportArgs) -> Result<()> {
-    let report = explorer_protocol::report::write_report(&args.dir)?;
+    let report = explorer_protocol::report::write_report(&args.dir, &args.cells)?;
     for path in &report.files {
         println!("{}", path.display());
+    }
+    if !args.cells.is_empty() {
+        eprintln!(
+            "{} cells taken from {} file(s){}",
+            report.imported.len(),
+            args.cells.len(),
+            match report.outside {
+                0 => String::new(),
+                n => format!("; {n} rows of cells outside this experiment left out"),
+            }
+        );
     }
     if !report.unfinished.is_empty() {
         let spec = ExperimentSpec::load(&args.dir)?;

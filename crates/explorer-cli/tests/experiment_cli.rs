@@ -570,6 +570,62 @@ fn plan_then_single_cells_then_a_report_that_names_the_missing_cells() {
             "{args:?}: {err}"
         );
     }
+
+    // The same cell joins the table from the other report's cells.jsonl instead: the same
+    // settings (the fingerprint matches), named as imported, left out of the figures.
+    std::fs::remove_dir_all(&copied).unwrap();
+    ok(&explorer(&["report", o_dir]));
+    let rows = other.join("cells.jsonl");
+    let r = rows.to_str().unwrap();
+    let o = explorer(&["report", d, "--cells", r]);
+    ok(&o);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(
+        err.contains("1 cells taken") && err.contains("2 of 4 cells"),
+        "{err}"
+    );
+    let table = read(&dir.join("table3.md"));
+    assert!(
+        table.contains("Imported from") && table.contains("facing-l0-random-s1"),
+        "{table}"
+    );
+    assert!(!table.contains("taken on trust"), "{table}");
+    // Refused: a row of an experiment with other settings, a row that contradicts a cell in
+    // the table, and a file that is not cell summaries.
+    let third = out_dir("plan-third");
+    let t_dir = third.to_str().unwrap();
+    let mut plan_third = vec!["experiment", "--out", t_dir, "--plan"];
+    plan_third.extend(spec);
+    plan_third.extend(["--bodies", "reference"]);
+    ok(&explorer(&plan_third));
+    ok(&explorer(&[
+        "experiment",
+        "--out",
+        t_dir,
+        "--cell",
+        "facing-l0-random-s2",
+    ]));
+    ok(&explorer(&["report", t_dir]));
+    let foreign = third.join("cells.jsonl");
+    let line = read(&rows);
+    let bad = third.join("bad.jsonl");
+    std::fs::write(&bad, "{\"cell\": 1}\n").unwrap();
+    let conflict = third.join("conflict.jsonl");
+    let wr = serde_json::from_str::<serde_json::Value>(&line).unwrap()["test"]["wr"].clone();
+    let mut v: serde_json::Value = serde_json::from_str(&line).unwrap();
+    v["test"]["wr"] = serde_json::json!(wr.as_f64().unwrap() + 0.25);
+    std::fs::write(&conflict, format!("{line}{v}\n")).unwrap();
+    for (file, why) in [
+        (&foreign, "other settings"),
+        (&bad, "not a cell summary"),
+        (&conflict, "already in the table with other results"),
+    ] {
+        let o = explorer(&["report", d, "--cells", file.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(why), "{why}: {err}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&other);
+    let _ = std::fs::remove_dir_all(&third);
 }

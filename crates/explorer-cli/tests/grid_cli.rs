@@ -477,9 +477,22 @@ fn grid_arena_trains_scores_resumes_and_refuses_bad_options() {
     let f = fresh.to_str().unwrap();
     assert_usage(
         &explorer(&[
-            "grid", "arena", "--model", "banino", "--steps", "1", "--out", f,
+            "grid",
+            "arena",
+            "--steps",
+            "1",
+            "--out",
+            f,
+            "--lstm-units",
+            "8",
         ]),
-        "--model sorscher",
+        "--model banino",
+    );
+    assert_usage(
+        &explorer(&[
+            "grid", "arena", "--model", "hopfield", "--steps", "1", "--out", f,
+        ]),
+        "--model banino",
     );
     assert_usage(
         &explorer(&["grid", "arena", "--steps", "0", "--out", f]),
@@ -537,5 +550,123 @@ fn grid_arena_trains_scores_resumes_and_refuses_bad_options() {
     );
     first.kill().unwrap();
     first.wait().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `explorer grid arena --model banino` (issue 27 item 1): Banino et al.'s LSTM in the
+/// arena writes the same files as Sorscher's network, resumes to the bits of an
+/// uninterrupted run, keeps its network on `--resume`, and its model is refused where a
+/// model of the game's box is needed.
+#[test]
+fn grid_arena_trains_banino_lstm_and_keeps_it_apart_from_the_box() {
+    let dir = tmp("arena-banino");
+    let (whole, part) = (dir.join("whole"), dir.join("part"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let size = [
+        "--units",
+        "12",
+        "--lstm-units",
+        "8",
+        "--place-cells",
+        "16",
+        "--place-sigma",
+        "0.2",
+        "--batch",
+        "4",
+        "--seq-len",
+        "10",
+        "--optimizer",
+        "adam",
+        "--lr",
+        "1e-3",
+        "--score-every",
+        "2",
+        "--score-paths",
+        "20",
+    ];
+    let run = |out: &PathBuf, steps: &str, resume: bool| {
+        let mut args = vec![
+            "grid",
+            "arena",
+            "--steps",
+            steps,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if resume {
+            args.push("--resume");
+        } else {
+            args.extend(["--model", "banino"]);
+            args.extend(size);
+        }
+        explorer(&args)
+    };
+    let o = run(&whole, "6", false);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "model.safetensors",
+        "curve.csv",
+        "results.md",
+        "top_units.png",
+        "grid_scores.png",
+    ] {
+        assert!(whole.join(f).is_file(), "{f} missing");
+    }
+    let md = std::fs::read_to_string(whole.join("results.md")).unwrap();
+    assert!(
+        md.contains("Banino") && md.contains("untrained (same seed)"),
+        "{md}"
+    );
+    assert!(run(&part, "3", false).status.success());
+    let o = run(&part, "6", true);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let model =
+        |d: &PathBuf| explorer_grid::arena_lstm::load(&d.join("model.safetensors")).unwrap();
+    let (a, b) = (model(&whole), model(&part));
+    assert_eq!(
+        (a.training.steps, &a.params.values),
+        (b.training.steps, &b.params.values)
+    );
+    let curve = |d: &PathBuf| std::fs::read_to_string(d.join("curve.csv")).unwrap();
+    let no_wall = |c: String| {
+        c.lines()
+            .map(|l| {
+                l.split(',')
+                    .enumerate()
+                    .filter(|(i, _)| *i != 1)
+                    .map(|(_, v)| v.to_string())
+                    .collect::<Vec<_>>()
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(no_wall(curve(&whole)), no_wall(curve(&part)));
+
+    let w = whole.to_str().unwrap();
+    let m = whole.join("model.safetensors");
+    let m = m.to_str().unwrap();
+    assert_usage(
+        &explorer(&[
+            "grid", "arena", "--model", "sorscher", "--steps", "8", "--out", w, "--resume",
+        ]),
+        "holds a banino run",
+    );
+    assert_usage(
+        &explorer(&["grid", "eval", "--model", m]),
+        "2-D arena model",
+    );
+    let f = dir.join("fresh");
+    let f = f.to_str().unwrap();
+    for (extra, why) in [
+        (["--surround", "2"], "Gaussian softmax"),
+        (["--optimizer", "sgd"], "--optimizer sgd"),
+        (["--clip-element", "x"], "--clip-element x"),
+        (["--place-sigma", "0"], "place_scale"),
+    ] {
+        let mut args = vec![
+            "grid", "arena", "--model", "banino", "--steps", "1", "--out", f,
+        ];
+        args.extend(extra);
+        assert_usage(&explorer(&args), why);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -651,14 +651,20 @@ impl ResultRow {
 /// of the same seed, and the trained network's maps spatially shuffled), with the settings.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ArenaResults {
-    /// The settings.
-    pub config: ArenaConfig,
+    /// The network and its settings, in words (the table's caption).
+    pub network: String,
+    /// Every setting, as the model file stores them.
+    pub config: serde_json::Value,
     /// The model seed.
     pub seed: u64,
     /// Optimiser steps done.
     pub steps: u64,
     /// Seconds of training.
     pub wall_s: f64,
+    /// Held-out paths of the rate maps.
+    pub score_paths: usize,
+    /// Held-out paths of the decoding error.
+    pub decoding_paths: usize,
     /// Trained, untrained, trained with shuffled maps, untrained with shuffled maps.
     pub rows: Vec<ResultRow>,
     /// Mean decoding error (m) of the trained network, the untrained one and the box
@@ -681,64 +687,95 @@ pub struct FinalScores {
     pub shuffled: Scored,
 }
 
+/// The scores of a trained network and of its controls, and its decoding errors, put
+/// together; shared by both networks of the arena.
+pub struct Scoring {
+    /// The trained network's maps, their scores and their shuffled maps' scores.
+    pub trained: (Vec<RateMap>, Scored, Scored),
+    /// The untrained network's scores and its shuffled maps' scores.
+    pub untrained: (Scored, Scored),
+    /// Trained, untrained and box-centre decoding errors, m.
+    pub decoding_error_m: [f64; 3],
+}
+
+impl FinalScores {
+    /// The table of `scoring` with the run's description (`results` holds everything but
+    /// the rows and the errors, which this fills in).
+    pub fn assemble(mut results: ArenaResults, scoring: Scoring) -> Self {
+        let (maps, trained, shuffled) = scoring.trained;
+        let (untrained, untrained_shuffled) = scoring.untrained;
+        results.rows = vec![
+            ResultRow::of(&format!("trained ({} steps)", results.steps), &trained),
+            ResultRow::of("untrained (same seed)", &untrained),
+            ResultRow::of("trained, spatially shuffled maps", &shuffled),
+            ResultRow::of("untrained, spatially shuffled maps", &untrained_shuffled),
+        ];
+        results.decoding_error_m = scoring.decoding_error_m;
+        Self {
+            results,
+            maps,
+            trained,
+            untrained,
+            shuffled,
+        }
+    }
+}
+
+/// Sorscher et al.'s network and its settings, in words.
+pub fn describe(c: &ArenaConfig) -> String {
+    format!(
+        "Sorscher et al. 2019's ReLU RNN in the {} m box: {} units, {} place cells \
+         (σ = {} m, {}), batch {} × {} steps, Adam {}, weight decay {}",
+        c.arena.box_width,
+        c.units,
+        c.place_cells,
+        c.place_sigma,
+        match c.place_code {
+            PlaceCodeKind::Gaussian => "Gaussian softmax".to_string(),
+            PlaceCodeKind::DifferenceOfSoftmaxes { surround } => {
+                format!("difference of softmaxes, surround {surround}")
+            }
+        },
+        c.batch,
+        c.seq_len,
+        c.lr,
+        c.weight_decay,
+    )
+}
+
 /// Scores the trained network and both controls on the held-out paths.
 pub fn final_scores(model: &ArenaModel) -> Result<FinalScores, GridError> {
-    let (maps, trained, shuffled) = score(model);
-    let (_, untrained, untrained_shuffled) = score(&model.untrained()?);
-    let rows = vec![
-        ResultRow::of(&format!("trained ({} steps)", model.steps), &trained),
-        ResultRow::of("untrained (same seed)", &untrained),
-        ResultRow::of("trained, spatially shuffled maps", &shuffled),
-        ResultRow::of("untrained, spatially shuffled maps", &untrained_shuffled),
-    ];
     let untrained_model = model.untrained()?;
+    let (_, untrained, untrained_shuffled) = score(&untrained_model);
     let (trained_err, centre_err) = decoding_error(model);
     let (untrained_err, _) = decoding_error(&untrained_model);
     let results = ArenaResults {
-        config: model.config.clone(),
+        network: describe(&model.config),
+        config: serde_json::to_value(&model.config).map_err(|e| GridError::Model(e.to_string()))?,
         seed: model.seed,
         steps: model.steps,
         wall_s: model.wall_s,
-        rows,
+        score_paths: model.config.score_paths,
+        decoding_paths: DECODING_PATHS.min(model.config.score_paths),
+        rows: Vec::new(),
+        decoding_error_m: [f64::NAN; 3],
+    };
+    let scoring = Scoring {
+        trained: score(model),
+        untrained: (untrained, untrained_shuffled),
         decoding_error_m: [trained_err, untrained_err, centre_err],
     };
-    Ok(FinalScores {
-        results,
-        maps,
-        trained,
-        untrained,
-        shuffled,
-    })
+    Ok(FinalScores::assemble(results, scoring))
 }
 
 impl ArenaResults {
     /// The table in Markdown.
     pub fn markdown(&self) -> String {
-        let c = &self.config;
         let mut out = format!(
-            "Sorscher et al. 2019's ReLU RNN in the {} m box: {} units, {} place cells \
-             (σ = {} m, {}), batch {} × {} steps, Adam {}, weight decay {}; seed {}, {} \
-             steps, {:.0} s; scores on {} held-out paths.\n\n\
+            "{}; seed {}, {} steps, {:.0} s; scores on {} held-out paths.\n\n\
              | network | 60° > 0.3 | 60° > 0.8 | 90° > 0.3 | best 60° |\n\
              |---|---|---|---|---|\n",
-            c.arena.box_width,
-            c.units,
-            c.place_cells,
-            c.place_sigma,
-            match c.place_code {
-                PlaceCodeKind::Gaussian => "Gaussian softmax".to_string(),
-                PlaceCodeKind::DifferenceOfSoftmaxes { surround } => {
-                    format!("difference of softmaxes, surround {surround}")
-                }
-            },
-            c.batch,
-            c.seq_len,
-            c.lr,
-            c.weight_decay,
-            self.seed,
-            self.steps,
-            self.wall_s,
-            c.score_paths
+            self.network, self.seed, self.steps, self.wall_s, self.score_paths
         );
         for r in &self.rows {
             out.push_str(&format!(
@@ -754,7 +791,7 @@ impl ArenaResults {
         out.push_str(&format!(
             "\nMean decoding error on {} held-out paths (top-3 place-cell centres): trained \
              {t:.3} m, untrained {u:.3} m, box centre {c:.3} m.\n",
-            DECODING_PATHS.min(self.config.score_paths)
+            self.decoding_paths
         ));
         out
     }
@@ -762,8 +799,13 @@ impl ArenaResults {
 
 /// The curve as CSV: `step,wall_s,loss,share_03,share_08,shuffled_03`.
 pub fn curve_csv(model: &ArenaModel) -> String {
+    curve_points_csv(&model.curve)
+}
+
+/// Curve points as CSV: `step,wall_s,loss,share_03,share_08,shuffled_03`.
+pub fn curve_points_csv(curve: &[CurvePoint]) -> String {
     let mut out = String::from("step,wall_s,loss,share_03,share_08,shuffled_03\n");
-    for p in &model.curve {
+    for p in curve {
         out.push_str(&format!(
             "{},{:.1},{:.6},{:.4},{:.4},{:.4}\n",
             p.step, p.wall_s, p.loss, p.share_03, p.share_08, p.shuffled_03

@@ -150,6 +150,54 @@ impl Workspace {
         &mut self.grads
     }
 
+    /// The bottleneck features `g_t` `[R, G]` of the last forward pass (with its dropout).
+    pub fn bottleneck(&self) -> &[f32] {
+        &self.bottleneck
+    }
+
+    /// The forward pass alone, without dropout (inference on a batch: rate maps and
+    /// decoding in the 2-D arena): the bottleneck features and the place cells'
+    /// log-probabilities of every row stay here; the batch's targets are not read.
+    pub fn forward(&mut self, dims: Dims, params: &[Vec<f32>], batch: &TrainBatch) {
+        self.forward_pass(dims, params, batch, None);
+    }
+
+    /// The initial state, the LSTM over the block (its tape kept for the backward pass),
+    /// the bottleneck `g_t` with the dropout `mask`, and the two heads' log-probabilities.
+    fn forward_pass(
+        &mut self,
+        dims: Dims,
+        params: &[Vec<f32>],
+        batch: &TrainBatch,
+        mask: Option<&[f32]>,
+    ) {
+        let (b, len) = (batch.batch, batch.len);
+        let rows = b * len;
+        let p = |i: usize| params[i].as_slice();
+        // The initial state (h₀, c₀): learned from the start's cells, or zero.
+        initial_state(dims, params, batch, &mut self.h0, &mut self.c0);
+        // The LSTM over the block (explorer_nn::lstm); its outputs h_t are the rows of M.
+        let lstm = LstmWeights {
+            w_ih: p(idx::W_IH),
+            w_hh: p(idx::W_HH),
+            b: p(idx::B),
+        };
+        let out = lstm::forward(
+            lstm,
+            &batch.inputs,
+            &self.h0,
+            &self.c0,
+            (len, b),
+            &mut self.tape,
+        );
+        let g = &mut self.bottleneck;
+        affine(rows, dims.hidden, out, p(idx::W_G), p(idx::B_G), g);
+        apply_dropout(g, mask);
+        let gw = dims.bottleneck;
+        head_log_probs(rows, gw, g, p(idx::W_PC), p(idx::B_PC), &mut self.log_pc);
+        head_log_probs(rows, gw, g, p(idx::W_HD), p(idx::B_HD), &mut self.log_hd);
+    }
+
     /// [`loss_and_gradient`] in this workspace: returns the loss; the log-probabilities and
     /// the gradient stay here.
     pub fn run(
@@ -159,9 +207,10 @@ impl Workspace {
         batch: &TrainBatch,
         mask: Option<&[f32]>,
     ) -> f64 {
+        self.forward_pass(dims, params, batch, mask);
         let Workspace {
-            h0,
-            c0,
+            h0: _,
+            c0: _,
             tape,
             bottleneck,
             log_pc,
@@ -178,21 +227,12 @@ impl Workspace {
         let (gw, np, nh) = (dims.bottleneck, dims.place, dims.hd);
         let rows = b * len;
         let p = |i: usize| params[i].as_slice();
-
-        // Forward. The initial state (h₀, c₀): learned from the start's cells, or zero.
-        initial_state(dims, params, batch, h0, c0);
-        // The LSTM over the block (explorer_nn::lstm); its outputs h_t are the rows of M.
         let lstm = LstmWeights {
             w_ih: p(idx::W_IH),
             w_hh: p(idx::W_HH),
             b: p(idx::B),
         };
-        let out = lstm::forward(lstm, &batch.inputs, h0, c0, (len, b), tape);
-        // The bottleneck g_t and the two heads.
-        affine(rows, h, out, p(idx::W_G), p(idx::B_G), bottleneck);
-        apply_dropout(bottleneck, mask);
-        head_log_probs(rows, gw, bottleneck, p(idx::W_PC), p(idx::B_PC), log_pc);
-        head_log_probs(rows, gw, bottleneck, p(idx::W_HD), p(idx::B_HD), log_hd);
+        let out = tape.outputs();
 
         // Eq. 7, and the gradients of the heads' logits.
         let scale = rows as f64;

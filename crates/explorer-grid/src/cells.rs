@@ -30,6 +30,14 @@ impl PlaceCells {
         Self { centres, scale }
     }
 
+    /// `n` centres drawn uniformly in the unit square `[0, 1]² × {0}` (the 2-D arena, whose
+    /// positions all have a zero third coordinate, so Eq. 5's distances are planar).
+    pub fn random_planar(n: usize, scale: f64, rng: &mut ChaCha8Rng) -> Self {
+        let mut u = || f64::from(rng.random::<f32>());
+        let centres = (0..n).map(|_| [u(), u(), 0.0]).collect();
+        Self { centres, scale }
+    }
+
     /// Number of cells `N`.
     pub fn len(&self) -> usize {
         self.centres.len()

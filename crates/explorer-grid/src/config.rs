@@ -12,6 +12,7 @@ use std::fmt;
 use std::str::FromStr;
 
 use crate::GridError;
+use crate::arena::Arena;
 
 /// What the LSTM sees at each step (§14).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -22,7 +23,8 @@ pub enum InputMode {
     Paper,
     /// Velocity only, `v / v_max` (3 values); the LSTM's initial state is computed from the
     /// initial place and head-direction activations through two learned linear maps
-    /// (Banino et al. 2018): true path integration.
+    /// (Banino et al. 2018): true path integration. In the 2-D arena it is Banino's
+    /// egocentric input `[d_t, sin ω_t, cos ω_t]` (speed and turn of the step).
     Velocity,
 }
 
@@ -167,6 +169,33 @@ pub struct GridConfig {
     pub clip_element: Option<f64>,
     /// The trajectory generator's steering.
     pub steering: SteeringConfig,
+    /// L2 weight decay `λ` on the bottleneck's and both heads' weights: `λ w` joins their
+    /// gradient before clipping (Banino et al. 2018: 10⁻⁵; TensorFlow's `l2_regularizer`
+    /// is `λ ‖w‖² / 2`). Default 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub weight_decay: f64,
+    /// Train and score in the 2-D arena instead of the game's box (issue 27 item 1,
+    /// [`crate::arena_lstm`]): Banino et al.'s setting. Default none (the game's box).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub arena: Option<ArenaSetting>,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
+}
+
+/// The 2-D arena of an LSTM model: the box and its paths, and how its units are scored
+/// during training (one curve point every `score_every` steps on `score_paths` held-out
+/// paths).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArenaSetting {
+    /// The box and its motion model.
+    pub arena: Arena,
+    /// Score the units every this many steps (0: only at the end).
+    pub score_every: u64,
+    /// Held-out paths (of `block_steps` steps) whose states make the rate maps.
+    pub score_paths: usize,
 }
 
 impl Default for GridConfig {
@@ -188,6 +217,8 @@ impl Default for GridConfig {
             optimizer: GridOptimizer::Adam,
             clip_element: None,
             steering: SteeringConfig::default(),
+            weight_decay: 0.0,
+            arena: None,
         }
     }
 }
@@ -259,6 +290,22 @@ impl GridConfig {
         }
         if let Some(c) = self.clip_element {
             positive(c, "clip_element")?;
+        }
+        check(
+            self.weight_decay.is_finite() && self.weight_decay >= 0.0,
+            "weight_decay",
+            || format!("{} must be a finite number >= 0", self.weight_decay),
+        )?;
+        if let Some(a) = &self.arena {
+            a.arena.validate()?;
+            check(self.inputs == InputMode::Velocity, "inputs", || {
+                "the 2-D arena's LSTM reads Banino's egocentric velocity: use velocity".into()
+            })?;
+            check(
+                (1..=1_000_000).contains(&a.score_paths),
+                "arena.score_paths",
+                || format!("{} must lie in 1–1000000", a.score_paths),
+            )?;
         }
         let s = &self.steering;
         positive(s.turn_std, "steering.turn_std")?;

@@ -13,7 +13,8 @@
 //! The 2-D validation setting of issue 27 (after Banino et al. 2018 and Sorscher et al.
 //! 2019) sits beside it: the square arena and its rat-like paths ([`arena`]), the place
 //! codes ([`place_code`]), Sorscher et al.'s ReLU network ([`sorscher`]), its training and
-//! scoring ([`arena_train`]) and pictures ([`arena_pictures`]).
+//! scoring ([`arena_train`]) and pictures ([`arena_pictures`]), and Banino et al.'s LSTM (the
+//! network above) trained and scored there ([`arena_lstm`]).
 //!
 //! The game crate knows nothing of this one: the grid block is the game's `pos,vel`
 //! observation with 512 features appended here. Training computes Eq. 7's gradient on the host
@@ -23,6 +24,7 @@
 
 pub mod altitude;
 pub mod arena;
+pub mod arena_lstm;
 pub mod arena_pictures;
 pub mod arena_train;
 pub mod backprop;

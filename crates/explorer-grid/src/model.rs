@@ -12,6 +12,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
 use crate::GridError;
+use crate::arena_train::CurvePoint;
 use crate::cells::{HeadDirectionCells, PlaceCells};
 use crate::config::GridConfig;
 use crate::network::{Dims, Engine, Params};
@@ -30,6 +31,17 @@ pub struct TrainingState {
     pub wall_s: f64,
     /// Mean loss (Eq. 7) over the last logging window.
     pub last_loss: Option<f64>,
+    /// A 2-D arena model's sum and count of the training losses since its last curve
+    /// point (kept in the file, so that a resumed run's curve equals an uninterrupted one's).
+    #[serde(default, skip_serializing_if = "no_window")]
+    pub loss_window: (f64, u64),
+    /// A 2-D arena model's curve of grid scores against steps ([`crate::arena_lstm`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub curve: Vec<CurvePoint>,
+}
+
+fn no_window(w: &(f64, u64)) -> bool {
+    w.1 == 0
 }
 
 /// The JSON header of a model file.
@@ -75,7 +87,11 @@ impl GridModel {
         config.validate()?;
         let mut cells_rng = ChaCha8Rng::seed_from_u64(seed);
         cells_rng.set_stream(1);
-        let place = PlaceCells::random(config.place_cells, config.place_scale, &mut cells_rng);
+        let place = if config.arena.is_some() {
+            PlaceCells::random_planar(config.place_cells, config.place_scale, &mut cells_rng)
+        } else {
+            PlaceCells::random(config.place_cells, config.place_scale, &mut cells_rng)
+        };
         let hd =
             HeadDirectionCells::random(config.hd_cells, config.hd_concentration, &mut cells_rng);
         let mut init_rng = ChaCha8Rng::seed_from_u64(seed);

@@ -20,7 +20,7 @@ use crate::backprop::Workspace;
 use crate::config::{GridOptimizer, InputMode};
 use crate::eval::{self, EvalReport, denormalise, distance_km, input_of};
 use crate::model::GridModel;
-use crate::network::{Dims, TrainBatch, dropout_mask_into};
+use crate::network::{Dims, TrainBatch, dropout_mask_into, idx};
 use crate::trajectory::Generator;
 
 /// Salt of the training trajectory seeds.
@@ -76,6 +76,9 @@ pub struct TrainSummary {
 /// step).
 pub fn fill_batch(model: &GridModel, generator: &Generator, k: u64, batch: &mut TrainBatch) {
     let c = &model.config;
+    if c.arena.is_some() {
+        return crate::arena_lstm::training_batch(model, k, batch);
+    }
     let (b, len) = (c.batch, c.block_steps + 1);
     let dims = Dims::of(c);
     let blocks: Vec<_> = (0..b)
@@ -244,7 +247,9 @@ pub fn train(
 
         let train_error_km = batch_error_km(model, &batch, workspace.place_log_probs());
         let step = model.training.steps;
-        let eval = (opts.eval_every > 0 && step.is_multiple_of(opts.eval_every)).then(|| {
+        let in_box = model.config.arena.is_none();
+        let periodic = opts.eval_every > 0 && step.is_multiple_of(opts.eval_every);
+        let eval = (in_box && periodic).then(|| {
             eval::evaluate(
                 model,
                 PERIODIC_EVAL_TRAJECTORIES,
@@ -328,6 +333,7 @@ fn optimiser_step(
              model file holds the last good step; try a smaller --lr"
         )));
     }
+    add_weight_decay(model, grads);
     if let Some(limit) = model.config.clip_element {
         clip_elementwise(grads, limit as f32);
     }
@@ -335,7 +341,27 @@ fn optimiser_step(
     optimizer.step(&mut model.params.values, grads);
     model.training.steps += 1;
     model.training.last_loss = Some(loss_value);
+    if model.config.arena.is_some() {
+        model.training.loss_window.0 += loss_value;
+        model.training.loss_window.1 += 1;
+    }
     Ok(())
+}
+
+/// Adds `λ w` (the gradient of TensorFlow's `λ ‖w‖² / 2`, Banino et al.'s regulariser) to
+/// the gradient of the bottleneck's and both heads' weights, when `weight_decay` is set.
+fn add_weight_decay(model: &GridModel, grads: &mut [Vec<f32>]) {
+    let lambda = model.config.weight_decay as f32;
+    if lambda == 0.0 {
+        return;
+    }
+    for i in [idx::W_G, idx::W_PC, idx::W_HD] {
+        let w = &model.params.values[i];
+        grads[i]
+            .iter_mut()
+            .zip(w)
+            .for_each(|(g, w)| *g += lambda * w);
+    }
 }
 
 /// The mean loss over the first and over the last tenth (at least one step) of `losses`;

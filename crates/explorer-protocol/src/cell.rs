@@ -52,13 +52,19 @@ pub struct CellSummary {
     /// Training time CT in hours (the learner's training wall time; for Random and the
     /// Expert the time they took to play the training episodes).
     pub ct_hours: f64,
-    /// Wall time of the whole cell, seconds (all sessions).
+    /// Wall time of the whole cell, seconds (all sessions; 0 in rows committed without it).
+    #[serde(default)]
     pub wall_s: f64,
-    /// The `explorer` version that ran it.
+    /// The `explorer` version that ran it (empty in rows committed without it).
+    #[serde(default)]
     pub version: String,
     /// The id of the experiment it belongs to ([`ExperimentSpec::id`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub experiment_id: Option<String>,
+    /// The fingerprint of its experiment's settings
+    /// ([`ExperimentSpec::settings_fingerprint`]; cells before it: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settings: Option<String>,
 }
 
 impl CellSummary {
@@ -293,6 +299,7 @@ fn write_cell(
             .map_or(start.elapsed().as_secs_f64(), |l| l.wall_s),
         version: env!("CARGO_PKG_VERSION").to_string(),
         experiment_id: spec.id.clone(),
+        settings: Some(spec.settings_fingerprint()),
     };
     write_json_atomic(&dir.join(CELL_FILE), &summary)?;
     Ok(summary)

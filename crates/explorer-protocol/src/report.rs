@@ -137,18 +137,42 @@ pub struct Report {
     pub files: Vec<PathBuf>,
     /// The cells not finished (listed in the table's caption and `summary.json`).
     pub unfinished: Vec<Cell>,
+    /// The cells taken from JSON-lines files.
+    pub imported: Vec<Imported>,
+    /// Rows of those files whose cells are not in this experiment (left out).
+    pub outside: usize,
 }
 
-/// Writes `table3.md`, `summary.json` and the figures into the experiment folder `dir`
-/// from whatever cells are finished (the table names the missing ones).
-pub fn write_report(dir: &Path) -> Result<Report> {
+/// A finished cell taken into the table from a JSON-lines file of cell summaries
+/// (`explorer report DIR --cells FILE`), not from the folder.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Imported {
+    /// The cell's key.
+    pub cell: String,
+    /// The file it came from.
+    pub file: PathBuf,
+    /// Whether it carries its experiment's settings fingerprint (and so was checked).
+    pub fingerprinted: bool,
+}
+
+/// The file of the folder's own finished cells, one `cell.json` per line: what a later
+/// report takes with `--cells`.
+pub const CELLS_JSONL: &str = "cells.jsonl";
+
+/// Writes `table3.md`, `summary.json`, `cells.jsonl` and the figures into the experiment
+/// folder `dir` from whatever cells are finished there, and from the rows of the JSON-lines
+/// files `imports` whose cells belong to the experiment (the table names the missing ones
+/// and the imported ones; the figures draw the folder's own cells, whose episodes are there).
+pub fn write_report(dir: &Path, imports: &[PathBuf]) -> Result<Report> {
     let spec = ExperimentSpec::load(dir)?;
     let paper = paper_table3();
-    let (finished, unfinished) = load_cells(dir, &spec)?;
+    let (own, mut unfinished) = load_cells(dir, &spec)?;
+    let mut finished = own.clone();
+    let (imported, outside) = import_cells(&spec, imports, &mut finished, &mut unfinished)?;
     let entries = table_entries(&spec, &finished, &paper);
 
     let mut written = Vec::new();
-    let table = table3_markdown(&spec, &entries, &unfinished);
+    let table = table3_markdown(&spec, &entries, &unfinished, &imported);
     let path = dir.join("table3.md");
     write_atomic(&path, table.as_bytes())?;
     written.push(path);
@@ -159,16 +183,92 @@ pub fn write_report(dir: &Path) -> Result<Report> {
             "experiment": spec,
             "entries": entries,
             "unfinished": unfinished.iter().map(Cell::id).collect::<Vec<_>>(),
+            "imported": imported,
         }),
     )?;
     written.push(path);
+    let path = dir.join(CELLS_JSONL);
+    let mut lines = String::new();
+    for cell in &own {
+        lines.push_str(
+            &serde_json::to_string(cell).map_err(|e| ProtocolError::malformed(&path, e))?,
+        );
+        lines.push('\n');
+    }
+    write_atomic(&path, lines.as_bytes())?;
+    written.push(path);
 
-    let curves = load_curves(dir, &spec, &finished)?;
+    let curves = load_curves(dir, &spec, &own)?;
     written.extend(write_figures(dir, &spec, &curves)?);
     Ok(Report {
         files: written,
         unfinished,
+        imported,
+        outside,
     })
+}
+
+/// Takes into `finished` the rows of `files` (JSON lines of cell summaries) whose cells are
+/// among `unfinished`, and returns them with the count of rows outside the experiment. A
+/// row with another settings fingerprint is refused, and so is a cell already in the table
+/// with other results; a row without a fingerprint (written before cells carried one) is
+/// taken and marked so. A row equal to one in the table is a duplicate, left out.
+fn import_cells(
+    spec: &ExperimentSpec,
+    files: &[PathBuf],
+    finished: &mut Vec<CellSummary>,
+    unfinished: &mut Vec<Cell>,
+) -> Result<(Vec<Imported>, usize)> {
+    let ours = spec.settings_fingerprint();
+    let (mut imported, mut outside) = (Vec::new(), 0);
+    for file in files {
+        let text = std::fs::read_to_string(file).map_err(|e| ProtocolError::io(file, e))?;
+        let rows = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
+        for (n, line) in rows {
+            let at = format!("{} line {}", file.display(), n + 1);
+            let row: CellSummary = serde_json::from_str(line).map_err(|e| {
+                ProtocolError::usage(format!(
+                    "{at}: not a cell summary ({e}); --cells takes JSON-lines files of \
+                     `cell.json` objects, such as a report's {CELLS_JSONL}"
+                ))
+            })?;
+            if let Some(theirs) = row.settings.as_ref().filter(|t| **t != ours) {
+                return Err(ProtocolError::usage(format!(
+                    "{at}: cell {} comes from an experiment with other settings (fingerprint \
+                     {theirs}, this experiment's {ours}); it cannot join this table",
+                    row.cell.id()
+                )));
+            }
+            if let Some(done) = finished.iter().find(|s| s.cell == row.cell) {
+                if (&done.train, &done.test) != (&row.train, &row.test) {
+                    return Err(ProtocolError::usage(format!(
+                        "{at}: cell {} is already in the table with other results (test WR \
+                         {} against {}); leave one of them out",
+                        row.cell.id(),
+                        done.test.wr,
+                        row.test.wr
+                    )));
+                }
+                continue;
+            }
+            match unfinished.iter().position(|c| *c == row.cell) {
+                Some(i) => {
+                    unfinished.remove(i);
+                    imported.push(Imported {
+                        cell: row.cell.id(),
+                        file: file.clone(),
+                        fingerprinted: row.settings.is_some(),
+                    });
+                    finished.push(row);
+                }
+                None => outside += 1,
+            }
+        }
+    }
+    Ok((imported, outside))
 }
 
 /// The summaries of the experiment's finished cells, and the cells not finished, in the
@@ -265,7 +365,12 @@ fn write_figures(dir: &Path, spec: &ExperimentSpec, curves: &Curves) -> Result<V
 /// The text of `table3.md`: the caption, Table 3 (ours), ours beside the paper's, the
 /// training episodes played (with a training budget), the mean test episode length, and the
 /// cells not finished.
-fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[Cell]) -> String {
+fn table3_markdown(
+    spec: &ExperimentSpec,
+    entries: &[TableEntry],
+    unfinished: &[Cell],
+    imported: &[Imported],
+) -> String {
     let mut s = table3_caption(spec);
     let table = Table3::new(spec, entries);
     table.rows(
@@ -325,6 +430,7 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
         "Mean test episode length (steps; a win ends an episode early)",
         &|e| format!("{:.1}", e.mean_steps.mean),
     );
+    s.push_str(&imported_caption(imported));
     if !unfinished.is_empty() {
         s.push_str(&format!(
             "\nNot finished ({}): {}. Continue with `explorer experiment --resume --out DIR`.\n",
@@ -334,6 +440,42 @@ fn table3_markdown(spec: &ExperimentSpec, entries: &[TableEntry], unfinished: &[
                 .map(Cell::id)
                 .collect::<Vec<_>>()
                 .join(", ")
+        ));
+    }
+    s
+}
+
+/// The table's note on the cells taken from files (none without any).
+fn imported_caption(imported: &[Imported]) -> String {
+    if imported.is_empty() {
+        return String::new();
+    }
+    let mut files: Vec<&Path> = imported.iter().map(|i| i.file.as_path()).collect();
+    files.dedup();
+    let names = |trusted_only: bool| {
+        let picked = imported
+            .iter()
+            .filter(|i| !(trusted_only && i.fingerprinted));
+        picked.map(|i| i.cell.as_str()).collect::<Vec<_>>()
+    };
+    let unchecked = names(true);
+    let mut s = format!(
+        "\nImported from {} ({} cells; Figures 7–8 leave them out, their episodes are not \
+         here): {}.\n",
+        files
+            .iter()
+            .map(|f| format!("`{}`", f.display()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        imported.len(),
+        names(false).join(", ")
+    );
+    if !unchecked.is_empty() {
+        s.push_str(&format!(
+            "Of these, {} carry no settings fingerprint (written before cells carried one) \
+             and were taken on trust: {}.\n",
+            unchecked.len(),
+            unchecked.join(", ")
         ));
     }
     s

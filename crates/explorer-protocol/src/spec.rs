@@ -337,6 +337,23 @@ impl CellAxes {
 }
 
 impl ExperimentSpec {
+    /// A fingerprint (16 hex digits, FNV-1a of the canonical JSON) of every setting that
+    /// decides a cell's result: the experiment without its cell lists (levels, rewards,
+    /// players, seeds), its version and its id. Two experiments planned with the same
+    /// settings share it, whatever cells they hold, so a cell of one may join the table of
+    /// the other (`explorer report --cells`); a cell of another protocol cannot.
+    pub fn settings_fingerprint(&self) -> String {
+        let mut bare = self.clone();
+        (bare.levels, bare.rewards, bare.algos, bare.seeds) = (vec![], vec![], vec![], vec![]);
+        bare.version.clear();
+        bare.id = None;
+        let json = serde_json::to_string(&bare).expect("an experiment serialises");
+        let hash = json.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+        });
+        format!("{hash:016x}")
+    }
+
     /// The settings of `options`, validated (every error names the option and the fix).
     pub fn from_options(o: &ExperimentOptions) -> Result<Self> {
         let CellAxes {
@@ -582,5 +599,31 @@ impl ExperimentSpec {
             named.push("--recipe");
         }
         Ok(named)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(levels: &str, bodies: &str) -> ExperimentSpec {
+        let options = ExperimentOptions {
+            levels: Some(levels.into()),
+            bodies: Some(bodies.into()),
+            ..ExperimentOptions::default()
+        };
+        ExperimentSpec::from_options(&options).unwrap()
+    }
+
+    #[test]
+    fn the_settings_fingerprint_ignores_the_cells_and_the_id_but_not_the_protocol() {
+        let (a, b) = (spec("3", "reference"), spec("0,3", "reference"));
+        assert_ne!(a.id, b.id);
+        assert_eq!(a.settings_fingerprint(), b.settings_fingerprint());
+        assert_eq!(a.settings_fingerprint().len(), 16);
+        assert_ne!(
+            a.settings_fingerprint(),
+            spec("3", "table1").settings_fingerprint()
+        );
     }
 }

@@ -73,7 +73,7 @@ pub fn run_cell(py: Python<'_>, out: PathBuf, key: &str) -> PyResult<String> {
 #[pyfunction]
 pub fn write_report(py: Python<'_>, out: PathBuf) -> PyResult<(Vec<String>, Vec<String>)> {
     let report = py
-        .detach(|| explorer_protocol::report::write_report(&out))
+        .detach(|| explorer_protocol::report::write_report(&out, &[]))
         .map_err(py_err)?;
     Ok((
         report
