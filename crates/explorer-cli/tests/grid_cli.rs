@@ -2,7 +2,7 @@
 //! evaluates, draws its maps and feeds a short SAC run; bad input exits with code 2 and a
 //! message that names the problem.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn explorer(args: &[&str]) -> Output {
@@ -387,6 +387,53 @@ fn grid_train_eval_maps_and_a_grid_observation_run() {
     }
 }
 
+/// `explorer grid arena --steps STEPS --out OUT`, continuing the run (`--resume`) or
+/// starting it with the options `fresh`.
+fn arena(out: &Path, steps: &str, resume: bool, fresh: &[&str]) -> Output {
+    let mut args = vec![
+        "grid",
+        "arena",
+        "--steps",
+        steps,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    if resume {
+        args.push("--resume");
+    } else {
+        args.extend(fresh);
+    }
+    explorer(&args)
+}
+
+/// Trains `whole` to 6 steps in one go and `part` to 3 then, resumed, to 6 (both from
+/// `fresh`); checks that `whole` holds every file of a run and a results table naming
+/// `network` beside the untrained control.
+fn arena_whole_and_resumed(whole: &Path, part: &Path, fresh: &[&str], network: &str) {
+    let o = arena(whole, "6", false, fresh);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "model.safetensors",
+        "curve.csv",
+        "results.json",
+        "results.md",
+        "top_units.png",
+        "grid_scores.png",
+    ] {
+        assert!(whole.join(f).is_file(), "{f} missing");
+    }
+    let md = std::fs::read_to_string(whole.join("results.md")).unwrap();
+    assert!(
+        md.contains(network)
+            && md.contains("untrained (same seed)")
+            && md.contains("spatially shuffled"),
+        "{md}"
+    );
+    assert!(arena(part, "3", false, fresh).status.success());
+    let o = arena(part, "6", true, fresh);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
 /// `explorer grid arena` (issue 27): a tiny run writes its model, curve, results with both
 /// controls and pictures; resuming it to more steps gives the bits of an uninterrupted run;
 /// bad options exit 2 naming the fix.
@@ -409,45 +456,10 @@ fn grid_arena_trains_scores_resumes_and_refuses_bad_options() {
         "--score-paths",
         "12",
     ];
-    let run = |out: &PathBuf, steps: &str, resume: bool| {
-        let mut args = vec![
-            "grid",
-            "arena",
-            "--steps",
-            steps,
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        if resume {
-            args.push("--resume");
-        } else {
-            args.extend(size);
-        }
-        explorer(&args)
-    };
-    let o = run(&whole, "6", false);
-    assert!(o.status.success(), "{}", stderr(&o));
-    for f in [
-        "model.safetensors",
-        "curve.csv",
-        "results.json",
-        "results.md",
-        "top_units.png",
-        "grid_scores.png",
-    ] {
-        assert!(whole.join(f).is_file(), "{f} missing");
-    }
-    let md = std::fs::read_to_string(whole.join("results.md")).unwrap();
-    assert!(
-        md.contains("untrained (same seed)") && md.contains("spatially shuffled"),
-        "{md}"
-    );
+    arena_whole_and_resumed(&whole, &part, &size, "Sorscher");
     let curve = std::fs::read_to_string(whole.join("curve.csv")).unwrap();
     assert_eq!(curve.lines().count(), 4, "{curve}");
-
-    assert!(run(&part, "3", false).status.success());
-    let o = run(&part, "6", true);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let run = |out: &PathBuf, steps: &str, resume: bool| arena(out, steps, resume, &size);
     let model = |d: &PathBuf| {
         explorer_grid::arena_train::ArenaModel::load(&d.join("model.safetensors")).unwrap()
     };
@@ -584,42 +596,9 @@ fn grid_arena_trains_banino_lstm_and_keeps_it_apart_from_the_box() {
         "--score-paths",
         "20",
     ];
-    let run = |out: &PathBuf, steps: &str, resume: bool| {
-        let mut args = vec![
-            "grid",
-            "arena",
-            "--steps",
-            steps,
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        if resume {
-            args.push("--resume");
-        } else {
-            args.extend(["--model", "banino"]);
-            args.extend(size);
-        }
-        explorer(&args)
-    };
-    let o = run(&whole, "6", false);
-    assert!(o.status.success(), "{}", stderr(&o));
-    for f in [
-        "model.safetensors",
-        "curve.csv",
-        "results.md",
-        "top_units.png",
-        "grid_scores.png",
-    ] {
-        assert!(whole.join(f).is_file(), "{f} missing");
-    }
-    let md = std::fs::read_to_string(whole.join("results.md")).unwrap();
-    assert!(
-        md.contains("Banino") && md.contains("untrained (same seed)"),
-        "{md}"
-    );
-    assert!(run(&part, "3", false).status.success());
-    let o = run(&part, "6", true);
-    assert!(o.status.success(), "{}", stderr(&o));
+    let mut fresh = vec!["--model", "banino"];
+    fresh.extend(size);
+    arena_whole_and_resumed(&whole, &part, &fresh, "Banino");
     let model =
         |d: &PathBuf| explorer_grid::arena_lstm::load(&d.join("model.safetensors")).unwrap();
     let (a, b) = (model(&whole), model(&part));

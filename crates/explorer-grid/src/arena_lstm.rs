@@ -20,14 +20,14 @@ use std::time::Instant;
 use crate::GridError;
 use crate::arena::Arena;
 use crate::arena_train::{
-    ArenaResults, ArenaSummary, ArenaTrainOptions, CurvePoint, DECODING_PATHS, FinalScores, Scored,
-    Scoring,
+    ArenaResults, ArenaSummary, ArenaTrainOptions, CurvePoint, DECODING_PATHS, FinalScores,
+    MapSums, Scored, Scoring,
 };
 use crate::backprop::Workspace;
 use crate::config::{ArenaSetting, GridConfig, GridOptimizer, InputMode};
 use crate::model::GridModel;
 use crate::network::{Dims, TrainBatch};
-use crate::score::{BINS, RateMap, shuffled_maps};
+use crate::score::{RateMap, shuffled_maps};
 use crate::train::{self, TRAIN_SALT, TrainOptions};
 
 /// Salt of the held-out scoring path seeds.
@@ -149,29 +149,14 @@ fn over_held_out(model: &GridModel, paths: usize, mut visit: impl FnMut(&TrainBa
 pub fn rate_maps(model: &GridModel) -> Result<Vec<RateMap>, GridError> {
     let paths = setting(model)?.score_paths;
     let g = model.config.bottleneck;
-    let mut sum = vec![0.0f64; g * BINS * BINS];
-    let mut count = vec![0usize; BINS * BINS];
+    let mut maps = MapSums::new(g);
     over_held_out(model, paths, |batch, ws| {
         let features = ws.bottleneck();
         for (row, p) in batch.positions.iter().enumerate() {
-            let bin = |x: f64| ((x * BINS as f64) as usize).min(BINS - 1);
-            let cell = bin(p[1]) * BINS + bin(p[0]);
-            count[cell] += 1;
-            for (u, &v) in features[row * g..(row + 1) * g].iter().enumerate() {
-                sum[u * BINS * BINS + cell] += f64::from(v);
-            }
+            maps.add([p[0], p[1]], &features[row * g..(row + 1) * g]);
         }
     });
-    Ok((0..g)
-        .map(|u| {
-            (0..BINS * BINS)
-                .map(|cell| match count[cell] {
-                    0 => f64::NAN,
-                    n => sum[u * BINS * BINS + cell] / n as f64,
-                })
-                .collect()
-        })
-        .collect())
+    Ok(maps.rate_maps())
 }
 
 /// The mean decoding error (m) over the states of [`DECODING_PATHS`] held-out paths: the
@@ -354,6 +339,7 @@ pub fn network_of_file(path: &Path) -> Result<&'static str, GridError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::score::BINS;
 
     /// Banino's settings at a size that trains in a test.
     fn tiny() -> GridConfig {

@@ -393,34 +393,62 @@ pub fn rate_maps(model: &ArenaModel) -> Vec<RateMap> {
     let c = &model.config;
     let dims = c.dims();
     let (ng, half) = (dims.units, c.arena.box_width / 2.0);
-    let mut sum = vec![0.0f64; ng * BINS * BINS];
-    let mut count = vec![0usize; BINS * BINS];
+    let mut maps = MapSums::new(ng);
     let (mut batch, mut h) = (ArenaBatch::default(), Vec::new());
     for start in (0..c.score_paths).step_by(RATE_MAP_CHUNK) {
         let end = (start + RATE_MAP_CHUNK).min(c.score_paths);
         held_out_states(model, start..end, &mut batch, &mut h);
         let b = batch.batch;
         for (row, p) in batch.positions.iter().enumerate() {
-            let bin =
-                |x: f64| (((x + half) / c.arena.box_width * BINS as f64) as usize).min(BINS - 1);
-            let cell = bin(p[1]) * BINS + bin(p[0]);
-            count[cell] += 1;
-            let state = &h[(b + row) * ng..(b + row + 1) * ng];
-            for (u, &v) in state.iter().enumerate() {
-                sum[u * BINS * BINS + cell] += f64::from(v);
-            }
+            let unit = p.map(|x| (x + half) / c.arena.box_width);
+            maps.add(unit, &h[(b + row) * ng..(b + row + 1) * ng]);
         }
     }
-    (0..ng)
-        .map(|u| {
-            (0..BINS * BINS)
-                .map(|cell| match count[cell] {
-                    0 => f64::NAN,
-                    n => sum[u * BINS * BINS + cell] / n as f64,
-                })
-                .collect()
-        })
-        .collect()
+    maps.rate_maps()
+}
+
+/// The sums of every unit's activity per bin of the square and the samples per bin, from
+/// which the rate maps come.
+pub struct MapSums {
+    units: usize,
+    sum: Vec<f64>,
+    count: Vec<usize>,
+}
+
+impl MapSums {
+    /// No samples yet, for `units` units.
+    pub fn new(units: usize) -> Self {
+        Self {
+            units,
+            sum: vec![0.0; units * BINS * BINS],
+            count: vec![0; BINS * BINS],
+        }
+    }
+
+    /// One sample: the units' `activity` at the position `unit` of the unit square.
+    pub fn add(&mut self, unit: [f64; 2], activity: &[f32]) {
+        let bin = |x: f64| ((x * BINS as f64) as usize).min(BINS - 1);
+        let cell = bin(unit[1]) * BINS + bin(unit[0]);
+        self.count[cell] += 1;
+        for (u, &v) in activity.iter().enumerate() {
+            self.sum[u * BINS * BINS + cell] += f64::from(v);
+        }
+    }
+
+    /// Every unit's rate map (`BINS × BINS`, row = y): the mean activity per bin, `NaN`
+    /// where no sample fell.
+    pub fn rate_maps(&self) -> Vec<RateMap> {
+        (0..self.units)
+            .map(|u| {
+                (0..BINS * BINS)
+                    .map(|cell| match self.count[cell] {
+                        0 => f64::NAN,
+                        n => self.sum[u * BINS * BINS + cell] / n as f64,
+                    })
+                    .collect()
+            })
+            .collect()
+    }
 }
 
 /// The 60° scores of a set of maps and of the same maps spatially shuffled.

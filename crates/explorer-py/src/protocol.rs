@@ -68,12 +68,20 @@ pub fn run_cell(py: Python<'_>, out: PathBuf, key: &str) -> PyResult<String> {
     }
 }
 
-/// Writes `table3.md`, `summary.json` and the figures of the experiment in `out` from the
-/// finished cells; returns `(files written, keys of the cells not finished)`.
+/// Writes `table3.md`, `summary.json`, `cells.jsonl` and the figures of the experiment in
+/// `out` from the finished cells, and from the rows of the JSON-lines files `cells` whose
+/// cells belong to it (`explorer report --cells`); returns `(files written, keys of the
+/// cells not finished)`.
 #[pyfunction]
-pub fn write_report(py: Python<'_>, out: PathBuf) -> PyResult<(Vec<String>, Vec<String>)> {
+#[pyo3(signature = (out, cells = None))]
+pub fn write_report(
+    py: Python<'_>,
+    out: PathBuf,
+    cells: Option<Vec<PathBuf>>,
+) -> PyResult<(Vec<String>, Vec<String>)> {
+    let cells = cells.unwrap_or_default();
     let report = py
-        .detach(|| explorer_protocol::report::write_report(&out, &[]))
+        .detach(|| explorer_protocol::report::write_report(&out, &cells))
         .map_err(py_err)?;
     Ok((
         report
