@@ -339,6 +339,7 @@ pub fn network_of_file(path: &Path) -> Result<&'static str, GridError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::network::idx;
     use crate::score::BINS;
 
     /// Banino's settings at a size that trains in a test.
@@ -392,6 +393,30 @@ mod tests {
             c.iter().map(f).collect::<Vec<_>>()
         };
         assert_eq!(bits(&m.training.curve), bits(&whole.training.curve));
+    }
+
+    #[test]
+    fn weight_decay_reaches_the_bottleneck_and_the_heads_only() {
+        let d = dir("decay");
+        let step = |weight_decay: f64| {
+            let mut c = tiny();
+            // No global-norm clip, which would carry the decay's share of the norm to
+            // every parameter.
+            (c.weight_decay, c.max_grad_norm) = (weight_decay, 1e9);
+            let mut m = GridModel::new(c, 5).unwrap();
+            let opts = ArenaTrainOptions {
+                steps: 1,
+                out: d.join(format!("wd-{weight_decay}.safetensors")),
+                time_limit_s: None,
+            };
+            train(&mut m, &opts, |_| {}).unwrap();
+            m.params.values
+        };
+        let (plain, decayed) = (step(0.0), step(0.5));
+        for (i, (a, b)) in plain.iter().zip(&decayed).enumerate() {
+            let decays = [idx::W_G, idx::W_PC, idx::W_HD].contains(&i);
+            assert_eq!(a != b, decays, "parameter {i}");
+        }
     }
 
     #[test]
