@@ -278,9 +278,8 @@ pub fn run(args: ArenaArgs) -> Result<()> {
         .map_err(|e| usage(e.to_string()))?;
     let network = match args.resume {
         true => arena_lstm::network_of_file(&file).map_err(|e| usage(e.to_string()))?,
-        false => args.model.as_deref().map_or("sorscher", |m| {
-            if m == "banino" { "banino" } else { "sorscher" }
-        }),
+        false if args.model.as_deref() == Some("banino") => "banino",
+        false => "sorscher",
     };
     if let Some(given) = args.model.as_deref().filter(|m| *m != network) {
         return Err(usage(format!(
