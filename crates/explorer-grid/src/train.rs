@@ -50,7 +50,7 @@ pub struct Progress {
     pub step: u64,
     /// Loss (Eq. 7) of this step's minibatch.
     pub loss: f64,
-    /// Mean decoding error of this minibatch (dropout on), km.
+    /// Mean decoding error of this minibatch (dropout on), km (`NaN` for a 2-D arena model).
     pub train_error_km: f64,
     /// The evaluation made at this step, if any.
     pub eval: Option<EvalReport>,
@@ -245,9 +245,13 @@ pub fn train(
         optimiser_step(model, &mut optimizer, workspace.grads_mut(), k, loss_value)?;
         losses.push(loss_value);
 
-        let train_error_km = batch_error_km(model, &batch, workspace.place_log_probs());
-        let step = model.training.steps;
+        // A 2-D arena model has no km; its decoding error comes from its own scoring.
         let in_box = model.config.arena.is_none();
+        let train_error_km = match in_box {
+            true => batch_error_km(model, &batch, workspace.place_log_probs()),
+            false => f64::NAN,
+        };
+        let step = model.training.steps;
         let periodic = opts.eval_every > 0 && step.is_multiple_of(opts.eval_every);
         let eval = (in_box && periodic).then(|| {
             eval::evaluate(
