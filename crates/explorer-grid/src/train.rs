@@ -245,12 +245,10 @@ pub fn train(
         optimiser_step(model, &mut optimizer, workspace.grads_mut(), k, loss_value)?;
         losses.push(loss_value);
 
-        // A 2-D arena model has no km; its decoding error comes from its own scoring.
         let in_box = model.config.arena.is_none();
-        let train_error_km = match in_box {
-            true => batch_error_km(model, &batch, workspace.place_log_probs()),
-            false => f64::NAN,
-        };
+        let train_error_km = in_box
+            .then(|| batch_error_km(model, &batch, workspace.place_log_probs()))
+            .unwrap_or(f64::NAN); // a 2-D arena model has no km: its scoring decodes
         let step = model.training.steps;
         let periodic = opts.eval_every > 0 && step.is_multiple_of(opts.eval_every);
         let eval = (in_box && periodic).then(|| {
