@@ -245,11 +245,9 @@ pub fn train(
         optimiser_step(model, &mut optimizer, workspace.grads_mut(), k, loss_value)?;
         losses.push(loss_value);
 
-        let in_box = model.config.arena.is_none();
-        let train_error_km = in_box
-            .then(|| batch_error_km(model, &batch, workspace.place_log_probs()))
-            .unwrap_or(f64::NAN); // a 2-D arena model has no km: its scoring decodes
+        let train_error_km = batch_error_km(model, &batch, workspace.place_log_probs());
         let step = model.training.steps;
+        let in_box = model.config.arena.is_none();
         let periodic = opts.eval_every > 0 && step.is_multiple_of(opts.eval_every);
         let eval = (in_box && periodic).then(|| {
             eval::evaluate(
@@ -384,8 +382,11 @@ fn first_and_last_tenth(losses: &[f64]) -> (f64, f64) {
     )
 }
 
-/// Mean decoding error (km) of a minibatch's predicted place cells.
+/// Mean decoding error (km) of a minibatch's predicted place cells; `NaN` for a 2-D arena model.
 fn batch_error_km(model: &GridModel, batch: &TrainBatch, log_pc: &[f32]) -> f64 {
+    if model.config.arena.is_some() {
+        return f64::NAN; // a 2-D arena model has no km: its own scoring decodes
+    }
     let n = model.config.place_cells;
     let mut probs = vec![0.0; n];
     let mut sum = 0.0;
